@@ -1,0 +1,35 @@
+# Set up, test and benchmark the toolkit. `make setup` is idempotent; `make test` and `make bench` run it first.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: setup test bench bench-env actuator-net clean
+
+setup: $(STAMP)
+
+# torch first: 2.13.0 is the CPU wheel on this disk; letting a dependency pull torch would fetch a CUDA build.
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+test: setup
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q
+
+bench: bench-env
+
+bench-env: setup
+	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 20 --json
+	$(VENV)/bin/lab bench env --envs 1024 --terrain rough --seconds 20 --json
+	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 10 --threads 1 --json
+
+# Rebuild the actuator net shipped in the package from reference-plant logs (reproducible, seeded).
+actuator-net: setup
+	$(VENV)/bin/lab actuator generate --out data/actuator/reference_plant.parquet --seconds 60 --envs 16 --seed 0
+	$(VENV)/bin/lab actuator fit --log data/actuator/reference_plant.parquet --out trainers/actuator/assets/go2_actuator_net.pt --seed 0
+
+clean:
+	rm -rf $(VENV) *.egg-info .pytest_cache

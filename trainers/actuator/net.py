@@ -1,0 +1,183 @@
+"""The actuator network (Hwangbo et al. 2019): position error and velocity history -> joint torque.
+
+Per joint type (hip, thigh, calf) one MLP 6 -> 32 -> 32 -> 32 -> 1 with softsign activations, shared by
+the four joints of that type. Input at substep t: [e_t, e_{t-1}, e_{t-2}, dq_t, dq_{t-1}, dq_{t-2}] with
+e = q_des - q [rad], dq [rad/s], each divided by a per-type scale fitted from the log; output times a
+per-type torque scale [N m]. The three nets are stored stacked, so one batched matmul per layer
+evaluates every joint of every env (``ActuatorNetRuntime``).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+import torch
+
+from trainers.robot import constants as C
+
+HIDDEN = (32, 32, 32)
+HISTORY = 3
+N_TYPES = len(C.PARTS)
+# joint index -> type index (0 hip, 1 thigh, 2 calf) in the project's joint order
+JOINT_TYPE = np.array([C.PARTS.index(name.split("_")[1]) for name in C.JOINT_NAMES])
+# joints grouped by type: TYPE_ORDER[k*4:(k+1)*4] are the joints of type k
+TYPE_ORDER = np.argsort(JOINT_TYPE, kind="stable")
+
+
+def softsign(x: torch.Tensor) -> torch.Tensor:
+    """x / (1 + |x|)."""
+    return x / (1.0 + x.abs())
+
+
+class ActuatorNet(torch.nn.Module):
+    """Three stacked per-type MLPs. ``forward`` takes x (3, rows, 6) and returns torques (3, rows)."""
+
+    def __init__(self):
+        super().__init__()
+        sizes = (2 * HISTORY, *HIDDEN, 1)
+        self.weights = torch.nn.ParameterList()
+        self.biases = torch.nn.ParameterList()
+        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+            w = torch.empty(N_TYPES, n_in, n_out)
+            for k in range(N_TYPES):
+                torch.nn.init.xavier_uniform_(w[k].T)
+            self.weights.append(torch.nn.Parameter(w))
+            self.biases.append(torch.nn.Parameter(torch.zeros(N_TYPES, 1, n_out)))
+        self.register_buffer("in_scale", torch.ones(N_TYPES, 1, 2 * HISTORY))
+        self.register_buffer("out_scale", torch.ones(N_TYPES, 1, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = x / self.in_scale
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            h = torch.baddbmm(b, h, w)
+            if i < last:
+                h = softsign(h)
+        return (h * self.out_scale).squeeze(-1)
+
+
+@dataclass
+class ActuatorNetFile:
+    """A saved net with the metadata of its fit (source log, metrics)."""
+
+    net: ActuatorNet
+    meta: dict
+
+
+def default_net_path() -> str:
+    """Path of the actuator net shipped in the package (fitted from reference-plant logs)."""
+    return str(resources.files("trainers.actuator").joinpath("assets/go2_actuator_net.pt"))
+
+
+def save_net(net: ActuatorNet, meta: dict, path: str) -> None:
+    """Write net + metadata atomically (temp file, then rename)."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}"
+    torch.save({"format": "idh-actuator-net/1", "state_dict": net.state_dict(), "meta": meta}, tmp)
+    os.replace(tmp, path)
+
+
+def load_net(path: str | None = None) -> ActuatorNetFile:
+    """Load a net saved by ``save_net``; raise ValueError with one line if the file is not one."""
+    path = path or default_net_path()
+    if not os.path.isfile(path):
+        raise ValueError(f"actuator net {path!r} does not exist; fit one with `lab actuator fit --log LOG --out {path}`")
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ValueError(f"actuator net {path!r} could not be read ({type(exc).__name__}); "
+                         "it must be written by `lab actuator fit`") from None
+    if not isinstance(blob, dict) or blob.get("format") != "idh-actuator-net/1":
+        raise ValueError(f"actuator net {path!r} is not an actuator net file written by `lab actuator fit`")
+    net = ActuatorNet()
+    net.load_state_dict(blob["state_dict"])
+    net.eval()
+    return ActuatorNetFile(net, blob["meta"])
+
+
+class ActuatorNetRuntime:
+    """Batched evaluation for (num_envs, 12) joints, keeping the e/dq history of the last substeps.
+
+    The net's input buffer x (3 types, 4 joints x N envs, 6) is itself the history, used as a ring:
+    at phase p, column p holds e_t, column (p + 1) % 3 holds e_{t-1} ... (likewise dq in columns 3-5).
+    Instead of shifting columns every substep, the first layer's weight rows are permuted to match the
+    phase (one precomputed copy per phase). Input and output scales are folded into the first and last
+    layers, and rows are evaluated in chunks whose activations stay in cache. Same numbers as
+    ``ActuatorNet.forward``.
+    """
+
+    CHUNK = 1024  # rows per type per chunk
+
+    def __init__(self, num_envs: int, net: ActuatorNet):
+        self.net = net
+        self.n = num_envs
+        rows = 4 * num_envs
+        self._x = torch.zeros(N_TYPES, rows, 2 * HISTORY)
+        self._x_np = self._x.numpy()
+        w = [p.detach().clone() for p in net.weights]
+        b = [p.detach().clone() for p in net.biases]
+        w[0] = w[0] / net.in_scale.detach().transpose(1, 2)  # (x / s) W = x (W / s^T)
+        w[-1] = w[-1] * net.out_scale.detach()
+        b[-1] = b[-1] * net.out_scale.detach()
+        self._w_rest, self._b = w[1:], b
+        self._w0 = []  # per phase p: row for ring column c is the weight of lag (p - c) % 3
+        for p in range(HISTORY):
+            perm = [(p - c) % HISTORY for c in range(HISTORY)]
+            perm = perm + [HISTORY + k for k in perm]
+            self._w0.append(w[0][:, perm, :].contiguous())
+        self._phase = 0
+        chunk = min(self.CHUNK, rows)
+        width = HIDDEN[0]
+        self._pp = [torch.empty(N_TYPES, chunk, width) for _ in range(2)]
+        self._tmp = torch.empty(N_TYPES, chunk, width)
+        self._out = torch.empty(N_TYPES, rows, 1)
+        self._out_np = self._out.numpy()
+        self._tau = np.empty((num_envs, 12))
+
+    def _columns(self, x_slot: np.ndarray) -> np.ndarray:
+        """View of one input column (3, 4N) as (3, N, 4)."""
+        return x_slot.reshape(N_TYPES, self.n, 4)
+
+    def reset(self, ids: np.ndarray, e: np.ndarray, dq: np.ndarray) -> None:
+        """Fill the history of envs ``ids`` with the current e and dq (len(ids), 12)."""
+        x = self._x_np.reshape(N_TYPES, self.n, 4, 2 * HISTORY)
+        e_g = e[:, TYPE_ORDER].reshape(len(ids), N_TYPES, 4).transpose(1, 0, 2)
+        dq_g = dq[:, TYPE_ORDER].reshape(len(ids), N_TYPES, 4).transpose(1, 0, 2)
+        x[:, ids, :, :HISTORY] = e_g[..., None]
+        x[:, ids, :, HISTORY:] = dq_g[..., None]
+
+    @torch.no_grad()
+    def _forward(self, w0: torch.Tensor) -> torch.Tensor:
+        """Net output (3, 4N, 1) for the input buffer, chunk by chunk."""
+        rows = self._x.shape[1]
+        last = len(self._w_rest)
+        for c in range(0, rows, self.CHUNK):
+            h = self._x[:, c:c + self.CHUNK]
+            for i in range(last + 1):
+                w = w0 if i == 0 else self._w_rest[i - 1]
+                if i < last:
+                    out = self._pp[i % 2][:, :h.shape[1]]
+                    torch.baddbmm(self._b[i], h, w, out=out)
+                    tmp = self._tmp[:, :h.shape[1]]  # softsign in place: h / (1 + |h|)
+                    torch.abs(out, out=tmp)
+                    tmp.add_(1.0)
+                    out.div_(tmp)
+                else:
+                    out = self._out[:, c:c + self.CHUNK]
+                    torch.baddbmm(self._b[i], h, w, out=out)
+                h = out
+        return self._out
+
+    @torch.no_grad()
+    def torque(self, e: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Torque (num_envs, 12) [N m] for this substep's e = q_des - q and dq."""
+        p = self._phase = (self._phase + 1) % HISTORY
+        x = self._x_np
+        self._columns(x[..., p])[...] = e[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
+        self._columns(x[..., HISTORY + p])[...] = dq[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
+        self._forward(self._w0[p])
+        self._tau[:, TYPE_ORDER] = self._out_np.reshape(N_TYPES, self.n, 4).transpose(1, 0, 2).reshape(self.n, 12)
+        return self._tau

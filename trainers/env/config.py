@@ -1,0 +1,111 @@
+"""Typed configuration of the GO2 environment (defaults are the paper's where it gives a value)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from trainers.env.terrain import TerrainConfig
+from trainers.robot import constants as C
+from trainers.robot.model import ContactOptions
+
+
+@dataclass
+class RobotConfig:
+    xml: str | None = None  # GO2 MJCF path; None: the model shipped in trainers/robot/go2.xml
+    actuator: str = "net"  # net (actuator network) | pd (plain PD) | plant (the reference plant itself)
+    actuator_net: str | None = None  # path of a fitted net; None: the shipped net
+    action_scale: float = C.ACTION_SCALE  # q_des = q_default + action_scale * a
+    clip_actions: float = 100.0
+    kp: float = C.PD_STIFFNESS  # for actuator = pd
+    kd: float = C.PD_DAMPING
+
+
+@dataclass
+class CommandConfig:
+    mode: str = "ranges"  # ranges (legged_gym-style uniform draws) | protocol (the paper's fixed schedule)
+    resample_s: float = 10.0
+    lin_vel_x: tuple[float, float] = (-1.0, 1.0)  # m/s
+    lin_vel_y: tuple[float, float] = (-1.0, 1.0)  # m/s
+    ang_vel_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
+    small_to_zero: float = 0.2  # planar commands with norm below this become zero (legged_gym)
+    # protocol: (duration s, vx, vy, wz) segments, cycled: 0.6 m/s forward, switching to -0.6 and back
+    protocol: tuple[tuple[float, float, float, float], ...] = ((5.0, 0.6, 0.0, 0.0), (5.0, -0.6, 0.0, 0.0))
+
+
+@dataclass
+class RewardConfig:
+    tracking_sigma: float = 0.25  # sigma_v of the linear-velocity term
+    tracking_ang_sigma: float = 0.25  # sigma_omega
+    base_height_target: float = 0.25  # m above the terrain under the feet (default pose stands at 0.26 under kp 20)
+    soft_dof_pos_limit: float = 0.9  # share of the joint range inside which dof_pos_limits is zero
+    contact_force_threshold: float = 0.1  # N: ||F|| > threshold counts as a collision (paper)
+    clip_total_at_zero: bool = True  # legged_gym's only_positive_rewards
+    weights: dict[str, float] = field(default_factory=dict)  # overrides of rewards.PAPER_WEIGHTS (before x dt)
+
+
+@dataclass
+class NoiseConfig:
+    enabled: bool = True
+    dof_pos: float = 0.01  # rad, uniform in [-n, n]
+    dof_vel: float = 1.5  # rad/s
+    gravity: float = 0.05  # on the unit projected-gravity vector
+
+
+@dataclass
+class RandomizationConfig:
+    enabled: bool = True
+    com_displacement: tuple[float, float] = (-0.15, 0.15)  # m, each axis of the base COM
+    motor_strength: tuple[float, float] = (0.9, 1.1)  # x nominal torque, per joint
+    motor_offset: tuple[float, float] = (-0.02, 0.02)  # rad, per joint
+    friction: tuple[float, float] = (0.05, 4.5)  # foot sliding friction
+    restitution: tuple[float, float] = (0.0, 0.4)  # foot contact restitution
+
+
+@dataclass
+class ObsScales:
+    dof_pos: float = 1.0
+    dof_vel: float = 0.05
+    lin_vel: float = 2.0
+    ang_vel: float = 0.25
+
+
+@dataclass
+class EnvConfig:
+    num_envs: int = 1024
+    seed: int = 0
+    episode_length_s: float = 20.0
+    decimation: int = 4  # physics substeps per policy step: 0.005 s x 4 = 50 Hz
+    nthread: int = 0  # MuJoCo threads; 0: one per core
+    sim: ContactOptions = field(default_factory=ContactOptions)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    commands: CommandConfig = field(default_factory=CommandConfig)
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    obs_scales: ObsScales = field(default_factory=ObsScales)
+
+    @property
+    def dt(self) -> float:
+        """Policy period [s]."""
+        return self.sim.timestep * self.decimation
+
+    def validate(self) -> None:
+        """Raise ValueError with one line for an inconsistent config."""
+        if self.num_envs < 1:
+            raise ValueError(f"env.num_envs must be >= 1, got {self.num_envs}")
+        if self.decimation < 1:
+            raise ValueError(f"env.decimation must be >= 1, got {self.decimation}")
+        if self.robot.actuator not in ("net", "pd", "plant"):
+            raise ValueError(f"robot.actuator must be net, pd or plant, got {self.robot.actuator!r}")
+        if self.commands.mode not in ("ranges", "protocol"):
+            raise ValueError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
+        if self.sim.cone not in ("pyramidal", "elliptic"):
+            raise ValueError(f"sim.cone must be pyramidal or elliptic, got {self.sim.cone!r}")
+        for name in ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution"):
+            lo, hi = getattr(self.randomization, name)
+            if lo > hi:
+                raise ValueError(f"randomization.{name} range ({lo}, {hi}) has low > high")
+        if not (0.0 <= self.randomization.restitution[0] and self.randomization.restitution[1] < 1.0):
+            raise ValueError("randomization.restitution must lie in [0, 1)")
+        self.terrain.validate()

@@ -1,0 +1,297 @@
+"""The batched GO2 environment: every env a row of one ``mujoco.batch.Batch``; rsl-rl's VecEnv.
+
+One policy step (50 Hz) = ``decimation`` physics substeps (200 Hz). Each substep the actuator model
+(net, PD or the reference plant) turns e = q_des - q + motor offset and dq into torques for all envs at
+once; torques are scaled by motor strength and clipped to the motor limits. After the substeps:
+non-finite states are found and reset (counted in extras), rewards and terminations are computed,
+finished envs are reset (each alone: others are untouched), observations are built.
+
+State lives in numpy (views of the Batch's rows); only observations, rewards and dones become torch.
+Contact and foot sensors are MuJoCo's derived fields, which lag the state by one substep (5 ms).
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import torch
+
+from trainers.actuator.net import ActuatorNetRuntime, load_net
+from trainers.actuator.pd import PDActuator
+from trainers.actuator.plant import ReferencePlant
+from trainers.env import observations as obs_layout
+from trainers.env.commands import CommandGenerator
+from trainers.env.config import EnvConfig
+from trainers.env.randomization import DomainRandomizer
+from trainers.env.rewards import StepState, compute_terms, resolve_weights
+from trainers.env.scene import compile_scene
+from trainers.env.terrain import Terrain, TerrainCurriculum
+from trainers.names import NAN_RESETS, REWARD_TERMS, TERMINATIONS_PREFIX, TERRAIN_LEVEL, EPISODE_LENGTH, episode_sum_key
+from trainers.robot import constants as C
+from trainers.rsl_adapter import TensorDict, VecEnv
+
+GRAVITY = 9.81
+
+
+def _as_index(idx: np.ndarray):
+    """A slice when the addresses are contiguous (faster views), else the index array."""
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
+def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+    """(N, 4) wxyz unit quaternions -> (N, 3, 3) rotation matrices (body -> world)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)
+
+
+def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
+    """The actuator model named by ``cfg.robot.actuator``."""
+    kind = cfg.robot.actuator
+    if kind == "net":
+        return ActuatorNetRuntime(num_envs, load_net(cfg.robot.actuator_net).net)
+    if kind == "pd":
+        return PDActuator(cfg.robot.kp, cfg.robot.kd)
+    vmax = np.array([C.VELOCITY_LIMIT[n] for n in C.JOINT_NAMES])
+    return ReferencePlant(num_envs, torque_limit, vmax, seed=cfg.seed)
+
+
+class GO2Env(VecEnv):
+    """rsl-rl VecEnv over ``cfg.num_envs`` GO2 simulations. Observation groups: policy, privileged, critic."""
+
+    def __init__(self, cfg: EnvConfig, device: str = "cpu"):
+        cfg.validate()
+        self.cfg, self.device = cfg, device
+        self.num_envs, self.num_actions = cfg.num_envs, 12
+        self.dt = cfg.dt
+        self.max_episode_length = int(round(cfg.episode_length_s / self.dt))
+        self.rng = np.random.default_rng(cfg.seed)
+        self.terrain = Terrain.generate(cfg.terrain)
+        self.scene = compile_scene(cfg.robot.xml, cfg.sim, self.terrain)
+        self.model, idx = self.scene.model, self.scene.index
+        self.index = idx
+        self.nthread = cfg.nthread or os.cpu_count() or 1
+        self.batch = mujoco.batch.Batch(self.model, nsim=self.num_envs, nthread=self.nthread)
+        self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self.ctrl, self.sensordata = self.batch.bind("ctrl"), self.batch.bind("sensordata")
+        self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
+        self.actuator = make_actuator(cfg, self.num_envs, idx.torque_limit)
+        self.randomizer = DomainRandomizer(cfg.randomization, self.batch, idx, self.num_envs, self.rng)
+        self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng)
+        self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng)
+        self.weights = resolve_weights(cfg.rewards.weights)
+        self._w_dt = np.array([self.weights[t] * self.dt for t in REWARD_TERMS])
+        lo, hi = idx.joint_range[:, 0], idx.joint_range[:, 1]
+        mid, half = (lo + hi) / 2, (hi - lo) / 2 * cfg.rewards.soft_dof_pos_limit
+        self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
+        g = cfg.terrain.foot_height_grid
+        self._grid = np.array([(dx, dy) for dx in g for dy in g])  # (9, 2)
+        n = self.num_envs
+        self.default_q = self.scene.default_q
+        self.actions = np.zeros((n, 12))
+        self.actions_prev = np.zeros((n, 12))
+        self.q_des = np.tile(self.default_q, (n, 1))
+        self.q_des_prev = self.q_des.copy()
+        self.q_des_prev2 = self.q_des.copy()
+        self.dq_prev = np.zeros((n, 12))
+        self.tau = np.zeros((n, 12))  # mean applied torque of the last policy step
+        self.episode_sums = np.zeros((n, len(REWARD_TERMS)))
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
+        self._ep_len = np.zeros(n, dtype=np.int64)
+        self.spawn_xy = np.zeros((n, 2))
+        self.commanded_distance = np.zeros(n)
+        self.nan_reset_total = 0
+        self.last_terms: dict[str, np.ndarray] = {}
+        self.extras: dict = {"log": {}}
+        self._reset_envs(np.arange(n))
+        self._obs = self._compute_observations()
+
+    # ----------------------------------------------------------------------------------------- reset
+    def _reset_envs(self, ids: np.ndarray) -> None:
+        """Reset envs ``ids`` to a standing start with new randomization and commands."""
+        if len(ids) == 0:
+            return
+        self.randomizer.draw(ids)
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        k = len(ids)
+        origin = self.curriculum.origins(ids)
+        xy = origin[:, :2] + (self.rng.uniform(-1.0, 1.0, (k, 2)) if self.curriculum.enabled else 0.0)
+        yaw = self.rng.uniform(-np.pi, np.pi, k)
+        qpos = np.tile(self.model.qpos0, (k, 1))
+        qpos[:, :2] = xy
+        ground = self.terrain.height_at(xy) if self.curriculum.enabled else np.zeros(k)
+        qpos[:, 2] = np.maximum(ground, origin[:, 2]) + self.scene.stand_height + 0.02
+        qpos[:, 3], qpos[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+        q0 = self.default_q + self.rng.uniform(-0.1, 0.1, (k, 12))
+        qpos[:, self.index.joint_qpos] = q0
+        self.qpos[ids] = qpos
+        self.qvel[ids] = 0.0
+        self.batch.forward(ids)
+        self.actuator.reset(ids, self.default_q - q0 + self.randomizer.motor_offset[ids], np.zeros((k, 12)))
+        self.actions[ids] = 0.0
+        self.actions_prev[ids] = 0.0
+        self.q_des[ids] = self.default_q
+        self.q_des_prev[ids] = self.default_q
+        self.q_des_prev2[ids] = self.default_q
+        self.dq_prev[ids] = 0.0
+        self.tau[ids] = 0.0
+        self.episode_sums[ids] = 0.0
+        self._ep_len[ids] = 0
+        self.spawn_xy[ids] = xy
+        self.commanded_distance[ids] = 0.0
+        self.commands.reset(ids)
+
+    def reset(self) -> tuple[TensorDict, dict]:
+        """Reset every env."""
+        self._reset_envs(np.arange(self.num_envs))
+        self._obs = self._compute_observations()
+        return self._obs, {}
+
+    def reset_ids(self, ids) -> None:
+        """Reset only envs ``ids`` (others are untouched)."""
+        self._reset_envs(np.asarray(ids, dtype=np.int64))
+        self._obs = self._compute_observations()
+
+    # ------------------------------------------------------------------------------------------ step
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -self.cfg.robot.clip_actions,
+                    self.cfg.robot.clip_actions)
+        self.actions_prev[:] = self.actions
+        self.actions[:] = a
+        self.q_des_prev2[:] = self.q_des_prev
+        self.q_des_prev[:] = self.q_des
+        self.q_des[:] = self.default_q + self.cfg.robot.action_scale * a
+        self.dq_prev[:] = self.qvel[:, self._jd]
+        target = self.q_des + self.randomizer.motor_offset
+        strength, limit = self.randomizer.motor_strength, self.index.torque_limit
+        tau_sum = np.zeros((self.num_envs, 12))
+        for _ in range(self.cfg.decimation):
+            q, dq = self.qpos[:, self._jq], self.qvel[:, self._jd]
+            tau = np.clip(strength * self.actuator.torque(target - q, dq), -limit, limit)
+            self.ctrl[:] = tau
+            tau_sum += tau
+            self.batch.step()
+        self.tau[:] = tau_sum / self.cfg.decimation
+        return self._post_physics()
+
+    def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        n, idx, sd = self.num_envs, self.index, self.sensordata
+        finite = np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1) & np.isfinite(sd).all(1)
+        bad = ~finite
+        if bad.any():  # a physics blow-up: park the state so no NaN reaches the batch's numbers
+            b = np.where(bad)[0]
+            self.qpos[b] = self.model.qpos0
+            self.qvel[b] = 0.0
+            self.batch.forward(b)
+        self._ep_len += 1
+        self.commanded_distance += np.linalg.norm(self.commands.commands[:, :2], axis=1) * self.dt
+        self.commands.step()
+        kin = self._kinematics()
+        state = StepState(
+            lin_vel_b=kin["lin_vel_b"], ang_vel_b=kin["ang_vel_b"], projected_gravity=kin["g"],
+            base_height=kin["base_height"], commands=self.commands.commands, q=kin["q"], dq=kin["dq"],
+            dq_prev=self.dq_prev, tau=self.tau, actions=self.actions, actions_prev=self.actions_prev,
+            q_des=self.q_des, q_des_prev=self.q_des_prev, q_des_prev2=self.q_des_prev2,
+            foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
+            collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
+            soft_q_upper=self.soft_q_upper, dt=self.dt)
+        rc = self.cfg.rewards
+        terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
+                              rc.contact_force_threshold)
+        term_matrix = np.stack([terms[t] for t in REWARD_TERMS], 1)  # (N, 16)
+        term_matrix[bad] = 0.0
+        weighted = term_matrix * self._w_dt  # r_i * w_i * dt
+        self.episode_sums += weighted
+        reward = weighted.sum(1)
+        if rc.clip_total_at_zero:
+            reward = np.clip(reward, 0.0, None)
+        self.last_terms = terms
+        contact = (np.linalg.norm(sd[:, idx.base_contact], axis=1) > rc.contact_force_threshold) | \
+                  (np.linalg.norm(sd[:, idx.thigh_contact], axis=2) > rc.contact_force_threshold).any(1)
+        flipped = kin["g"][:, 2] > 0.0
+        time_out = self._ep_len >= self.max_episode_length
+        terminated = (contact | flipped | bad) & ~time_out
+        done = terminated | time_out | bad
+        log = {NAN_RESETS: float(bad.sum())}
+        self.nan_reset_total += int(bad.sum())
+        done_ids = np.where(done)[0]
+        if len(done_ids):
+            for j, term in enumerate(REWARD_TERMS):
+                log[episode_sum_key(term)] = torch.from_numpy(self.episode_sums[done_ids, j].copy())
+            log[EPISODE_LENGTH] = torch.from_numpy(self._ep_len[done_ids] * self.dt)
+            for reason, mask in (("time_out", time_out), ("contact", contact & ~time_out & ~bad),
+                                 ("flipped", flipped & ~contact & ~time_out & ~bad), ("nan", bad)):
+                log[TERMINATIONS_PREFIX + reason] = float(mask[done_ids].mean())
+            walked = np.linalg.norm(self.qpos[done_ids, :2] - self.spawn_xy[done_ids], axis=1)
+            self.curriculum.update(done_ids, walked, self.commanded_distance[done_ids])
+            self._reset_envs(done_ids)
+            fresh = self._kinematics(done_ids)
+            for key, value in fresh.items():
+                kin[key][done_ids] = value
+        log[TERRAIN_LEVEL] = float(self.curriculum.level.mean())
+        self.episode_length_buf = torch.from_numpy(self._ep_len.copy())
+        self._obs = self._compute_observations(kin)
+        self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
+        return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done),
+                self.extras)
+
+    # ---------------------------------------------------------------------------------- observations
+    def _kinematics(self, rows=slice(None)) -> dict[str, np.ndarray]:
+        """Base, joint and foot quantities of envs ``rows`` (all by default), from state and sensors."""
+        idx, sd, qpos, qvel = self.index, self.sensordata[rows], self.qpos[rows], self.qvel[rows]
+        R = quat_to_rotmat(qpos[:, 3:7])
+        lin_vel_b = (R * qvel[:, None, 0:3].transpose(0, 2, 1)).sum(1)  # R^T v_world
+        g = -R[:, 2, :]  # R^T (0, 0, -1)
+        foot_pos = sd[:, idx.foot_pos]  # (N, 4, 3)
+        foot_ground = self.terrain.height_at(foot_pos[..., :2])  # (N, 4)
+        foot_contact_data = sd[:, idx.foot_contact]  # (N, 4, 4): found, force xyz
+        return {
+            "lin_vel_b": lin_vel_b, "ang_vel_b": qvel[:, 3:6].copy(), "g": g,
+            "base_height": qpos[:, 2] - foot_ground.mean(1),
+            "q": qpos[:, self._jq].copy(), "dq": qvel[:, self._jd].copy(),
+            "foot_pos": foot_pos, "foot_vel": sd[:, idx.foot_vel], "foot_ground": foot_ground,
+            "foot_contact": foot_contact_data[..., 0] > 0,
+            "foot_force": -foot_contact_data[..., 1:4],  # ground reaction on the foot, world frame
+            "collision_force": np.linalg.norm(sd[:, idx.collision_contact], axis=2),
+        }
+
+    def _compute_observations(self, kin: dict[str, np.ndarray] | None = None) -> TensorDict:
+        kin = self._kinematics() if kin is None else kin
+        s, nz, n = self.cfg.obs_scales, self.cfg.noise, self.num_envs
+        cmd = self.commands.commands
+        clean = np.concatenate([
+            (kin["q"] - self.default_q) * s.dof_pos, kin["dq"] * s.dof_vel, kin["g"], self.actions,
+            cmd[:, :2] * s.lin_vel, cmd[:, 2:3] * s.ang_vel], axis=1)
+        noisy = clean.copy()
+        if nz.enabled:
+            noisy[:, 0:12] += self.rng.uniform(-nz.dof_pos, nz.dof_pos, (n, 12)) * s.dof_pos
+            noisy[:, 12:24] += self.rng.uniform(-nz.dof_vel, nz.dof_vel, (n, 12)) * s.dof_vel
+            noisy[:, 24:27] += self.rng.uniform(-nz.gravity, nz.gravity, (n, 3))
+        mg = self.index.mass * GRAVITY
+        foot_xy = kin["foot_pos"][:, :, None, :2] + self._grid[None, None]  # (N, 4, 9, 2)
+        heights = np.clip(kin["foot_pos"][:, :, None, 2] - self.terrain.height_at(foot_xy), -1.0, 1.0)
+        r = self.randomizer
+        privileged = np.concatenate([
+            kin["lin_vel_b"] * s.lin_vel, kin["ang_vel_b"] * s.ang_vel, r.com_displacement,
+            kin["foot_contact"].astype(float), kin["foot_force"].reshape(n, 12) / mg,
+            np.linalg.norm(kin["foot_force"], axis=2) / mg, r.friction[:, None], r.restitution[:, None],
+            heights.reshape(n, 36), r.motor_strength], axis=1)
+        f32 = lambda x: torch.from_numpy(x.astype(np.float32))  # noqa: E731
+        return TensorDict({"policy": f32(noisy), "privileged": f32(privileged),
+                           "critic": f32(np.concatenate([clean, privileged], 1))}, batch_size=[n])
+
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    @property
+    def num_obs(self) -> dict[str, int]:
+        return {"policy": obs_layout.NUM_POLICY_OBS, "privileged": obs_layout.NUM_PRIVILEGED_OBS,
+                "critic": obs_layout.NUM_CRITIC_OBS}

@@ -1,0 +1,189 @@
+"""The 16 reward terms of the paper's reward table, as plain functions of the batched step state.
+
+Each term returns shape (num_envs,). The total reward is  r = sum_i w_i * dt * r_i  with the paper's
+weights w_i (``PAPER_WEIGHTS``, one table) and dt the policy period (0.02 s). The dynamics reward
+(``trainers.names.DYNAMICS_TERM``) is added by the algorithm, which owns the ID head's prediction.
+
+Torque tau is the torque applied over the policy step: the mean of the actuator's output over the
+``decimation`` substeps (the same tau_a the ID head learns to predict).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from trainers.names import REWARD_TERMS
+
+# w_i from the paper's table "Active Reward Function Components" (each is multiplied by dt).
+PAPER_WEIGHTS: dict[str, float] = {
+    "tracking_lin_vel": 1.0,
+    "tracking_ang_vel": 0.5,
+    "orientation": -5.0,
+    "lin_vel_z": -0.02,
+    "ang_vel_xy": -0.001,
+    "base_height": -30.0,
+    "collision": -5.0,
+    "feet_slip": -0.04,
+    "torques": -1e-4,
+    "dof_pos_limits": -10.0,
+    "dof_vel": -1e-4,
+    "dof_acc": -2.5e-7,
+    "power": -2e-5,
+    "action_rate": -0.01,
+    "smoothness_1": -0.1,
+    "smoothness_2": -0.1,
+}
+assert tuple(PAPER_WEIGHTS) == REWARD_TERMS
+
+
+@dataclass
+class StepState:
+    """Everything the reward terms read, for one policy step. Shapes: N envs, 12 joints, 4 feet."""
+
+    lin_vel_b: np.ndarray  # (N, 3) base linear velocity, base frame [m/s]
+    ang_vel_b: np.ndarray  # (N, 3) base angular velocity, base frame [rad/s]
+    projected_gravity: np.ndarray  # (N, 3) unit gravity in the base frame
+    base_height: np.ndarray  # (N,) base z above the mean terrain height under the feet [m]
+    commands: np.ndarray  # (N, 3) vx, vy [m/s], wz [rad/s]
+    q: np.ndarray  # (N, 12) rad
+    dq: np.ndarray  # (N, 12) rad/s
+    dq_prev: np.ndarray  # (N, 12) rad/s, one policy step earlier
+    tau: np.ndarray  # (N, 12) N m, mean applied torque over the policy step
+    actions: np.ndarray  # (N, 12) a_t
+    actions_prev: np.ndarray  # (N, 12) a_{t-1}
+    q_des: np.ndarray  # (N, 12) position targets q^d_t
+    q_des_prev: np.ndarray  # (N, 12) q^d_{t-1}
+    q_des_prev2: np.ndarray  # (N, 12) q^d_{t-2}
+    foot_contact: np.ndarray  # (N, 4) bool
+    foot_vel: np.ndarray  # (N, 4, 3) world frame [m/s]
+    collision_contacts: np.ndarray  # (N, B) contact force magnitude on penalized bodies [N]
+    soft_q_lower: np.ndarray  # (12,) rad
+    soft_q_upper: np.ndarray  # (12,) rad
+    dt: float  # policy period [s]
+
+
+def tracking_lin_vel(s: StepState, sigma: float) -> np.ndarray:
+    """Projected forward speed: 1 at or above the commanded speed, exp(-(v_pr - |v_cmd|)^2 / sigma) below.
+
+    v_pr = v_xy . v_cmd / |v_cmd|. For a zero command (|v_cmd| < 1e-3) the target is standing still:
+    exp(-|v_xy|^2 / sigma).
+    """
+    cmd = s.commands[:, :2]
+    speed = np.linalg.norm(cmd, axis=1)
+    v_xy = s.lin_vel_b[:, :2]
+    moving = speed > 1e-3
+    direction = cmd / np.where(moving, speed, 1.0)[:, None]
+    v_pr = (v_xy * direction).sum(1)
+    r_moving = np.where(v_pr >= speed, 1.0, np.exp(-((v_pr - speed) ** 2) / sigma))
+    r_still = np.exp(-(v_xy ** 2).sum(1) / sigma)
+    return np.where(moving, r_moving, r_still)
+
+
+def tracking_ang_vel(s: StepState, sigma: float) -> np.ndarray:
+    """exp(-(w_cmd - w_z)^2 / sigma)."""
+    return np.exp(-((s.commands[:, 2] - s.ang_vel_b[:, 2]) ** 2) / sigma)
+
+
+def orientation_l2(s: StepState) -> np.ndarray:
+    """||g_xy||^2 of the projected gravity."""
+    return (s.projected_gravity[:, :2] ** 2).sum(1)
+
+
+def lin_vel_z_l2(s: StepState) -> np.ndarray:
+    """v_z^2."""
+    return s.lin_vel_b[:, 2] ** 2
+
+
+def ang_vel_xy_l2(s: StepState) -> np.ndarray:
+    """||w_xy||^2."""
+    return (s.ang_vel_b[:, :2] ** 2).sum(1)
+
+
+def base_height_l2(s: StepState, target: float) -> np.ndarray:
+    """(h - h_target)^2."""
+    return (s.base_height - target) ** 2
+
+
+def collision_count(s: StepState, threshold: float) -> np.ndarray:
+    """Number of penalized bodies (thighs, calves without feet) with contact force > threshold."""
+    return (s.collision_contacts > threshold).sum(1).astype(float)
+
+
+def feet_slip_l2(s: StepState) -> np.ndarray:
+    """sum over feet of c_i ||v_f,i||^2 (c_i: foot i in contact)."""
+    return (s.foot_contact * (s.foot_vel ** 2).sum(2)).sum(1)
+
+
+def torques_l2(s: StepState) -> np.ndarray:
+    """||tau||^2."""
+    return (s.tau ** 2).sum(1)
+
+
+def dof_pos_limits_l1(s: StepState) -> np.ndarray:
+    """sum over joints of the distance outside the soft joint range [rad]."""
+    below = np.clip(s.soft_q_lower - s.q, 0.0, None)
+    above = np.clip(s.q - s.soft_q_upper, 0.0, None)
+    return (below + above).sum(1)
+
+
+def dof_vel_l2(s: StepState) -> np.ndarray:
+    """||dq||^2."""
+    return (s.dq ** 2).sum(1)
+
+
+def dof_acc_l2(s: StepState) -> np.ndarray:
+    """||(dq_{t-1} - dq_t) / dt||^2."""
+    return (((s.dq_prev - s.dq) / s.dt) ** 2).sum(1)
+
+
+def power_l1(s: StepState) -> np.ndarray:
+    """sum over joints of |tau_i dq_i| [W]."""
+    return np.abs(s.tau * s.dq).sum(1)
+
+
+def action_rate_l2(s: StepState) -> np.ndarray:
+    """||a_{t-1} - a_t||^2."""
+    return ((s.actions_prev - s.actions) ** 2).sum(1)
+
+
+def smoothness_1_l2(s: StepState) -> np.ndarray:
+    """||q^d_t - q^d_{t-1}||^2."""
+    return ((s.q_des - s.q_des_prev) ** 2).sum(1)
+
+
+def smoothness_2_l2(s: StepState) -> np.ndarray:
+    """||q^d_t - 2 q^d_{t-1} + q^d_{t-2}||^2."""
+    return ((s.q_des - 2 * s.q_des_prev + s.q_des_prev2) ** 2).sum(1)
+
+
+def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
+                  force_threshold: float) -> dict[str, np.ndarray]:
+    """Every term's raw value r_i (N,), keyed by ``trainers.names.REWARD_TERMS``."""
+    return {
+        "tracking_lin_vel": tracking_lin_vel(s, sigma_v),
+        "tracking_ang_vel": tracking_ang_vel(s, sigma_w),
+        "orientation": orientation_l2(s),
+        "lin_vel_z": lin_vel_z_l2(s),
+        "ang_vel_xy": ang_vel_xy_l2(s),
+        "base_height": base_height_l2(s, height_target),
+        "collision": collision_count(s, force_threshold),
+        "feet_slip": feet_slip_l2(s),
+        "torques": torques_l2(s),
+        "dof_pos_limits": dof_pos_limits_l1(s),
+        "dof_vel": dof_vel_l2(s),
+        "dof_acc": dof_acc_l2(s),
+        "power": power_l1(s),
+        "action_rate": action_rate_l2(s),
+        "smoothness_1": smoothness_1_l2(s),
+        "smoothness_2": smoothness_2_l2(s),
+    }
+
+
+def resolve_weights(overrides: dict[str, float]) -> dict[str, float]:
+    """The paper's weights with ``overrides`` applied; unknown names raise ValueError."""
+    unknown = sorted(set(overrides) - set(PAPER_WEIGHTS))
+    if unknown:
+        raise ValueError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(REWARD_TERMS)}")
+    return {**PAPER_WEIGHTS, **overrides}
