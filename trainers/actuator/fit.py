@@ -17,6 +17,7 @@ import torch
 
 from trainers.actuator.logs import column
 from trainers.actuator.net import HISTORY, JOINT_TYPE, N_TYPES, ActuatorNet
+from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
 PHYSICS_RATE = 200.0  # Hz; the net runs once per 5 ms substep
@@ -53,7 +54,7 @@ def build_samples(df: pd.DataFrame, holdout: float) -> tuple[np.ndarray, np.ndar
         targets.append(tau[rows])
         test.append(rows >= int(n * (1 - holdout)))
     if not feats:
-        raise ValueError("actuator log has no segment with more than 3 rows")
+        raise UserInputError("actuator log has no segment with more than 3 rows")
     return np.concatenate(feats), np.concatenate(targets), np.concatenate(test)
 
 
@@ -66,7 +67,7 @@ def fit_actuator_net(df: pd.DataFrame, rate: float, epochs: int = 6, batch: int 
                      holdout: float = 0.2, seed: int = 0, progress: bool = True) -> tuple[ActuatorNet, FitReport]:
     """Train an ActuatorNet on a validated log (see ``logs.read_log``)."""
     if abs(rate - PHYSICS_RATE) > 0.01 * PHYSICS_RATE:
-        raise ValueError(f"actuator log is at {rate:.1f} Hz; the net runs at the {PHYSICS_RATE:.0f} Hz physics rate, "
+        raise UserInputError(f"actuator log is at {rate:.1f} Hz; the net runs at the {PHYSICS_RATE:.0f} Hz physics rate, "
                          "so record or resample the log at 200 Hz")
     torch.manual_seed(seed)
     x, y, test = build_samples(df, holdout)

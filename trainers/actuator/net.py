@@ -16,6 +16,7 @@ from importlib import resources
 import numpy as np
 import torch
 
+from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
 HIDDEN = (32, 32, 32)
@@ -81,17 +82,17 @@ def save_net(net: ActuatorNet, meta: dict, path: str) -> None:
 
 
 def load_net(path: str | None = None) -> ActuatorNetFile:
-    """Load a net saved by ``save_net``; raise ValueError with one line if the file is not one."""
+    """Load a net saved by ``save_net``; raise UserInputError with one line if the file is not one."""
     path = path or default_net_path()
     if not os.path.isfile(path):
-        raise ValueError(f"actuator net {path!r} does not exist; fit one with `lab actuator fit --log LOG --out {path}`")
+        raise UserInputError(f"actuator net {path!r} does not exist; fit one with `lab actuator fit --log LOG --out {path}`")
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:
-        raise ValueError(f"actuator net {path!r} could not be read ({type(exc).__name__}); "
+        raise UserInputError(f"actuator net {path!r} could not be read ({type(exc).__name__}); "
                          "it must be written by `lab actuator fit`") from None
     if not isinstance(blob, dict) or blob.get("format") != "idh-actuator-net/1":
-        raise ValueError(f"actuator net {path!r} is not an actuator net file written by `lab actuator fit`")
+        raise UserInputError(f"actuator net {path!r} is not an actuator net file written by `lab actuator fit`")
     net = ActuatorNet()
     net.load_state_dict(blob["state_dict"])
     net.eval()

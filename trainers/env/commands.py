@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from trainers.env.config import CommandConfig
+from trainers.errors import UserInputError
 
 
 class CommandGenerator:
@@ -17,7 +18,7 @@ class CommandGenerator:
         if cfg.mode == "protocol":
             durations = np.array([seg[0] for seg in cfg.protocol])
             if (durations <= 0).any():
-                raise ValueError("commands.protocol durations must be > 0")
+                raise UserInputError("commands.protocol durations must be > 0")
             self._ends = np.cumsum(durations)
             self._values = np.array([seg[1:] for seg in cfg.protocol], dtype=float)
 

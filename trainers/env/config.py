@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from trainers.env.terrain import TerrainConfig
+from trainers.errors import UserInputError
 from trainers.robot import constants as C
 from trainers.robot.model import ContactOptions
 
@@ -76,6 +77,7 @@ class EnvConfig:
     episode_length_s: float = 20.0
     decimation: int = 4  # physics substeps per policy step: 0.005 s x 4 = 50 Hz
     nthread: int = 0  # MuJoCo threads; 0: one per core
+    shards: int = 1  # Batch shards, each stepped by its own thread (see sharded_batch.py)
     sim: ContactOptions = field(default_factory=ContactOptions)
     robot: RobotConfig = field(default_factory=RobotConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
@@ -91,21 +93,21 @@ class EnvConfig:
         return self.sim.timestep * self.decimation
 
     def validate(self) -> None:
-        """Raise ValueError with one line for an inconsistent config."""
+        """Raise UserInputError with one line for an inconsistent config."""
         if self.num_envs < 1:
-            raise ValueError(f"env.num_envs must be >= 1, got {self.num_envs}")
+            raise UserInputError(f"env.num_envs must be >= 1, got {self.num_envs}")
         if self.decimation < 1:
-            raise ValueError(f"env.decimation must be >= 1, got {self.decimation}")
+            raise UserInputError(f"env.decimation must be >= 1, got {self.decimation}")
         if self.robot.actuator not in ("net", "pd", "plant"):
-            raise ValueError(f"robot.actuator must be net, pd or plant, got {self.robot.actuator!r}")
+            raise UserInputError(f"robot.actuator must be net, pd or plant, got {self.robot.actuator!r}")
         if self.commands.mode not in ("ranges", "protocol"):
-            raise ValueError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
+            raise UserInputError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
         if self.sim.cone not in ("pyramidal", "elliptic"):
-            raise ValueError(f"sim.cone must be pyramidal or elliptic, got {self.sim.cone!r}")
+            raise UserInputError(f"sim.cone must be pyramidal or elliptic, got {self.sim.cone!r}")
         for name in ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution"):
             lo, hi = getattr(self.randomization, name)
             if lo > hi:
-                raise ValueError(f"randomization.{name} range ({lo}, {hi}) has low > high")
+                raise UserInputError(f"randomization.{name} range ({lo}, {hi}) has low > high")
         if not (0.0 <= self.randomization.restitution[0] and self.randomization.restitution[1] < 1.0):
-            raise ValueError("randomization.restitution must lie in [0, 1)")
+            raise UserInputError("randomization.restitution must lie in [0, 1)")
         self.terrain.validate()

@@ -1,8 +1,9 @@
-"""The batched GO2 environment: every env a row of one ``mujoco.batch.Batch``; rsl-rl's VecEnv.
+"""The batched GO2 environment: every env a row of a ``mujoco.batch.Batch`` shard; rsl-rl's VecEnv.
 
 One policy step (50 Hz) = ``decimation`` physics substeps (200 Hz). Each substep the actuator model
-(net, PD or the reference plant) turns e = q_des - q + motor offset and dq into torques for all envs at
-once; torques are scaled by motor strength and clipped to the motor limits. After the substeps:
+(net, PD or the reference plant) turns e = q_des - q + motor offset and dq into torques for all envs of
+a shard at once (one shard per thread, see sharded_batch.py); torques are scaled by motor strength and
+clipped to the motor limits. After the substeps:
 non-finite states are found and reset (counted in extras), rewards and terminations are computed,
 finished envs are reset (each alone: others are untouched), observations are built.
 
@@ -15,7 +16,6 @@ from __future__ import annotations
 import os
 
 import mujoco
-import mujoco.batch
 import numpy as np
 import torch
 
@@ -28,8 +28,9 @@ from trainers.env.config import EnvConfig
 from trainers.env.randomization import DomainRandomizer
 from trainers.env.rewards import StepState, compute_terms, resolve_weights
 from trainers.env.scene import compile_scene
+from trainers.env.sharded_batch import ShardedBatch
 from trainers.env.terrain import Terrain, TerrainCurriculum
-from trainers.names import NAN_RESETS, REWARD_TERMS, TERMINATIONS_PREFIX, TERRAIN_LEVEL, EPISODE_LENGTH, episode_sum_key
+from trainers.names import EPISODE_LENGTH, NAN_RESETS, REWARD_TERMS, TERMINATIONS_PREFIX, TERRAIN_LEVEL, episode_sum_key
 from trainers.robot import constants as C
 from trainers.rsl_adapter import TensorDict, VecEnv
 
@@ -78,13 +79,15 @@ class GO2Env(VecEnv):
         self.scene = compile_scene(cfg.robot.xml, cfg.sim, self.terrain)
         self.model, idx = self.scene.model, self.scene.index
         self.index = idx
-        self.nthread = cfg.nthread or os.cpu_count() or 1
-        self.batch = mujoco.batch.Batch(self.model, nsim=self.num_envs, nthread=self.nthread)
-        self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
-        self.ctrl, self.sensordata = self.batch.bind("ctrl"), self.batch.bind("sensordata")
+        self.sim = ShardedBatch(self.model, self.num_envs, cfg.nthread or os.cpu_count() or 1, cfg.shards)
+        self.nthread = self.sim.nthread
+        n = self.num_envs
+        # full (N, ...) copies of the state the env reads, refreshed from the shards after physics
+        self.qpos, self.qvel = np.zeros((n, self.model.nq)), np.zeros((n, self.model.nv))
+        self.sensordata = np.zeros((n, self.model.nsensordata))
         self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
-        self.actuator = make_actuator(cfg, self.num_envs, idx.torque_limit)
-        self.randomizer = DomainRandomizer(cfg.randomization, self.batch, idx, self.num_envs, self.rng)
+        self.actuators = [make_actuator(cfg, s.stop - s.start, idx.torque_limit) for s in self.sim.slices]
+        self.randomizer = DomainRandomizer(cfg.randomization, self.sim, idx, self.num_envs, self.rng)
         self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng)
         self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng)
         self.weights = resolve_weights(cfg.rewards.weights)
@@ -94,7 +97,6 @@ class GO2Env(VecEnv):
         self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
         g = cfg.terrain.foot_height_grid
         self._grid = np.array([(dx, dy) for dx in g for dy in g])  # (9, 2)
-        n = self.num_envs
         self.default_q = self.scene.default_q
         self.actions = np.zeros((n, 12))
         self.actions_prev = np.zeros((n, 12))
@@ -120,7 +122,7 @@ class GO2Env(VecEnv):
         if len(ids) == 0:
             return
         self.randomizer.draw(ids)
-        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.sim.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         k = len(ids)
         origin = self.curriculum.origins(ids)
         xy = origin[:, :2] + (self.rng.uniform(-1.0, 1.0, (k, 2)) if self.curriculum.enabled else 0.0)
@@ -134,8 +136,13 @@ class GO2Env(VecEnv):
         qpos[:, self.index.joint_qpos] = q0
         self.qpos[ids] = qpos
         self.qvel[ids] = 0.0
-        self.batch.forward(ids)
-        self.actuator.reset(ids, self.default_q - q0 + self.randomizer.motor_offset[ids], np.zeros((k, 12)))
+        self.sim.push("qpos", ids, qpos)
+        self.sim.push("qvel", ids, np.zeros((k, self.model.nv)))
+        self.sim.forward(ids)
+        self.sim.pull("sensordata", self.sensordata)
+        e0 = self.default_q - q0 + self.randomizer.motor_offset[ids]
+        for s, local, sel in self.sim.split(ids):
+            self.actuators[s].reset(local, e0[sel], np.zeros((len(sel), 12)))
         self.actions[ids] = 0.0
         self.actions_prev[ids] = 0.0
         self.q_des[ids] = self.default_q
@@ -170,17 +177,26 @@ class GO2Env(VecEnv):
         self.q_des_prev[:] = self.q_des
         self.q_des[:] = self.default_q + self.cfg.robot.action_scale * a
         self.dq_prev[:] = self.qvel[:, self._jd]
-        target = self.q_des + self.randomizer.motor_offset
-        strength, limit = self.randomizer.motor_strength, self.index.torque_limit
-        tau_sum = np.zeros((self.num_envs, 12))
-        for _ in range(self.cfg.decimation):
-            q, dq = self.qpos[:, self._jq], self.qvel[:, self._jd]
-            tau = np.clip(strength * self.actuator.torque(target - q, dq), -limit, limit)
-            self.ctrl[:] = tau
-            tau_sum += tau
-            self.batch.step()
-        self.tau[:] = tau_sum / self.cfg.decimation
+        self._target = self.q_des + self.randomizer.motor_offset
+        self.tau[:] = 0.0
+        self.sim.parallel(self._substeps)
+        self.tau /= self.cfg.decimation
+        self.sim.pull("qpos", self.qpos)
+        self.sim.pull("qvel", self.qvel)
+        self.sim.pull("sensordata", self.sensordata)
         return self._post_physics()
+
+    def _substeps(self, k: int) -> None:
+        """The decimation loop of shard k (runs on that shard's thread): actuator model + physics."""
+        rows, batch, actuator = self.sim.slices[k], self.sim.batches[k], self.actuators[k]
+        qpos, qvel, ctrl = self.sim.views("qpos")[k], self.sim.views("qvel")[k], self.sim.views("ctrl")[k]
+        target, strength = self._target[rows], self.randomizer.motor_strength[rows]
+        limit, tau_sum = self.index.torque_limit, self.tau[rows]
+        for _ in range(self.cfg.decimation):
+            tau = np.clip(strength * actuator.torque(target - qpos[:, self._jq], qvel[:, self._jd]), -limit, limit)
+            ctrl[:] = tau
+            tau_sum += tau
+            batch.step()
 
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         n, idx, sd = self.num_envs, self.index, self.sensordata
@@ -190,7 +206,7 @@ class GO2Env(VecEnv):
             b = np.where(bad)[0]
             self.qpos[b] = self.model.qpos0
             self.qvel[b] = 0.0
-            self.batch.forward(b)
+            sd[b] = 0.0
         self._ep_len += 1
         self.commanded_distance += np.linalg.norm(self.commands.commands[:, :2], axis=1) * self.dt
         self.commands.step()

@@ -11,10 +11,10 @@ Fields are written into the Batch's per-simulation model arrays; other envs are 
 
 from __future__ import annotations
 
-import mujoco.batch
 import numpy as np
 
 from trainers.env.config import RandomizationConfig
+from trainers.env.sharded_batch import ShardedBatch
 from trainers.robot.model import RobotIndex
 
 SOLREF_TIMECONST = 0.02  # s, MuJoCo's default contact time constant
@@ -30,7 +30,7 @@ def restitution_to_dampratio(e: np.ndarray) -> np.ndarray:
 class DomainRandomizer:
     """Per-env draws and their application to the batch."""
 
-    def __init__(self, cfg: RandomizationConfig, batch: mujoco.batch.Batch, index: RobotIndex,
+    def __init__(self, cfg: RandomizationConfig, sim: ShardedBatch, index: RobotIndex,
                  num_envs: int, rng: np.random.Generator):
         self.cfg, self.index, self.rng = cfg, index, rng
         self.com_displacement = np.zeros((num_envs, 3))
@@ -38,11 +38,12 @@ class DomainRandomizer:
         self.motor_offset = np.zeros((num_envs, 12))
         self.friction = np.zeros(num_envs)
         self.restitution = np.zeros(num_envs)
-        self._ipos = batch.expand("body_ipos")
-        self._friction = batch.expand("geom_friction")
-        self._solref = batch.expand("geom_solref")
-        self._ipos0 = self._ipos[0, index.base_body].copy()
-        self.friction[:] = self._friction[0, index.foot_geoms[0], 0]
+        self.sim = sim
+        self._ipos = sim.expand("body_ipos")  # per shard (n_k, nbody, 3)
+        self._friction = sim.expand("geom_friction")
+        self._solref = sim.expand("geom_solref")
+        self._ipos0 = self._ipos[0][0, index.base_body].copy()
+        self.friction[:] = self._friction[0][0, index.foot_geoms[0], 0]
         self.restitution[:] = 0.0
 
     def draw(self, ids: np.ndarray) -> None:
@@ -56,7 +57,9 @@ class DomainRandomizer:
         self.friction[ids] = rng.uniform(*c.friction, size=n)
         self.restitution[ids] = rng.uniform(*c.restitution, size=n)
         feet, base = self.index.foot_geoms, self.index.base_body
-        self._ipos[ids, base] = self._ipos0 + self.com_displacement[ids]
-        self._friction[np.ix_(ids, feet, [0])] = self.friction[ids, None, None]
-        self._solref[np.ix_(ids, feet, [0])] = SOLREF_TIMECONST
-        self._solref[np.ix_(ids, feet, [1])] = restitution_to_dampratio(self.restitution[ids])[:, None, None]
+        for k, local, sel in self.sim.split(ids):
+            g = ids[sel]
+            self._ipos[k][local, base] = self._ipos0 + self.com_displacement[g]
+            self._friction[k][np.ix_(local, feet, [0])] = self.friction[g, None, None]
+            self._solref[k][np.ix_(local, feet, [0])] = SOLREF_TIMECONST
+            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(self.restitution[g])[:, None, None]

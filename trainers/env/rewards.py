@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trainers.errors import UserInputError
 from trainers.names import REWARD_TERMS
 
 # w_i from the paper's table "Active Reward Function Components" (each is multiplied by dt).
@@ -182,8 +183,8 @@ def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: f
 
 
 def resolve_weights(overrides: dict[str, float]) -> dict[str, float]:
-    """The paper's weights with ``overrides`` applied; unknown names raise ValueError."""
+    """The paper's weights with ``overrides`` applied; unknown names raise UserInputError."""
     unknown = sorted(set(overrides) - set(PAPER_WEIGHTS))
     if unknown:
-        raise ValueError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(REWARD_TERMS)}")
+        raise UserInputError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(REWARD_TERMS)}")
     return {**PAPER_WEIGHTS, **overrides}

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from trainers.errors import UserInputError
 from trainers.robot.model import ROBOT_GROUP_CONTYPE, TERRAIN_CONTYPE
 
 TERRAIN_TYPES = ("smooth_slope", "rough_slope", "stairs_up", "stairs_down", "discrete")
@@ -42,11 +43,11 @@ class TerrainConfig:
 
     def validate(self) -> None:
         if self.kind not in ("flat", "rough"):
-            raise ValueError(f"terrain.kind must be 'flat' or 'rough', got {self.kind!r}")
+            raise UserInputError(f"terrain.kind must be 'flat' or 'rough', got {self.kind!r}")
         if len(self.proportions) != len(TERRAIN_TYPES) or abs(sum(self.proportions) - 1) > 1e-6:
-            raise ValueError(f"terrain.proportions must be {len(TERRAIN_TYPES)} shares summing to 1")
+            raise UserInputError(f"terrain.proportions must be {len(TERRAIN_TYPES)} shares summing to 1")
         if self.levels < 1 or self.columns < 1:
-            raise ValueError("terrain.levels and terrain.columns must be >= 1")
+            raise UserInputError("terrain.levels and terrain.columns must be >= 1")
 
 
 def _tile_heights(kind: str, difficulty: float, n: int, scale: float, platform: float,

@@ -27,13 +27,14 @@ from importlib import resources
 import mujoco
 import numpy as np
 
+from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
 ROBOT_GROUP_CONTYPE = 2  # robot geoms: contype 2, conaffinity 1
 TERRAIN_CONTYPE = 1  # terrain geom: contype 1, conaffinity 2 -> collides with robot only
 
 
-class RobotModelError(ValueError):
+class RobotModelError(UserInputError):
     """A robot description that cannot be used, with a message naming what is wrong."""
 
 

@@ -1,0 +1,159 @@
+"""The `lab` command line: one table of commands, each a thin layer over a public function.
+
+Bad input (config, files, robot models) ends with one line on stderr, `error: ...`, and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from trainers.errors import UserInputError
+
+
+def _quiet_third_party() -> None:
+    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+
+
+# ----------------------------------------------------------------------------------------- handlers
+def _env_check(args: argparse.Namespace) -> int:
+    from lab.envcheck import env_check
+
+    info = env_check(args.robot_xml, args.envs, args.terrain)
+    if args.json:
+        print(json.dumps(info))
+        return 0
+    print(f"robot model        {info['robot_xml']}")
+    print(f"envs / terrain     {info['num_envs']} / {info['terrain']}   actuator: {info['actuator']}   "
+          f"threads: {info['threads']}")
+    print(f"observation dims   policy {info['obs_dim']}, privileged {info['privileged_dim']}, "
+          f"critic {info['critic_dim']}")
+    print(f"model              nq {info['nq']}, nv {info['nv']}, nu {info['nu']}, geoms {info['ngeom']}, "
+          f"meshes {info['nmesh']}")
+    print(f"total mass         {info['total_mass_kg']:.4f} kg")
+    print(f"mean base height   {info['mean_base_height_m']:.3f} m (default stance, last 50 of 200 steps)")
+    print(f"episodes ended     {info['episodes_ended']}   NaN resets: {info['nan_resets']}")
+    return 0
+
+
+def _bench_env(args: argparse.Namespace) -> int:
+    from lab.bench import bench_env
+
+    result = bench_env(args.envs, args.terrain, args.seconds, args.threads, args.shards, args.actuator)
+    if not args.json:
+        for key, value in result.items():
+            print(f"{key:<28} {value}")
+    print(json.dumps(result))
+    return 0
+
+
+def _actuator_generate(args: argparse.Namespace) -> int:
+    from lab.actuator import generate
+
+    rows = generate(args.out, args.seconds, args.envs, args.seed, args.robot_xml)
+    print(f"wrote {rows} rows to {args.out}")
+    return 0
+
+
+def _actuator_fit(args: argparse.Namespace) -> int:
+    from lab.actuator import fit
+
+    report = fit(args.log, args.out, args.epochs, args.seed, args.holdout)
+    print(report.table())
+    print(f"held-out samples {report.test_samples}, training samples {report.train_samples}; wrote {args.out}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------ command table
+@dataclass(frozen=True)
+class Command:
+    path: tuple[str, ...]
+    help: str
+    arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+
+
+def _args_env_check(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot-xml", default=None, help="GO2 MJCF (default: the model shipped in the package)")
+    p.add_argument("--envs", type=int, default=16)
+    p.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _args_bench_env(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--envs", type=int, default=1024)
+    p.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    p.add_argument("--seconds", type=float, default=20.0, help="measuring time (after warm-up)")
+    p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: one per core)")
+    p.add_argument("--shards", type=int, default=1, help="Batch shards, one Python thread each")
+    p.add_argument("--actuator", choices=("net", "pd", "plant"), default="net")
+    p.add_argument("--json", action="store_true", help="print only the JSON line")
+
+
+def _args_generate(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, help="log file to write (.parquet or .csv)")
+    p.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per robot")
+    p.add_argument("--envs", type=int, default=16, help="robots simulated at once")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--robot-xml", default=None)
+
+
+def _args_fit(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--log", required=True, help="actuator log (.parquet or .csv; see trainers/actuator/logs.py)")
+    p.add_argument("--out", required=True, help="net file to write")
+    p.add_argument("--epochs", type=int, default=6)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--holdout", type=float, default=0.2, help="share of each segment held out for RMSE/R^2")
+
+
+COMMANDS: tuple[Command, ...] = (
+    Command(("env", "check"), "build the env, hold the default stance, print dims, mass, base height",
+            _args_env_check, _env_check),
+    Command(("bench", "env"), "full env step vs raw MuJoCo physics throughput (last line: JSON)",
+            _args_bench_env, _bench_env),
+    Command(("actuator", "generate"), "write actuator logs from the reference actuator plant",
+            _args_generate, _actuator_generate),
+    Command(("actuator", "fit"), "fit the actuator network to a log; report per-joint RMSE and R^2",
+            _args_fit, _actuator_fit),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lab", description="Intrinsic Dynamics Head experiment toolkit")
+    groups: dict[tuple[str, ...], argparse._SubParsersAction] = {(): parser.add_subparsers(dest="cmd0", required=True)}
+    parsers: dict[tuple[str, ...], argparse.ArgumentParser] = {}
+    for cmd in COMMANDS:
+        for depth in range(1, len(cmd.path) + 1):
+            prefix = cmd.path[:depth]
+            if prefix in parsers:
+                continue
+            is_leaf = depth == len(cmd.path)
+            sub = groups[prefix[:-1]].add_parser(prefix[-1], help=cmd.help if is_leaf else None)
+            parsers[prefix] = sub
+            if is_leaf:
+                cmd.arguments(sub)
+                sub.set_defaults(_run=cmd.run)
+            else:
+                groups[prefix] = sub.add_subparsers(dest=f"cmd{depth}", required=True)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    _quiet_third_party()
+    args = build_parser().parse_args(argv)
+    try:
+        return args._run(args)
+    except UserInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""N simulations as K ``mujoco.batch.Batch`` shards, each stepped (with its actuator model) by its own thread.
+
+With K = 1 (the default) this is one Batch using ``nthread`` threads. With K > 1 each shard's Batch
+has nthread / K threads and each shard runs its decimation loop (actuator model + physics) on its own
+Python thread, so the actuator model of one shard can overlap the physics of another. On the 2-core
+reference machine both layouts measured the same (the actuator net's matmuls do not run faster on
+two threads there; BENCHMARKS.md), so K = 1 is kept as the simpler default. Every shard is a plain
+Batch: the layout never changes a trajectory.
+
+The env keeps full (N, ...) numpy copies of the state it reads (``pull``) and writes rows back
+(``push``) when it resets envs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+
+class ShardedBatch:
+    def __init__(self, model: mujoco.MjModel, nsim: int, nthread: int, nshard: int = 1):
+        nshard = max(1, min(nshard, nsim, nthread))
+        bounds = np.linspace(0, nsim, nshard + 1).round().astype(int)
+        self.nsim = nsim
+        self.slices = [slice(int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:])]
+        self.nthread = nthread
+        per_shard = max(1, nthread // nshard)
+        self.batches = [mujoco.batch.Batch(model, nsim=s.stop - s.start, nthread=per_shard) for s in self.slices]
+        self._shard_of = np.repeat(np.arange(nshard), [s.stop - s.start for s in self.slices])
+        self._pool = ThreadPoolExecutor(nshard - 1, thread_name_prefix="mj-shard") if nshard > 1 else None
+        self._views: dict[str, list[np.ndarray]] = {}
+
+    @property
+    def nshard(self) -> int:
+        return len(self.batches)
+
+    def views(self, name: str) -> list[np.ndarray]:
+        """Per-shard live views (or output copies) of an MjData field, bound once."""
+        if name not in self._views:
+            self._views[name] = [b.bind(name) for b in self.batches]
+        return self._views[name]
+
+    def expand(self, name: str) -> list[np.ndarray]:
+        """Per-shard per-simulation arrays of a model field (see ``Batch.expand``)."""
+        return [b.expand(name) for b in self.batches]
+
+    def split(self, ids: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """Group global env ids by shard: (shard, local ids, positions of those ids in ``ids``)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        shard = self._shard_of[ids]
+        out = []
+        for k in np.unique(shard):
+            sel = np.where(shard == k)[0]
+            out.append((int(k), ids[sel] - self.slices[k].start, sel))
+        return out
+
+    def pull(self, name: str, out: np.ndarray) -> np.ndarray:
+        """Copy a field of every shard into ``out`` (nsim, ...)."""
+        for s, v in zip(self.slices, self.views(name)):
+            out[s] = v
+        return out
+
+    def push(self, name: str, ids: np.ndarray, values: np.ndarray) -> None:
+        """Write rows ``values`` (len(ids), ...) of a state field for global env ids."""
+        views = self.views(name)
+        for k, local, sel in self.split(ids):
+            views[k][local] = values[sel]
+
+    def reset(self, ids: np.ndarray, stage: int = mujoco.mjtStage.mjSTAGE_NONE) -> None:
+        for k, local, _ in self.split(ids):
+            self.batches[k].reset(local, stage=stage)
+
+    def forward(self, ids: np.ndarray | None = None) -> None:
+        if ids is None:
+            for b in self.batches:
+                b.forward()
+            return
+        for k, local, _ in self.split(ids):
+            self.batches[k].forward(local)
+
+    def parallel(self, fn: Callable[[int], None]) -> None:
+        """Run fn(k) for every shard k, shard 0 on this thread, the others on the pool; re-raise errors."""
+        futures = [self._pool.submit(fn, k) for k in range(1, self.nshard)] if self._pool else []
+        try:
+            fn(0)
+        finally:
+            for f in futures:
+                f.result()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
