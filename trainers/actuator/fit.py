@@ -2,7 +2,9 @@
 
 Samples: every row t of a segment with two rows before it gives x = [e_t, e_{t-1}, e_{t-2}, dq_t,
 dq_{t-1}, dq_{t-2}] (e = q_des - q) and y = tau_t. The last ``holdout`` share of every segment (in
-time) is held out; the rest trains one net per joint type (Adam, mean squared error).
+time) is held out; the rest trains one net per joint type (Adam, mean squared error of the torque
+divided by its per-type scale; cosine learning-rate decay). The minibatch is at most ``batch`` rows
+per type and small enough that an epoch has at least 64 steps, so short logs still train.
 R^2 = 1 - sum (y - y_hat)^2 / sum (y - mean y)^2 on the held-out rows of each joint.
 """
 
@@ -76,8 +78,10 @@ def fit_actuator_net(df: pd.DataFrame, rate: float, epochs: int = 6, batch: int 
     with torch.no_grad():
         for k in range(N_TYPES):
             net.in_scale[k, 0] = torch.from_numpy(xs_tr[k].std(0).clip(1e-3)).float()
+            net.in_clip[k, 0] = torch.from_numpy(np.abs(xs_tr[k]).max(0)).float()
             net.out_scale[k, 0, 0] = float(ys_tr[k].std() + 1e-3)
     n = min(len(a) for a in xs_tr)
+    batch = max(64, min(batch, n // 64))
     xt = torch.from_numpy(np.stack([a[:n] for a in xs_tr])).float()  # (3, n, 6)
     yt = torch.from_numpy(np.stack([a[:n] for a in ys_tr])).float()  # (3, n)
     opt = torch.optim.Adam(net.parameters(), lr=lr)

@@ -2,8 +2,10 @@
 
 Each env stands on flat ground and tracks position targets q_des = q_default + a random excursion:
 per joint a sum of three sines (amplitudes 0.05-0.8 rad, frequencies 0.3-6 Hz, redrawn every 2 s)
-plus Gaussian jitter (std 0.05 rad), held for 4 substeps as a 50 Hz policy holds its targets. That
-covers loaded stance, fast swings, target jumps and saturation. A robot that falls (base below
+plus Gaussian jitter (std 0.05 rad), held for 4 substeps as a 50 Hz policy holds its targets; and
+target jumps: every 0.25 s each joint, with probability 0.15, jumps to a uniform target in its range
+widened by 1 rad each side (policies do ask for targets past the joint limits) for 0.25 s (large errors: torque saturation and speeds near the torque-speed limit). That covers loaded
+stance, fast swings, target jumps and saturation. A robot that falls (base below
 0.12 m or tilted past 60 degrees) is put back standing and starts a new segment. Rows are logged at
 the physics rate (200 Hz).
 """
@@ -63,10 +65,13 @@ def generate_log(seconds: float = 60.0, num_envs: int = 16, seed: int = 0, xml_p
     for k in range(steps):
         if k % int(2.0 / dt) == 0 and k:
             amp, freq, phase = draw_sines(num_envs)
+        if k % int(0.25 / dt) == 0:
+            jumping = rng.random((num_envs, 12)) < 0.15
+            jump_to = rng.uniform(lo - 1.0, hi + 1.0, (num_envs, 12))
         if k % 4 == 0:  # zero-order hold at the 50 Hz policy rate
             excursion = (amp * np.sin(2 * np.pi * freq * t_local[:, None, None] + phase)).sum(-1)
             excursion += rng.normal(0.0, 0.05, excursion.shape)
-            q_des = np.clip(scene.default_q + excursion, lo, hi)
+            q_des = np.where(jumping, jump_to, np.clip(scene.default_q + excursion, lo, hi))
         q, dq = qpos[:, idx.joint_qpos], qvel[:, idx.joint_dof]
         tau = np.clip(plant.torque(q_des - q, dq), -idx.torque_limit, idx.torque_limit)
         ctrl[:] = tau

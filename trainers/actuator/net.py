@@ -3,8 +3,10 @@
 Per joint type (hip, thigh, calf) one MLP 6 -> 32 -> 32 -> 32 -> 1 with softsign activations, shared by
 the four joints of that type. Input at substep t: [e_t, e_{t-1}, e_{t-2}, dq_t, dq_{t-1}, dq_{t-2}] with
 e = q_des - q [rad], dq [rad/s], each divided by a per-type scale fitted from the log; output times a
-per-type torque scale [N m]. The three nets are stored stacked, so one batched matmul per layer
-evaluates every joint of every env (``ActuatorNetRuntime``).
+per-type torque scale [N m]. Inputs are clamped to the largest magnitudes seen in the training log
+(``in_clip``), so a target far outside it acts like the largest trained error (the motor saturates
+there) instead of extrapolating the net. The three nets are stored stacked, so one batched matmul per
+layer evaluates every joint of every env (``ActuatorNetRuntime``).
 """
 
 from __future__ import annotations
@@ -48,10 +50,11 @@ class ActuatorNet(torch.nn.Module):
             self.weights.append(torch.nn.Parameter(w))
             self.biases.append(torch.nn.Parameter(torch.zeros(N_TYPES, 1, n_out)))
         self.register_buffer("in_scale", torch.ones(N_TYPES, 1, 2 * HISTORY))
+        self.register_buffer("in_clip", torch.full((N_TYPES, 1, 2 * HISTORY), float("inf")))
         self.register_buffer("out_scale", torch.ones(N_TYPES, 1, 1))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h = x / self.in_scale
+        h = torch.maximum(torch.minimum(x, self.in_clip), -self.in_clip) / self.in_scale
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             h = torch.baddbmm(b, h, w)
@@ -137,6 +140,9 @@ class ActuatorNetRuntime:
         self._out = torch.empty(N_TYPES, rows, 1)
         self._out_np = self._out.numpy()
         self._tau = np.empty((num_envs, 12))
+        clip = net.in_clip.detach().numpy()[:, 0]  # (3, 6): e clip in [0], dq clip in [HISTORY]
+        self._e_clip = np.repeat(clip[:, None, 0], 4 * num_envs, 1).reshape(N_TYPES, num_envs, 4)
+        self._dq_clip = np.repeat(clip[:, None, HISTORY], 4 * num_envs, 1).reshape(N_TYPES, num_envs, 4)
 
     def _columns(self, x_slot: np.ndarray) -> np.ndarray:
         """View of one input column (3, 4N) as (3, N, 4)."""
@@ -147,6 +153,8 @@ class ActuatorNetRuntime:
         x = self._x_np.reshape(N_TYPES, self.n, 4, 2 * HISTORY)
         e_g = e[:, TYPE_ORDER].reshape(len(ids), N_TYPES, 4).transpose(1, 0, 2)
         dq_g = dq[:, TYPE_ORDER].reshape(len(ids), N_TYPES, 4).transpose(1, 0, 2)
+        e_g = np.clip(e_g, -self._e_clip[:, ids], self._e_clip[:, ids])
+        dq_g = np.clip(dq_g, -self._dq_clip[:, ids], self._dq_clip[:, ids])
         x[:, ids, :, :HISTORY] = e_g[..., None]
         x[:, ids, :, HISTORY:] = dq_g[..., None]
 
@@ -177,8 +185,12 @@ class ActuatorNetRuntime:
         """Torque (num_envs, 12) [N m] for this substep's e = q_des - q and dq."""
         p = self._phase = (self._phase + 1) % HISTORY
         x = self._x_np
-        self._columns(x[..., p])[...] = e[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
-        self._columns(x[..., HISTORY + p])[...] = dq[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
+        e_g = self._columns(x[..., p])
+        e_g[...] = e[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
+        np.clip(e_g, -self._e_clip, self._e_clip, out=e_g)
+        dq_g = self._columns(x[..., HISTORY + p])
+        dq_g[...] = dq[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
+        np.clip(dq_g, -self._dq_clip, self._dq_clip, out=dq_g)
         self._forward(self._w0[p])
         self._tau[:, TYPE_ORDER] = self._out_np.reshape(N_TYPES, self.n, 4).transpose(1, 0, 2).reshape(self.n, 12)
         return self._tau

@@ -14,7 +14,7 @@ class CommandGenerator:
     def __init__(self, cfg: CommandConfig, num_envs: int, dt: float, rng: np.random.Generator):
         self.cfg, self.dt, self.rng = cfg, dt, rng
         self.commands = np.zeros((num_envs, 3))
-        self.timer = np.zeros(num_envs)  # s since the env's episode start
+        self.steps = np.zeros(num_envs, dtype=np.int64)  # policy steps since the env's episode start
         if cfg.mode == "protocol":
             durations = np.array([seg[0] for seg in cfg.protocol])
             if (durations <= 0).any():
@@ -30,22 +30,24 @@ class CommandGenerator:
         cmd[small, :2] = 0.0
         return cmd
 
-    def _protocol(self, t: np.ndarray) -> np.ndarray:
-        phase = np.mod(t, self._ends[-1])
-        return self._values[np.searchsorted(self._ends, phase, side="right")]
+    def _protocol(self, steps: np.ndarray) -> np.ndarray:
+        # segment boundaries in whole policy steps, so 5 s at 50 Hz is exactly step 250
+        ends = np.round(self._ends / self.dt).astype(np.int64)
+        phase = np.mod(steps, ends[-1])
+        return self._values[np.searchsorted(ends, phase, side="right")]
 
     def reset(self, ids: np.ndarray) -> None:
         """Start the command sequence of envs ``ids`` afresh."""
-        self.timer[ids] = 0.0
-        self.commands[ids] = self._protocol(self.timer[ids]) if self.cfg.mode == "protocol" else self._draw(len(ids))
+        self.steps[ids] = 0
+        self.commands[ids] = self._protocol(self.steps[ids]) if self.cfg.mode == "protocol" else self._draw(len(ids))
 
     def step(self) -> None:
         """Advance one policy step; resample or follow the schedule."""
-        self.timer += self.dt
+        self.steps += 1
         if self.cfg.mode == "protocol":
-            self.commands[:] = self._protocol(self.timer)
+            self.commands[:] = self._protocol(self.steps)
             return
-        period = max(1, int(round(self.cfg.resample_s / self.dt)))
-        due = np.where(np.round(self.timer / self.dt).astype(np.int64) % period == 0)[0]
+        period = max(1, round(self.cfg.resample_s / self.dt))
+        due = np.where(self.steps % period == 0)[0]
         if len(due):
             self.commands[due] = self._draw(len(due))

@@ -87,7 +87,8 @@ class GO2Env(VecEnv):
         self.sensordata = np.zeros((n, self.model.nsensordata))
         self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
         self.actuators = [make_actuator(cfg, s.stop - s.start, idx.torque_limit) for s in self.sim.slices]
-        self.randomizer = DomainRandomizer(cfg.randomization, self.sim, idx, self.num_envs, self.rng)
+        self.randomizer = DomainRandomizer(cfg.randomization, self.sim, idx, self.num_envs, self.rng,
+                                           cfg.sim.timestep)
         self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng)
         self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng)
         self.weights = resolve_weights(cfg.rewards.weights)
@@ -201,7 +202,7 @@ class GO2Env(VecEnv):
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         n, idx, sd = self.num_envs, self.index, self.sensordata
         finite = np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1) & np.isfinite(sd).all(1)
-        bad = ~finite
+        bad = ~finite | self.sim.unstable()  # NaN/inf left in the state, or MuJoCo's own reset of a bad state
         if bad.any():  # a physics blow-up: park the state so no NaN reaches the batch's numbers
             b = np.where(bad)[0]
             self.qpos[b] = self.model.qpos0

@@ -4,13 +4,19 @@
 - motor strength: actuator output times U(0.9, 1.1) per joint;
 - motor offset: the actuator sees e = q_des - q + U(-0.02, 0.02) per joint (an encoder zero error);
 - friction: the feet's sliding friction U(0.05, 4.5) (feet have contact priority, so theirs is used);
-- restitution e ~ U(0, 0.4): the feet's solref damping ratio zeta = -ln e / sqrt(pi^2 + ln^2 e)
-  (a damped spring whose bounce has coefficient of restitution e; e = 0 gives zeta = 1, critical).
+- restitution e ~ U(0, 0.4): the feet's contact damping ratio (solref[1], time constant 0.02 s) is set
+  to the zeta whose bounce has coefficient of restitution e. MuJoCo's unilateral soft contact does not
+  follow the linear spring-damper formula e = exp(-zeta pi / sqrt(1 - zeta^2)) (it bounces higher, and
+  depends on the timestep), so e(zeta) is measured once per timestep by dropping a foot-sized sphere
+  (``restitution_curve``) and inverted by interpolation.
 Fields are written into the Batch's per-simulation model arrays; other envs are untouched.
 """
 
 from __future__ import annotations
 
+import functools
+
+import mujoco
 import numpy as np
 
 from trainers.env.config import RandomizationConfig
@@ -20,19 +26,51 @@ from trainers.robot.model import RobotIndex
 SOLREF_TIMECONST = 0.02  # s, MuJoCo's default contact time constant
 
 
-def restitution_to_dampratio(e: np.ndarray) -> np.ndarray:
-    """Damping ratio zeta whose contact bounce has restitution e: e = exp(-zeta pi / sqrt(1 - zeta^2))."""
-    e = np.clip(e, 1e-9, None)
-    log_e = np.log(e)
-    return np.where(e <= 1e-9, 1.0, -log_e / np.sqrt(np.pi ** 2 + log_e ** 2))
+DAMPRATIO_GRID = np.round(np.arange(0.30, 1.0001, 0.05), 2)
+
+
+def measure_restitution(dampratio: float, timestep: float, drop_height: float = 0.3) -> float:
+    """Bounce ratio v_out / v_in of a 22 mm, 1 kg sphere dropped on a plane with solref (0.02, dampratio)."""
+    xml = f"""<mujoco><option timestep="{timestep}"/><worldbody><geom type="plane" size="0 0 1"/>
+      <body pos="0 0 {drop_height}"><freejoint/>
+      <geom type="sphere" size="0.022" mass="1" priority="1" solref="{SOLREF_TIMECONST} {dampratio}"/></body>
+      </worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    v_in, touching = 0.0, False
+    for _ in range(int(2.0 / timestep)):
+        v = d.qvel[2]
+        mujoco.mj_step(m, d)
+        if d.ncon > 0 and not touching:
+            touching, v_in = True, -v
+        elif touching and d.ncon == 0:
+            return float(d.qvel[2] / v_in)
+    return 0.0
+
+
+@functools.lru_cache(maxsize=8)
+def restitution_curve(timestep: float) -> tuple[np.ndarray, np.ndarray]:
+    """(dampratio grid, measured restitution), restitution made non-increasing in dampratio."""
+    e = np.array([measure_restitution(z, timestep) for z in DAMPRATIO_GRID])
+    return DAMPRATIO_GRID, np.minimum.accumulate(np.clip(e, 0.0, None))
+
+
+def restitution_to_dampratio(e: np.ndarray, timestep: float) -> np.ndarray:
+    """Damping ratio whose measured bounce at ``timestep`` has restitution e (clamped to the curve's range)."""
+    zeta, e_curve = restitution_curve(timestep)
+    # np.interp needs increasing x: walk the curve from high dampratio (low e) to low dampratio (high e),
+    # keeping of a plateau (e = 0 for every zeta above ~0.8) its first point, critical damping
+    x, y = e_curve[::-1], zeta[::-1]
+    keep = np.r_[True, np.diff(x) > 0]
+    return np.interp(e, x[keep], y[keep])
 
 
 class DomainRandomizer:
     """Per-env draws and their application to the batch."""
 
     def __init__(self, cfg: RandomizationConfig, sim: ShardedBatch, index: RobotIndex,
-                 num_envs: int, rng: np.random.Generator):
-        self.cfg, self.index, self.rng = cfg, index, rng
+                 num_envs: int, rng: np.random.Generator, timestep: float):
+        self.cfg, self.index, self.rng, self.timestep = cfg, index, rng, timestep
         self.com_displacement = np.zeros((num_envs, 3))
         self.motor_strength = np.ones((num_envs, 12))
         self.motor_offset = np.zeros((num_envs, 12))
@@ -62,4 +100,4 @@ class DomainRandomizer:
             self._ipos[k][local, base] = self._ipos0 + self.com_displacement[g]
             self._friction[k][np.ix_(local, feet, [0])] = self.friction[g, None, None]
             self._solref[k][np.ix_(local, feet, [0])] = SOLREF_TIMECONST
-            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(self.restitution[g])[:, None, None]
+            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(self.restitution[g], self.timestep)[:, None, None]

@@ -5,7 +5,8 @@ has nthread / K threads and each shard runs its decimation loop (actuator model 
 Python thread, so the actuator model of one shard can overlap the physics of another. On the 2-core
 reference machine both layouts measured the same (the actuator net's matmuls do not run faster on
 two threads there; BENCHMARKS.md), so K = 1 is kept as the simpler default. Every shard is a plain
-Batch: the layout never changes a trajectory.
+Batch, so the layout never changes the physics; only the actuator net's float32 matmuls round
+differently for other batch shapes (~1e-7 relative).
 
 The env keeps full (N, ...) numpy copies of the state it reads (``pull``) and writes rows back
 (``push``) when it resets envs.
@@ -33,6 +34,18 @@ class ShardedBatch:
         self._shard_of = np.repeat(np.arange(nshard), [s.stop - s.start for s in self.slices])
         self._pool = ThreadPoolExecutor(nshard - 1, thread_name_prefix="mj-shard") if nshard > 1 else None
         self._views: dict[str, list[np.ndarray]] = {}
+        self._unstable_seen = np.zeros(nsim, dtype=np.int64)
+
+    UNSTABLE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                         mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
+
+    def unstable(self) -> np.ndarray:
+        """(nsim,) bool: simulations MuJoCo found non-finite or huge (and reset itself) since the last call."""
+        counts = np.concatenate([b.warning[:, [int(w) for w in self.UNSTABLE_WARNINGS], 1].sum(1)
+                                 for b in self.batches])
+        rose = counts > self._unstable_seen
+        self._unstable_seen = counts
+        return rose
 
     @property
     def nshard(self) -> int:

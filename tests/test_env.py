@@ -1,0 +1,199 @@
+"""The batched GO2 env: shapes, noise, randomization, determinism, per-env resets, NaN isolation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from trainers.env import observations as L
+from trainers.env.config import EnvConfig
+from trainers.env.go2_env import GO2Env, quat_to_rotmat
+from trainers.env.randomization import measure_restitution, restitution_to_dampratio
+from trainers.env.rewards import PAPER_WEIGHTS
+from trainers.names import NAN_RESETS, REWARD_TERMS, episode_sum_key
+from trainers.rsl_adapter import VecEnv
+
+
+def make_env(n=8, **over) -> GO2Env:
+    cfg = EnvConfig(num_envs=n, seed=over.pop("seed", 0))
+    for key, value in over.items():
+        section, name = key.split("__")
+        setattr(getattr(cfg, section), name, value)
+    return GO2Env(cfg)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env(8)
+
+
+def test_is_an_rsl_rl_vecenv_with_documented_groups(env):
+    assert isinstance(env, VecEnv)
+    obs = env.get_observations()
+    assert obs["policy"].shape == (8, L.NUM_POLICY_OBS) == (8, 42)
+    assert obs["privileged"].shape == (8, L.NUM_PRIVILEGED_OBS) == (8, 79)
+    assert obs["critic"].shape == (8, 121)
+    o, r, d, extras = env.step(torch.zeros(8, 12))
+    assert r.shape == (8,) and d.shape == (8,) and extras["time_outs"].shape == (8,)
+    assert env.max_episode_length == 1000  # 20 s at 50 Hz
+
+
+def test_noise_within_the_table_bounds(env):
+    env.step(torch.zeros(8, 12))
+    obs = env.get_observations()
+    clean, noisy = obs["critic"][:, :42], obs["policy"]
+    diff = (noisy - clean).abs()
+    s = env.cfg.obs_scales
+    assert diff[:, 0:12].max() <= 0.01 * s.dof_pos + 1e-6
+    assert diff[:, 12:24].max() <= 1.5 * s.dof_vel + 1e-6
+    assert diff[:, 24:27].max() <= 0.05 + 1e-6
+    assert diff[:, 27:].max() == 0.0  # actions and commands are exact
+    assert diff[:, 12:24].max() > 0.5 * 1.5 * s.dof_vel  # noise is really there (uniform, 96 draws)
+
+
+def test_projected_gravity_and_body_velocity_frames():
+    yaw90 = np.array([[np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]])  # +90 deg about z
+    R = quat_to_rotmat(yaw90)[0]
+    np.testing.assert_allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-12)
+    pitch = np.array([[np.cos(0.25), 0, np.sin(0.25), 0]])  # 0.5 rad nose down about +y
+    g = -quat_to_rotmat(pitch)[0][2, :]  # R^T (0, 0, -1)
+    np.testing.assert_allclose(g, [np.sin(0.5), 0, -np.cos(0.5)], atol=1e-12)
+
+
+def test_randomization_draws_inside_ranges_and_reach_the_model():
+    e = make_env(64)
+    r, c = e.randomizer, e.cfg.randomization
+    for name in ("motor_strength", "motor_offset", "friction", "restitution", "com_displacement"):
+        lo, hi = getattr(c, name)
+        v = getattr(r, name)
+        assert v.min() >= lo and v.max() <= hi, name
+        assert v.max() - v.min() > 0.5 * (hi - lo), name  # spread over the range, not one value
+    k = 5
+    model_k = e.sim.batches[0].get_model(k)
+    foot = e.index.foot_geoms[0]
+    assert model_k.geom_friction[foot, 0] == pytest.approx(r.friction[k])
+    np.testing.assert_allclose(model_k.body_ipos[e.index.base_body],
+                               e.model.body_ipos[e.index.base_body] + r.com_displacement[k])
+    assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(r.restitution[k], 0.005))
+
+
+@pytest.mark.parametrize("e_target", [0.1, 0.25, 0.4])
+def test_restitution_mapping_gives_the_bounce_it_promises(e_target):
+    zeta = float(restitution_to_dampratio(np.array(e_target), 0.005))
+    assert measure_restitution(zeta, 0.005) == pytest.approx(e_target, abs=0.03)
+
+
+def _rollout(seed, steps=30, n=6):
+    e = make_env(n, seed=seed)
+    rng = np.random.default_rng(123)
+    out = []
+    for _ in range(steps):
+        obs, rew, done, _ = e.step(torch.from_numpy(rng.normal(0, 0.5, (n, 12)).astype(np.float32)))
+        out.append((e.qpos.copy(), obs["policy"].numpy().copy(), rew.numpy().copy()))
+    return out
+
+
+def test_same_seed_same_trajectory_other_seed_other():
+    a, b, c = _rollout(1), _rollout(1), _rollout(2)
+    for (qa, oa, ra), (qb, ob, rb) in zip(a, b):
+        np.testing.assert_array_equal(qa, qb)
+        np.testing.assert_array_equal(oa, ob)
+        np.testing.assert_array_equal(ra, rb)
+    assert not np.array_equal(a[-1][0], c[-1][0])
+
+
+@pytest.mark.parametrize("actuator", ["pd", "net"])
+def test_shard_count_does_not_change_trajectories(actuator):
+    envs = []
+    for shards in (1, 2):
+        cfg = EnvConfig(num_envs=6, seed=3, shards=shards, nthread=2)
+        cfg.robot.actuator = actuator
+        envs.append(GO2Env(cfg))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = torch.from_numpy(rng.normal(0, 0.5, (6, 12)).astype(np.float32))
+        for e in envs:
+            e.step(a)
+    assert envs[1].sim.nshard == 2
+    if actuator == "pd":  # physics alone: bit-identical
+        np.testing.assert_array_equal(envs[0].qpos, envs[1].qpos)
+    else:  # the net's float32 matmuls round differently for other batch shapes (~1e-7 relative)
+        np.testing.assert_allclose(envs[0].qpos, envs[1].qpos, atol=1e-6)
+
+
+def _quiet_env(n=6):
+    return make_env(n, randomization__enabled=False, noise__enabled=False)
+
+
+def test_reset_touches_only_its_envs():
+    e, ref = _quiet_env(), _quiet_env()
+    z = torch.zeros(6, 12)
+    for _ in range(10):
+        e.step(z)
+        ref.step(z)
+    e.reset_ids([2, 4])
+    assert e._ep_len[2] == 0 and e._ep_len[4] == 0 and e._ep_len[0] == 10
+    others = [0, 1, 3, 5]
+    np.testing.assert_array_equal(e.qpos[others], ref.qpos[others])
+    for _ in range(5):
+        e.step(z)
+        ref.step(z)
+    np.testing.assert_array_equal(e.qpos[others], ref.qpos[others])
+    assert not np.allclose(e.qpos[2], ref.qpos[2])
+
+
+def test_nan_state_resets_only_that_env():
+    e, ref = _quiet_env(), _quiet_env()
+    z = torch.zeros(6, 12)
+    for _ in range(5):
+        e.step(z)
+        ref.step(z)
+    e.sim.views("qvel")[0][3, 8] = np.nan  # a blow-up in env 3
+    obs, rew, done, extras = e.step(z)
+    ref.step(z)
+    assert done.tolist() == [False, False, False, True, False, False]
+    assert extras["log"][NAN_RESETS] == 1.0 and e.nan_reset_total == 1
+    assert not extras["time_outs"][3]
+    assert torch.isfinite(rew).all() and all(torch.isfinite(v).all() for v in obs.values())
+    assert e._ep_len[3] == 0
+    others = [0, 1, 2, 4, 5]
+    np.testing.assert_array_equal(e.qpos[others], ref.qpos[others])
+    for _ in range(3):
+        _, rew, done, _ = e.step(z)
+    assert torch.isfinite(rew).all() and not done.any()
+
+
+def test_episode_sums_are_weighted_by_dt_and_reported_at_time_out():
+    e = make_env(4, randomization__enabled=False, noise__enabled=False)
+    e.max_episode_length = 25
+    z = torch.zeros(4, 12)
+    manual = np.zeros((4, len(REWARD_TERMS)))
+    for step in range(25):
+        _, rew, done, extras = e.step(z)
+        if step < 24:
+            manual += np.stack([e.last_terms[t] for t in REWARD_TERMS], 1) * [PAPER_WEIGHTS[t] * 0.02 for t in REWARD_TERMS]
+    assert done.all() and extras["time_outs"].all()
+    manual += np.stack([e.last_terms[t] for t in REWARD_TERMS], 1) * [PAPER_WEIGHTS[t] * 0.02 for t in REWARD_TERMS]
+    for j, term in enumerate(REWARD_TERMS):
+        np.testing.assert_allclose(extras["log"][episode_sum_key(term)].numpy(), manual[:, j], rtol=1e-9, err_msg=term)
+    # standing still on a zero command: lin-vel tracking near its maximum of 1.0 * dt per step
+    assert 0 < extras["log"][episode_sum_key("tracking_lin_vel")].mean() <= 25 * 0.02
+
+
+def test_contact_termination_and_flip():
+    e = _quiet_env(2)
+    qpos = e.qpos.copy()
+    qpos[1, 3:7] = [0, 1, 0, 0]  # upside down, 1 m up
+    qpos[1, 2] = 1.0
+    e.sim.push("qpos", np.array([1]), qpos[1:2])
+    e.sim.forward(np.array([1]))
+    _, _, done, extras = e.step(torch.zeros(2, 12))
+    assert done.tolist() == [False, True] and not extras["time_outs"][1]
+    assert extras["log"]["termination/flipped"] == 1.0
+
+
+def test_torques_respect_limits_and_strength(env):
+    env.step(torch.full((8, 12), 100.0))  # far targets: saturate
+    assert (np.abs(env.tau) <= env.index.torque_limit + 1e-9).all()
+    assert np.abs(env.tau).max() > 0.9 * env.index.torque_limit.min()

@@ -1,0 +1,96 @@
+"""Each reward term on hand-made states, against values worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from trainers.env import rewards as R
+from trainers.names import REWARD_TERMS
+
+
+def state(**over) -> R.StepState:
+    n = 2
+    base = dict(
+        lin_vel_b=np.zeros((n, 3)), ang_vel_b=np.zeros((n, 3)), projected_gravity=np.tile([0, 0, -1.0], (n, 1)),
+        base_height=np.full(n, 0.25), commands=np.zeros((n, 3)), q=np.zeros((n, 12)), dq=np.zeros((n, 12)),
+        dq_prev=np.zeros((n, 12)), tau=np.zeros((n, 12)), actions=np.zeros((n, 12)),
+        actions_prev=np.zeros((n, 12)), q_des=np.zeros((n, 12)), q_des_prev=np.zeros((n, 12)),
+        q_des_prev2=np.zeros((n, 12)), foot_contact=np.zeros((n, 4), bool), foot_vel=np.zeros((n, 4, 3)),
+        collision_contacts=np.zeros((n, 12)), soft_q_lower=np.full(12, -1.0), soft_q_upper=np.full(12, 1.0),
+        dt=0.02)
+    base.update(over)
+    return R.StepState(**base)
+
+
+def test_weight_table_is_the_papers():
+    assert tuple(R.PAPER_WEIGHTS) == REWARD_TERMS and len(REWARD_TERMS) == 16
+    assert R.PAPER_WEIGHTS["base_height"] == -30.0 and R.PAPER_WEIGHTS["dof_acc"] == -2.5e-7
+    assert R.resolve_weights({"power": -1.0})["power"] == -1.0
+    with pytest.raises(ValueError, match="unknown reward term"):
+        R.resolve_weights({"powr": -1.0})
+
+
+def test_tracking_lin_vel_saturates_at_the_commanded_speed():
+    cmd = np.array([[0.6, 0, 0], [0.6, 0, 0]])
+    v = np.array([[0.8, 0.3, 0], [0.3, 0.0, 0]])  # ahead of the target (lateral ignored); 0.3 short of it
+    r = R.tracking_lin_vel(state(commands=cmd, lin_vel_b=v), sigma=0.25)
+    assert r[0] == 1.0
+    assert r[1] == pytest.approx(math.exp(-(0.3 - 0.6) ** 2 / 0.25))  # exp(-0.36) = 0.6977
+    # command along -y at 0.5: v_pr = v . (0, -1)
+    r = R.tracking_lin_vel(state(commands=np.array([[0, -0.5, 0]] * 2), lin_vel_b=np.array([[0, -0.1, 0]] * 2)), 0.25)
+    assert r[0] == pytest.approx(math.exp(-0.16 / 0.25))
+
+
+def test_tracking_lin_vel_zero_command_rewards_standing_still():
+    v = np.array([[0.0, 0.0, 0.0], [0.3, 0.4, 0.0]])
+    r = R.tracking_lin_vel(state(lin_vel_b=v), sigma=0.25)
+    assert r[0] == 1.0 and r[1] == pytest.approx(math.exp(-0.25 / 0.25))
+
+
+def test_tracking_ang_vel():
+    s = state(commands=np.array([[0, 0, 1.0], [0, 0, 0]]), ang_vel_b=np.array([[0, 0, 0.5], [0, 0, 0]]))
+    np.testing.assert_allclose(R.tracking_ang_vel(s, 0.25), [math.exp(-1.0), 1.0])
+
+
+def test_penalty_terms_by_hand():
+    q = np.zeros((2, 12))
+    q[0, 0], q[0, 1], q[1, 2] = 1.5, -1.2, 0.9  # 0.5 + 0.2 outside [-1, 1]; 0 inside
+    tau = np.zeros((2, 12))
+    tau[0, :3] = [1, 2, 3]
+    dq = np.zeros((2, 12))
+    dq[0, :3] = [2, -1, 0.5]
+    dq_prev = dq.copy()
+    dq_prev[0, 0] = 3.0
+    a, a_prev = np.zeros((2, 12)), np.zeros((2, 12))
+    a[0, :2] = [0.5, -0.5]
+    qd, qd1, qd2 = np.zeros((2, 12)), np.zeros((2, 12)), np.zeros((2, 12))
+    qd[0, 0], qd1[0, 0], qd2[0, 0] = 0.3, 0.1, 0.2
+    feet_v = np.zeros((2, 4, 3))
+    feet_v[0, 0] = [0.1, 0.2, 0.0]
+    feet_v[0, 1] = [1.0, 0.0, 0.0]  # in the air: not counted
+    contact = np.array([[True, False, False, True], [False] * 4])
+    coll = np.zeros((2, 12))
+    coll[0, :3] = [0.05, 0.2, 30.0]
+    s = state(q=q, tau=tau, dq=dq, dq_prev=dq_prev, actions=a, actions_prev=a_prev, q_des=qd, q_des_prev=qd1,
+              q_des_prev2=qd2, foot_vel=feet_v, foot_contact=contact, collision_contacts=coll,
+              projected_gravity=np.array([[0.1, -0.2, -0.97], [0, 0, -1]]), lin_vel_b=np.array([[0, 0, 0.3], [0] * 3]),
+              ang_vel_b=np.array([[0.2, 0.1, 5.0], [0] * 3]), base_height=np.array([0.35, 0.25]))
+    t = R.compute_terms(s, 0.25, 0.25, 0.25, 0.1)
+    np.testing.assert_allclose(t["orientation"], [0.01 + 0.04, 0])
+    np.testing.assert_allclose(t["lin_vel_z"], [0.09, 0])
+    np.testing.assert_allclose(t["ang_vel_xy"], [0.05, 0])
+    np.testing.assert_allclose(t["base_height"], [0.01, 0], atol=1e-15)
+    np.testing.assert_allclose(t["collision"], [2, 0])  # 0.2 N and 30 N exceed 0.1 N
+    np.testing.assert_allclose(t["feet_slip"], [0.05, 0])
+    np.testing.assert_allclose(t["torques"], [14, 0])
+    np.testing.assert_allclose(t["dof_pos_limits"], [0.7, 0])
+    np.testing.assert_allclose(t["dof_vel"], [4 + 1 + 0.25, 0])
+    np.testing.assert_allclose(t["dof_acc"], [(1 / 0.02) ** 2, 0])  # (3 - 2) / 0.02 = 50 -> 2500
+    np.testing.assert_allclose(t["power"], [2 + 2 + 1.5, 0])
+    np.testing.assert_allclose(t["action_rate"], [0.5, 0])
+    np.testing.assert_allclose(t["smoothness_1"], [0.04, 0])
+    np.testing.assert_allclose(t["smoothness_2"], [(0.3 - 0.2 + 0.2) ** 2, 0])
+    assert set(t) == set(REWARD_TERMS) and all(v.shape == (2,) for v in t.values())

@@ -1,0 +1,101 @@
+"""Terrain heights and curriculum, and the command generator."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from trainers.env.commands import CommandGenerator
+from trainers.env.config import CommandConfig
+from trainers.env.scene import compile_scene
+from trainers.env.terrain import TERRAIN_TYPES, Terrain, TerrainConfig, TerrainCurriculum
+from trainers.robot.model import ContactOptions
+
+
+@pytest.fixture(scope="module")
+def rough():
+    return Terrain.generate(TerrainConfig(kind="rough", levels=4, columns=5, tile_size=4.0, border=1.0))
+
+
+def test_sampler_matches_mujoco_heightfield(rough):
+    scene = compile_scene(None, ContactOptions(), rough)
+    m, d = scene.model, mujoco.MjData(scene.model)
+    mujoco.mj_forward(m, d)
+    terrain_geom = m.geom("terrain").id
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(1.5, 16.0, (40, 2))
+    errs = []
+    for p in pts:
+        gid = np.array([-1], dtype=np.int32)
+        dist = mujoco.mj_ray(m, d, np.array([p[0], p[1], 10.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
+        assert gid[0] == terrain_geom
+        errs.append(10.0 - dist - rough.height_at(p))
+    # MuJoCo triangulates each cell, the sampler is bilinear: equal at samples, close between them
+    assert np.median(np.abs(errs)) < 0.01 and np.max(np.abs(errs)) < 0.06
+
+
+def test_tiles_by_type_and_difficulty(rough):
+    assert set(rough.tile_types) <= set(TERRAIN_TYPES) and len(rough.tile_types) == 5
+    h, s = rough.heights, 0.1
+    # each tile's centre platform is flat; harder levels have taller features
+    spans = []
+    for level in range(4):
+        x0 = int((1.0 + level * 4.0) / s)
+        col = rough.tile_types.index("stairs_up")
+        y0 = int((1.0 + col * 4.0) / s)
+        tile = h[y0:y0 + 40, x0:x0 + 40]
+        centre = tile[15:25, 15:25]
+        assert np.ptp(centre) == 0.0
+        spans.append(np.ptp(tile))
+    assert spans == sorted(spans) and spans[0] > 0
+    # stairs: step height 0.05 + 0.18 d at level 1 of 4 (d = 0.25) -> 0.095 m per step
+    x0, y0 = int((1.0 + 4.0) / s), int((1.0 + rough.tile_types.index("stairs_up") * 4.0) / s)
+    steps = np.unique(np.round(h[y0 + 20, x0:x0 + 40], 6))
+    np.testing.assert_allclose(np.diff(steps), 0.095, atol=1e-9)
+
+
+def test_flat_terrain_is_a_plane():
+    flat = Terrain.generate(TerrainConfig(kind="flat"))
+    assert flat.heights is None and flat.height_at(np.zeros((3, 2))).tolist() == [0, 0, 0]
+    with pytest.raises(ValueError, match="terrain.kind"):
+        Terrain.generate(TerrainConfig(kind="bumpy"))
+
+
+def test_curriculum_promotes_far_walkers_and_demotes_short_ones(rough):
+    cur = TerrainCurriculum(rough, 4, np.random.default_rng(0))
+    cur.level[:] = [1, 1, 1, 3]
+    ids = np.arange(4)
+    # tile 4 m: > 2 m walked -> up; < half of commanded -> down; in between -> stay; top level -> random
+    cur.update(ids, walked=np.array([2.5, 0.5, 1.5, 3.0]), commanded=np.array([4.0, 4.0, 2.0, 4.0]))
+    assert cur.level[:3].tolist() == [2, 0, 1]
+    assert 0 <= cur.level[3] <= 3
+    np.testing.assert_allclose(cur.origins(np.array([0]))[0, :2], rough.tile_origins[2, cur.column[0], :2])
+
+
+def test_paper_protocol_commands():
+    gen = CommandGenerator(CommandConfig(mode="protocol"), 2, 0.02, np.random.default_rng(0))
+    gen.reset(np.arange(2))
+    seen = []
+    for _ in range(750):  # 15 s
+        seen.append(gen.commands[0, 0])
+        gen.step()
+    seen = np.array(seen)
+    assert seen[0] == 0.6 and seen[249] == 0.6 and seen[250] == -0.6 and seen[499] == -0.6 and seen[500] == 0.6
+    assert set(np.unique(seen)) == {-0.6, 0.6}
+
+
+def test_random_commands_in_ranges_and_resampled_on_timer():
+    cfg = CommandConfig(resample_s=1.0)
+    gen = CommandGenerator(cfg, 500, 0.02, np.random.default_rng(1))
+    gen.reset(np.arange(500))
+    c = gen.commands
+    assert (np.abs(c) <= 1.0).all()
+    small = np.linalg.norm(c[:, :2], axis=1) < 0.2
+    assert (c[small, :2] == 0).all() and (~small).sum() > 400
+    before = c.copy()
+    for _ in range(49):
+        gen.step()
+    assert np.array_equal(gen.commands, before)
+    gen.step()  # t = 1 s: resampled
+    assert not np.array_equal(gen.commands, before)
