@@ -22,6 +22,7 @@ import torch
 
 from trainers.env.config import EnvConfig
 from trainers.env.go2_env import GO2Env
+from trainers.robot.model import ContactOptions
 
 STATE_FIELDS = ("qpos", "qvel", "qacc_warmstart", "ctrl", "time")
 
@@ -52,10 +53,10 @@ def walking_like_actions(t: float, num_envs: int, rng: np.random.Generator) -> t
 
 def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0, threads: int = 0,
               shards: int = 1, actuator: str = "net", block: int = 10, warmup_steps: int = 25, seed: int = 0,
-              progress: bool = True) -> dict:
+              progress: bool = True, sim: ContactOptions | None = None) -> dict:
     """Measure raw physics and full env throughput; return the JSON-able result."""
     torch.set_num_threads(1)  # MuJoCo uses the cores during collection (see MEASURED.md)
-    cfg = EnvConfig(num_envs=num_envs, seed=seed, nthread=threads, shards=shards)
+    cfg = EnvConfig(num_envs=num_envs, seed=seed, nthread=threads, shards=shards, sim=sim or ContactOptions())
     cfg.terrain.kind = terrain
     cfg.robot.actuator = actuator
     t_build = time.perf_counter()
@@ -87,6 +88,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
     for _ in range(warmup_steps):
         env.step(walking_like_actions(t_sim, num_envs, rng))
         t_sim += env.dt
+    contact_stats = {"slip": 0.0, "depth": 0.0, "n": 0}
     env_time = raw_time = 0.0
     env_steps = raw_substeps = 0
     start = time.perf_counter()
@@ -100,6 +102,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
         for a in actions:
             env.step(a)
         env_time += time.perf_counter() - t0
+        _accumulate_contact_figures(env, contact_stats)
         torques = [r.record for r in recorders]
         for r in recorders:
             r.record = None
@@ -133,4 +136,19 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
         "build_s": round(build_s, 2),
         "measured_env_steps": env_steps * num_envs,
         "nan_resets": env.nan_reset_total,
+        "stance_foot_speed_m_s": round(contact_stats["slip"] / max(contact_stats["n"], 1), 4),
+        "stance_foot_depth_mm": round(1000 * contact_stats["depth"] / max(contact_stats["n"], 1), 2),
     }
+
+
+def _accumulate_contact_figures(env: GO2Env, stats: dict) -> None:
+    """Add the current step's feet in contact: their speed and their penetration below the terrain."""
+    sd = env.sensordata
+    contact = sd[:, env.index.foot_contact[:, 0]] > 0  # (N, 4)
+    speed = np.linalg.norm(sd[:, env.index.foot_vel], axis=2)
+    pos = sd[:, env.index.foot_pos]
+    radius = env.model.geom_size[env.index.foot_geoms, 0]
+    depth = np.clip(env.terrain.height_at(pos[..., :2]) - (pos[..., 2] - radius), 0.0, None)
+    stats["slip"] += float(speed[contact].sum())
+    stats["depth"] += float(depth[contact].sum())
+    stats["n"] += int(contact.sum())

@@ -109,10 +109,15 @@ def _torque_limits(spec: mujoco.MjSpec) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class ContactOptions:
-    """Solver and contact options (chosen by the measured comparison in BENCHMARKS.md)."""
+    """Solver and contact options (chosen by the measured comparison in BENCHMARKS.md).
+
+    Elliptic cones: with the randomized foot friction (up to 4.5) MuJoCo's pyramidal cone makes the
+    normal contact soft (pyramid edges nearly tangential), and GO2 feet sank ~18 mm on average; the
+    elliptic cone with impratio 1 keeps them within ~1 mm at ~12% less throughput.
+    """
 
     timestep: float = 0.005
-    cone: str = "pyramidal"  # pyramidal | elliptic
+    cone: str = "elliptic"  # pyramidal | elliptic
     impratio: float = 1.0
     iterations: int = 10
     ls_iterations: int = 10
