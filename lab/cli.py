@@ -68,6 +68,39 @@ def _actuator_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    from lab.config.presets import resolve
+    from lab.train import train
+    from trainers.ppo.idh_ppo import TrainingDivergedError
+
+    if args.resume and (args.set or args.robot_xml):
+        raise UserInputError("--resume continues a run with its recorded config; drop --set/--robot-xml")
+    cfg = None if args.resume else resolve(args.config, args.profile, args.seed, args.set or [], args.robot_xml)
+    try:
+        run_id = train(cfg, resume=args.resume)
+    except TrainingDivergedError as exc:
+        print(f"error: {exc}; the MLflow run is marked FAILED", file=sys.stderr)
+        return 3
+    print(f"finished run {run_id}")
+    return 0
+
+
+def _runs(args: argparse.Namespace) -> int:
+    from lab.runs import format_runs, list_runs
+
+    rows = list_runs(args.experiment)
+    print(json.dumps(rows) if args.json else format_runs(rows))
+    return 0
+
+
+def _config_show(args: argparse.Namespace) -> int:
+    from lab.config.io import to_json
+    from lab.config.presets import resolve
+
+    print(to_json(resolve(args.config, args.profile, args.seed, args.set or [], args.robot_xml)))
+    return 0
+
+
 # ------------------------------------------------------------------------------------ command table
 @dataclass(frozen=True)
 class Command:
@@ -110,7 +143,30 @@ def _args_fit(p: argparse.ArgumentParser) -> None:
     p.add_argument("--holdout", type=float, default=0.2, help="share of each segment held out for RMSE/R^2")
 
 
+def _args_config(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default="with_aux", help="baseline | no_aux | with_aux")
+    p.add_argument("--profile", default="cpu", help="paper | cpu | smoke")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override, e.g. ppo.learning_rate=5e-4")
+    p.add_argument("--robot-xml", default=None, help="GO2 MJCF (config robot.xml)")
+
+
+def _args_train(p: argparse.ArgumentParser) -> None:
+    _args_config(p)
+    p.add_argument("--resume", metavar="RUN_ID", default=None, help="continue a killed run from its last checkpoint")
+
+
+def _args_runs(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--experiment", default=None, help="only this MLflow experiment")
+    p.add_argument("--json", action="store_true")
+
+
 COMMANDS: tuple[Command, ...] = (
+    Command(("train",), "train a teacher (PPO + ID head) as one MLflow run", _args_train, _train),
+    Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",
+            _args_runs, _runs),
+    Command(("config", "show"), "print the resolved config (every --set key is a path in it)",
+            _args_config, _config_show),
     Command(("env", "check"), "build the env, hold the default stance, print dims, mass, base height",
             _args_env_check, _env_check),
     Command(("bench", "env"), "full env step vs raw MuJoCo physics throughput (last line: JSON)",

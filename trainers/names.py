@@ -58,3 +58,37 @@ TERRAIN_LEVEL = "curriculum/terrain_level"  # mean terrain level over all envs
 def episode_sum_key(term: str) -> str:
     """Metric key of a reward term's mean episode sum."""
     return EPISODE_SUM_PREFIX + term
+
+# Training metrics (MLflow keys), one per quantity. The MLflow writer maps rsl-rl's logger tags onto
+# them (``RSL_LOGGER_TAGS``); env and algorithm extras already use these namespaces.
+LOSS_SURROGATE = "loss/surrogate"
+LOSS_VALUE = "loss/value"
+LOSS_ENTROPY = "loss/entropy"
+LOSS_DYNAMICS = "loss/dynamics"  # alpha_dyn * mean ||tau_a - tau_p||^2 over update minibatches
+TORQUE_PREDICTION_ERROR = "dynamics/torque_prediction_error"  # mean ||tau_a - tau_p||^2 [N^2 m^2], update
+TORQUE_ERROR_ROLLOUT = "dynamics/torque_error_rollout"  # the same on rollout steps
+LEARNING_RATE = "train/learning_rate"
+ACTION_STD = "train/action_std"
+MEAN_REWARD = "train/mean_reward"  # mean total episode reward (env terms + dynamics reward)
+MEAN_EPISODE_LENGTH = "train/mean_episode_length"  # policy steps
+ENV_STEPS_PER_S = "perf/env_steps_per_s"  # collection + learning
+COLLECTION_S = "perf/collection_s"  # wall time of one iteration's rollout
+LEARNING_S = "perf/learning_s"  # wall time of one iteration's PPO update
+GAIT_PREFIX = "gait/"  # end-of-run gait figures (see trainers/eval/gait.py)
+
+RSL_LOGGER_TAGS: dict[str, str | None] = {
+    "Loss/surrogate": LOSS_SURROGATE,
+    "Loss/value": LOSS_VALUE,
+    "Loss/entropy": LOSS_ENTROPY,
+    "Loss/dynamics": LOSS_DYNAMICS,
+    "Loss/torque_prediction_error": TORQUE_PREDICTION_ERROR,
+    "Loss/learning_rate": LEARNING_RATE,
+    "Policy/mean_std": ACTION_STD,
+    "Perf/total_fps": ENV_STEPS_PER_S,
+    "Perf/collection_time": COLLECTION_S,
+    "Perf/learning_time": LEARNING_S,
+    "Train/mean_reward": MEAN_REWARD,
+    "Train/mean_episode_length": MEAN_EPISODE_LENGTH,
+    "Train/mean_reward/time": None,  # indexed by seconds, not iterations: not logged
+    "Train/mean_episode_length/time": None,
+}

@@ -7,7 +7,12 @@ from __future__ import annotations
 
 from importlib.metadata import version
 
-from rsl_rl.env import VecEnv  # noqa: F401  (re-exported)
+from rsl_rl.algorithms import PPO  # noqa: F401  (re-exported)
+from rsl_rl.env import VecEnv  # noqa: F401
+from rsl_rl.models import MLPModel  # noqa: F401
+from rsl_rl.modules import MLP  # noqa: F401
+from rsl_rl.runners import OnPolicyRunner  # noqa: F401
+from rsl_rl.utils import LogWriter  # noqa: F401
 from tensordict import TensorDict  # noqa: F401  (rsl-rl's observation container)
 
 RSL_RL_VERSION = "5.5.1"

@@ -66,7 +66,12 @@ def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
 
 
 class GO2Env(VecEnv):
-    """rsl-rl VecEnv over ``cfg.num_envs`` GO2 simulations. Observation groups: policy, privileged, critic."""
+    """rsl-rl VecEnv over ``cfg.num_envs`` GO2 simulations.
+
+    Observation groups: policy, privileged, critic (inputs; see observations.py) and tau_applied, the
+    mean torque applied over the step that led to the observation (N, 12) [N m]: the ID head's training
+    label and the dynamics reward's tau_a, never a network input.
+    """
 
     def __init__(self, cfg: EnvConfig, device: str = "cpu"):
         cfg.validate()
@@ -201,6 +206,7 @@ class GO2Env(VecEnv):
 
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         n, idx, sd = self.num_envs, self.index, self.sensordata
+        tau_applied = self.tau.copy()  # before resets zero it: the label of this step's transition
         finite = np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1) & np.isfinite(sd).all(1)
         bad = ~finite | self.sim.unstable()  # NaN/inf left in the state, or MuJoCo's own reset of a bad state
         if bad.any():  # a physics blow-up: park the state so no NaN reaches the batch's numbers
@@ -255,7 +261,7 @@ class GO2Env(VecEnv):
                 kin[key][done_ids] = value
         log[TERRAIN_LEVEL] = float(self.curriculum.level.mean())
         self.episode_length_buf = torch.from_numpy(self._ep_len.copy())
-        self._obs = self._compute_observations(kin)
+        self._obs = self._compute_observations(kin, tau_applied)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
         return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done),
                 self.extras)
@@ -280,8 +286,10 @@ class GO2Env(VecEnv):
             "collision_force": np.linalg.norm(sd[:, idx.collision_contact], axis=2),
         }
 
-    def _compute_observations(self, kin: dict[str, np.ndarray] | None = None) -> TensorDict:
+    def _compute_observations(self, kin: dict[str, np.ndarray] | None = None,
+                              tau_applied: np.ndarray | None = None) -> TensorDict:
         kin = self._kinematics() if kin is None else kin
+        tau_applied = self.tau if tau_applied is None else tau_applied
         s, nz, n = self.cfg.obs_scales, self.cfg.noise, self.num_envs
         cmd = self.commands.commands
         clean = np.concatenate([
@@ -303,7 +311,8 @@ class GO2Env(VecEnv):
             heights.reshape(n, 36), r.motor_strength], axis=1)
         f32 = lambda x: torch.from_numpy(x.astype(np.float32))  # noqa: E731
         return TensorDict({"policy": f32(noisy), "privileged": f32(privileged),
-                           "critic": f32(np.concatenate([clean, privileged], 1))}, batch_size=[n])
+                           "critic": f32(np.concatenate([clean, privileged], 1)),
+                           "tau_applied": f32(tau_applied)}, batch_size=[n])
 
     def get_observations(self) -> TensorDict:
         return self._obs
@@ -311,4 +320,4 @@ class GO2Env(VecEnv):
     @property
     def num_obs(self) -> dict[str, int]:
         return {"policy": obs_layout.NUM_POLICY_OBS, "privileged": obs_layout.NUM_PRIVILEGED_OBS,
-                "critic": obs_layout.NUM_CRITIC_OBS}
+                "critic": obs_layout.NUM_CRITIC_OBS, "tau_applied": 12}

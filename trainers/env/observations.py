@@ -20,6 +20,8 @@ s_hat_t (``privileged`` group, 79 dims, no noise), per the paper's privileged ta
              foot, m, clipped to [-1, 1]; feet in order FL FR RL RR, grid row-major (x, then y)
     [67:79)  motor strength           x nominal, per joint
 critic (``critic`` group, 121 dims) = [o_t without noise, s_hat_t].
+tau_applied (12): mean torque applied over the previous policy step, N m, joint order; a training label
+(the ID head's target tau_a), never a network input.
 """
 
 from __future__ import annotations

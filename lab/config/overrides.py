@@ -1,0 +1,69 @@
+"""`--set section.field=value` overrides on a dataclass config, typed by the field's current value."""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+
+from trainers.errors import UserInputError
+
+
+def _paths(obj, prefix: str = "") -> list[str]:
+    out = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        path = f"{prefix}{f.name}"
+        out += _paths(value, path + ".") if dataclasses.is_dataclass(value) else [path]
+    return out
+
+
+def _parse(text: str, current, key: str):
+    """Parse ``text`` as the type of ``current``; raise UserInputError naming key and expected type."""
+    low = text.strip().lower()
+    try:
+        if isinstance(current, bool):
+            if low in ("true", "1", "yes", "on"):
+                return True
+            if low in ("false", "0", "no", "off"):
+                return False
+            raise ValueError
+        if isinstance(current, int):
+            return int(text)
+        if isinstance(current, float):
+            return float(text)
+        if isinstance(current, tuple):
+            items = json.loads(text) if text.strip().startswith("[") else [t for t in text.split(",") if t.strip()]
+            kind = type(current[0]) if current else float
+            return tuple(_parse(str(i), kind(), key) for i in items)
+        if current is None or isinstance(current, str):
+            return None if low in ("none", "null") and current is None else text
+    except (ValueError, json.JSONDecodeError):
+        pass
+    raise UserInputError(f"--set {key}={text}: expected {type(current).__name__} (current value {current!r})")
+
+
+def apply_override(cfg, assignment: str) -> None:
+    """Apply one ``a.b.c=value`` to ``cfg`` in place."""
+    if "=" not in assignment:
+        raise UserInputError(f"--set {assignment!r}: use KEY=VALUE, e.g. --set ppo.learning_rate=5e-4")
+    key, text = assignment.split("=", 1)
+    parts = key.strip().split(".")
+    obj = cfg
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(obj, dict):  # e.g. env.rewards.weights.power=-1e-4
+            if not last:
+                break
+            current = obj.get(part, 0.0)
+            obj[part] = _parse(text, current, key)
+            return
+        if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
+            break
+        if last:
+            setattr(obj, part, _parse(text, getattr(obj, part), key))
+            return
+        obj = getattr(obj, part)
+    close = difflib.get_close_matches(key, _paths(cfg), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else "; see `lab config show` for the keys"
+    raise UserInputError(f"unknown config key {key!r}{hint}")

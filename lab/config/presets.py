@@ -1,0 +1,83 @@
+"""Named configurations (the paper's three) and profiles (paper, cpu, smoke); ``resolve`` builds a TrainConfig."""
+
+from __future__ import annotations
+
+from trainers.errors import UserInputError
+from trainers.ppo.dynamics import check_coefficients
+
+from lab.config.overrides import apply_override
+from lab.config.schema import TrainConfig
+
+# The paper's configurations: baseline (no head), dynamics reward without / with the auxiliary loss.
+CONFIGURATIONS: dict[str, dict] = {
+    "baseline": {"head": False, "alpha_dyn": 0.0, "w_dyn": 0.0},
+    "no_aux": {"head": True, "alpha_dyn": 0.0, "w_dyn": -5e-4},
+    "with_aux": {"head": True, "alpha_dyn": 3e-4, "w_dyn": -1e-2},
+}
+
+
+def _paper(cfg: TrainConfig) -> None:
+    """Isaac Gym scale: rough terrain with curriculum, 4096 envs, 5000 iterations, legged_gym PPO."""
+    cfg.env.num_envs = 4096
+    cfg.env.terrain.kind = "rough"
+    cfg.run.iterations = 5000
+    cfg.run.save_interval = 100
+
+
+def _cpu(cfg: TrainConfig) -> None:
+    """2-core machine: flat ground, 1024 envs; the paper's networks, rewards and randomization."""
+    cfg.env.num_envs = 1024
+    cfg.env.terrain.kind = "flat"
+    cfg.run.iterations = 300
+    cfg.run.save_interval = 25
+
+
+def _smoke(cfg: TrainConfig) -> None:
+    """Tests: tens of envs, a few iterations, short rollouts."""
+    cfg.env.num_envs = 16
+    cfg.env.terrain.kind = "flat"
+    cfg.ppo.num_steps_per_env = 8
+    cfg.ppo.num_mini_batches = 2
+    cfg.ppo.num_learning_epochs = 2
+    cfg.env.episode_length_s = 0.3  # 15 steps: episodes end within the first iterations
+    cfg.run.iterations = 3
+    cfg.run.save_interval = 1
+    cfg.run.gait_eval_steps = 20
+
+
+PROFILES = {"paper": _paper, "cpu": _cpu, "smoke": _smoke}
+
+
+def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[str] | tuple[str, ...] = (),
+            robot_xml: str | None = None) -> TrainConfig:
+    """Configuration + profile + seed + ``--set`` overrides -> a validated TrainConfig."""
+    if config not in CONFIGURATIONS:
+        raise UserInputError(f"unknown configuration {config!r}; choose one of {', '.join(CONFIGURATIONS)}")
+    if profile not in PROFILES:
+        raise UserInputError(f"unknown profile {profile!r}; choose one of {', '.join(PROFILES)}")
+    cfg = TrainConfig()
+    PROFILES[profile](cfg)
+    for key, value in CONFIGURATIONS[config].items():
+        setattr(cfg.idh, key, value)
+    cfg.run.config, cfg.run.profile, cfg.run.seed = config, profile, seed
+    cfg.env.seed = seed
+    if robot_xml is not None:
+        cfg.env.robot.xml = robot_xml
+    for assignment in overrides:
+        apply_override(cfg, assignment)
+    if not cfg.run.experiment:
+        cfg.run.experiment = f"idh-{cfg.run.profile}"
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: TrainConfig) -> None:
+    """One-line errors for inconsistent settings."""
+    check_coefficients(cfg.idh.alpha_dyn, cfg.idh.w_dyn)
+    if not cfg.idh.head and (cfg.idh.alpha_dyn != 0 or cfg.idh.w_dyn != 0):
+        raise UserInputError("idh.alpha_dyn and idh.w_dyn need the ID head (idh.head=true)")
+    if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
+        raise UserInputError("run.iterations and run.save_interval must be >= 1")
+    if cfg.ppo.num_steps_per_env * cfg.env.num_envs < cfg.ppo.num_mini_batches:
+        raise UserInputError("ppo.num_mini_batches exceeds the rollout size (envs x steps)")
+    cfg.env.validate()

@@ -1,0 +1,76 @@
+"""Typed training configuration: env (trainers.env.config), PPO, policy networks, ID head, run.
+
+A ``TrainConfig`` is resolved once (``presets.resolve``: configuration + profile + seed + overrides) and
+turned into rsl-rl's dict in one place (``rsl.to_rsl_rl``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from trainers.env.config import EnvConfig
+
+
+@dataclass
+class PPOConfig:
+    """legged_gym's PPO settings (the paper trains on legged_gym)."""
+
+    num_steps_per_env: int = 24
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.01
+    learning_rate: float = 1e-3
+    max_grad_norm: float = 1.0
+    schedule: str = "adaptive"
+    desired_kl: float = 0.01
+    use_clipped_value_loss: bool = True
+    init_noise_std: float = 1.0
+
+
+@dataclass
+class PolicyConfig:
+    """The paper's architecture table; latent_dim (n_l) is not given there: 16 by default."""
+
+    actor_hidden: tuple[int, ...] = (512, 256, 128)
+    critic_hidden: tuple[int, ...] = (512, 256, 128)
+    encoder_hidden: tuple[int, ...] = (256, 128)
+    latent_dim: int = 16
+    activation: str = "elu"
+
+
+@dataclass
+class IDHConfig:
+    """Intrinsic Dynamics head: ``head`` adds n_tau = 12 output rows; coefficients of loss and reward."""
+
+    head: bool = True
+    alpha_dyn: float = 0.0  # L_dyn = alpha_dyn * ||tau_a - tau_p||^2 (>= 0)
+    w_dyn: float = 0.0  # r_dyn = w_dyn * dt * ||tau_a - tau_p||^2 (<= 0)
+
+
+@dataclass
+class RunConfig:
+    config: str = "with_aux"
+    profile: str = "cpu"
+    seed: int = 0
+    iterations: int = 300
+    save_interval: int = 25  # checkpoint every N iterations (and at the end)
+    experiment: str = ""  # MLflow experiment; "" -> "idh-<profile>"
+    collect_threads: int = 1  # torch threads while MuJoCo steps (see MEASURED.md)
+    update_threads: int = 2  # torch threads during the PPO update
+    gait_eval_steps: int = 250  # policy steps of the end-of-run gait summary
+
+
+@dataclass
+class TrainConfig:
+    env: EnvConfig = field(default_factory=EnvConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    idh: IDHConfig = field(default_factory=IDHConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    def to_dict(self) -> dict:
+        return asdict(self)

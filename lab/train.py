@@ -1,0 +1,211 @@
+"""`lab train`: one teacher training as one MLflow run, resumable, with an end-of-run gait summary.
+
+Every run records: tags idh.config, idh.seed, idh.profile, idh.git_sha, idh.config_hash, idh.local_dir;
+params = the flattened resolved config; artifacts = config/resolved.json, config/versions.json (package
+versions), actuator/<net>.pt (the actuator net used), checkpoints/model_<it>.pt (atomic, every
+run.save_interval iterations and at the end). Metrics: trainers.names (one step per iteration).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import random
+import subprocess
+import sys
+import time
+from importlib.metadata import version
+
+import numpy as np
+import torch
+
+from trainers.actuator.net import default_net_path
+from trainers.env.go2_env import GO2Env
+from trainers.errors import UserInputError
+from trainers.eval.gait import GaitMeter
+from trainers.names import ENV_STEPS_PER_S, GAIT_PREFIX, MEAN_REWARD, episode_sum_key
+from trainers.ppo.idh_ppo import TrainingDivergedError
+from trainers.ppo.runner import IDHRunner, latest_checkpoint
+
+from lab import tracking
+from lab.config.io import config_hash, flatten, from_json, to_json
+from lab.config.rsl import to_rsl_rl
+from lab.config.schema import TrainConfig
+from lab.paths import PROJECT_ROOT, runs_dir
+
+PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
+TAG = "idh."
+
+
+def git_sha() -> str:
+    """HEAD of the project checkout, with '+dirty' when tracked files differ; 'unknown' outside git."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0]}
+    for name in PACKAGES:
+        try:
+            out[name] = version(name)
+        except Exception:  # noqa: BLE001 - a missing optional package is recorded as such
+            out[name] = "not installed"
+    return out
+
+
+def _seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def _start_run(cfg: TrainConfig) -> tuple[str, str]:
+    """Create the MLflow run with its tags, params and config artifacts; return (run_id, local dir)."""
+    c = tracking.client()
+    exp = tracking.experiment_id(cfg.run.experiment)
+    tags = {TAG + "config": cfg.run.config, TAG + "seed": str(cfg.run.seed), TAG + "profile": cfg.run.profile,
+            TAG + "git_sha": git_sha(), TAG + "config_hash": config_hash(cfg), TAG + "kind": "teacher"}
+    run = c.create_run(exp, run_name=f"{cfg.run.config}-s{cfg.run.seed}", tags=tags)
+    run_id = run.info.run_id
+    local = runs_dir() / run_id
+    local.mkdir(parents=True, exist_ok=True)
+    c.set_tag(run_id, TAG + "local_dir", str(local))
+    params = flatten(cfg)
+    from mlflow.entities import Param
+
+    items = [Param(k, v[:6000]) for k, v in params.items()]
+    for i in range(0, len(items), 100):
+        c.log_batch(run_id, params=items[i:i + 100])
+    (local / "resolved.json").write_text(to_json(cfg))
+    (local / "versions.json").write_text(json.dumps(package_versions(), indent=2))
+    c.log_artifact(run_id, str(local / "resolved.json"), "config")
+    c.log_artifact(run_id, str(local / "versions.json"), "config")
+    c.log_artifact(run_id, cfg.env.robot.actuator_net or default_net_path(), "actuator")
+    return run_id, str(local)
+
+
+def _last_logged_step(run_id: str) -> int:
+    hist = tracking.client().get_metric_history(run_id, ENV_STEPS_PER_S)  # logged every iteration
+    return max((m.step for m in hist), default=-1)
+
+
+def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
+    """Resolved config and local dir of a training run; UserInputError if the id is not one."""
+    c = tracking.client()
+    try:
+        run = c.get_run(run_id)
+    except Exception:  # noqa: BLE001 - mlflow raises MlflowException/RestException variants
+        raise UserInputError(f"no MLflow run {run_id!r} at {tracking.redact(tracking.tracking_uri())}; "
+                             "`lab runs` lists the runs") from None
+    local = run.data.tags.get(TAG + "local_dir")
+    if run.data.tags.get(TAG + "kind") != "teacher" or not local:
+        raise UserInputError(f"run {run_id!r} is not a training run made by `lab train`")
+    path = os.path.join(local, "resolved.json")
+    if not os.path.isfile(path):
+        raise UserInputError(f"run {run_id!r}: its working folder {local} is gone; cannot resume it here")
+    with open(path) as f:
+        return from_json(f.read()), local
+
+
+class _CompactConsole:
+    """Replaces rsl-rl's 40-line iteration report by one line: iteration, ETA, env steps/s, rewards."""
+
+    def __init__(self, runner: IDHRunner, total: int, stream=sys.stdout):
+        self.runner, self.total, self.stream = runner, total, stream
+        self._log = runner.logger.log
+        self._t0 = time.time()
+        self._first: int | None = None
+        runner.logger.log = self
+
+    def __call__(self, *args, **kwargs):
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._log(*args, **kwargs)
+        it = kwargs["it"]
+        self._first = it if self._first is None else self._first
+        done = it - self._first + 1
+        eta = (time.time() - self._t0) / done * (self.total - 1 - it)
+        m = getattr(self.runner.logger.writer, "_buffer", {})
+        fps = m.get(ENV_STEPS_PER_S, 0.0)
+        track = m.get(episode_sum_key("tracking_lin_vel"))
+        reward = m.get(MEAN_REWARD)
+        parts = [f"it {it + 1:>5}/{self.total}", f"ETA {int(eta) // 60:d}:{int(eta) % 60:02d}", f"{fps:,.0f} steps/s"]
+        if reward is not None:
+            parts.append(f"reward {reward:8.3f}")
+        if track is not None:
+            parts.append(f"tracking_lin_vel {track:6.3f}")
+        learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)
+        parts.append(f"update {100 * learn:.0f}%")
+        print("  ".join(parts), file=self.stream, flush=True)
+
+
+def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:
+    """Roll the deterministic policy out for ``steps`` policy steps and measure its gait."""
+    policy = runner.get_inference_policy()
+    meter = GaitMeter(env.num_envs)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(steps):
+            obs, _, dones, extras = env.step(policy(obs))
+            terminated = (dones & ~extras["time_outs"]).numpy()
+            meter.update(env, terminated)
+    runner.alg.train_mode()
+    return meter.summary(env.dt)
+
+
+def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bool = True) -> str:
+    """Train (or resume) one run; return its MLflow run id. Raises TrainingDivergedError on NaN/inf."""
+    c = tracking.client()
+    if resume:
+        cfg, local = load_run_config(resume)
+        run_id, skip = resume, _last_logged_step(resume)
+        checkpoint = latest_checkpoint(local)
+        if checkpoint is None:
+            raise UserInputError(f"run {resume!r} has no checkpoint in {local} yet; start it again instead")
+        c.update_run(run_id, status="RUNNING")
+    else:
+        assert cfg is not None
+        run_id, local = _start_run(cfg)
+        skip, checkpoint = -1, None
+    _seed_everything(cfg.run.seed + (skip + 1 if resume else 0))
+    torch.set_num_threads(cfg.run.collect_threads)
+    env = GO2Env(cfg.env)
+    writer = {"class_name": "lab.tracking:MlflowLogWriter", "run_id": run_id, "skip_through": skip}
+    with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints its model summaries
+        runner = IDHRunner(env, to_rsl_rl(cfg, logger=writer), log_dir=local)
+    start = runner.resume_from(checkpoint) if checkpoint else 0
+    remaining = cfg.run.iterations - start
+    if console:
+        _CompactConsole(runner, cfg.run.iterations)
+        print(f"run {run_id} ({cfg.run.config}, seed {cfg.run.seed}, profile {cfg.run.profile}): "
+              f"{'resuming at iteration ' + str(start + 1) if resume else 'starting'}, {cfg.env.num_envs} envs, "
+              f"store {tracking.redact(tracking.tracking_uri())}", flush=True)
+    try:
+        if remaining > 0:
+            with contextlib.redirect_stdout(sys.stderr if not console else sys.stdout):
+                runner.learn(remaining, init_at_random_ep_len=not resume)
+        gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
+    except TrainingDivergedError:
+        c.set_terminated(run_id, "FAILED")
+        raise
+    except BaseException:
+        c.set_terminated(run_id, "KILLED")
+        raise
+    if gait:
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        c.log_batch(run_id, metrics=[Metric(GAIT_PREFIX + k, v, now, cfg.run.iterations - 1) for k, v in gait.items()])
+        if console:
+            feet = ", ".join(f"{leg} {gait[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
+            print(f"gait: contact fraction {feet}; stance foot speed {gait['stance_speed_m_s']:.3f} m/s; "
+                  f"falls {gait['falls_per_env_minute']:.2f}/env-min; trots: {'yes' if gait['trots'] else 'no'}")
+    c.set_terminated(run_id, "FINISHED")
+    return run_id

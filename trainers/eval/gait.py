@@ -1,0 +1,58 @@
+"""Gait figures from contact sensors: is the policy stepping, or skating on soft contacts?
+
+Per foot: contact fraction (share of steps its contact sensor fires), speed while in contact
+(horizontal, m/s), swing height (mean clearance of the foot sphere's bottom above the terrain while
+in the air, m); falls (episodes ended by a base/thigh contact or a flip, per env-minute). A run
+"trots" when every foot lifts (contact fraction < 0.95) and in-contact foot speed <= 0.15 m/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from trainers.robot import constants as C
+
+TROT_MAX_STANCE_SPEED = 0.15  # m/s
+LIFT_MAX_CONTACT_FRACTION = 0.95
+
+
+@dataclass
+class GaitMeter:
+    num_envs: int
+    steps: int = 0
+    contact_steps: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    stance_speed_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    swing_height_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    falls: int = 0
+
+    def update(self, env, terminated: np.ndarray) -> None:
+        """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations."""
+        sd, idx = env.sensordata, env.index
+        contact = sd[:, idx.foot_contact[:, 0]] > 0  # (N, 4)
+        pos = sd[:, idx.foot_pos]
+        speed = np.linalg.norm(sd[:, idx.foot_vel][..., :2], axis=2)
+        radius = env.model.geom_size[idx.foot_geoms, 0]
+        clearance = pos[..., 2] - radius - env.terrain.height_at(pos[..., :2])
+        self.steps += 1
+        self.contact_steps += contact.sum(0)
+        self.stance_speed_sum += np.where(contact, speed, 0.0).sum(0)
+        self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
+        self.falls += int(terminated.sum())
+
+    def summary(self, dt: float) -> dict[str, float]:
+        samples = self.steps * self.num_envs
+        contact = self.contact_steps / max(samples, 1)
+        stance_speed = self.stance_speed_sum / np.maximum(self.contact_steps, 1)
+        swing = self.swing_height_sum / np.maximum(samples - self.contact_steps, 1)
+        out: dict[str, float] = {}
+        for i, leg in enumerate(C.LEGS):
+            out[f"{leg}_contact_fraction"] = float(contact[i])
+            out[f"{leg}_stance_speed_m_s"] = float(stance_speed[i])
+            out[f"{leg}_swing_height_m"] = float(swing[i])
+        total_stance = float(self.stance_speed_sum.sum() / max(self.contact_steps.sum(), 1))
+        out["stance_speed_m_s"] = total_stance
+        out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
+        out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_stance <= TROT_MAX_STANCE_SPEED))
+        return out

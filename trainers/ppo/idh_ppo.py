@@ -1,0 +1,87 @@
+"""PPO with the Intrinsic Dynamics head: dynamics reward at rollout time, dynamics loss in the update.
+
+Changes to rsl-rl's PPO, all here and small:
+- ``act``: keeps the ID head's prediction tau_p for the observed state;
+- ``process_env_step``: tau_a, the torque the actuator applied during the step (the env's
+  ``tau_applied`` observation group of the next observation), becomes (1) the dynamics reward
+  r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, added to the env reward before PPO stores it, and (2) the
+  training label of the stored transition;
+- ``update``: the actor adds L_dyn = alpha_dyn * ||tau_a - tau_p||^2 to PPO's loss through its backward
+  pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
+  alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
+The dynamics reward is logged as its own reward term, ``episode_sum/dynamics``, beside the 16 others.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from trainers.names import DYNAMICS_TERM, TORQUE_ERROR_ROLLOUT, episode_sum_key
+from trainers.ppo.dynamics import check_coefficients, dynamics_reward
+from trainers.ppo.idh_actor import TORQUE_LABEL_GROUP
+from trainers.rsl_adapter import PPO, TensorDict
+
+
+
+class TrainingDivergedError(RuntimeError):
+    """A non-finite action or loss: training cannot go on from this state."""
+
+
+class IDHPPO(PPO):
+    def __init__(self, actor, critic, storage, alpha_dyn: float = 0.0, w_dyn: float = 0.0, dt: float = 0.02,
+                 update_threads: int = 0, **ppo_kwargs) -> None:
+        check_coefficients(alpha_dyn, w_dyn)
+        super().__init__(actor, critic, storage, **ppo_kwargs)
+        self.alpha_dyn, self.w_dyn, self.dt = alpha_dyn, w_dyn, dt
+        self.update_threads = update_threads  # torch threads during update(); collection keeps its own
+        self.has_head = getattr(self._raw_actor, "num_torques", 0) > 0
+        if not self.has_head and (alpha_dyn > 0 or w_dyn < 0):
+            raise ValueError("alpha_dyn/w_dyn need an ID head (policy with num_torques = 12)")
+        self._raw_actor.dynamics_loss_coef = alpha_dyn
+        self._tau_pred: torch.Tensor | None = None
+        self._dyn_episode = torch.zeros(storage.num_envs, device=self.device)
+
+    def act(self, obs: TensorDict) -> torch.Tensor:
+        actions = super().act(obs)
+        if not torch.isfinite(actions).all():
+            raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf); training diverged")
+        if self.has_head:
+            self._tau_pred = self._raw_actor.torque_prediction.detach()
+        return actions
+
+    def process_env_step(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
+        if self.has_head:
+            tau_a = obs[TORQUE_LABEL_GROUP]  # applied during the step just taken
+            labelled = self.transition.observations.copy()  # shallow: only the label tensor changes
+            labelled[TORQUE_LABEL_GROUP] = tau_a
+            self.transition.observations = labelled
+            r_dyn = dynamics_reward(tau_a, self._tau_pred, self.w_dyn, self.dt)
+            rewards += r_dyn  # in place: rsl-rl's logger then reports the total reward
+            self._dyn_episode += r_dyn
+            log = extras.setdefault("log", {})
+            log[TORQUE_ERROR_ROLLOUT] = ((tau_a - self._tau_pred) ** 2).sum(-1).mean()
+            done = dones.bool()
+            if done.any():
+                log[episode_sum_key(DYNAMICS_TERM)] = self._dyn_episode[done].clone()
+                self._dyn_episode[done] = 0.0
+        super().process_env_step(obs, rewards, dones, extras)
+
+    def update(self) -> dict[str, float]:
+        self._raw_actor.dynamics_stats = []
+        collect_threads = torch.get_num_threads()
+        if self.update_threads:
+            torch.set_num_threads(self.update_threads)
+        try:
+            losses = super().update()
+        finally:
+            torch.set_num_threads(collect_threads)
+        bad = [k for k, v in losses.items() if v is not None and not math.isfinite(v)]
+        if bad:
+            raise TrainingDivergedError(f"non-finite {', '.join(bad)} loss in the PPO update; training diverged")
+        stats = self._raw_actor.dynamics_stats
+        if stats:
+            for key in stats[0]:
+                losses[key] = sum(s[key] for s in stats) / len(stats)
+        return losses
