@@ -8,6 +8,7 @@ point with ``log_metric`` on sqlite, 0.18 s for 1000 points in a batch).
 
 from __future__ import annotations
 
+import logging
 import os
 import time
 from urllib.parse import urlsplit, urlunsplit
@@ -19,19 +20,23 @@ from lab.paths import data_dir
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
-import mlflow  # noqa: E402
 from mlflow.entities import Metric  # noqa: E402
 from mlflow.tracking import MlflowClient  # noqa: E402
 
+for _name in ("mlflow", "alembic"):  # store creation/migration chatter on stderr (set after mlflow's import)
+    logging.getLogger(_name).setLevel(logging.WARNING)
 
-def tracking_uri() -> str:
-    """The MLflow tracking URI this process uses."""
-    uri = os.environ.get("MLFLOW_TRACKING_URI")
-    if uri:
-        return uri
+
+def embedded_uri() -> str:
+    """The embedded store: sqlite under the data dir."""
     folder = data_dir() / "mlflow"
     folder.mkdir(parents=True, exist_ok=True)
     return f"sqlite:///{folder / 'mlflow.db'}"
+
+
+def tracking_uri() -> str:
+    """The MLflow tracking URI this process uses: ``MLFLOW_TRACKING_URI`` if set, else the embedded store."""
+    return os.environ.get("MLFLOW_TRACKING_URI") or embedded_uri()
 
 
 def redact(uri: str) -> str:
@@ -44,9 +49,8 @@ def redact(uri: str) -> str:
 
 
 def client() -> MlflowClient:
-    uri = tracking_uri()
-    mlflow.set_tracking_uri(uri)
-    return MlflowClient(uri)
+    """A client on ``tracking_uri()`` (the URI is passed explicitly; the process's MLflow globals are untouched)."""
+    return MlflowClient(tracking_uri())
 
 
 def experiment_id(name: str) -> str:
@@ -55,8 +59,8 @@ def experiment_id(name: str) -> str:
     exp = c.get_experiment_by_name(name)
     if exp is not None:
         return exp.experiment_id
-    location = None
-    if not os.environ.get("MLFLOW_TRACKING_URI"):
+    location = None  # a shared server decides its own artifact store
+    if tracking_uri() == embedded_uri():
         location = (data_dir() / "mlflow" / "artifacts" / name).as_uri()
     return c.create_experiment(name, artifact_location=location)
 

@@ -118,8 +118,8 @@ def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
 class _CompactConsole:
     """Replaces rsl-rl's 40-line iteration report by one line: iteration, ETA, env steps/s, rewards."""
 
-    def __init__(self, runner: IDHRunner, total: int, stream=sys.stdout):
-        self.runner, self.total, self.stream = runner, total, stream
+    def __init__(self, runner: IDHRunner, total: int):
+        self.runner, self.total = runner, total
         self._log = runner.logger.log
         self._t0 = time.time()
         self._first: int | None = None
@@ -143,7 +143,7 @@ class _CompactConsole:
             parts.append(f"tracking_lin_vel {track:6.3f}")
         learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
-        print("  ".join(parts), file=self.stream, flush=True)
+        print("  ".join(parts), flush=True)
 
 
 def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:

@@ -1,0 +1,111 @@
+"""Smoke trainings end to end: MLflow contents, resume after a kill, `lab runs`, bad input."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from lab import tracking
+from lab.config.presets import resolve
+from lab.train import train
+from trainers.names import DYNAMICS_TERM, REWARD_TERMS, episode_sum_key
+
+
+@pytest.fixture()
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    return tmp_path / "data"
+
+
+@pytest.mark.parametrize("config", ["baseline", "no_aux", "with_aux"])
+def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
+    run_id = train(resolve(config, "smoke", 0))
+    c = tracking.client()
+    run = c.get_run(run_id)
+    assert run.info.status == "FINISHED"
+    keys = set(run.data.metrics)
+    for term in REWARD_TERMS:
+        assert episode_sum_key(term) in keys, term
+    for loss in ("loss/surrogate", "loss/value", "loss/entropy", "train/mean_reward", "perf/env_steps_per_s",
+                 "perf/collection_s", "perf/learning_s", "gait/stance_speed_m_s", "gait/FL_contact_fraction"):
+        assert loss in keys, loss
+    has_head = config != "baseline"
+    assert (episode_sum_key(DYNAMICS_TERM) in keys) == has_head
+    assert ("dynamics/torque_prediction_error" in keys) == has_head
+    assert ("loss/dynamics" in keys) == has_head
+    if config == "no_aux":
+        assert run.data.metrics["loss/dynamics"] == 0.0  # alpha_dyn = 0
+    if has_head:
+        assert run.data.metrics[episode_sum_key(DYNAMICS_TERM)] < 0  # w_dyn < 0
+    tags = run.data.tags
+    assert tags["idh.config"] == config and tags["idh.seed"] == "0" and tags["idh.profile"] == "smoke"
+    assert len(tags["idh.config_hash"]) == 12 and tags["idh.git_sha"]
+    assert run.data.params["idh.alpha_dyn"] == str(resolve(config, "smoke").idh.alpha_dyn)
+    arts = {a.path for a in c.list_artifacts(run_id)} | {a.path for a in c.list_artifacts(run_id, "config")}
+    assert {"config/resolved.json", "config/versions.json", "checkpoints", "actuator"} <= arts
+    steps = [m.step for m in c.get_metric_history(run_id, "perf/env_steps_per_s")]
+    assert steps == [0, 1, 2]
+    assert str(store) in run.info.artifact_uri  # artifacts under the data dir, not the cwd
+    out = capsys.readouterr().out
+    assert "it     3/3" in out and "ETA" in out and "gait: contact fraction" in out
+
+
+def _lab(args, env, **kw):
+    return subprocess.Popen([sys.executable, "-m", "lab.cli", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, **kw)
+
+
+def test_resume_after_kill_gives_a_continuous_history(store):
+    env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
+    proc = _lab(["train", "--config", "with_aux", "--profile", "smoke", "--set", "run.iterations=14",
+                 "--set", "run.save_interval=2", "--set", "run.gait_eval_steps=0"], env)
+    run_id, deadline = None, time.time() + 240
+    for line in proc.stdout:
+        if line.startswith("run "):
+            run_id = line.split()[1]
+        if line.startswith("it     7/14"):
+            proc.send_signal(signal.SIGKILL)
+            break
+        assert time.time() < deadline
+    proc.wait(timeout=60)
+    assert run_id and proc.returncode == -signal.SIGKILL
+    c = tracking.client()
+    logged = [m.step for m in c.get_metric_history(run_id, "perf/env_steps_per_s")]
+    assert logged and max(logged) < 13
+    done = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run_id], env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "resuming at iteration" in done.stdout
+    for key in ("perf/env_steps_per_s", "loss/surrogate", "loss/dynamics"):
+        steps = sorted(m.step for m in c.get_metric_history(run_id, key))
+        assert steps == list(range(14)), (key, steps)
+    assert c.get_run(run_id).info.status == "FINISHED"
+    listing = subprocess.run([sys.executable, "-m", "lab.cli", "runs"], env=env, capture_output=True, text=True,
+                             timeout=120)
+    assert listing.returncode == 0 and run_id in listing.stdout and "FINISHED" in listing.stdout
+    row = next(line for line in listing.stdout.splitlines() if run_id in line)
+    assert "with_aux" in row and "smoke" in row and " 14 " in row
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["train", "--config", "with_aux", "--set", "idh.alpha_dyn=-1"], "alpha_dyn must be >= 0"),
+    (["train", "--config", "no_aux", "--set", "idh.w_dyn=0.5"], "w_dyn must be <= 0"),
+    (["train", "--config", "fancy"], "unknown configuration 'fancy'"),
+    (["train", "--profile", "gpu"], "unknown profile 'gpu'"),
+    (["train", "--set", "ppo.lr=1"], "unknown config key 'ppo.lr'"),
+    (["train", "--set", "ppo.learning_rate=fast"], "expected float"),
+    (["train", "--resume", "0123456789abcdef"], "no MLflow run"),
+])
+def test_bad_training_input_is_one_line(store, args, needle):
+    env = {**os.environ, "IDH_DATA_DIR": str(store)}
+    proc = subprocess.run([sys.executable, "-m", "lab.cli", *args], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("error: ") and needle in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert not (store / "runs").exists() or not any((store / "runs").iterdir())
