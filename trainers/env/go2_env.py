@@ -214,6 +214,7 @@ class GO2Env(VecEnv):
             self.qpos[b] = self.model.qpos0
             self.qvel[b] = 0.0
             sd[b] = 0.0
+            tau_applied[b] = 0.0
         self._ep_len += 1
         self.commanded_distance += np.linalg.norm(self.commands.commands[:, :2], axis=1) * self.dt
         self.commands.step()
