@@ -4,7 +4,11 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test bench bench-env actuator-net clean
+SEEDS ?= 0 1 2 3 4
+PROFILE ?= cpu
+CONFIGS := baseline no_aux with_aux
+
+.PHONY: setup test bench bench-env bench-learn actuator-net clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -25,6 +29,17 @@ bench-env: setup
 	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 20 --json
 	$(VENV)/bin/lab bench env --envs 1024 --terrain rough --seconds 20 --json
 	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 10 --threads 1 --json
+
+# `make baseline no_aux with_aux [SEEDS="0 1"] [PROFILE=cpu]`: the paper's configurations over seeds.
+$(CONFIGS): setup
+	@for seed in $(SEEDS); do \
+		echo "== $@ seed $$seed profile $(PROFILE)"; \
+		$(VENV)/bin/lab train --config $@ --seed $$seed --profile $(PROFILE) || exit $$?; \
+	done
+
+# One cpu-profile training per configuration; time and env steps to tracking >= 0.8 with a trot.
+bench-learn: setup
+	$(VENV)/bin/lab bench learn --profile cpu
 
 # Rebuild the actuator net shipped in the package from reference-plant logs (reproducible, seeded).
 actuator-net: setup

@@ -68,6 +68,16 @@ def _actuator_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_learn(args: argparse.Namespace) -> int:
+    from lab.bench_learn import bench_learn, time_to_tracking
+
+    results = ([time_to_tracking(r, args.threshold) for r in args.runs] if args.runs
+               else bench_learn(args.profile, args.configs, args.seed))
+    for r in results:
+        print(json.dumps(r))
+    return 0
+
+
 def _train(args: argparse.Namespace) -> int:
     from lab.config.presets import resolve
     from lab.train import train
@@ -127,6 +137,14 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print only the JSON line")
 
 
+def _args_bench_learn(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--profile", default="cpu")
+    p.add_argument("--configs", nargs="+", default=["baseline", "no_aux", "with_aux"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threshold", type=float, default=0.8)
+    p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
+
+
 def _args_generate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="log file to write (.parquet or .csv)")
     p.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per robot")
@@ -171,6 +189,8 @@ COMMANDS: tuple[Command, ...] = (
             _args_env_check, _env_check),
     Command(("bench", "env"), "full env step vs raw MuJoCo physics throughput (last line: JSON)",
             _args_bench_env, _bench_env),
+    Command(("bench", "learn"), "train each configuration once; time and env steps to tracking 0.8 with a trot",
+            _args_bench_learn, _bench_learn),
     Command(("actuator", "generate"), "write actuator logs from the reference actuator plant",
             _args_generate, _actuator_generate),
     Command(("actuator", "fit"), "fit the actuator network to a log; report per-joint RMSE and R^2",

@@ -102,8 +102,11 @@ def test_dynamics_reward_is_added_and_logged_per_episode():
         obs2, rew, dones, extras = env.step(alg.transition.actions)
         env_reward = rew.clone()
         alg.process_env_step(obs2, rew, dones, extras)
-    expected = cfg.idh.w_dyn * env.dt * ((obs2["tau_applied"] - tau_p) ** 2).sum(-1)
-    torch.testing.assert_close(rew - env_reward, expected)
+    r_dyn = cfg.idh.w_dyn * env.dt * ((obs2["tau_applied"] - tau_p) ** 2).sum(-1)
+    # r_dyn joins the env's terms before its clip at zero: r = max(0, sum of weighted terms + r_dyn)
+    expected = torch.clamp(extras["reward_before_clip"] + r_dyn, min=0.0)
+    torch.testing.assert_close(rew, expected)
+    assert (env_reward >= 0).all() and (r_dyn < 0).all()
     stored = alg.storage.observations["tau_applied"][0]
     torch.testing.assert_close(stored, obs2["tau_applied"])  # the label is the torque of that transition
 

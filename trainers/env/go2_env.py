@@ -30,7 +30,15 @@ from trainers.env.rewards import StepState, compute_terms, resolve_weights
 from trainers.env.scene import compile_scene
 from trainers.env.sharded_batch import ShardedBatch
 from trainers.env.terrain import Terrain, TerrainCurriculum
-from trainers.names import EPISODE_LENGTH, NAN_RESETS, REWARD_TERMS, TERMINATIONS_PREFIX, TERRAIN_LEVEL, episode_sum_key
+from trainers.names import (
+    EPISODE_LENGTH,
+    NAN_RESETS,
+    REWARD_TERMS,
+    TERMINATIONS_PREFIX,
+    TERRAIN_LEVEL,
+    UNCLIPPED_REWARD,
+    episode_sum_key,
+)
 from trainers.robot import constants as C
 from trainers.rsl_adapter import TensorDict, VecEnv
 
@@ -234,9 +242,8 @@ class GO2Env(VecEnv):
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
         self.episode_sums += weighted
-        reward = weighted.sum(1)
-        if rc.clip_total_at_zero:
-            reward = np.clip(reward, 0.0, None)
+        unclipped = weighted.sum(1)
+        reward = np.clip(unclipped, 0.0, None) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
         contact = (np.linalg.norm(sd[:, idx.base_contact], axis=1) > rc.contact_force_threshold) | \
                   (np.linalg.norm(sd[:, idx.thigh_contact], axis=2) > rc.contact_force_threshold).any(1)
@@ -264,6 +271,8 @@ class GO2Env(VecEnv):
         self.episode_length_buf = torch.from_numpy(self._ep_len.copy())
         self._obs = self._compute_observations(kin, tau_applied)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
+        if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
+            self.extras[UNCLIPPED_REWARD] = torch.from_numpy(unclipped.astype(np.float32))
         return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done),
                 self.extras)
 

@@ -5,7 +5,10 @@ Changes to rsl-rl's PPO, all here and small:
 - ``process_env_step``: tau_a, the torque the actuator applied during the step (the env's
   ``tau_applied`` observation group of the next observation), becomes (1) the dynamics reward
   r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, added to the env reward before PPO stores it, and (2) the
-  training label of the stored transition;
+  training label of the stored transition. When the env clips its total reward at zero (legged_gym's
+  only_positive_rewards, the default), r_dyn joins the total before that clip, like any other term:
+  r = max(0, sum_i w_i dt r_i + r_dyn). (Added after the clip, an untrained head's penalty made every
+  step's reward negative and the policy learned to end episodes early.);
 - ``update``: the actor adds L_dyn = alpha_dyn * ||tau_a - tau_p||^2 to PPO's loss through its backward
   pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
   alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
@@ -18,7 +21,7 @@ import math
 
 import torch
 
-from trainers.names import DYNAMICS_TERM, TORQUE_ERROR_ROLLOUT, episode_sum_key
+from trainers.names import DYNAMICS_TERM, TORQUE_ERROR_ROLLOUT, UNCLIPPED_REWARD, episode_sum_key
 from trainers.ppo.dynamics import check_coefficients, dynamics_reward
 from trainers.ppo.idh_actor import TORQUE_LABEL_GROUP
 from trainers.rsl_adapter import PPO, TensorDict
@@ -58,7 +61,10 @@ class IDHPPO(PPO):
             labelled[TORQUE_LABEL_GROUP] = tau_a
             self.transition.observations = labelled
             r_dyn = dynamics_reward(tau_a, self._tau_pred, self.w_dyn, self.dt)
-            rewards += r_dyn  # in place: rsl-rl's logger then reports the total reward
+            if UNCLIPPED_REWARD in extras:  # in place: rsl-rl's logger then reports the total reward
+                rewards.copy_(torch.clamp(extras[UNCLIPPED_REWARD].to(rewards.device) + r_dyn, min=0.0))
+            else:
+                rewards += r_dyn
             self._dyn_episode += r_dyn
             log = extras.setdefault("log", {})
             log[TORQUE_ERROR_ROLLOUT] = ((tau_a - self._tau_pred) ** 2).sum(-1).mean()

@@ -1,0 +1,53 @@
+"""`lab bench learn`: wall time and env steps until a run tracks its velocity command with a real gait.
+
+Tracking fraction at iteration i = episode_sum/tracking_lin_vel / (w * episode/length_s): the mean
+per-step linear-velocity reward of the episodes that ended, as a share of its maximum 1.0 (w = the
+term's weight; one step earns at most w * dt). A run counts once its tracking fraction reaches
+``threshold`` (0.8) and its end-of-run gait trots (every foot lifts, in-contact foot speed <= 0.15 m/s).
+"""
+
+from __future__ import annotations
+
+from trainers.env.rewards import PAPER_WEIGHTS
+from trainers.names import COLLECTION_S, EPISODE_LENGTH, LEARNING_S, episode_sum_key
+
+from lab import tracking
+
+
+def _history(c, run_id: str, key: str) -> dict[int, float]:
+    return {m.step: m.value for m in c.get_metric_history(run_id, key)}
+
+
+def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
+    """From a run's metrics: first iteration with tracking fraction >= threshold, its wall time and env steps."""
+    c = tracking.client()
+    run = c.get_run(run_id)
+    params = run.data.params
+    steps_per_it = int(params["env.num_envs"]) * int(params["ppo.num_steps_per_env"])
+    track = _history(c, run_id, episode_sum_key("tracking_lin_vel"))
+    length = _history(c, run_id, EPISODE_LENGTH)
+    wall = {k: v + _history(c, run_id, LEARNING_S).get(k, 0.0) for k, v in _history(c, run_id, COLLECTION_S).items()}
+    w = PAPER_WEIGHTS["tracking_lin_vel"]
+    elapsed, reached, best = 0.0, None, 0.0
+    for it in sorted(wall):
+        elapsed += wall[it]
+        if it in track and length.get(it, 0) > 0:
+            frac = track[it] / (w * length[it])
+            best = max(best, frac)
+            if reached is None and frac >= threshold:
+                reached = {"iteration": it + 1, "wall_s": round(elapsed, 1), "env_steps": (it + 1) * steps_per_it}
+    learn_share = sum(_history(c, run_id, LEARNING_S).values()) / max(sum(wall.values()), 1e-9)
+    m = run.data.metrics
+    return {"run_id": run_id, "config": run.data.tags.get("idh.config"), "reached": reached,
+            "best_tracking_fraction": round(best, 3), "total_wall_s": round(elapsed, 1),
+            "update_share": round(learn_share, 3), "trots": bool(m.get("gait/trots", 0.0)),
+            "stance_speed_m_s": m.get("gait/stance_speed_m_s"),
+            "contact_fraction": {leg: m.get(f"gait/{leg}_contact_fraction") for leg in ("FL", "FR", "RL", "RR")}}
+
+
+def bench_learn(profile: str = "cpu", configs=("baseline", "no_aux", "with_aux"), seed: int = 0) -> list[dict]:
+    """Train each configuration once and measure it."""
+    from lab.config.presets import resolve
+    from lab.train import train
+
+    return [time_to_tracking(train(resolve(name, profile, seed))) for name in configs]

@@ -1,0 +1,34 @@
+"""`lab bench learn`'s measurement on a run with hand-made metric histories."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from mlflow.entities import Metric, Param
+
+from lab import tracking
+from lab.bench_learn import time_to_tracking
+
+
+def test_time_to_tracking_from_metric_history(tmp_path, monkeypatch):
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path))
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    c = tracking.client()
+    run_id = c.create_run(tracking.experiment_id("bench"), tags={"idh.config": "with_aux"}).info.run_id
+    c.log_batch(run_id, params=[Param("env.num_envs", "100"), Param("ppo.num_steps_per_env", "24")])
+    now = int(time.time() * 1000)
+    # episodes of 10 s: max tracking sum 1.0 * 10 = 10; fractions 0.5, 0.7, 0.85, 0.9
+    sums, lengths = [5.0, 7.0, 8.5, 9.0], [10.0] * 4
+    metrics = []
+    for it in range(4):
+        metrics += [Metric("episode_sum/tracking_lin_vel", sums[it], now, it),
+                    Metric("episode/length_s", lengths[it], now, it),
+                    Metric("perf/collection_s", 2.0, now, it), Metric("perf/learning_s", 1.0, now, it)]
+    metrics.append(Metric("gait/trots", 1.0, now, 3))
+    c.log_batch(run_id, metrics=metrics)
+    r = time_to_tracking(run_id, 0.8)
+    assert r["reached"] == {"iteration": 3, "wall_s": 9.0, "env_steps": 3 * 2400}
+    assert r["best_tracking_fraction"] == pytest.approx(0.9)
+    assert r["update_share"] == pytest.approx(1 / 3, abs=1e-3) and r["trots"] is True
+    assert time_to_tracking(run_id, 0.95)["reached"] is None
