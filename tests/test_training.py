@@ -109,3 +109,13 @@ def test_bad_training_input_is_one_line(store, args, needle):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("error: ") and needle in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert not (store / "runs").exists() or not any((store / "runs").iterdir())
+
+
+def test_diverged_training_stops_with_one_line_and_a_failed_run(store):
+    env = {**os.environ, "IDH_DATA_DIR": str(store)}
+    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--set",
+                           "ppo.init_noise_std=nan"], env=env, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    assert proc.stderr.startswith("error: the policy produced non-finite actions") and proc.stderr.count("\n") == 1
+    run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
+    assert run.info.status == "FAILED"

@@ -46,8 +46,17 @@ class IDHPPO(PPO):
         self._tau_pred: torch.Tensor | None = None
         self._dyn_episode = torch.zeros(storage.num_envs, device=self.device)
 
+    def _params_finite(self) -> bool:
+        return all(torch.isfinite(p).all() for m in (self._raw_actor, self._raw_critic) for p in m.parameters())
+
     def act(self, obs: TensorDict) -> torch.Tensor:
-        actions = super().act(obs)
+        try:
+            actions = super().act(obs)
+        except RuntimeError as exc:  # torch's Normal refuses NaN/negative std before we see the actions
+            if not self._params_finite():
+                raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf network parameters); "
+                                            "training diverged") from exc
+            raise
         if not torch.isfinite(actions).all():
             raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf); training diverged")
         if self.has_head:
@@ -86,6 +95,8 @@ class IDHPPO(PPO):
         bad = [k for k, v in losses.items() if v is not None and not math.isfinite(v)]
         if bad:
             raise TrainingDivergedError(f"non-finite {', '.join(bad)} loss in the PPO update; training diverged")
+        if not self._params_finite():
+            raise TrainingDivergedError("the PPO update left non-finite network parameters; training diverged")
         stats = self._raw_actor.dynamics_stats
         if stats:
             for key in stats[0]:
