@@ -45,6 +45,7 @@ def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
             "use_clipped_value_loss": p.use_clipped_value_loss,
             "alpha_dyn": cfg.idh.alpha_dyn,
             "w_dyn": cfg.idh.w_dyn,
+            "reward_inside_clip": cfg.idh.reward_inside_clip,
             "dt": cfg.env.dt,
             "update_threads": cfg.run.update_threads,
         },

@@ -49,6 +49,7 @@ class IDHConfig:
     head: bool = True
     alpha_dyn: float = 0.0  # L_dyn = alpha_dyn * ||tau_a - tau_p||^2 (>= 0)
     w_dyn: float = 0.0  # r_dyn = w_dyn * dt * ||tau_a - tau_p||^2 (<= 0)
+    reward_inside_clip: bool = True  # r_dyn joins the env terms before the clip at zero (legged_gym-style)
 
 
 @dataclass

@@ -7,8 +7,9 @@ Changes to rsl-rl's PPO, all here and small:
   r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, added to the env reward before PPO stores it, and (2) the
   training label of the stored transition. When the env clips its total reward at zero (legged_gym's
   only_positive_rewards, the default), r_dyn joins the total before that clip, like any other term:
-  r = max(0, sum_i w_i dt r_i + r_dyn). (Added after the clip, an untrained head's penalty made every
-  step's reward negative and the policy learned to end episodes early.);
+  r = max(0, sum_i w_i dt r_i + r_dyn) (``reward_inside_clip``; with False it is added after the
+  clip, where an untrained head's penalty made every step's reward negative and the policy learned to
+  end episodes early);
 - ``update``: the actor adds L_dyn = alpha_dyn * ||tau_a - tau_p||^2 to PPO's loss through its backward
   pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
   alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
@@ -34,11 +35,12 @@ class TrainingDivergedError(RuntimeError):
 
 class IDHPPO(PPO):
     def __init__(self, actor, critic, storage, alpha_dyn: float = 0.0, w_dyn: float = 0.0, dt: float = 0.02,
-                 update_threads: int = 0, **ppo_kwargs) -> None:
+                 update_threads: int = 0, reward_inside_clip: bool = True, **ppo_kwargs) -> None:
         check_coefficients(alpha_dyn, w_dyn)
         super().__init__(actor, critic, storage, **ppo_kwargs)
         self.alpha_dyn, self.w_dyn, self.dt = alpha_dyn, w_dyn, dt
         self.update_threads = update_threads  # torch threads during update(); collection keeps its own
+        self.reward_inside_clip = reward_inside_clip
         self.has_head = getattr(self._raw_actor, "num_torques", 0) > 0
         if not self.has_head and (alpha_dyn > 0 or w_dyn < 0):
             raise ValueError("alpha_dyn/w_dyn need an ID head (policy with num_torques = 12)")
@@ -70,7 +72,7 @@ class IDHPPO(PPO):
             labelled[TORQUE_LABEL_GROUP] = tau_a
             self.transition.observations = labelled
             r_dyn = dynamics_reward(tau_a, self._tau_pred, self.w_dyn, self.dt)
-            if UNCLIPPED_REWARD in extras:  # in place: rsl-rl's logger then reports the total reward
+            if self.reward_inside_clip and UNCLIPPED_REWARD in extras:  # in place: rsl-rl's logger then reports the total reward
                 rewards.copy_(torch.clamp(extras[UNCLIPPED_REWARD].to(rewards.device) + r_dyn, min=0.0))
             else:
                 rewards += r_dyn

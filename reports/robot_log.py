@@ -1,0 +1,140 @@
+"""Robot logs: one row per policy step at a fixed rate, from simulation or a real GO2 (schema idh-robot-log/1).
+
+Columns (joint order FL, FR, RL, RR x hip, thigh, calf, names from ``trainers.robot.constants``):
+- ``time`` [s], strictly increasing, fixed step 1 / rate;
+- ``q_<joint>`` [rad], ``dq_<joint>`` [rad/s], ``q_des_<joint>`` [rad] (position targets),
+  ``tau_<joint>`` [N m] (measured or estimated joint torque);
+- ``cmd_vx``, ``cmd_vy`` [m/s], ``cmd_wz`` [rad/s];
+- optional ``base_vx``, ``base_vy``, ``base_vz`` [m/s] (base frame).
+Metadata: ``configuration`` (baseline | no_aux | with_aux | any name), ``run_id``, ``source`` (sim | real),
+``rate_hz``. Parquet keeps it in the file's key-value metadata; a CSV carries it as a first line
+``# {json}``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from trainers.errors import UserInputError
+from trainers.robot import constants as C
+
+SCHEMA = "idh-robot-log/1"
+JOINT_FIELDS = ("q", "dq", "q_des", "tau")
+COMMAND_COLUMNS = ("cmd_vx", "cmd_vy", "cmd_wz")
+BASE_VELOCITY_COLUMNS = ("base_vx", "base_vy", "base_vz")
+
+
+def joint_columns(field: str) -> list[str]:
+    return [f"{field}_{j}" for j in C.JOINT_NAMES]
+
+
+REQUIRED = ["time"] + [c for f in JOINT_FIELDS for c in joint_columns(f)] + list(COMMAND_COLUMNS)
+
+
+@dataclass
+class LogMeta:
+    configuration: str
+    run_id: str = ""
+    source: str = "sim"  # sim | real
+    rate_hz: float = 50.0
+
+
+@dataclass
+class RobotLog:
+    meta: LogMeta
+    frame: pd.DataFrame
+
+    def joints(self, field: str) -> np.ndarray:
+        """(N, 12) array of one joint field."""
+        return self.frame[joint_columns(field)].to_numpy(dtype=float)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.meta.rate_hz
+
+
+def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
+    """One-line UserInputError for missing columns, NaNs, non-monotonic time, a rate that is not fixed."""
+    missing = [c for c in REQUIRED if c not in frame.columns]
+    if missing:
+        more = f" (+{len(missing) - 3} more)" if len(missing) > 3 else ""
+        raise UserInputError(f"robot log {name}: missing columns {', '.join(missing[:3])}{more} "
+                             f"(schema {SCHEMA}, see reports/robot_log.py)")
+    if meta.source not in ("sim", "real"):
+        raise UserInputError(f"robot log {name}: source must be sim or real, got {meta.source!r}")
+    if not meta.rate_hz or meta.rate_hz <= 0:
+        raise UserInputError(f"robot log {name}: rate_hz must be > 0")
+    cols = REQUIRED + [c for c in BASE_VELOCITY_COLUMNS if c in frame.columns]
+    values = frame[cols].to_numpy(dtype=float)
+    if not np.isfinite(values).all():
+        row, col = np.argwhere(~np.isfinite(values))[0]
+        raise UserInputError(f"robot log {name}: NaN/inf in column {cols[col]} at row {row}")
+    t = frame["time"].to_numpy(dtype=float)
+    dt = np.diff(t)
+    if len(t) < 3:
+        raise UserInputError(f"robot log {name}: needs at least 3 rows, has {len(t)}")
+    if (dt <= 0).any():
+        raise UserInputError(f"robot log {name}: time is not increasing at row {int(np.argmax(dt <= 0)) + 1}")
+    expected = 1.0 / meta.rate_hz
+    if np.abs(dt - expected).max() > 0.05 * expected:
+        raise UserInputError(f"robot log {name}: time steps {dt.min():.4f}-{dt.max():.4f} s do not match the "
+                             f"fixed rate {meta.rate_hz:g} Hz")
+
+
+def write(log: RobotLog, path: str) -> None:
+    """Write .parquet or .csv atomically."""
+    validate(log.frame, log.meta, path)
+    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}"
+    meta = {"schema": SCHEMA, **asdict(log.meta)}
+    if path.endswith(".parquet"):
+        table = pa.Table.from_pandas(log.frame, preserve_index=False)
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"idh": json.dumps(meta).encode()})
+        pq.write_table(table, tmp)
+    elif path.endswith(".csv"):
+        with open(tmp, "w") as f:
+            f.write("# " + json.dumps(meta) + "\n")
+            log.frame.to_csv(f, index=False)
+    else:
+        raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file name")
+    os.replace(tmp, path)
+
+
+def read(path: str) -> RobotLog:
+    """Read and validate a robot log written by ``write`` (or by hand in the same schema)."""
+    if not os.path.isfile(path):
+        raise UserInputError(f"robot log {path!r} does not exist")
+    try:
+        if path.endswith(".parquet"):
+            table = pq.read_table(path)
+            raw = (table.schema.metadata or {}).get(b"idh")
+            meta = json.loads(raw) if raw else None
+            frame = table.to_pandas()
+        elif path.endswith(".csv"):
+            with open(path) as f:
+                first = f.readline()
+            meta = json.loads(first[1:]) if first.startswith("#") else None
+            frame = pd.read_csv(path, skiprows=1 if meta is not None else 0)
+        else:
+            raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file")
+    except UserInputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - pyarrow/pandas parse errors vary
+        raise UserInputError(f"robot log {path!r} could not be read: {type(exc).__name__}") from None
+    if meta is None:
+        raise UserInputError(f"robot log {path!r} has no metadata (configuration, source, rate_hz); "
+                             "write it with `lab eval` or convert it with `lab import-log`")
+    try:
+        log_meta = LogMeta(configuration=str(meta["configuration"]), run_id=str(meta.get("run_id", "")),
+                           source=str(meta.get("source", "sim")), rate_hz=float(meta["rate_hz"]))
+    except (KeyError, TypeError, ValueError):
+        raise UserInputError(f"robot log {path!r}: metadata needs configuration and rate_hz") from None
+    validate(frame, log_meta, repr(path))
+    return RobotLog(log_meta, frame)
