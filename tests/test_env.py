@@ -37,6 +37,13 @@ def test_is_an_rsl_rl_vecenv_with_documented_groups(env):
     o, r, d, extras = env.step(torch.zeros(8, 12))
     assert r.shape == (8,) and d.shape == (8,) and extras["time_outs"].shape == (8,)
     assert env.max_episode_length == 1000  # 20 s at 50 Hz
+    # the documented layout (observations.py docstring)
+    assert L.PRIVILEGED_SLICES["foot_terrain_height"] == slice(31, 67)
+    assert L.PRIVILEGED_SLICES["motor_strength"] == slice(67, 79)
+    priv = obs["privileged"].numpy()
+    np.testing.assert_allclose(priv[:, 67:79], env.randomizer.motor_strength, rtol=1e-6)
+    np.testing.assert_allclose(priv[:, 29], env.randomizer.friction, rtol=1e-6)
+    np.testing.assert_allclose(obs["policy"][:, 27:39].numpy(), 0.0)  # a_{t-1} after a zero action
 
 
 def test_noise_within_the_table_bounds(env):

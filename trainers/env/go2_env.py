@@ -111,6 +111,9 @@ class GO2Env(VecEnv):
         self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
         g = cfg.terrain.foot_height_grid
         self._grid = np.array([(dx, dy) for dx in g for dy in g])  # (9, 2)
+        nz, sc = cfg.noise, cfg.obs_scales
+        self._noise_levels = np.concatenate([np.full(12, nz.dof_pos * sc.dof_pos), np.full(12, nz.dof_vel * sc.dof_vel),
+                                             np.full(3, nz.gravity)])
         self.default_q = self.scene.default_q
         self.actions = np.zeros((n, 12))
         self.actions_prev = np.zeros((n, 12))
@@ -298,31 +301,43 @@ class GO2Env(VecEnv):
 
     def _compute_observations(self, kin: dict[str, np.ndarray] | None = None,
                               tau_applied: np.ndarray | None = None) -> TensorDict:
+        """Fresh float32 arrays every step (rsl-rl keeps references to earlier observations)."""
         kin = self._kinematics() if kin is None else kin
         tau_applied = self.tau if tau_applied is None else tau_applied
-        s, nz, n = self.cfg.obs_scales, self.cfg.noise, self.num_envs
+        s, n, r = self.cfg.obs_scales, self.num_envs, self.randomizer
+        P = obs_layout.PRIVILEGED_SLICES
         cmd = self.commands.commands
-        clean = np.concatenate([
-            (kin["q"] - self.default_q) * s.dof_pos, kin["dq"] * s.dof_vel, kin["g"], self.actions,
-            cmd[:, :2] * s.lin_vel, cmd[:, 2:3] * s.ang_vel], axis=1)
+        critic = np.empty((n, obs_layout.NUM_CRITIC_OBS), dtype=np.float32)
+        clean, priv = critic[:, :obs_layout.NUM_POLICY_OBS], critic[:, obs_layout.NUM_POLICY_OBS:]
+        np.multiply(kin["q"] - self.default_q, s.dof_pos, out=clean[:, 0:12], casting="unsafe")
+        np.multiply(kin["dq"], s.dof_vel, out=clean[:, 12:24], casting="unsafe")
+        clean[:, 24:27] = kin["g"]
+        clean[:, 27:39] = self.actions
+        clean[:, 39:41] = cmd[:, :2] * s.lin_vel
+        clean[:, 41] = cmd[:, 2] * s.ang_vel
         noisy = clean.copy()
-        if nz.enabled:
-            noisy[:, 0:12] += self.rng.uniform(-nz.dof_pos, nz.dof_pos, (n, 12)) * s.dof_pos
-            noisy[:, 12:24] += self.rng.uniform(-nz.dof_vel, nz.dof_vel, (n, 12)) * s.dof_vel
-            noisy[:, 24:27] += self.rng.uniform(-nz.gravity, nz.gravity, (n, 3))
+        if self.cfg.noise.enabled:  # uniform in [-level, level] per dimension (observations.py)
+            noisy[:, :27] += (self.rng.uniform(-1.0, 1.0, (n, 27)) * self._noise_levels).astype(np.float32)
         mg = self.index.mass * GRAVITY
-        foot_xy = kin["foot_pos"][:, :, None, :2] + self._grid[None, None]  # (N, 4, 9, 2)
-        heights = np.clip(kin["foot_pos"][:, :, None, 2] - self.terrain.height_at(foot_xy), -1.0, 1.0)
-        r = self.randomizer
-        privileged = np.concatenate([
-            kin["lin_vel_b"] * s.lin_vel, kin["ang_vel_b"] * s.ang_vel, r.com_displacement,
-            kin["foot_contact"].astype(float), kin["foot_force"].reshape(n, 12) / mg,
-            np.linalg.norm(kin["foot_force"], axis=2) / mg, r.friction[:, None], r.restitution[:, None],
-            heights.reshape(n, 36), r.motor_strength], axis=1)
-        f32 = lambda x: torch.from_numpy(x.astype(np.float32))  # noqa: E731
-        return TensorDict({"policy": f32(noisy), "privileged": f32(privileged),
-                           "critic": f32(np.concatenate([clean, privileged], 1)),
-                           "tau_applied": f32(tau_applied)}, batch_size=[n])
+        foot_z = kin["foot_pos"][:, :, 2]
+        if self.terrain.heights is None:  # plane at z = 0: every grid sample has the foot's own height
+            heights = np.broadcast_to(np.clip(foot_z, -1.0, 1.0)[:, :, None], (n, 4, 9))
+        else:
+            foot_xy = kin["foot_pos"][:, :, None, :2] + self._grid[None, None]  # (N, 4, 9, 2)
+            heights = np.clip(foot_z[:, :, None] - self.terrain.height_at(foot_xy), -1.0, 1.0)
+        priv[:, P["base_lin_vel"]] = kin["lin_vel_b"] * s.lin_vel
+        priv[:, P["base_ang_vel"]] = kin["ang_vel_b"] * s.ang_vel
+        priv[:, P["com_displacement"]] = r.com_displacement
+        priv[:, P["foot_contact"]] = kin["foot_contact"]
+        priv[:, P["foot_contact_force"]] = kin["foot_force"].reshape(n, 12) / mg
+        priv[:, P["foot_contact_force_norm"]] = np.linalg.norm(kin["foot_force"], axis=2) / mg
+        priv[:, P["friction"]] = r.friction[:, None]
+        priv[:, P["restitution"]] = r.restitution[:, None]
+        priv[:, P["foot_terrain_height"]] = heights.reshape(n, 36)
+        priv[:, P["motor_strength"]] = r.motor_strength
+        return TensorDict({"policy": torch.from_numpy(noisy), "privileged": torch.from_numpy(priv.copy()),
+                           "critic": torch.from_numpy(critic),
+                           "tau_applied": torch.from_numpy(tau_applied.astype(np.float32))}, batch_size=[n])
 
     def get_observations(self) -> TensorDict:
         return self._obs

@@ -47,3 +47,7 @@ def layout_slices(layout: tuple[tuple[str, int], ...]) -> dict[str, slice]:
         out[name] = slice(start, start + n)
         start += n
     return out
+
+
+POLICY_SLICES = layout_slices(POLICY_LAYOUT)
+PRIVILEGED_SLICES = layout_slices(PRIVILEGED_LAYOUT)
