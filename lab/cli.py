@@ -68,6 +68,26 @@ def _actuator_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from reports.real_robot import real_robot_table
+    from reports.tables import RENDERERS
+
+    table, used = real_robot_table(args.logs, args.torque_safe_frac, args.torque_rate_safe)
+    render, ext = RENDERERS[args.format]
+    text = render(table)
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        path = os.path.join(args.out, f"{args.table}.{ext}")
+        tmp = f"{path}.tmp{os.getpid()}"
+        with open(tmp, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+        print(f"wrote {path} ({sum(len(v) for v in used.values())} logs)")
+    else:
+        print(text, end="")
+    return 0
+
+
 def _bench_learn(args: argparse.Namespace) -> int:
     from lab.bench_learn import bench_learn, time_to_tracking
 
@@ -137,6 +157,16 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print only the JSON line")
 
 
+def _args_report(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--table", choices=("real_robot",), required=True,
+                   help="real_robot: the paper's nine metrics from robot logs")
+    p.add_argument("--logs", nargs="+", required=True, metavar="DIR|FILE", help="robot logs (.parquet/.csv)")
+    p.add_argument("--format", choices=("latex", "md", "csv"), default="md")
+    p.add_argument("--out", default=None, help="folder to write <table>.<ext> into (default: print)")
+    p.add_argument("--torque-safe-frac", type=float, default=0.8, help="safe |tau| as a share of the limit")
+    p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
+
+
 def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", default="cpu")
     p.add_argument("--configs", nargs="+", default=["baseline", "no_aux", "with_aux"])
@@ -183,6 +213,7 @@ COMMANDS: tuple[Command, ...] = (
     Command(("train",), "train a teacher (PPO + ID head) as one MLflow run", _args_train, _train),
     Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",
             _args_runs, _runs),
+    Command(("report",), "tables from robot logs (the real-robot metric table)", _args_report, _report),
     Command(("config", "show"), "print the resolved config (every --set key is a path in it)",
             _args_config, _config_show),
     Command(("env", "check"), "build the env, hold the default stance, print dims, mass, base height",
