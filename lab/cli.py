@@ -68,6 +68,30 @@ def _actuator_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval(args: argparse.Namespace) -> int:
+    from lab.evaluate import evaluate_run
+    from reports.robot_log import write
+
+    if not args.out.endswith((".parquet", ".csv")):
+        raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
+    log = evaluate_run(args.run, args.steps, args.seed)
+    write(log, args.out)
+    print(f"wrote {len(log.frame)} steps of {log.meta.configuration} ({args.run}) to {args.out}")
+    return 0
+
+
+def _import_log(args: argparse.Namespace) -> int:
+    from reports.import_unitree import import_unitree, resolve_mapping
+    from reports.robot_log import write
+
+    if not args.out.endswith((".parquet", ".csv")):
+        raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
+    log = import_unitree(args.file, args.config, resolve_mapping(args.mapping, args.map or []), args.run_id)
+    write(log, args.out)
+    print(f"wrote {len(log.frame)} steps at {log.meta.rate_hz:.1f} Hz ({args.config}, real) to {args.out}")
+    return 0
+
+
 def _report(args: argparse.Namespace) -> int:
     from reports.real_robot import real_robot_table
     from reports.tables import RENDERERS
@@ -157,6 +181,22 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print only the JSON line")
 
 
+def _args_eval(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", required=True, metavar="RUN_ID", help="a training run (see `lab runs`)")
+    p.add_argument("--steps", type=int, default=10000, help="policy steps at 50 Hz")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
+
+
+def _args_import_log(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="a real GO2 log (CSV or Parquet) from the Unitree SDK's low-level state")
+    p.add_argument("--config", required=True, help="configuration the policy was trained with")
+    p.add_argument("--mapping", default="unitree", help="column mapping (see reports/import_unitree.py)")
+    p.add_argument("--map", action="append", metavar="KEY=COLUMN", help="override one mapping entry")
+    p.add_argument("--run-id", default="", help="training run of the deployed policy, if known")
+    p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
+
+
 def _args_report(p: argparse.ArgumentParser) -> None:
     p.add_argument("--table", choices=("real_robot",), required=True,
                    help="real_robot: the paper's nine metrics from robot logs")
@@ -213,6 +253,10 @@ COMMANDS: tuple[Command, ...] = (
     Command(("train",), "train a teacher (PPO + ID head) as one MLflow run", _args_train, _train),
     Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",
             _args_runs, _runs),
+    Command(("eval",), "roll a trained policy out under the paper's command protocol; write a robot log",
+            _args_eval, _eval),
+    Command(("import-log",), "convert a real GO2 log (Unitree SDK low-level state) into the robot-log schema",
+            _args_import_log, _import_log),
     Command(("report",), "tables from robot logs (the real-robot metric table)", _args_report, _report),
     Command(("config", "show"), "print the resolved config (every --set key is a path in it)",
             _args_config, _config_show),

@@ -1,0 +1,47 @@
+"""Load a trained run's policy with an env built from its recorded config (for eval, replay, export)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+
+from trainers.env.go2_env import GO2Env
+from trainers.errors import UserInputError
+from trainers.ppo.runner import IDHRunner, latest_checkpoint
+
+from lab import tracking
+from lab.config.overrides import apply_override
+from lab.config.rsl import to_rsl_rl
+from lab.config.schema import TrainConfig
+from lab.train import load_run_config
+
+
+def checkpoint_path(run_id: str, local_dir: str) -> str:
+    """The run's latest checkpoint: from its working folder, else downloaded from its MLflow artifacts."""
+    path = latest_checkpoint(local_dir)
+    if path:
+        return path
+    c = tracking.client()
+    names = [a.path for a in c.list_artifacts(run_id, "checkpoints") if a.path.endswith(".pt")]
+    if not names:
+        raise UserInputError(f"run {run_id!r} has no checkpoint yet; let `lab train` save one (run.save_interval)")
+    latest = max(names, key=lambda n: int(os.path.basename(n)[6:-3]))
+    return c.download_artifacts(run_id, latest, tempfile.mkdtemp(prefix="idh-ckpt-"))
+
+
+def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = ()):
+    """(env, deterministic policy, config) of a run; ``overrides`` apply to its config (e.g. commands)."""
+    cfg, local = load_run_config(run_id)
+    cfg.env.num_envs = num_envs
+    for o in overrides:
+        apply_override(cfg, o)
+    env = GO2Env(cfg.env)
+    with contextlib.redirect_stdout(io.StringIO()):
+        runner = IDHRunner(env, to_rsl_rl(cfg), log_dir=None)
+        runner.load(checkpoint_path(run_id, local))
+    return env, runner.get_inference_policy(), cfg, runner
+
+
+__all__ = ["TrainConfig", "checkpoint_path", "load_policy"]
