@@ -93,20 +93,29 @@ def _import_log(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from reports.real_robot import real_robot_table
-    from reports.tables import RENDERERS
+    from lab import report
 
-    table, used = real_robot_table(args.logs, args.torque_safe_frac, args.torque_rate_safe)
-    render, ext = RENDERERS[args.format]
-    text = render(table)
+    picked = sum(x is not None and x is not False for x in (args.table, args.figure, args.all or None))
+    if picked != 1:
+        raise UserInputError("choose one of --table rewards|real_robot, --figure curves|real_robot, --all")
+    sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study)
+    if args.all:
+        if not args.out:
+            raise UserInputError("--all needs --out DIR")
+        result = report.report_all(args.out, logs=args.logs, last_k=args.last_k, **sel)
+        print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
+        return 0
+    if args.figure:
+        paths = report.figure(args.figure, args.out or ".", logs=args.logs, window=args.window, **sel)
+        print("wrote " + ", ".join(paths))
+        return 0
+    text = report.table_text(args.table, args.format, logs=args.logs, last_k=args.last_k, pvalues=args.pvalues,
+                             torque_safe_frac=args.torque_safe_frac, torque_rate_safe=args.torque_rate_safe, **sel)
     if args.out:
-        os.makedirs(args.out, exist_ok=True)
-        path = os.path.join(args.out, f"{args.table}.{ext}")
-        tmp = f"{path}.tmp{os.getpid()}"
-        with open(tmp, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-        print(f"wrote {path} ({sum(len(v) for v in used.values())} logs)")
+        from reports.tables import RENDERERS
+
+        path = report._write(os.path.join(args.out, f"{args.table}.{RENDERERS[args.format][1]}"), text)
+        print(f"wrote {path}")
     else:
         print(text, end="")
     return 0
@@ -198,11 +207,18 @@ def _args_import_log(p: argparse.ArgumentParser) -> None:
 
 
 def _args_report(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--table", choices=("real_robot",), required=True,
-                   help="real_robot: the paper's nine metrics from robot logs")
-    p.add_argument("--logs", nargs="+", required=True, metavar="DIR|FILE", help="robot logs (.parquet/.csv)")
+    p.add_argument("--table", choices=("rewards", "real_robot"), default=None)
+    p.add_argument("--figure", choices=("curves", "real_robot"), default=None)
+    p.add_argument("--all", action="store_true", help="every table and figure, index.md, manifest.json")
+    p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="training runs (default: every finished one)")
+    p.add_argument("--experiment", default=None, help="only runs of this MLflow experiment (e.g. idh-cpu)")
+    p.add_argument("--study", default=None, help="only runs of this sweep study")
+    p.add_argument("--logs", nargs="+", metavar="DIR|FILE", help="robot logs (default: <data>/logs)")
+    p.add_argument("--last-k", type=int, default=100, help="iterations averaged per run for the reward table")
+    p.add_argument("--pvalues", action="store_true", help="Welch p-values against the baseline")
     p.add_argument("--format", choices=("latex", "md", "csv"), default="md")
-    p.add_argument("--out", default=None, help="folder to write <table>.<ext> into (default: print)")
+    p.add_argument("--out", default=None, help="folder to write into (default: print tables, figures to .)")
+    p.add_argument("--window", type=int, default=250, help="policy steps in the real-robot figure")
     p.add_argument("--torque-safe-frac", type=float, default=0.8, help="safe |tau| as a share of the limit")
     p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
 
@@ -257,7 +273,8 @@ COMMANDS: tuple[Command, ...] = (
             _args_eval, _eval),
     Command(("import-log",), "convert a real GO2 log (Unitree SDK low-level state) into the robot-log schema",
             _args_import_log, _import_log),
-    Command(("report",), "tables from robot logs (the real-robot metric table)", _args_report, _report),
+    Command(("report",), "the paper's tables and figures from runs and robot logs (--table, --figure, --all)",
+            _args_report, _report),
     Command(("config", "show"), "print the resolved config (every --set key is a path in it)",
             _args_config, _config_show),
     Command(("env", "check"), "build the env, hold the default stance, print dims, mass, base height",

@@ -34,6 +34,8 @@ class Table:
     rows: list[Row]
     caption: str = ""
     notes: list[str] = field(default_factory=list)
+    row_header: str = "Metric"
+    arrows: bool = True  # append the better direction to each row label
 
     def marks(self) -> list[list[str]]:
         return [rank_marks(r.values, r.higher_is_better, r.decimals) for r in self.rows]
@@ -52,7 +54,9 @@ def _cell_text(row: Row, j: int) -> str:
     return text
 
 
-def _arrow(row: Row, latex: bool) -> str:
+def _arrow(row: Row, latex: bool, show: bool = True) -> str:
+    if not show:
+        return ""
     if latex:
         return r"$\uparrow$" if row.higher_is_better else r"$\downarrow$"
     return "↑" if row.higher_is_better else "↓"
@@ -62,7 +66,8 @@ def to_latex(t: Table) -> str:
     marks = t.marks()
     lines = [r"\begin{table}[t]", r"\centering", rf"\caption{{{latex_escape(t.caption or t.title)}}}",
              r"\begin{tabular}{@{}l" + "r" * len(t.columns) + "@{}}", r"\toprule",
-             " & ".join([r"\textbf{Metric}"] + [rf"\textbf{{{latex_escape(c)}}}" for c in t.columns]) + r" \\",
+             " & ".join([rf"\textbf{{{latex_escape(t.row_header)}}}"] + [rf"\textbf{{{latex_escape(c)}}}" for c in t.columns])
+             + r" \\",
              r"\midrule"]
     for row, m in zip(t.rows, marks):
         cells = []
@@ -71,7 +76,8 @@ def to_latex(t: Table) -> str:
             cells.append(rf"\textbf{{{text}}}" if m[j] == "best" else rf"\underline{{{text}}}" if m[j] == "second"
                          else text)
         unit = f" [{latex_escape(row.unit)}]" if row.unit else ""
-        lines.append(" & ".join([f"{latex_escape(row.label)}{unit} {_arrow(row, True)}"] + cells) + r" \\")
+        lines.append(" & ".join([f"{latex_escape(row.label)}{unit} {_arrow(row, True, t.arrows)}".rstrip()] + cells)
+                     + r" \\")
     lines += [r"\bottomrule", r"\end{tabular}"]
     for note in t.notes:
         lines.append(rf"\par\footnotesize {latex_escape(note)}")
@@ -81,14 +87,15 @@ def to_latex(t: Table) -> str:
 
 def to_markdown(t: Table) -> str:
     marks = t.marks()
-    out = [f"**{t.title}**", "", "| Metric | " + " | ".join(t.columns) + " |", "|---|" + "---|" * len(t.columns)]
+    out = [f"**{t.title}**", "", f"| {t.row_header} | " + " | ".join(t.columns) + " |", "|---|" + "---|" * len(t.columns)]
     for row, m in zip(t.rows, marks):
         cells = []
         for j in range(len(t.columns)):
             text = _cell_text(row, j)
             cells.append(f"**{text}**" if m[j] == "best" else f"<u>{text}</u>" if m[j] == "second" else text)
         unit = f" [{row.unit}]" if row.unit else ""
-        out.append(f"| {row.label}{unit} {_arrow(row, False)} | " + " | ".join(cells) + " |")
+        label = f"{row.label}{unit} {_arrow(row, False, t.arrows)}".rstrip()
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
     out += [""] + [f"{t.caption}"] * bool(t.caption) + t.notes
     return "\n".join(out) + "\n"
 
@@ -97,7 +104,7 @@ def to_csv(t: Table) -> str:
     marks = t.marks()
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["metric", "unit", "higher_is_better"] + [f"{c}{s}" for c in t.columns for s in ("", " low", " high", " rank")])
+    w.writerow([t.row_header.lower(), "unit", "higher_is_better"] + [f"{c}{s}" for c in t.columns for s in ("", " low", " high", " rank")])
     for row, m in zip(t.rows, marks):
         cells = []
         for j in range(len(t.columns)):

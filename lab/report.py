@@ -1,0 +1,121 @@
+"""`lab report`: tables and figures from MLflow runs and robot logs; ``--all`` writes the whole bundle."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+from reports.figures import curves_figure, real_robot_figure
+from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_table
+from reports.reward_table import reward_table
+from reports.robot_log import read
+from reports.tables import RENDERERS
+from trainers.errors import UserInputError
+
+from lab import tracking
+from lab.paths import data_dir
+from lab.report_data import histories, select_runs
+
+MAKE_RUNS = {"baseline": "make baseline", "no_aux": "make no_aux", "with_aux": "make with_aux"}
+
+
+def default_logs_dir() -> str:
+    return str(data_dir() / "logs")
+
+
+def _write(path: str, text: str) -> str:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+    return path
+
+
+def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False):
+    runs = select_runs(run_ids, experiment, study)
+    if not runs:
+        raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
+                             "(or `lab train --config NAME`)")
+    hist = histories(runs)
+    if require_all:
+        for config in CONFIG_LABELS:
+            if config not in set(hist["config"]):
+                raise UserInputError(f"no finished runs of configuration {config}; make them with "
+                                     f"`{MAKE_RUNS[config]}` (or `lab train --config {config}`)")
+    return runs, hist
+
+
+def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
+               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0) -> str:
+    render, _ = RENDERERS[fmt]
+    if name == "rewards":
+        _, hist = _runs_hist(run_ids, experiment, study)
+        return render(reward_table(hist, last_k, pvalues))
+    table, _ = real_robot_table(logs or [default_logs_dir()], torque_safe_frac, torque_rate_safe)
+    return render(table)
+
+
+def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250) -> list[str]:
+    if name == "curves":
+        _, hist = _runs_hist(run_ids, experiment, study)
+        return curves_figure(hist, os.path.join(out_dir, "curves"))
+    by_config = {}
+    for f in collect_logs(logs or [default_logs_dir()]):
+        log = read(f)
+        by_config.setdefault(log.meta.configuration, log)
+    return real_robot_figure(by_config, os.path.join(out_dir, "real_robot"), window)
+
+
+def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
+               log_to_mlflow: bool = True) -> dict:
+    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``; logged to MLflow."""
+    logs = logs or [default_logs_dir()]
+    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True)
+    log_files = collect_logs(logs)
+    log_objs = {f: read(f) for f in log_files}
+    for config in CONFIG_LABELS:
+        if config not in {lg.meta.configuration for lg in log_objs.values()}:
+            raise UserInputError(f"no robot logs of configuration {config} in {', '.join(logs)}; make them with "
+                                 f"`lab eval --run RUN_ID --out {logs[0]}/{config}.parquet`")
+    written = []
+    rt = reward_table(hist, last_k, pvalues=True)
+    rr, _ = real_robot_table(log_files)
+    for fmt, (render, ext) in RENDERERS.items():
+        written.append(_write(os.path.join(out_dir, f"rewards.{ext}"), render(rt)))
+        written.append(_write(os.path.join(out_dir, f"real_robot.{ext}"), render(rr)))
+    written += curves_figure(hist, os.path.join(out_dir, "curves"))
+    first = {}
+    for lg in log_objs.values():
+        first.setdefault(lg.meta.configuration, lg)
+    written += real_robot_figure(first, os.path.join(out_dir, "real_robot"))
+    manifest = {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "tracking_uri": tracking.redact(tracking.tracking_uri()),
+        "last_k": last_k,
+        "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get("idh.config"),
+                  "seed": r.data.tags.get("idh.seed"), "git_sha": r.data.tags.get("idh.git_sha"),
+                  "config_hash": r.data.tags.get("idh.config_hash"), "profile": r.data.tags.get("idh.profile")}
+                 for r in runs],
+        "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id,
+                  "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
+                 for f, lg in log_objs.items()],
+    }
+    written.append(_write(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
+    index = ["# Report", "", f"Runs: {len(runs)}; robot logs: {len(log_objs)} (details: [manifest.json](manifest.json)).",
+             "", "## Reward Improvements with Dynamics Reward", "", open(os.path.join(out_dir, "rewards.md")).read(),
+             "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
+             "## Performance Metrics Comparison (robot logs)", "", open(os.path.join(out_dir, "real_robot.md")).read(),
+             "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
+             "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
+             "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
+    written.append(_write(os.path.join(out_dir, "index.md"), "\n".join(index)))
+    if log_to_mlflow:
+        c = tracking.client()
+        run = c.create_run(tracking.experiment_id("idh-reports"), run_name="report",
+                           tags={"idh.kind": "report", "idh.runs": ",".join(r.info.run_id for r in runs)[:5000]})
+        c.log_artifacts(run.info.run_id, out_dir, "report")
+        c.set_terminated(run.info.run_id, "FINISHED")
+        manifest["mlflow_run_id"] = run.info.run_id
+    return {"written": written, "manifest": manifest}

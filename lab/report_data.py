@@ -1,0 +1,64 @@
+"""Fetch training-metric histories from MLflow for the reports, cached per finished run.
+
+The cache (``<data>/cache/histories/<run_id>.parquet``) holds a finished run's points; a run that
+is still going is always fetched fresh. Output: a long table run_id, config, seed, metric, step, value.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from trainers.errors import UserInputError
+
+from lab import tracking
+from lab.paths import data_dir
+
+REPORT_METRIC_PREFIXES = ("episode_sum/", "episode/", "perf/", "loss/", "dynamics/", "train/", "gait/")
+
+
+def select_runs(run_ids: list[str] | None = None, experiment: str | None = None, study: str | None = None) -> list:
+    """Finished teacher runs: those named, else those of an experiment/study, else of every experiment."""
+    c = tracking.client()
+    if run_ids:
+        runs = []
+        for rid in run_ids:
+            try:
+                runs.append(c.get_run(rid))
+            except Exception:  # noqa: BLE001 - mlflow raises several exception types for a bad id
+                raise UserInputError(f"no MLflow run {rid!r}; `lab runs` lists the runs") from None
+        return runs
+    exps = [c.get_experiment_by_name(experiment)] if experiment else c.search_experiments()
+    exps = [e for e in exps if e is not None]
+    if experiment and not exps:
+        raise UserInputError(f"no MLflow experiment {experiment!r}; `lab runs` lists the runs")
+    filt = "tags.`idh.kind` = 'teacher' and attributes.status = 'FINISHED'"
+    if study:
+        filt += f" and tags.`idh.study` = '{study}'"
+    return c.search_runs([e.experiment_id for e in exps], filter_string=filt, max_results=5000) if exps else []
+
+
+def histories(runs: list) -> pd.DataFrame:
+    """Long table of the report metrics of ``runs``."""
+    c = tracking.client()
+    cache = data_dir() / "cache" / "histories"
+    cache.mkdir(parents=True, exist_ok=True)
+    frames = []
+    for run in runs:
+        rid = run.info.run_id
+        path = cache / f"{rid}.parquet"
+        if run.info.status == "FINISHED" and path.is_file():
+            frames.append(pd.read_parquet(path))
+            continue
+        rows = []
+        for key in run.data.metrics:
+            if key.startswith(REPORT_METRIC_PREFIXES):
+                rows += [(key, m.step, m.value) for m in c.get_metric_history(rid, key)]
+        f = pd.DataFrame(rows, columns=["metric", "step", "value"])
+        f.insert(0, "seed", int(run.data.tags.get("idh.seed", -1)))
+        f.insert(0, "config", run.data.tags.get("idh.config", "?"))
+        f.insert(0, "run_id", rid)
+        if run.info.status == "FINISHED":
+            f.to_parquet(path, index=False)
+        frames.append(f)
+    cols = ["run_id", "config", "seed", "metric", "step", "value"]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)

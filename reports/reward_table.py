@@ -1,0 +1,69 @@
+"""The paper's "Reward Improvements with Dynamics Reward" table from training-metric histories.
+
+Input: a long table of metric points (columns run_id, config, seed, metric, step, value) as
+``lab.report_data`` fetches from MLflow. A run's value for a term = the mean of its
+``episode_sum/<term>`` over its last ``last_k`` logged iterations (default 100: the converged part
+of a 5000-iteration paper run; a shorter run uses what it has). A cell = mean over the seeds of a
+configuration with its 95% t interval; optionally Welch's p-value against the baseline.
+Rows: the 16 terms in the paper's order and names, then the dynamics reward.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, episode_sum_key
+
+from reports.real_robot import CONFIG_LABELS
+from reports.stats import mean_ci, welch_p
+from reports.tables import Row, Table
+
+DECIMALS = {"tracking_lin_vel": 2, "tracking_ang_vel": 2}
+
+
+def run_values(hist: pd.DataFrame, last_k: int = 100) -> pd.DataFrame:
+    """One row per (run, term): config, seed, value = mean of the last ``last_k`` points."""
+    keys = {episode_sum_key(t): t for t in (*REWARD_TERMS, DYNAMICS_TERM)}
+    h = hist[hist["metric"].isin(keys)]
+    h = h.sort_values("step").groupby(["run_id", "metric"], sort=False).tail(last_k)
+    out = h.groupby(["run_id", "config", "seed", "metric"], as_index=False)["value"].mean()
+    out["term"] = out["metric"].map(keys)
+    return out
+
+
+def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -> Table:
+    vals = run_values(hist, last_k)
+    configs = [c for c in CONFIG_LABELS if c in set(vals["config"])]
+    configs += sorted(set(vals["config"]) - set(configs))
+    rows = []
+    for term in (*REWARD_TERMS, DYNAMICS_TERM):
+        per = [vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs]
+        if term == DYNAMICS_TERM and not any(per):
+            continue
+        stats = [mean_ci(v) for v in per]
+        rows.append(Row(PAPER_LABELS[term], [s[0] for s in stats], higher_is_better=True,
+                        decimals=DECIMALS.get(term, 3), intervals=[(s[1], s[2]) for s in stats]))
+    seeds = {c: sorted(set(vals[vals["config"] == c]["seed"])) for c in configs}
+    notes = []
+    if pvalues and "baseline" in configs:
+        base = [vals[(vals["term"] == t) & (vals["config"] == "baseline")]["value"].tolist()
+                for t in (*REWARD_TERMS, DYNAMICS_TERM)]
+        for row, b in zip(rows, base):
+            ps = [welch_p(vals[(vals["term"] == _term_of(row.label)) & (vals["config"] == c)]["value"].tolist(), b)
+                  for c in configs if c != "baseline"]
+            notes.append(f"Welch p vs baseline, {row.label}: " + ", ".join(
+                f"{CONFIG_LABELS.get(c, c)} {p:.3g}" for c, p in zip([c for c in configs if c != "baseline"], ps)
+                if not math.isnan(p)))
+    caption = (f"Reward Improvements with Dynamics Reward: mean episode sum of each term over the last {last_k} "
+               f"iterations, mean over seeds with 95% t interval ("
+               + "; ".join(f"{CONFIG_LABELS.get(c, c)}: seeds {', '.join(map(str, s))}" for c, s in seeds.items())
+               + "). Higher is better for every term (tracking rewards are positive, penalties less negative); "
+               "bold best, underlined second.")
+    return Table("Reward Improvements with Dynamics Reward", [CONFIG_LABELS.get(c, c) for c in configs], rows,
+                 caption, notes, row_header="Reward", arrows=False)
+
+
+def _term_of(label: str) -> str:
+    return next(t for t, lab in PAPER_LABELS.items() if lab == label)

@@ -1,0 +1,93 @@
+"""Reward table on hand-made histories; the whole `lab report --all` bundle from smoke runs and sim logs."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from reports.figures import CURVE_PANELS, curves_figure
+from reports.reward_table import reward_table
+from trainers.names import REWARD_TERMS, episode_sum_key
+
+
+def _hist():
+    rows = []
+    for config, offset in (("baseline", 0.0), ("with_aux", 1.0)):
+        for seed in range(3):
+            rid = f"{config}-{seed}"
+            for step in range(10):
+                for term in REWARD_TERMS:
+                    # last 4 steps average to offset + seed (steps 6..9 hold offset + seed +- 0.5)
+                    value = -100.0 if step < 6 else offset + seed + (0.5 if step % 2 else -0.5)
+                    rows.append((rid, config, seed, episode_sum_key(term), step, value))
+    return pd.DataFrame(rows, columns=["run_id", "config", "seed", "metric", "step", "value"])
+
+
+def test_reward_table_cells_are_seed_means_of_last_k_means():
+    t = reward_table(_hist(), last_k=4, pvalues=True)
+    assert t.columns == ["Base", "Dynamics w/ Aux"] or t.columns == ["Baseline", "Dynamics w/ Aux"]
+    assert [r.label for r in t.rows][:3] == ["Tracking Linear Vel", "Tracking Angular Vel", "Orientation"]
+    assert len(t.rows) == 16  # no dynamics term in these runs
+    row = t.rows[0]
+    assert row.values == pytest.approx([1.0, 2.0])  # seeds 0, 1, 2 -> mean 1; +1 for with_aux
+    # t interval of (0, 1, 2): 1 +- 4.3027 * 1 / sqrt(3)
+    assert row.intervals[0] == pytest.approx((1 - 2.4841, 1 + 2.4841), abs=1e-3)
+    assert t.marks()[0] == ["second", "best"]
+    assert any("Welch p vs baseline" in n for n in t.notes)
+
+
+def test_curves_figure_has_four_panels(tmp_path):
+    paths = curves_figure(_hist(), str(tmp_path / "curves"))
+    assert [os.path.splitext(p)[1] for p in paths] == [".png", ".pdf"] and all(os.path.getsize(p) > 1000 for p in paths)
+    assert len(CURVE_PANELS) == 4
+
+
+@pytest.fixture(scope="module")
+def smoke_store(tmp_path_factory):
+    data = tmp_path_factory.mktemp("report") / "data"
+    env = {**os.environ, "IDH_DATA_DIR": str(data)}
+    for config in ("baseline", "no_aux", "with_aux"):
+        p = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--config", config, "--profile", "smoke"],
+                           env=env, capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        rid = p.stdout.strip().splitlines()[-1].split()[-1]
+        p = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", rid, "--steps", "60", "--out",
+                            str(data / "logs" / f"{config}.parquet")], env=env, capture_output=True, text=True,
+                           timeout=300)
+        assert p.returncode == 0, p.stderr
+    return data, env
+
+
+def test_report_all_bundle(smoke_store, tmp_path):
+    data, env = smoke_store
+    out = tmp_path / "bundle"
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--all", "--out", str(out), "--last-k", "2"],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    names = set(os.listdir(out))
+    assert {"rewards.tex", "rewards.md", "rewards.csv", "real_robot.tex", "real_robot.md", "real_robot.csv",
+            "curves.png", "curves.pdf", "real_robot.png", "real_robot.pdf", "index.md", "manifest.json"} <= names
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert {r["config"] for r in manifest["runs"]} == {"baseline", "no_aux", "with_aux"}
+    assert all(len(r["config_hash"]) == 12 and r["git_sha"] for r in manifest["runs"])
+    assert {lg["configuration"] for lg in manifest["logs"]} == {"baseline", "no_aux", "with_aux"}
+    md = (out / "rewards.md").read_text()
+    assert "| Tracking Linear Vel |" in md and "Dynamics w/o Aux" in md and "| Dynamics |" in md
+    assert "\\toprule" in (out / "rewards.tex").read_text()
+
+
+def test_report_names_the_missing_configuration(smoke_store, tmp_path):
+    data, env = smoke_store
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for name in ("baseline", "with_aux"):
+        (logs / f"{name}.parquet").write_bytes((data / "logs" / f"{name}.parquet").read_bytes())
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--all", "--out", str(tmp_path / "b"), "--logs",
+                        str(logs)], env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and "no robot logs of configuration no_aux" in p.stderr and "lab eval" in p.stderr
+    assert p.stderr.count("\n") == 1 and not (tmp_path / "b").exists()
