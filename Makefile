@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test bench bench-env bench-learn actuator-net clean $(CONFIGS)
+.PHONY: setup test demo bench bench-env bench-learn bench-report actuator-net clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -23,7 +23,11 @@ $(STAMP): pyproject.toml
 test: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q
 
-bench: bench-env
+# The README's first command: install, train the three configurations briefly, evaluate, write the report.
+demo: setup
+	$(VENV)/bin/lab demo
+
+bench: bench-env bench-report
 
 bench-env: setup
 	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 20 --json
@@ -36,6 +40,9 @@ $(CONFIGS): setup
 		echo "== $@ seed $$seed profile $(PROFILE)"; \
 		$(VENV)/bin/lab train --config $@ --seed $$seed --profile $(PROFILE) || exit $$?; \
 	done
+
+bench-report: setup
+	$(PY) benchmarks/bench_report.py
 
 # One cpu-profile training per configuration; time and env steps to tracking >= 0.8 with a trot.
 bench-learn: setup

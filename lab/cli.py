@@ -121,6 +121,13 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _demo(args: argparse.Namespace) -> int:
+    from lab.demo import demo
+
+    demo(args.profile, args.seed, args.eval_steps)
+    return 0
+
+
 def _bench_learn(args: argparse.Namespace) -> int:
     from lab.bench_learn import bench_learn, time_to_tracking
 
@@ -223,6 +230,12 @@ def _args_report(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
 
 
+def _args_demo(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--profile", default="demo")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eval-steps", type=int, default=1000)
+
+
 def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", default="cpu")
     p.add_argument("--configs", nargs="+", default=["baseline", "no_aux", "with_aux"])
@@ -267,6 +280,8 @@ def _args_runs(p: argparse.ArgumentParser) -> None:
 
 COMMANDS: tuple[Command, ...] = (
     Command(("train",), "train a teacher (PPO + ID head) as one MLflow run", _args_train, _train),
+    Command(("demo",), "train the three configurations briefly, evaluate them, write the report bundle",
+            _args_demo, _demo),
     Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",
             _args_runs, _runs),
     Command(("eval",), "roll a trained policy out under the paper's command protocol; write a robot log",

@@ -32,6 +32,15 @@ def _cpu(cfg: TrainConfig) -> None:
     cfg.run.save_interval = 25
 
 
+def _demo(cfg: TrainConfig) -> None:
+    """`make demo`: a few minutes per configuration on 2 cores; shows the pipeline, not converged gaits."""
+    cfg.env.num_envs = 256
+    cfg.env.terrain.kind = "flat"
+    cfg.run.iterations = 60
+    cfg.run.save_interval = 20
+    cfg.run.gait_eval_steps = 100
+
+
 def _smoke(cfg: TrainConfig) -> None:
     """Tests: tens of envs, a few iterations, short rollouts."""
     cfg.env.num_envs = 16
@@ -45,7 +54,7 @@ def _smoke(cfg: TrainConfig) -> None:
     cfg.run.gait_eval_steps = 20
 
 
-PROFILES = {"paper": _paper, "cpu": _cpu, "smoke": _smoke}
+PROFILES = {"paper": _paper, "cpu": _cpu, "demo": _demo, "smoke": _smoke}
 
 
 def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[str] | tuple[str, ...] = (),
