@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test demo bench bench-env bench-learn bench-report actuator-net clean $(CONFIGS)
+.PHONY: setup test demo bench bench-env bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -27,7 +27,7 @@ test: setup
 demo: setup
 	$(VENV)/bin/lab demo
 
-bench: bench-env bench-report
+bench: bench-env bench-report bench-replay
 
 bench-env: setup
 	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 20 --json
@@ -43,6 +43,9 @@ $(CONFIGS): setup
 
 bench-report: setup
 	$(PY) benchmarks/bench_report.py
+
+bench-replay: setup
+	$(PY) benchmarks/bench_replay.py
 
 # One cpu-profile training per configuration; time and env steps to tracking >= 0.8 with a trot.
 bench-learn: setup

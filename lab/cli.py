@@ -121,6 +121,18 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from lab.replay import replay, serve_web
+
+    if args.serve_web and args.save:
+        raise UserInputError("--save and --serve-web exclude each other: save a file, or serve it")
+    path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs)
+    if args.serve_web:
+        return serve_web(path, args.bind, args.port)
+    print(f"wrote {path}; view it with `.venv/bin/rerun {path}`")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from lab.demo import demo
 
@@ -230,6 +242,18 @@ def _args_report(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
 
 
+def _args_replay(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", action="append", metavar="RUN_ID", help="a training run; twice to compare side by side")
+    p.add_argument("--log", default=None, help="a robot log (.parquet/.csv) instead of a rollout")
+    p.add_argument("--steps", type=int, default=1000, help="policy steps to roll out")
+    p.add_argument("--envs", type=int, default=1, help="robots per run")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--save", default=None, metavar="FILE.rrd", help="recording to write (default: a temp file)")
+    p.add_argument("--serve-web", action="store_true", help="serve the recording in Rerun's web viewer")
+    p.add_argument("--bind", default="127.0.0.1", help="address the web viewer binds (default: this machine only)")
+    p.add_argument("--port", type=int, default=9090, help="web viewer port")
+
+
 def _args_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", default="demo")
     p.add_argument("--seed", type=int, default=0)
@@ -280,6 +304,8 @@ def _args_runs(p: argparse.ArgumentParser) -> None:
 
 COMMANDS: tuple[Command, ...] = (
     Command(("train",), "train a teacher (PPO + ID head) as one MLflow run", _args_train, _train),
+    Command(("replay",), "record rollouts (or a robot log) as a Rerun recording: robots in 3D and their signals",
+            _args_replay, _replay),
     Command(("demo",), "train the three configurations briefly, evaluate them, write the report bundle",
             _args_demo, _demo),
     Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",

@@ -1,0 +1,271 @@
+"""`lab replay`: record rollouts of trained policies, or robot logs, as Rerun recordings (rerun-sdk 0.41).
+
+A recording holds, per robot (entity ``/world/<name>``):
+- static geometry: every collision primitive of every body (boxes, capsules, cylinders, spheres), and
+  the terrain (plane, or the heightfield as a mesh);
+- each body's pose per step (``Transform3D``; MuJoCo quaternions wxyz -> Rerun xyzw);
+- time series (``/series/<name>/...``, bulk ``send_columns``): joint q, dq and targets; applied torque,
+  ID-head predicted torque and their error per joint (legs FL, FR, RL, RR, named joints); commands vs
+  measured base velocity; each reward term; foot contacts.
+Timelines: ``step`` (policy step) and ``sim_time`` (seconds). A blueprint puts the 3D view beside
+time-series panels grouped per leg. Two runs (``--run A --run B``) share one command sequence, their
+robots offset 1 m apart in y.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import uuid
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import torch
+
+from reports.robot_log import RobotLog, read
+from trainers.env.rewards import PAPER_WEIGHTS
+from trainers.errors import UserInputError
+from trainers.names import REWARD_TERMS
+from trainers.robot import constants as C
+
+os.environ.setdefault("RERUN_ANALYTICS", "false")
+import rerun as rr  # noqa: E402
+import rerun.blueprint as rrb  # noqa: E402
+
+ROBOT_OFFSET_Y = 1.0  # m between side-by-side robots
+
+
+@dataclass
+class Trace:
+    """What one robot did, step by step (N steps)."""
+
+    name: str
+    dt: float
+    xpos: np.ndarray  # (N, nbody, 3) world positions of the robot's bodies
+    xquat: np.ndarray  # (N, nbody, 4) wxyz
+    q: np.ndarray  # (N, 12)
+    dq: np.ndarray
+    q_des: np.ndarray
+    tau: np.ndarray  # applied
+    commands: np.ndarray  # (N, 3)
+    tau_pred: np.ndarray | None = None  # ID head, (N, 12)
+    base_vel: np.ndarray | None = None  # (N, 3) base frame
+    rewards: dict[str, np.ndarray] = field(default_factory=dict)  # term -> (N,), weighted (w * dt * r)
+    contacts: np.ndarray | None = None  # (N, 4) bool
+
+
+def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tuple[list[Trace], mujoco.MjModel, object]:
+    """Roll each run's policy out: ``envs`` robots per run, the paper's command protocol, the same seed."""
+    from lab.policies import load_policy
+    from trainers.env.go2_env import quat_to_rotmat
+
+    traces, model, terrain = [], None, None
+    for run_id in run_ids:
+        env, policy, cfg, runner = load_policy(run_id, envs, (f"env.seed={seed}", "env.commands.mode=protocol",
+                                                              "env.episode_length_s=1e9"))
+        actor = runner.alg.get_policy()
+        model, terrain = env.model, env.terrain
+        n, nb, k = steps, env.model.nbody, envs
+        head = getattr(actor, "num_torques", 0) > 0
+        xpos, xquat = np.empty((n, k, nb, 3)), np.empty((n, k, nb, 4))
+        rec = {name: np.empty((n, k, 12)) for name in ("q", "dq", "q_des", "tau", "tau_pred")}
+        cmd, base_v, contacts = np.empty((n, k, 3)), np.empty((n, k, 3)), np.empty((n, k, 4), bool)
+        rewards = {term: np.empty((n, k)) for term in REWARD_TERMS}
+        obs = env.get_observations()
+        with torch.inference_mode():
+            for i in range(steps):
+                actions = policy(obs)
+                if head:
+                    rec["tau_pred"][i] = actor.torque_prediction.numpy()
+                obs, _, _, _ = env.step(actions)
+                xpos[i], xquat[i] = env.sim.views("xpos")[0], env.sim.views("xquat")[0]
+                rec["q"][i], rec["dq"][i] = env.qpos[:, env.index.joint_qpos], env.qvel[:, env.index.joint_dof]
+                rec["q_des"][i], rec["tau"][i] = env.q_des, obs["tau_applied"].numpy()
+                cmd[i] = env.commands.commands
+                base_v[i] = np.einsum("nji,nj->ni", quat_to_rotmat(env.qpos[:, 3:7]), env.qvel[:, :3])
+                for term in REWARD_TERMS:
+                    rewards[term][i] = env.last_terms[term] * PAPER_WEIGHTS[term] * env.dt
+                contacts[i] = env.sensordata[:, env.index.foot_contact[:, 0]] > 0
+        for e in range(k):
+            offset = len(traces) * ROBOT_OFFSET_Y
+            t = Trace(f"{cfg.run.config}_{run_id[:6]}" + (f"_{e}" if k > 1 else ""), env.dt,
+                      xpos[:, e].copy(), xquat[:, e].copy(), rec["q"][:, e], rec["dq"][:, e], rec["q_des"][:, e],
+                      rec["tau"][:, e], cmd[:, e], rec["tau_pred"][:, e] if head else None, base_v[:, e],
+                      {term: v[:, e] for term, v in rewards.items()}, contacts[:, e])
+            t.xpos[..., 1] += offset
+            traces.append(t)
+    return traces, model, terrain
+
+
+def trace_from_log(log: RobotLog, xml: str | None = None) -> tuple[Trace, mujoco.MjModel]:
+    """A Trace of a robot log; body poses from MuJoCo forward kinematics of the logged joint angles
+    with the base held at its standing height (a log carries no base pose)."""
+    from trainers.env.scene import compile_scene
+    from trainers.env.terrain import Terrain, TerrainConfig
+    from trainers.robot.model import ContactOptions
+
+    scene = compile_scene(xml, ContactOptions(), Terrain.generate(TerrainConfig(kind="flat")))
+    m, d = scene.model, mujoco.MjData(scene.model)
+    q = log.joints("q")
+    n = len(q)
+    xpos, xquat = np.empty((n, m.nbody, 3)), np.empty((n, m.nbody, 4))
+    for i in range(n):
+        d.qpos[:] = m.qpos0
+        d.qpos[2] = scene.stand_height
+        d.qpos[scene.index.joint_qpos] = q[i]
+        mujoco.mj_kinematics(m, d)
+        xpos[i], xquat[i] = d.xpos, d.xquat
+    f = log.frame
+    base = f[["base_vx", "base_vy", "base_vz"]].to_numpy() if "base_vx" in f else None
+    trace = Trace(f"{log.meta.configuration}_{log.meta.source}", log.dt, xpos, xquat, q, log.joints("dq"),
+                  log.joints("q_des"), log.joints("tau"), f[["cmd_vx", "cmd_vy", "cmd_wz"]].to_numpy(),
+                  base_vel=base)
+    return trace, m
+
+
+# ------------------------------------------------------------------------------------------- logging
+def _quat_xyzw(wxyz: np.ndarray) -> np.ndarray:
+    return wxyz[..., [1, 2, 3, 0]]
+
+
+def _log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> list[int]:
+    """Static shapes of the robot's collision geoms under root/<body>; returns the robot's body ids."""
+    bodies = [b for b in range(1, model.nbody) if model.body(b).name != "world"]
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        if b == 0:
+            continue
+        name = model.geom(g).name or f"geom{g}"
+        path = f"{root}/{model.body(b).name}/{name}"
+        size, pos = model.geom_size[g], model.geom_pos[g]
+        quat = _quat_xyzw(model.geom_quat[g])
+        gt = model.geom_type[g]
+        color = [200, 120, 40] if name.endswith("_foot") else [170, 170, 180]
+        if gt == mujoco.mjtGeom.mjGEOM_BOX:
+            shape = rr.Boxes3D(half_sizes=[size], centers=[pos], quaternions=[quat], colors=[color])
+        elif gt == mujoco.mjtGeom.mjGEOM_SPHERE:
+            shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], centers=[pos], colors=[color], fill_mode="solid")
+        elif gt == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            # MuJoCo capsules run along their local z; Rerun's along z too, from the start point
+            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[pos - _rot(quat) @ [0, 0, size[1]]],
+                                  quaternions=[quat], colors=[color])
+        elif gt == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[quat],
+                                   colors=[color], fill_mode="solid")
+        else:
+            continue
+        rec.log(path, shape, static=True)
+    return bodies
+
+
+def _rot(xyzw: np.ndarray) -> np.ndarray:
+    x, y, z, w = xyzw
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _log_terrain(rec: rr.RecordingStream, terrain) -> None:
+    if terrain is None or terrain.heights is None:
+        rec.log("/world/terrain", rr.Boxes3D(half_sizes=[[10, 10, 0.001]], centers=[[0, 0, -0.001]],
+                                             colors=[[90, 110, 90]]), static=True)
+        return
+    h = terrain.heights[::2, ::2]  # 0.2 m grid keeps the mesh small
+    s = terrain.cfg.horizontal_scale * 2
+    ny, nx = h.shape
+    yy, xx = np.meshgrid(np.arange(ny) * s, np.arange(nx) * s, indexing="ij")
+    verts = np.stack([xx + terrain.origin_xy[0], yy + terrain.origin_xy[1], h], -1).reshape(-1, 3)
+    idx = np.arange(ny * nx).reshape(ny, nx)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    tris = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
+    rec.log("/world/terrain", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
+                                        vertex_colors=np.tile([90, 110, 90], (len(verts), 1))), static=True)
+
+
+def _series(rec: rr.RecordingStream, path: str, times: list, values: np.ndarray) -> None:
+    rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values.astype(np.float64)))
+
+
+def _fill(rec, traces, model, terrain) -> rrb.Blueprint:
+    rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    _log_terrain(rec, terrain)
+    leg_views = {leg: [] for leg in C.LEGS}
+    other_views = []
+    for t in traces:
+        n = len(t.q)
+        times = [rr.TimeColumn("step", sequence=np.arange(n)), rr.TimeColumn("sim_time", duration=np.arange(n) * t.dt)]
+        root = f"/world/{t.name}"
+        for b in _log_geometry(rec, model, root):
+            rec.send_columns(f"{root}/{model.body(b).name}", indexes=times,
+                             columns=rr.Transform3D.columns(translation=t.xpos[:, b],
+                                                            quaternion=_quat_xyzw(t.xquat[:, b])))
+        s = f"/series/{t.name}"
+        for j, joint in enumerate(C.JOINT_NAMES):
+            leg = joint[:2]
+            for kind, arr in (("q", t.q), ("q_des", t.q_des), ("dq", t.dq), ("tau_applied", t.tau)):
+                _series(rec, f"{s}/{leg}/{kind}/{joint}", times, arr[:, j])
+            if t.tau_pred is not None:
+                _series(rec, f"{s}/{leg}/tau_predicted/{joint}", times, t.tau_pred[:, j])
+                _series(rec, f"{s}/{leg}/tau_error/{joint}", times, t.tau[:, j] - t.tau_pred[:, j])
+        for leg in C.LEGS:
+            leg_views[leg].append(rrb.TimeSeriesView(origin=f"{s}/{leg}", name=f"{t.name} {leg}"))
+        for i, axis in enumerate(("vx", "vy", "wz")):
+            _series(rec, f"{s}/command/{axis}", times, t.commands[:, i])
+        if t.base_vel is not None:
+            for i, axis in enumerate(("vx", "vy", "vz")):
+                _series(rec, f"{s}/base_velocity/{axis}", times, t.base_vel[:, i])
+        for term, values in t.rewards.items():
+            _series(rec, f"{s}/reward/{term}", times, values)
+        if t.contacts is not None:
+            for i, leg in enumerate(C.LEGS):
+                _series(rec, f"{s}/contact/{leg}", times, t.contacts[:, i].astype(float))
+        other_views += [rrb.TimeSeriesView(origin=f"{s}/command", contents=[f"{s}/command/**", f"{s}/base_velocity/**"],
+                                           name=f"{t.name} command vs velocity"),
+                        rrb.TimeSeriesView(origin=f"{s}/reward", name=f"{t.name} rewards")]
+    legs = rrb.Tabs(*[rrb.Vertical(*views, name=leg) for leg, views in leg_views.items()])
+    return rrb.Blueprint(rrb.Horizontal(rrb.Spatial3DView(origin="/world", name="robots"),
+                                        rrb.Vertical(legs, rrb.Tabs(*other_views)), column_shares=[3, 4]))
+
+
+def save(traces, model, terrain, path: str) -> str:
+    """Write the recording to ``path`` (.rrd) atomically."""
+    if not path.endswith(".rrd"):
+        raise UserInputError(f"--save {path!r}: use a .rrd file name")
+    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}.rrd"
+    rec = rr.RecordingStream("idh-replay", recording_id=str(uuid.uuid4()))
+    rec.save(tmp)
+    rec.send_blueprint(_fill(rec, traces, model, terrain))
+    rec.flush()
+    rec.disconnect()
+    del rec
+    os.replace(tmp, path)
+    return path
+
+
+def serve_web(path: str, bind: str = "127.0.0.1", port: int = 9090) -> int:
+    """Serve a saved recording in the web viewer (blocking), bound to ``bind``; analytics turned off."""
+    rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
+    subprocess.run([rerun, "analytics", "disable"], capture_output=True, timeout=30)
+    print(f"serving {path} at http://{bind}:{port} (Ctrl-C stops)", flush=True)
+    return subprocess.call([rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(port), path])
+
+
+def replay(run_ids: list[str] | None, log_path: str | None, steps: int, seed: int, out: str | None,
+           envs: int = 1) -> str:
+    """Record runs or a log into ``out`` (default: a temp .rrd); return the path."""
+    if bool(run_ids) == bool(log_path):
+        raise UserInputError("give --run RUN_ID (once or twice) or --log LOG, not both")
+    if run_ids and len(run_ids) > 2:
+        raise UserInputError("--run takes one run, or two to compare side by side")
+    if out is not None and not out.endswith(".rrd"):
+        raise UserInputError(f"--save {out!r}: use a .rrd file name")
+    path = out or os.path.join(tempfile.mkdtemp(prefix="idh-replay-"), "replay.rrd")
+    if log_path:
+        trace, model = trace_from_log(read(log_path))
+        return save([trace], model, None, path)
+    traces, model, terrain = rollout(run_ids, steps, seed, envs)
+    return save(traces, model, terrain, path)

@@ -1,0 +1,96 @@
+"""Rerun replay: read the written .rrd back with rerun's reader and check paths, frames and torques."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from lab.config.presets import resolve
+from lab.replay import rollout, save
+from lab.train import train
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    data = tmp_path_factory.mktemp("replay") / "data"
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    run_id = train(resolve("with_aux", "smoke", 0), console=False)
+    yield run_id, data
+    if old is None:
+        os.environ.pop("IDH_DATA_DIR")
+    else:
+        os.environ["IDH_DATA_DIR"] = old
+
+
+def _chunks(path):
+    out = {}
+    for ch in RrdReader(str(path)).stream():
+        out.setdefault(str(ch.entity_path), []).append(ch)
+    return out
+
+
+def _column(chunks, name):
+    values = []
+    for ch in chunks:
+        rb = ch.to_record_batch()
+        if name in rb.schema.names:
+            for cell in rb.column(name).to_pylist():
+                values.append(cell)
+    return values
+
+
+def test_replay_records_geometry_poses_and_the_rollouts_torques(smoke_run, tmp_path):
+    run_id, _ = smoke_run
+    traces, model, terrain = rollout([run_id], steps=30)
+    path = save(traces, model, terrain, str(tmp_path / "r.rrd"))
+    chunks = _chunks(path)
+    name = traces[0].name
+    assert f"/world/{name}/base" in chunks and f"/world/{name}/FL_calf/FL_foot" in chunks
+    assert "/world/terrain" in chunks
+    poses = _column(chunks[f"/world/{name}/base"], "Transform3D:translation")
+    assert len(poses) == 30  # one pose a step
+    np.testing.assert_allclose(np.array(poses).reshape(30, 3), traces[0].xpos[:, model.body("base").id], atol=1e-6)
+    tau = _column(chunks[f"/series/{name}/FL/tau_applied/FL_thigh_joint"], "Scalars:scalars")
+    np.testing.assert_allclose(np.ravel(tau), traces[0].tau[:, 1])
+    pred = _column(chunks[f"/series/{name}/FL/tau_predicted/FL_thigh_joint"], "Scalars:scalars")
+    np.testing.assert_allclose(np.ravel(pred), traces[0].tau_pred[:, 1], rtol=1e-6)
+    assert f"/series/{name}/reward/tracking_lin_vel" in chunks and f"/series/{name}/contact/FL" in chunks
+    env = {**os.environ, "HOME": str(tmp_path)}
+    rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
+    subprocess.run([rerun, "analytics", "disable"], env=env, capture_output=True, timeout=60)
+    proc = subprocess.run([rerun, "rrd", "verify", path], env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_two_runs_side_by_side_share_commands(smoke_run):
+    run_id, _ = smoke_run
+    traces, _, _ = rollout([run_id, run_id], steps=10)
+    assert len(traces) == 2
+    np.testing.assert_array_equal(traces[0].commands, traces[1].commands)
+    np.testing.assert_allclose(traces[1].xpos[:, 1, 1] - traces[0].xpos[:, 1, 1], 1.0, atol=1e-9)
+
+
+def test_replay_from_a_log_and_bad_inputs(smoke_run, tmp_path):
+    run_id, data = smoke_run
+    env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
+    log = tmp_path / "log.parquet"
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run_id, "--steps", "20", "--out", str(log)],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", "--log", str(log), "--save", str(tmp_path / "l.rrd")],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    chunks = _chunks(tmp_path / "l.rrd")
+    assert len(_column(next(v for k, v in chunks.items() if k.endswith("/FL_calf")), "Transform3D:translation")) == 20
+    for args, needle in [(["--run", "feedfacecafe"], "no MLflow run"), (["--log", str(tmp_path / "none.parquet")],
+                                                                           "does not exist"),
+                         (["--run", run_id, "--save", str(tmp_path / "x.txt")], "use a .rrd file name")]:
+        p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", *args], env=env, capture_output=True, text=True,
+                           timeout=300)
+        assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
