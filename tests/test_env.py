@@ -204,3 +204,13 @@ def test_torques_respect_limits_and_strength(env):
     env.step(torch.full((8, 12), 100.0))  # far targets: saturate
     assert (np.abs(env.tau) <= env.index.torque_limit + 1e-9).all()
     assert np.abs(env.tau).max() > 0.9 * env.index.torque_limit.min()
+
+
+def test_episode_length_buffer_can_be_randomized_by_the_runner():
+    e = make_env(4, randomization__enabled=False)
+    e.max_episode_length = 30
+    e.episode_length_buf = torch.tensor([0, 10, 28, 5])  # rsl-rl's init_at_random_ep_len
+    _, _, done, extras = e.step(torch.zeros(4, 12))
+    assert e.episode_length_buf.tolist()[:2] == [1, 11] and e.episode_length_buf[3] == 6
+    _, _, done, extras = e.step(torch.zeros(4, 12))
+    assert done.tolist() == [False, False, True, False] and extras["time_outs"][2]

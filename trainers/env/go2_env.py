@@ -123,7 +123,6 @@ class GO2Env(VecEnv):
         self.dq_prev = np.zeros((n, 12))
         self.tau = np.zeros((n, 12))  # mean applied torque of the last policy step
         self.episode_sums = np.zeros((n, len(REWARD_TERMS)))
-        self.episode_length_buf = torch.zeros(n, dtype=torch.long)
         self._ep_len = np.zeros(n, dtype=np.int64)
         self.spawn_xy = np.zeros((n, 2))
         self.commanded_distance = np.zeros(n)
@@ -271,7 +270,6 @@ class GO2Env(VecEnv):
             for key, value in fresh.items():
                 kin[key][done_ids] = value
         log[TERRAIN_LEVEL] = float(self.curriculum.level.mean())
-        self.episode_length_buf = torch.from_numpy(self._ep_len.copy())
         self._obs = self._compute_observations(kin, tau_applied)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
         if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
@@ -338,6 +336,15 @@ class GO2Env(VecEnv):
         return TensorDict({"policy": torch.from_numpy(noisy), "privileged": torch.from_numpy(priv.copy()),
                            "critic": torch.from_numpy(critic),
                            "tau_applied": torch.from_numpy(tau_applied.astype(np.float32))}, batch_size=[n])
+
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Policy steps since each env's reset (a view: rsl-rl may randomize it to desync time-outs)."""
+        return torch.from_numpy(self._ep_len)
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        self._ep_len[:] = torch.as_tensor(value).cpu().numpy()
 
     def get_observations(self) -> TensorDict:
         return self._obs
