@@ -133,6 +133,17 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from lab.sweep import format_status, status, sweep
+
+    if args.action == "status":
+        s = status(args.study, args.storage)
+    else:
+        s = sweep(args.study, args.storage, args.workers, args.trials, args.profile, args.set or [])
+    print(json.dumps(s, default=str) if args.json else format_status(s))
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from lab.demo import demo
 
@@ -254,6 +265,18 @@ def _args_replay(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", type=int, default=9090, help="web viewer port")
 
 
+def _args_sweep(p: argparse.ArgumentParser) -> None:
+    p.add_argument("action", nargs="?", choices=("run", "status"), default="run",
+                   help="run (default; resumes a started study) or status")
+    p.add_argument("--study", required=True, help="a study name in studies/ or a .toml path")
+    p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite under the data dir)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes")
+    p.add_argument("--trials", type=int, default=None, help="trials of a search study (default: the file's)")
+    p.add_argument("--profile", default=None, help="training profile (default: the file's)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="config override for every training")
+    p.add_argument("--json", action="store_true")
+
+
 def _args_demo(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", default="demo")
     p.add_argument("--seed", type=int, default=0)
@@ -304,6 +327,7 @@ def _args_runs(p: argparse.ArgumentParser) -> None:
 
 COMMANDS: tuple[Command, ...] = (
     Command(("train",), "train a teacher (PPO + ID head) as one MLflow run", _args_train, _train),
+    Command(("sweep",), "run or resume an Optuna study (`lab sweep status` for its table)", _args_sweep, _sweep),
     Command(("replay",), "record rollouts (or a robot log) as a Rerun recording: robots in 3D and their signals",
             _args_replay, _replay),
     Command(("demo",), "train the three configurations briefly, evaluate them, write the report bundle",

@@ -67,12 +67,13 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _start_run(cfg: TrainConfig) -> tuple[str, str]:
+def _start_run(cfg: TrainConfig, extra_tags: dict[str, str] | None = None) -> tuple[str, str]:
     """Create the MLflow run with its tags, params and config artifacts; return (run_id, local dir)."""
     c = tracking.client()
     exp = tracking.experiment_id(cfg.run.experiment)
     tags = {TAG + "config": cfg.run.config, TAG + "seed": str(cfg.run.seed), TAG + "profile": cfg.run.profile,
-            TAG + "git_sha": git_sha(), TAG + "config_hash": config_hash(cfg), TAG + "kind": "teacher"}
+            TAG + "git_sha": git_sha(), TAG + "config_hash": config_hash(cfg), TAG + "kind": "teacher",
+            **(extra_tags or {})}
     run = c.create_run(exp, run_name=f"{cfg.run.config}-s{cfg.run.seed}", tags=tags)
     run_id = run.info.run_id
     local = runs_dir() / run_id
@@ -160,7 +161,8 @@ def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]
     return meter.summary(env.dt)
 
 
-def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bool = True) -> str:
+def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bool = True,
+          tags: dict[str, str] | None = None) -> str:
     """Train (or resume) one run; return its MLflow run id. Raises TrainingDivergedError on NaN/inf."""
     c = tracking.client()
     if resume:
@@ -172,7 +174,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         c.update_run(run_id, status="RUNNING")
     else:
         assert cfg is not None
-        run_id, local = _start_run(cfg)
+        run_id, local = _start_run(cfg, tags)
         skip, checkpoint = -1, None
     _seed_everything(cfg.run.seed + (skip + 1 if resume else 0))
     torch.set_num_threads(cfg.run.collect_threads)
@@ -189,7 +191,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
               f"store {tracking.redact(tracking.tracking_uri())}", flush=True)
     try:
         if remaining > 0:
-            with contextlib.redirect_stdout(sys.stderr if not console else sys.stdout):
+            with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
                 runner.learn(remaining, init_at_random_ep_len=not resume)
         gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
     except TrainingDivergedError:

@@ -1,0 +1,388 @@
+"""`lab sweep`: Optuna studies over the ID head's coefficients and seeds, local or distributed, crash-safe.
+
+A study is a TOML file in ``studies/`` (see ``studies/dyn_coeffs.toml``). The parent process creates
+the study once and enqueues exactly the trials still missing (N for a search, one per point for a
+grid), then runs K worker processes; each takes queued trials until none is left. A trial trains
+every seed of the study as one MLflow child run under a parent run for the trial (tags idh.study,
+idh.trial, idh.params_hash), reports the running mean score after each seed (pruning), and returns the
+mean score. Fault tolerance: Optuna heartbeats; a trial whose worker died is failed after the grace
+period and re-queued with the same params (RetryFailedTrialCallback); its finished seeds are found in
+MLflow by (study, params hash, seed) and not trained again. A diverged training fails its trial and
+the study goes on. Re-running the same command resumes the study.
+
+Storage: default ``sqlite:///<data>/optuna/optuna.db`` (created once by the parent; Optuna's journal
+file has no heartbeats), or ``--storage postgresql://...`` for several machines, each running the same
+command against it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import multiprocessing as mp
+import os
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from trainers.errors import UserInputError
+from trainers.names import episode_sum_key
+
+from lab import tracking
+from lab.paths import PROJECT_ROOT, data_dir
+
+STUDIES_DIR = PROJECT_ROOT / "studies"
+TAG = "idh."
+
+
+@dataclass
+class StudySpec:
+    name: str
+    base_config: str
+    profile: str
+    seeds: list[int]
+    kind: str = "search"
+    trials: int = 10
+    points: list[str] = field(default_factory=list)
+    sampler: str = "tpe"
+    seed: int = 0
+    space: dict = field(default_factory=dict)
+    objective: dict = field(default_factory=dict)
+    pruner: dict = field(default_factory=dict)
+    fault: dict = field(default_factory=dict)
+    overrides: list[str] = field(default_factory=list)  # --set assignments for every training
+    description: str = ""
+    path: str = ""
+
+
+def study_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise UserInputError(f"study file {name_or_path!r} does not exist")
+        return p
+    p = STUDIES_DIR / f"{name_or_path}.toml"
+    if not p.is_file():
+        known = ", ".join(sorted(f.stem for f in STUDIES_DIR.glob("*.toml"))) or "none"
+        raise UserInputError(f"unknown study {name_or_path!r}; known: {known} (files in {STUDIES_DIR})")
+    return p
+
+
+def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
+    """Parse and check a study file; UserInputError with one line for any problem."""
+    from lab.config.presets import CONFIGURATIONS, PROFILES
+
+    path = study_path(name_or_path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"study file {path}: invalid TOML ({exc})") from None
+    known = set(StudySpec.__dataclass_fields__) - {"path"}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise UserInputError(f"study file {path}: unknown key(s) {', '.join(unknown)}")
+    missing = [k for k in ("name", "base_config", "profile", "seeds") if k not in raw]
+    if missing:
+        raise UserInputError(f"study file {path}: missing {', '.join(missing)}")
+    spec = StudySpec(**raw, path=str(path))
+    if profile:
+        spec.profile = profile
+    if spec.kind not in ("search", "grid"):
+        raise UserInputError(f"study file {path}: kind must be search or grid, got {spec.kind!r}")
+    if spec.profile not in PROFILES:
+        raise UserInputError(f"study file {path}: unknown profile {spec.profile!r}")
+    for c in [spec.base_config, *spec.points]:
+        if c not in CONFIGURATIONS:
+            raise UserInputError(f"study file {path}: unknown configuration {c!r}")
+    if not spec.seeds or not all(isinstance(s, int) for s in spec.seeds):
+        raise UserInputError(f"study file {path}: seeds must be a non-empty list of integers")
+    if spec.kind == "grid" and not spec.points:
+        raise UserInputError(f"study file {path}: a grid study needs points")
+    if spec.kind == "search":
+        lo, hi = spec.space.get("w_dyn", [-1e-1, -1e-4])
+        if not (lo < hi < 0):
+            raise UserInputError(f"study file {path}: space.w_dyn must be [low, high] with low < high < 0")
+        a_lo, a_hi = spec.space.get("alpha_dyn", [1e-5, 1e-2])
+        if not (0 < a_lo < a_hi):
+            raise UserInputError(f"study file {path}: space.alpha_dyn must be [low, high] with 0 < low < high")
+    return spec
+
+
+# ------------------------------------------------------------------------------------------ storage
+def default_storage_url() -> str:
+    folder = data_dir() / "optuna"
+    folder.mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{folder / 'optuna.db'}"
+
+
+def open_storage(url: str | None, spec: StudySpec):
+    """An Optuna RDBStorage with heartbeats and retries; UserInputError if it cannot be reached."""
+    import warnings
+
+    import optuna
+    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    url = url or default_storage_url()
+    if not url.startswith(("sqlite:///", "postgresql://", "postgresql+psycopg2://", "mysql")):
+        raise UserInputError(f"--storage {tracking.redact(url)!r}: use sqlite:///PATH or postgresql://USER@HOST/DB")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    f = spec.fault
+    try:
+        return RDBStorage(url, heartbeat_interval=int(f.get("heartbeat_s", 60)), grace_period=int(f.get("grace_s", 180)),
+                          heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
+                              max_retry=int(f.get("max_retry", 3))),
+                          engine_kwargs={"pool_pre_ping": True} if url.startswith("postgresql") else None)
+    except Exception as exc:  # noqa: BLE001 - sqlalchemy/driver errors of many kinds
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UserInputError(f"cannot open study storage {tracking.redact(url)}: {first[:200]}") from None
+
+
+def _sampler(spec: StudySpec, worker: int = 0):
+    """The study's sampler; each worker seeds its own (same seed in every process would propose equal params)."""
+    import optuna
+
+    seed = spec.seed * 1000 + worker
+    if spec.sampler == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=5)
+
+
+def _pruner(spec: StudySpec):
+    import optuna
+
+    p = spec.pruner
+    if p.get("kind", "median") == "none" or spec.kind == "grid":
+        return optuna.pruners.NopPruner()
+    return optuna.pruners.MedianPruner(n_startup_trials=int(p.get("startup_trials", 4)),
+                                       n_warmup_steps=int(p.get("warmup_seeds", 1)))
+
+
+def create_study(spec: StudySpec, storage, worker: int = 0):
+    import optuna
+
+    return optuna.create_study(study_name=spec.name, storage=storage, direction="maximize",
+                               sampler=_sampler(spec, worker), pruner=_pruner(spec), load_if_exists=True)
+
+
+def enqueue_missing(study, spec: StudySpec, trials: int | None) -> int:
+    """Queue the trials still needed (failed ones do not count); return how many were queued."""
+    from optuna.trial import TrialState
+
+    alive = [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL
+             and not t.user_attrs.get("skipped")]
+    if spec.kind == "grid":
+        have = {t.params.get("config") for t in alive}
+        todo = [p for p in spec.points if p not in have]
+        for p in todo:
+            study.enqueue_trial({"config": p}, user_attrs={"queued": True})
+        return len(todo)
+    need = max(0, (trials or spec.trials) - len(alive))
+    for _ in range(need):
+        study.enqueue_trial({}, user_attrs={"queued": True})
+    return need
+
+
+# -------------------------------------------------------------------------------------- objective
+def suggest(trial, spec: StudySpec) -> dict:
+    """The trial's configuration name and ID-head coefficients."""
+    if spec.kind == "grid":
+        return {"config": trial.suggest_categorical("config", spec.points)}
+    space = spec.space
+    a_lo, a_hi = space.get("alpha_dyn", [1e-5, 1e-2])
+    w_lo, w_hi = space.get("w_dyn", [-1e-1, -1e-4])
+    alpha = 0.0
+    if not space.get("alpha_zero_share", True) or trial.suggest_categorical("alpha_mode", ["zero", "log"]) == "log":
+        alpha = trial.suggest_float("alpha_dyn", a_lo, a_hi, log=True)
+    w = -trial.suggest_float("neg_w_dyn", -w_hi, -w_lo, log=True)
+    return {"config": spec.base_config, "alpha_dyn": alpha, "w_dyn": w}
+
+
+def params_hash(spec: StudySpec, point: dict) -> str:
+    return hashlib.sha256(json.dumps({"study": spec.name, **point}, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _seed_metrics(run_id: str, last_k: int, terms: list[str]) -> dict[str, float]:
+    c = tracking.client()
+    out = {}
+    for term in ["tracking_lin_vel", *terms]:
+        hist = sorted(c.get_metric_history(run_id, episode_sum_key(term)), key=lambda m: m.step)[-last_k:]
+        out[term] = sum(m.value for m in hist) / len(hist) if hist else math.nan
+    return out
+
+
+def score(metrics: list[dict[str, float]], spec: StudySpec, baseline_tracking: float) -> float:
+    """efficiency - 1000 * max(0, (1 - tol) * baseline_tracking - tracking), means over the seeds given."""
+    obj = spec.objective
+    terms = obj.get("efficiency_terms", ["power", "action_rate", "torques"])
+    efficiency = sum(sum(m[t] for t in terms) for m in metrics) / len(metrics)
+    tracking_mean = sum(m["tracking_lin_vel"] for m in metrics) / len(metrics)
+    shortfall = max(0.0, (1 - float(obj.get("tracking_tolerance", 0.05))) * baseline_tracking - tracking_mean)
+    return efficiency - 1000.0 * shortfall
+
+
+def baseline_tracking(spec: StudySpec) -> float:
+    value = spec.objective.get("baseline_tracking", "auto")
+    if value != "auto":
+        return float(value)
+    c = tracking.client()
+    exp = c.get_experiment_by_name(f"idh-{spec.profile}")
+    runs = c.search_runs([exp.experiment_id], "tags.`idh.config` = 'baseline' and attributes.status = 'FINISHED'") \
+        if exp else []
+    if not runs:
+        raise UserInputError(f"study {spec.name}: baseline_tracking = \"auto\" needs finished baseline runs of profile "
+                             f"{spec.profile}; run `make baseline PROFILE={spec.profile}` first or set a number")
+    last_k = int(spec.objective.get("last_k", 50))
+    vals = [_seed_metrics(r.info.run_id, last_k, [])["tracking_lin_vel"] for r in runs]
+    return sum(vals) / len(vals)
+
+
+def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
+    c = tracking.client()
+    exp = c.get_experiment_by_name(f"idh-{spec.profile}")
+    if exp is None:
+        return None
+    runs = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{spec.name}' and tags.`idh.params_hash` = '{phash}'"
+                         f" and tags.`idh.seed` = '{seed}' and attributes.status = 'FINISHED'", max_results=1)
+    return runs[0].info.run_id if runs else None
+
+
+def run_trial(trial, spec: StudySpec, base_track: float) -> float:
+    import optuna
+
+    from lab.config.presets import resolve
+    from lab.train import train
+    from trainers.ppo.idh_ppo import TrainingDivergedError
+
+    if not trial.user_attrs.get("queued"):
+        trial.set_user_attr("skipped", True)
+        raise optuna.TrialPruned("no queued trial left (another worker took the last one)")
+    point = suggest(trial, spec)
+    phash = params_hash(spec, point)
+    trial.set_user_attr("params_hash", phash)
+    c = tracking.client()
+    exp = tracking.experiment_id(f"idh-{spec.profile}")
+    tags = {TAG + "study": spec.name, TAG + "trial": str(trial.number), TAG + "params_hash": phash,
+            **{TAG + "param." + k: str(v) for k, v in point.items()}}
+    parent = c.create_run(exp, run_name=f"{spec.name}-trial{trial.number}",
+                          tags={**tags, TAG + "kind": "trial"}).info.run_id
+    overrides = list(spec.overrides)
+    if "alpha_dyn" in point:
+        overrides += [f"idh.alpha_dyn={point['alpha_dyn']}", f"idh.w_dyn={point['w_dyn']}"]
+    last_k = int(spec.objective.get("last_k", 50))
+    terms = spec.objective.get("efficiency_terms", ["power", "action_rate", "torques"])
+    metrics = []
+    try:
+        for i, seed in enumerate(spec.seeds):
+            child = _find_child(spec, phash, seed)
+            if child is None:
+                cfg = resolve(point["config"], spec.profile, seed, overrides)
+                child = train(cfg, console=False, tags={**tags, TAG + "seed": str(seed), "mlflow.parentRunId": parent,
+                                                        TAG + "trial_parent": parent})
+            metrics.append(_seed_metrics(child, last_k, terms))
+            trial.set_user_attr("seeds_done", spec.seeds[:i + 1])
+            running = score(metrics, spec, base_track)
+            trial.report(running, step=i)
+            if trial.should_prune():
+                c.set_terminated(parent, "KILLED")
+                raise optuna.TrialPruned(f"pruned after seed {seed}: running score {running:.4f}")
+    except TrainingDivergedError as exc:
+        trial.set_user_attr("failure", str(exc))
+        c.set_terminated(parent, "FAILED")
+        raise
+    value = score(metrics, spec, base_track)
+    c.log_metric(parent, "sweep/score", value)
+    c.set_terminated(parent, "FINISHED")
+    return value
+
+
+def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides: list[str], worker: int = 0) -> None:
+    """A worker process: take queued trials until none is left."""
+    os.environ.update(env)
+    import torch
+
+    from trainers.ppo.idh_ppo import TrainingDivergedError
+
+    torch.set_num_threads(1)
+    spec = load_spec(spec_path, profile)
+    spec.overrides = list(overrides)
+    storage = open_storage(url, spec)
+    study = create_study(spec, storage, worker + 1 + os.getpid() % 997 * 10)
+    base_track = baseline_tracking(spec) if spec.kind == "search" else 0.0
+    from optuna.trial import TrialState
+
+    while study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+        # any error fails only its trial (Optuna logs why; `lab sweep status` shows it) and the worker goes on
+        study.optimize(lambda t: run_trial(t, spec, base_track), n_trials=1, catch=(TrainingDivergedError, Exception))
+
+
+def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int | None = None,
+          profile: str | None = None, overrides: list[str] | None = None, progress: bool = True) -> dict:
+    """Run (or resume) a study to completion; return its status summary."""
+    from optuna.storages import fail_stale_trials
+    from optuna.trial import TrialState
+
+    spec = load_spec(name, profile)
+    if overrides:
+        spec.overrides = list(spec.overrides) + list(overrides)
+    url = storage or default_storage_url()
+    st = open_storage(url, spec)
+    study = create_study(spec, st)  # once, in the parent (concurrent creation races on sqlite)
+    tracking.experiment_id(f"idh-{spec.profile}")  # create the MLflow store here: workers racing to migrate it fail
+    if spec.kind == "search":
+        baseline_tracking(spec)  # fail early, in one line, before any worker starts
+    queued = enqueue_missing(study, spec, trials)
+    if progress:
+        print(f"study {spec.name}: {queued} trial(s) queued, {workers} worker(s), storage {tracking.redact(url)}",
+              flush=True)
+    env = {k: v for k, v in os.environ.items() if k in ("IDH_DATA_DIR", "MLFLOW_TRACKING_URI", "HOME")}
+    ctx = mp.get_context("spawn")
+    while True:
+        procs = [ctx.Process(target=_worker, args=(spec.path, profile, url, env, spec.overrides, w))
+                 for w in range(max(1, workers))]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join()
+        running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+        if not running and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+            break
+        if running:  # a worker died mid-trial: wait out the grace period, then fail and re-queue it
+            time.sleep(float(spec.fault.get("grace_s", 180)) + 1)
+            fail_stale_trials(study)
+    return status(spec.name, url, spec)
+
+
+def status(name: str, storage: str | None = None, spec: StudySpec | None = None) -> dict:
+    """Trials (params, state, value, seeds done) and the best trial."""
+    import optuna
+
+    spec = spec or load_spec(name)
+    st = open_storage(storage, spec)
+    try:
+        study = optuna.load_study(study_name=spec.name, storage=st)
+    except KeyError:
+        raise UserInputError(f"study {spec.name!r} has not been started in {tracking.redact(storage or default_storage_url())};"
+                             f" run `lab sweep --study {spec.name}`") from None
+    rows = []
+    for t in study.get_trials(deepcopy=False):
+        if t.user_attrs.get("skipped"):
+            continue
+        rows.append({"trial": t.number, "state": t.state.name, "params": dict(t.params), "value": t.value,
+                     "seeds_done": t.user_attrs.get("seeds_done", []), "retry_of": t.system_attrs.get("failed_trial")})
+    complete = [r for r in rows if r["state"] == "COMPLETE"]
+    best = max(complete, key=lambda r: r["value"]) if complete else None
+    return {"study": spec.name, "trials": rows, "best": best}
+
+
+def format_status(s: dict) -> str:
+    lines = [f"study {s['study']}", f"{'trial':>5}  {'state':<9}{'value':>12}  {'seeds done':<14}params"]
+    for r in s["trials"]:
+        value = "-" if r["value"] is None else f"{r['value']:.4f}"
+        params = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
+        lines.append(f"{r['trial']:>5}  {r['state']:<9}{value:>12}  {str(r['seeds_done']):<14}{params}")
+    b = s["best"]
+    lines.append(f"best: trial {b['trial']} value {b['value']:.4f} {b['params']}" if b else "best: none yet")
+    return "\n".join(lines)

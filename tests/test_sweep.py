@@ -1,0 +1,189 @@
+"""Sweeps on tiny smoke studies: parallel workers, PostgreSQL, a killed worker, resume, the paper grid."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import pytest
+
+from lab import tracking
+
+TINY = """
+name = "{name}"
+base_config = "with_aux"
+profile = "smoke"
+seeds = [0, 1]
+trials = {trials}
+kind = "search"
+sampler = "random"
+[space]
+alpha_dyn = [1e-5, 1e-2]
+w_dyn = [-1e-1, -1e-4]
+[objective]
+baseline_tracking = 0.0
+last_k = 2
+[pruner]
+kind = "none"
+[fault]
+heartbeat_s = 1
+grace_s = 3
+max_retry = 3
+"""
+
+
+@pytest.fixture()
+def env(tmp_path, monkeypatch):
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}
+
+
+def study_file(tmp_path, trials=2, name=None):
+    name = name or f"tiny_{uuid.uuid4().hex[:8]}"
+    path = tmp_path / f"{name}.toml"
+    path.write_text(TINY.format(name=name, trials=trials))
+    return name, str(path)
+
+
+def lab(args, env, timeout=600, **kw):
+    return subprocess.run([sys.executable, "-m", "lab.cli", *args], env=env, capture_output=True, text=True,
+                          timeout=timeout, **kw)
+
+
+def finished_children(study):
+    c = tracking.client()
+    exp = c.get_experiment_by_name("idh-smoke")
+    if exp is None:  # the sweep has not created it yet
+        return []
+    runs = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{study}' and tags.`idh.kind` = 'teacher'",
+                         max_results=1000)
+    return [r for r in runs if r.info.status == "FINISHED"]
+
+
+def trial_states(study, env, storage=None):
+    import json
+
+    args = ["sweep", "status", "--study", study_path_of[study], "--json"] + (["--storage", storage] if storage else [])
+    p = lab(args, env)
+    assert p.returncode == 0, p.stderr
+    return json.loads(p.stdout)
+
+
+study_path_of: dict[str, str] = {}
+
+
+def check_exactly_once(study, n_trials, seeds=(0, 1)):
+    kids = finished_children(study)
+    keys = [(r.data.tags["idh.params_hash"], r.data.tags["idh.seed"]) for r in kids]
+    assert len(keys) == len(set(keys)) == n_trials * len(seeds), keys
+    for r in kids:
+        assert r.data.tags["mlflow.parentRunId"] and r.data.tags["idh.trial"]
+    return kids
+
+
+@pytest.mark.parametrize("storage", [None, "postgresql://root@127.0.0.1:5432/test"])
+def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
+    name, path = study_file(tmp_path, trials=3)
+    study_path_of[name] = path
+    args = ["sweep", "--study", path, "--workers", "2"] + (["--storage", storage] if storage else [])
+    p = lab(args, env)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    s = trial_states(name, env, storage)
+    complete = [t for t in s["trials"] if t["state"] == "COMPLETE"]
+    assert len(complete) == 3 and all(t["seeds_done"] == [0, 1] for t in complete)
+    assert s["best"] is not None
+    check_exactly_once(name, 3)
+    c = tracking.client()
+    exp = c.get_experiment_by_name("idh-smoke")
+    parents = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{name}' and tags.`idh.kind` = 'trial'")
+    assert len(parents) == 3 and all("idh.param.w_dyn" in r.data.tags for r in parents)
+
+
+def _children_of(pid):
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(x) for x in out]
+
+
+def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env):
+    name, path = study_file(tmp_path, trials=2)
+    study_path_of[name] = path
+    parent = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", "--study", path, "--workers", "1"], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 300
+    killed = False
+    while time.time() < deadline and not killed:  # kill the worker once the first seed of a trial is done
+        time.sleep(0.5)
+        if len(finished_children(name)) >= 1:
+            for pid in _children_of(parent.pid):
+                os.kill(pid, signal.SIGKILL)
+                killed = True
+    assert killed
+    parent.wait(timeout=600)
+    assert parent.returncode == 0, parent.stdout.read()[-3000:]
+    s = trial_states(name, env)
+    states = [t["state"] for t in s["trials"]]
+    assert states.count("COMPLETE") == 2 and "FAIL" in states  # the stale trial failed, its retry completed
+    check_exactly_once(name, 2)
+
+
+def test_resume_after_interrupting_the_parent(tmp_path, env):
+    name, path = study_file(tmp_path, trials=2)
+    study_path_of[name] = path
+    p = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", "--study", path], env=env, start_new_session=True,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(finished_children(name)) < 2:
+        time.sleep(0.5)
+    os.killpg(p.pid, signal.SIGKILL)  # parent and worker
+    p.wait(timeout=60)
+    done_before = {(r.data.tags["idh.params_hash"], r.data.tags["idh.seed"]) for r in finished_children(name)}
+    assert len(done_before) >= 2
+    r = lab(["sweep", "--study", path], env)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert [t["state"] for t in trial_states(name, env)["trials"]].count("COMPLETE") == 2
+    kids = check_exactly_once(name, 2)
+    assert done_before <= {(k.data.tags["idh.params_hash"], k.data.tags["idh.seed"]) for k in kids}
+
+
+def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
+    from lab.paths import PROJECT_ROOT
+
+    study_path_of["paper"] = str(PROJECT_ROOT / "studies" / "paper.toml")
+    p = lab(["sweep", "--study", "paper", "--profile", "smoke", "--workers", "2", "--set", "run.gait_eval_steps=0"], env,
+            timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    kids = finished_children("paper")
+    assert len(kids) == 15
+    pairs = {(k.data.tags["idh.config"], k.data.tags["idh.seed"]) for k in kids}
+    assert pairs == {(c, str(s)) for c in ("baseline", "no_aux", "with_aux") for s in range(5)}
+    again = lab(["sweep", "--study", "paper", "--profile", "smoke"], env)
+    assert again.returncode == 0 and len(finished_children("paper")) == 15  # every point once, none twice
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["sweep", "--study", "no_such_study"], "unknown study 'no_such_study'"),
+    (["sweep", "--study", "dyn_coeffs", "--storage", "postgresql://nobody:secret@127.0.0.1:1/none"],
+     "cannot open study storage postgresql://nobody:***@127.0.0.1:1/none"),
+    (["sweep", "--study", "dyn_coeffs", "--storage", "redis://x"], "use sqlite:///PATH or postgresql://"),
+    (["sweep", "status", "--study", "dyn_coeffs"], "has not been started"),
+])
+def test_bad_study_input_is_one_line(tmp_path, env, args, needle):
+    p = lab(args, env, timeout=120)
+    assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert "secret" not in p.stderr
+
+
+def test_bad_study_file(tmp_path, env):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\nkind = "grid"\n')
+    p = lab(["sweep", "--study", str(bad)], env, timeout=120)
+    assert p.returncode == 2 and "a grid study needs points" in p.stderr
+    bad.write_text("name = [")
+    p = lab(["sweep", "--study", str(bad)], env, timeout=120)
+    assert p.returncode == 2 and "invalid TOML" in p.stderr and p.stderr.count("\n") == 1
+    assert not (tmp_path / "data" / "optuna").exists()
