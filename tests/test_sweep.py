@@ -187,3 +187,31 @@ def test_bad_study_file(tmp_path, env):
     p = lab(["sweep", "--study", str(bad)], env, timeout=120)
     assert p.returncode == 2 and "invalid TOML" in p.stderr and p.stderr.count("\n") == 1
     assert not (tmp_path / "data" / "optuna").exists()
+
+
+def test_diverging_trainings_fail_their_trials_and_the_study_goes_on(tmp_path, env):
+    name, path = study_file(tmp_path, trials=2)
+    study_path_of[name] = path
+    p = lab(["sweep", "--study", path, "--set", "ppo.init_noise_std=nan"], env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    states = [t["state"] for t in trial_states(name, env)["trials"]]
+    assert states == ["FAIL", "FAIL"]  # both trials were tried; neither stopped the study
+    assert finished_children(name) == []
+
+
+def test_pruned_trial_stops_after_its_first_seed(tmp_path, env, monkeypatch):
+    import optuna
+
+    from lab import sweep as S
+
+    name, path = study_file(tmp_path, trials=1)
+    spec = S.load_spec(path)
+    storage = S.open_storage(None, spec)
+    study = S.create_study(spec, storage)
+    study.enqueue_trial({}, user_attrs={"queued": True})
+    trial = study.ask()
+    monkeypatch.setattr(type(trial), "should_prune", lambda self: True)
+    with pytest.raises(optuna.TrialPruned, match="pruned after seed 0"):
+        S.run_trial(trial, spec, 0.0)
+    assert len(finished_children(name)) == 1  # seed 1 never trained
+    assert trial.user_attrs["seeds_done"] == [0]
