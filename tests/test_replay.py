@@ -94,3 +94,30 @@ def test_replay_from_a_log_and_bad_inputs(smoke_run, tmp_path):
         p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", *args], env=env, capture_output=True, text=True,
                            timeout=300)
         assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
+
+
+def test_serve_web_binds_localhost_only(smoke_run, tmp_path):
+    import signal
+    import time
+
+    _, data = smoke_run
+    log = tmp_path / "log.parquet"
+    env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
+    run_id = smoke_run[0]
+    assert subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run_id, "--steps", "10", "--out", str(log)],
+                          env=env, capture_output=True, timeout=300).returncode == 0
+    port = 9000 + os.getpid() % 500
+    p = subprocess.Popen([sys.executable, "-m", "lab.cli", "replay", "--log", str(log), "--serve-web", "--port",
+                          str(port)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        listening = []
+        deadline = time.time() + 60
+        while time.time() < deadline and not any(f":{port}" in line for line in listening):
+            time.sleep(0.5)
+            out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True).stdout.splitlines()
+            listening = [line for line in out if "rerun" in line]
+        assert any(f"127.0.0.1:{port}" in line for line in listening), listening
+        assert all("127.0.0.1:" in line.split()[3] for line in listening), listening  # gRPC too, no 0.0.0.0
+    finally:
+        os.killpg(p.pid, signal.SIGTERM)
+        p.wait(timeout=30)
