@@ -55,6 +55,7 @@ class Trace:
     base_vel: np.ndarray | None = None  # (N, 3) base frame
     rewards: dict[str, np.ndarray] = field(default_factory=dict)  # term -> (N,), weighted (w * dt * r)
     contacts: np.ndarray | None = None  # (N, 4) bool
+    robot_xml: str | None = None  # the MJCF, for its visual meshes
 
 
 def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tuple[list[Trace], mujoco.MjModel, object]:
@@ -96,6 +97,7 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
                       rec["tau"][:, e], cmd[:, e], rec["tau_pred"][:, e] if head else None, base_v[:, e],
                       {term: v[:, e] for term, v in rewards.items()}, contacts[:, e])
             t.xpos[..., 1] += offset
+            t.robot_xml = cfg.env.robot.xml
             traces.append(t)
     return traces, model, terrain
 
@@ -161,6 +163,31 @@ def _log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> 
     return bodies
 
 
+def _log_meshes(rec: rr.RecordingStream, xml: str | None, root: str) -> int:
+    """The robot model's visual meshes (when its MJCF has them) as static Mesh3D in body frames; count."""
+    from trainers.robot.model import default_robot_xml, load_spec
+
+    path = xml or default_robot_xml()
+    try:
+        m = load_spec(path).compile()
+    except Exception:  # noqa: BLE001 - the training model loaded; a mesh-only problem must not stop a replay
+        return 0
+    count = 0
+    for g in range(m.ngeom):
+        if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or m.geom_bodyid[g] == 0:
+            continue
+        mid = m.geom_dataid[g]
+        va, vn = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
+        fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
+        verts = m.mesh_vert[va:va + vn] @ _rot(_quat_xyzw(m.geom_quat[g])).T + m.geom_pos[g]  # mesh -> body frame
+        name = m.geom(g).name or f"mesh{g}"
+        rec.log(f"{root}/{m.body(m.geom_bodyid[g]).name}/visual/{name}",
+                rr.Mesh3D(vertex_positions=verts, triangle_indices=m.mesh_face[fa:fa + fn],
+                          vertex_colors=np.tile([60, 60, 70], (vn, 1))), static=True)
+        count += 1
+    return count
+
+
 def _rot(xyzw: np.ndarray) -> np.ndarray:
     x, y, z, w = xyzw
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
@@ -198,6 +225,7 @@ def _fill(rec, traces, model, terrain) -> rrb.Blueprint:
         n = len(t.q)
         times = [rr.TimeColumn("step", sequence=np.arange(n)), rr.TimeColumn("sim_time", duration=np.arange(n) * t.dt)]
         root = f"/world/{t.name}"
+        _log_meshes(rec, t.robot_xml, root)
         for b in _log_geometry(rec, model, root):
             rec.send_columns(f"{root}/{model.body(b).name}", indexes=times,
                              columns=rr.Transform3D.columns(translation=t.xpos[:, b],

@@ -121,3 +121,25 @@ def test_serve_web_binds_localhost_only(smoke_run, tmp_path):
     finally:
         os.killpg(p.pid, signal.SIGTERM)
         p.wait(timeout=30)
+
+
+def test_visual_meshes_of_the_robot_model_are_recorded(tmp_path, monkeypatch):
+    import mujoco
+
+    from trainers.robot.model import default_robot_xml
+
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
+    spec = mujoco.MjSpec.from_file(default_robot_xml())
+    spec.add_mesh(name="shell", uservert=[0, 0, 0, 0.1, 0, 0, 0, 0.1, 0, 0, 0, 0.1])
+    spec.body("base").add_geom(name="base_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="shell", contype=0,
+                               conaffinity=0, pos=[0.05, 0, 0])
+    xml = tmp_path / "go2_mesh.xml"
+    xml.write_text(spec.to_xml())
+    run_id = train(resolve("baseline", "smoke", 0, robot_xml=str(xml)), console=False)
+    traces, model, terrain = rollout([run_id], steps=5)
+    assert model.nmesh == 0  # stripped for simulation
+    path = save(traces, model, terrain, str(tmp_path / "m.rrd"))
+    chunks = _chunks(path)
+    key = f"/world/{traces[0].name}/base/visual/base_visual"
+    verts = _column(chunks[key], "Mesh3D:vertex_positions")
+    assert len(verts) == 1 and len(verts[0]) == 4  # the tetrahedron's 4 vertices, in the base frame
