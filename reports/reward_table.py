@@ -53,9 +53,10 @@ def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -
         for row, b in zip(rows, base):
             ps = [welch_p(vals[(vals["term"] == _term_of(row.label)) & (vals["config"] == c)]["value"].tolist(), b)
                   for c in configs if c != "baseline"]
-            notes.append(f"Welch p vs baseline, {row.label}: " + ", ".join(
-                f"{CONFIG_LABELS.get(c, c)} {p:.3g}" for c, p in zip([c for c in configs if c != "baseline"], ps)
-                if not math.isnan(p)))
+            shown = [f"{CONFIG_LABELS.get(c, c)} {p:.3g}"
+                     for c, p in zip([c for c in configs if c != "baseline"], ps) if not math.isnan(p)]
+            if shown:  # Welch needs two seeds a side
+                notes.append(f"Welch p vs baseline, {row.label}: " + ", ".join(shown))
     caption = (f"Reward Improvements with Dynamics Reward: mean episode sum of each term over the last {last_k} "
                f"iterations, mean over seeds with 95% t interval ("
                + "; ".join(f"{CONFIG_LABELS.get(c, c)}: seeds {', '.join(map(str, s))}" for c, s in seeds.items())
