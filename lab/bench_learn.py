@@ -8,10 +8,9 @@ term's weight; one step earns at most w * dt). A run counts once its tracking fr
 
 from __future__ import annotations
 
+from lab import tracking
 from trainers.env.rewards import PAPER_WEIGHTS
 from trainers.names import COLLECTION_S, EPISODE_LENGTH, LEARNING_S, episode_sum_key
-
-from lab import tracking
 
 
 def _history(c, run_id: str, key: str) -> dict[int, float]:

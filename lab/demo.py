@@ -5,13 +5,12 @@ from __future__ import annotations
 import os
 import time
 
-from reports.robot_log import write
-
 from lab.config.presets import CONFIGURATIONS, resolve
 from lab.evaluate import evaluate_run
 from lab.paths import data_dir
 from lab.report import report_all
 from lab.train import train
+from reports.robot_log import write
 
 
 def demo(profile: str = "demo", seed: int = 0, eval_steps: int = 1000) -> str:

@@ -14,10 +14,9 @@ import numpy as np
 import pandas as pd
 import torch
 
+from lab.policies import load_policy
 from reports import robot_log as RL
 from trainers.env.go2_env import quat_to_rotmat
-
-from lab.policies import load_policy
 
 
 def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:

@@ -7,15 +7,14 @@ import io
 import os
 import tempfile
 
-from trainers.env.go2_env import GO2Env
-from trainers.errors import UserInputError
-from trainers.ppo.runner import IDHRunner, latest_checkpoint
-
 from lab import tracking
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
 from lab.config.schema import TrainConfig
 from lab.train import load_run_config
+from trainers.env.go2_env import GO2Env
+from trainers.errors import UserInputError
+from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
 
 def checkpoint_path(run_id: str, local_dir: str) -> str:

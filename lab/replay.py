@@ -35,6 +35,8 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 import rerun as rr  # noqa: E402
 import rerun.blueprint as rrb  # noqa: E402
 
+from trainers.atomic import atomic_path
+
 ROBOT_OFFSET_Y = 1.0  # m between side-by-side robots
 
 
@@ -262,15 +264,13 @@ def save(traces, model, terrain, path: str) -> str:
     """Write the recording to ``path`` (.rrd) atomically."""
     if not path.endswith(".rrd"):
         raise UserInputError(f"--save {path!r}: use a .rrd file name")
-    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
-    tmp = f"{path}.tmp{os.getpid()}.rrd"
-    rec = rr.RecordingStream("idh-replay", recording_id=str(uuid.uuid4()))
-    rec.save(tmp)
-    rec.send_blueprint(_fill(rec, traces, model, terrain))
-    rec.flush()
-    rec.disconnect()
-    del rec
-    os.replace(tmp, path)
+    with atomic_path(path, suffix=".rrd") as tmp:
+        rec = rr.RecordingStream("idh-replay", recording_id=str(uuid.uuid4()))
+        rec.save(tmp)
+        rec.send_blueprint(_fill(rec, traces, model, terrain))
+        rec.flush()
+        rec.disconnect()
+        del rec
     return path
 
 

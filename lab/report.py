@@ -6,16 +6,16 @@ import json
 import os
 import time
 
+from lab import tracking
+from lab.paths import data_dir
+from lab.report_data import histories, select_runs
 from reports.figures import curves_figure, real_robot_figure
 from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_table
 from reports.reward_table import reward_table
 from reports.robot_log import read
 from reports.tables import RENDERERS
+from trainers.atomic import atomic_path
 from trainers.errors import UserInputError
-
-from lab import tracking
-from lab.paths import data_dir
-from lab.report_data import histories, select_runs
 
 MAKE_RUNS = {"baseline": "make baseline", "no_aux": "make no_aux", "with_aux": "make with_aux"}
 
@@ -25,11 +25,8 @@ def default_logs_dir() -> str:
 
 
 def _write(path: str, text: str) -> str:
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w") as f:
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
-    os.replace(tmp, path)
     return path
 
 

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from trainers.errors import UserInputError
-
 from lab import tracking
 from lab.paths import data_dir
+from trainers.errors import UserInputError
 
 REPORT_METRIC_PREFIXES = ("episode_sum/", "episode/", "perf/", "loss/", "dynamics/", "train/", "gait/")
 

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from trainers.names import ENV_STEPS_PER_S, episode_sum_key
-
 from lab import tracking
+from trainers.names import ENV_STEPS_PER_S, episode_sum_key
 
 TRACKING = episode_sum_key("tracking_lin_vel")
 

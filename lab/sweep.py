@@ -27,11 +27,10 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from trainers.errors import UserInputError
-from trainers.names import episode_sum_key
-
 from lab import tracking
 from lab.paths import PROJECT_ROOT, data_dir
+from trainers.errors import UserInputError
+from trainers.names import episode_sum_key
 
 STUDIES_DIR = PROJECT_ROOT / "studies"
 TAG = "idh."

@@ -13,10 +13,9 @@ import os
 import time
 from urllib.parse import urlsplit, urlunsplit
 
+from lab.paths import data_dir
 from trainers.names import RSL_LOGGER_TAGS
 from trainers.rsl_adapter import LogWriter
-
-from lab.paths import data_dir
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 

@@ -21,6 +21,11 @@ from importlib.metadata import version
 import numpy as np
 import torch
 
+from lab import tracking
+from lab.config.io import config_hash, flatten, from_json, to_json
+from lab.config.rsl import to_rsl_rl
+from lab.config.schema import TrainConfig
+from lab.paths import PROJECT_ROOT, runs_dir
 from trainers.actuator.net import default_net_path
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
@@ -28,12 +33,6 @@ from trainers.eval.gait import GaitMeter
 from trainers.names import ENV_STEPS_PER_S, GAIT_PREFIX, MEAN_REWARD, episode_sum_key
 from trainers.ppo.idh_ppo import TrainingDivergedError
 from trainers.ppo.runner import IDHRunner, latest_checkpoint
-
-from lab import tracking
-from lab.config.io import config_hash, flatten, from_json, to_json
-from lab.config.rsl import to_rsl_rl
-from lab.config.schema import TrainConfig
-from lab.paths import PROJECT_ROOT, runs_dir
 
 PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
 TAG = "idh."

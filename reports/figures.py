@@ -8,8 +8,6 @@ Both written as PNG and PDF.
 
 from __future__ import annotations
 
-import os
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -18,10 +16,10 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from scipy import stats as st  # noqa: E402
 
-from trainers.names import episode_sum_key  # noqa: E402
-
 from reports.real_robot import CONFIG_LABELS  # noqa: E402
 from reports.robot_log import RobotLog  # noqa: E402
+from trainers.atomic import atomic_path  # noqa: E402
+from trainers.names import episode_sum_key  # noqa: E402
 
 CURVE_PANELS = (
     (episode_sum_key("tracking_lin_vel"), "Tracking linear velocity"),
@@ -33,13 +31,11 @@ COLORS = {"baseline": "tab:gray", "no_aux": "tab:blue", "with_aux": "tab:orange"
 
 
 def _save(fig, out_base: str) -> list[str]:
-    os.makedirs(os.path.dirname(os.path.abspath(out_base)) or ".", exist_ok=True)
     paths = []
     for ext in ("png", "pdf"):
         path = f"{out_base}.{ext}"
-        tmp = f"{out_base}.tmp{os.getpid()}.{ext}"
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
+        with atomic_path(path, suffix=f".{ext}") as tmp:
+            fig.savefig(tmp, dpi=120, bbox_inches="tight")
         paths.append(path)
     plt.close(fig)
     return paths

@@ -17,10 +17,9 @@ import os
 import numpy as np
 import pandas as pd
 
+from reports import robot_log as RL
 from trainers.errors import UserInputError
 from trainers.robot import constants as C
-
-from reports import robot_log as RL
 
 SDK_LEG_ORDER = ("FR", "FL", "RR", "RL")
 SDK_INDEX = {f"{leg}_{part}_joint": 3 * SDK_LEG_ORDER.index(leg) + k for leg in SDK_LEG_ORDER

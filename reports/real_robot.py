@@ -12,12 +12,17 @@ import os
 
 import numpy as np
 
-from trainers.errors import UserInputError
-
 from reports.robot_log import RobotLog, read
-from reports.robot_metrics import DEFAULT_TORQUE_RATE_SAFE, DEFAULT_TORQUE_SAFE_FRAC, METRICS, TORQUE_LIMITS, log_metrics
+from reports.robot_metrics import (
+    DEFAULT_TORQUE_RATE_SAFE,
+    DEFAULT_TORQUE_SAFE_FRAC,
+    METRICS,
+    TORQUE_LIMITS,
+    log_metrics,
+)
 from reports.stats import mean_ci
 from reports.tables import Row, Table
+from trainers.errors import UserInputError
 
 CONFIG_LABELS = {"baseline": "Baseline", "no_aux": "Dynamics w/o Aux", "with_aux": "Dynamics w/ Aux"}
 DECIMALS = {"position_error_rms": 3, "torque_mean": 3, "torque_rate_rms": 1, "action_rate_rms": 1,

@@ -14,11 +14,10 @@ import math
 
 import pandas as pd
 
-from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, episode_sum_key
-
 from reports.real_robot import CONFIG_LABELS
 from reports.stats import mean_ci, welch_p
 from reports.tables import Row, Table
+from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, episode_sum_key
 
 DECIMALS = {"tracking_lin_vel": 2, "tracking_ang_vel": 2}
 

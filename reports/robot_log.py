@@ -22,6 +22,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from trainers.atomic import atomic_path
 from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
@@ -91,20 +92,18 @@ def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
 def write(log: RobotLog, path: str) -> None:
     """Write .parquet or .csv atomically."""
     validate(log.frame, log.meta, path)
-    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
-    tmp = f"{path}.tmp{os.getpid()}"
-    meta = {"schema": SCHEMA, **asdict(log.meta)}
-    if path.endswith(".parquet"):
-        table = pa.Table.from_pandas(log.frame, preserve_index=False)
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"idh": json.dumps(meta).encode()})
-        pq.write_table(table, tmp)
-    elif path.endswith(".csv"):
-        with open(tmp, "w") as f:
-            f.write("# " + json.dumps(meta) + "\n")
-            log.frame.to_csv(f, index=False)
-    else:
+    if not path.endswith((".parquet", ".csv")):
         raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file name")
-    os.replace(tmp, path)
+    meta = {"schema": SCHEMA, **asdict(log.meta)}
+    with atomic_path(path) as tmp:
+        if path.endswith(".parquet"):
+            table = pa.Table.from_pandas(log.frame, preserve_index=False)
+            table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"idh": json.dumps(meta).encode()})
+            pq.write_table(table, tmp)
+        else:
+            with open(tmp, "w") as f:
+                f.write("# " + json.dumps(meta) + "\n")
+                log.frame.to_csv(f, index=False)
 
 
 def read(path: str) -> RobotLog:

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from trainers.robot import constants as C
-
 from reports.robot_log import RobotLog
+from trainers.robot import constants as C
 
 DEFAULT_TORQUE_SAFE_FRAC = 0.8
 DEFAULT_TORQUE_RATE_SAFE = 300.0  # N m / s

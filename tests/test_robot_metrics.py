@@ -83,3 +83,15 @@ def test_bad_logs_one_line_each(tmp_path):
         RL.read(str(plain))
     with pytest.raises(UserInputError, match="does not exist"):
         RL.read(str(tmp_path / "none.parquet"))
+
+
+def test_failed_write_leaves_no_file_and_keeps_the_old_one(tmp_path):
+    from trainers.atomic import atomic_path
+
+    target = tmp_path / "out.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError):
+        with atomic_path(str(target)) as tmp:
+            open(tmp, "w").write("half")
+            raise RuntimeError("writer died")
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["out.txt"]

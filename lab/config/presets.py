@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from trainers.errors import UserInputError
-from trainers.ppo.dynamics import check_coefficients
-
 from lab.config.overrides import apply_override
 from lab.config.schema import TrainConfig
+from trainers.errors import UserInputError
+from trainers.ppo.dynamics import check_coefficients
 
 # The paper's configurations: baseline (no head), dynamics reward without / with the auxiliary loss.
 CONFIGURATIONS: dict[str, dict] = {

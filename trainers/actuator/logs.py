@@ -14,6 +14,7 @@ import os
 import numpy as np
 import pandas as pd
 
+from trainers.atomic import atomic_path
 from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
@@ -31,15 +32,13 @@ def required_columns() -> list[str]:
 
 def write_log(df: pd.DataFrame, path: str) -> None:
     """Write CSV or Parquet by extension, atomically."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    if path.endswith(".parquet"):
-        df.to_parquet(tmp, index=False)
-    elif path.endswith(".csv"):
-        df.to_csv(tmp, index=False)
-    else:
+    if not path.endswith((".parquet", ".csv")):
         raise UserInputError(f"actuator log {path!r}: use a .parquet or .csv file name")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        if path.endswith(".parquet"):
+            df.to_parquet(tmp, index=False)
+        else:
+            df.to_csv(tmp, index=False)
 
 
 def read_log(path: str) -> tuple[pd.DataFrame, float]:

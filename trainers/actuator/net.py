@@ -18,6 +18,7 @@ from importlib import resources
 import numpy as np
 import torch
 
+from trainers.atomic import atomic_path
 from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
@@ -78,10 +79,8 @@ def default_net_path() -> str:
 
 def save_net(net: ActuatorNet, meta: dict, path: str) -> None:
     """Write net + metadata atomically (temp file, then rename)."""
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    tmp = f"{path}.tmp{os.getpid()}"
-    torch.save({"format": "idh-actuator-net/1", "state_dict": net.state_dict(), "meta": meta}, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        torch.save({"format": "idh-actuator-net/1", "state_dict": net.state_dict(), "meta": meta}, tmp)
 
 
 def load_net(path: str | None = None) -> ActuatorNetFile:

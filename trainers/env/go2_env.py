@@ -215,7 +215,7 @@ class GO2Env(VecEnv):
             batch.step()
 
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        n, idx, sd = self.num_envs, self.index, self.sensordata
+        idx, sd = self.index, self.sensordata
         tau_applied = self.tau.copy()  # before resets zero it: the label of this step's transition
         finite = np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1) & np.isfinite(sd).all(1)
         bad = ~finite | self.sim.unstable()  # NaN/inf left in the state, or MuJoCo's own reset of a bad state

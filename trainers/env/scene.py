@@ -9,7 +9,14 @@ import numpy as np
 
 from trainers.env.terrain import Terrain
 from trainers.robot import constants as C
-from trainers.robot.model import ContactOptions, RobotIndex, check_spec, index_model, load_spec, prepare_spec
+from trainers.robot.model import (
+    ContactOptions,
+    RobotIndex,
+    check_spec,
+    index_model,
+    load_spec,
+    prepare_spec,
+)
 
 
 @dataclass

@@ -22,11 +22,15 @@ import math
 
 import torch
 
-from trainers.names import DYNAMICS_TERM, TORQUE_ERROR_ROLLOUT, UNCLIPPED_REWARD, episode_sum_key
+from trainers.names import (
+    DYNAMICS_TERM,
+    TORQUE_ERROR_ROLLOUT,
+    UNCLIPPED_REWARD,
+    episode_sum_key,
+)
 from trainers.ppo.dynamics import check_coefficients, dynamics_reward
 from trainers.ppo.idh_actor import TORQUE_LABEL_GROUP
 from trainers.rsl_adapter import PPO, TensorDict
-
 
 
 class TrainingDivergedError(RuntimeError):

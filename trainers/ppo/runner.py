@@ -6,6 +6,7 @@ import os
 
 import torch
 
+from trainers.atomic import atomic_path
 from trainers.rsl_adapter import OnPolicyRunner
 
 
@@ -15,9 +16,8 @@ class IDHRunner(OnPolicyRunner):
         saved = self.alg.save()
         saved["iter"] = self.current_learning_iteration
         saved["infos"] = infos
-        tmp = f"{path}.tmp{os.getpid()}"
-        torch.save(saved, tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            torch.save(saved, tmp)
         self.logger.save_model(path, self.current_learning_iteration)
 
     def resume_from(self, path: str) -> int:
