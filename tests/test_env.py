@@ -214,3 +214,21 @@ def test_episode_length_buffer_can_be_randomized_by_the_runner():
     assert e.episode_length_buf.tolist()[:2] == [1, 11] and e.episode_length_buf[3] == 6
     _, _, done, extras = e.step(torch.zeros(4, 12))
     assert done.tolist() == [False, False, True, False] and extras["time_outs"][2]
+
+
+def test_penalty_curriculum_scales_only_penalties_in_the_reward():
+    cfg = EnvConfig(num_envs=4, seed=0)
+    cfg.rewards.penalty_curriculum_steps = 4
+    cfg.rewards.clip_total_at_zero = False
+    cfg.randomization.enabled = False  # no falls: episode sums must not reset inside the check
+    e = GO2Env(cfg)
+    w = np.array([PAPER_WEIGHTS[t] * 0.02 for t in REWARD_TERMS])
+    for step in range(1, 7):
+        before = e.episode_sums.copy()
+        _, rew, _, extras = e.step(torch.zeros(4, 12))
+        terms = np.stack([e.last_terms[t] for t in REWARD_TERMS], 1) * w
+        scale = min(1.0, step / 4)
+        assert extras["log"]["curriculum/penalty_scale"] == pytest.approx(scale)
+        expected = terms[:, w > 0].sum(1) + scale * terms[:, w < 0].sum(1)
+        np.testing.assert_allclose(rew.numpy(), expected, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(e.episode_sums - before, terms, rtol=1e-9)  # logged with full weights

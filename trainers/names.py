@@ -53,6 +53,7 @@ EPISODE_LENGTH = "episode/length_s"
 TERMINATIONS_PREFIX = "termination/"  # + reason: share of finished episodes ending that way
 NAN_RESETS = "env/nan_resets"  # envs reset this step because their physics state was not finite
 TERRAIN_LEVEL = "curriculum/terrain_level"  # mean terrain level over all envs
+PENALTY_SCALE = "curriculum/penalty_scale"  # factor on the penalty weights in the reward (0 -> 1)
 UNCLIPPED_REWARD = "reward_before_clip"  # extras key (not a metric): env total before its clip at zero
 
 

@@ -29,6 +29,10 @@ def _cpu(cfg: TrainConfig) -> None:
     cfg.env.terrain.kind = "flat"
     cfg.run.iterations = 300
     cfg.run.save_interval = 25
+    # penalties ramp in over the first 100 iterations (24 steps each): with the paper's full penalty
+    # weights from the start, legged_gym's clip at zero left most steps without reward and the robot
+    # only learned to stand (BENCHMARKS.md)
+    cfg.env.rewards.penalty_curriculum_steps = 100 * 24
 
 
 def _demo(cfg: TrainConfig) -> None:

@@ -41,6 +41,9 @@ class RewardConfig:
     soft_dof_pos_limit: float = 0.9  # share of the joint range inside which dof_pos_limits is zero
     contact_force_threshold: float = 0.1  # N: ||F|| > threshold counts as a collision (paper)
     clip_total_at_zero: bool = True  # legged_gym's only_positive_rewards
+    # penalty curriculum: the penalties' weights in the reward ramp 0 -> 1 over this many policy steps
+    # of the batch (0: full weights from the start). Episode sums are always logged with full weights.
+    penalty_curriculum_steps: int = 0
     weights: dict[str, float] = field(default_factory=dict)  # overrides of rewards.PAPER_WEIGHTS (before x dt)
 
 

@@ -35,6 +35,7 @@ from trainers.names import (
     NAN_RESETS,
     REWARD_TERMS,
     TERMINATIONS_PREFIX,
+    PENALTY_SCALE,
     TERRAIN_LEVEL,
     UNCLIPPED_REWARD,
     episode_sum_key,
@@ -106,6 +107,8 @@ class GO2Env(VecEnv):
         self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng)
         self.weights = resolve_weights(cfg.rewards.weights)
         self._w_dt = np.array([self.weights[t] * self.dt for t in REWARD_TERMS])
+        self._is_penalty = self._w_dt < 0
+        self.global_steps = 0  # policy steps taken by the batch, for the penalty curriculum
         lo, hi = idx.joint_range[:, 0], idx.joint_range[:, 1]
         mid, half = (lo + hi) / 2, (hi - lo) / 2 * cfg.rewards.soft_dof_pos_limit
         self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
@@ -243,8 +246,10 @@ class GO2Env(VecEnv):
         term_matrix = np.stack([terms[t] for t in REWARD_TERMS], 1)  # (N, 16)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
-        self.episode_sums += weighted
-        unclipped = weighted.sum(1)
+        self.episode_sums += weighted  # logged with the full weights, whatever the curriculum scale
+        self.global_steps += 1
+        scale = self.penalty_scale()
+        unclipped = (weighted * np.where(self._is_penalty, scale, 1.0)).sum(1) if scale < 1.0 else weighted.sum(1)
         reward = np.clip(unclipped, 0.0, None) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
         contact = (np.linalg.norm(sd[:, idx.base_contact], axis=1) > rc.contact_force_threshold) | \
@@ -270,6 +275,7 @@ class GO2Env(VecEnv):
             for key, value in fresh.items():
                 kin[key][done_ids] = value
         log[TERRAIN_LEVEL] = float(self.curriculum.level.mean())
+        log[PENALTY_SCALE] = scale
         self._obs = self._compute_observations(kin, tau_applied)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
         if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
@@ -336,6 +342,12 @@ class GO2Env(VecEnv):
         return TensorDict({"policy": torch.from_numpy(noisy), "privileged": torch.from_numpy(priv.copy()),
                            "critic": torch.from_numpy(critic),
                            "tau_applied": torch.from_numpy(tau_applied.astype(np.float32))}, batch_size=[n])
+
+    def penalty_scale(self) -> float:
+        """Factor on the penalty terms' weights in the reward: ramps linearly 0 -> 1 over
+        ``rewards.penalty_curriculum_steps`` policy steps (1 throughout when that is 0)."""
+        ramp = self.cfg.rewards.penalty_curriculum_steps
+        return 1.0 if ramp <= 0 else min(1.0, self.global_steps / ramp)
 
     @property
     def episode_length_buf(self) -> torch.Tensor:

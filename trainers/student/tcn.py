@@ -1,0 +1,56 @@
+"""The student's history encoder: a temporal convolutional network (the paper's architecture table).
+
+Input h_t: the last T = 100 observations, (B, T, n_o). Six 1D conv blocks (kernel 5, 32 filters, ELU)
+with (stride, dilation) = (1,1), (2,1), (1,2), (2,1), (1,4), (2,1), so the time axis goes
+T -> T -> T/2 -> T/2 -> T/4 -> T/4 -> T/8 (100 -> 100 -> 50 -> 50 -> 25 -> 25 -> 13). Padding keeps
+"same" lengths: each block pads dilation * (kernel - 1) / 2 on both sides, so a stride-1 block keeps
+its length and a stride-2 block gives ceil(L / 2). Then reshape (B, 32 * 13) + Linear + LayerNorm -> n_l.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn as nn
+
+KERNEL = 5
+FILTERS = 32
+BLOCKS: tuple[tuple[int, int], ...] = ((1, 1), (2, 1), (1, 2), (2, 1), (1, 4), (2, 1))  # (stride, dilation)
+
+
+def output_lengths(T: int) -> list[int]:
+    """Time length after each block for an input of length T."""
+    out, L = [], T
+    for stride, _ in BLOCKS:
+        L = math.ceil(L / stride)
+        out.append(L)
+    return out
+
+
+class TCNEncoder(nn.Module):
+    """(B, T, n_o) observation history -> (B, n_l) latent estimate l_hat_t."""
+
+    def __init__(self, num_obs: int, latent_dim: int, history: int = 100):
+        super().__init__()
+        self.num_obs, self.latent_dim, self.history = num_obs, latent_dim, history
+        layers, channels = [], num_obs
+        for stride, dilation in BLOCKS:
+            layers += [nn.Conv1d(channels, FILTERS, KERNEL, stride=stride, dilation=dilation,
+                                 padding=dilation * (KERNEL - 1) // 2), nn.ELU()]
+            channels = FILTERS
+        self.convs = nn.Sequential(*layers)
+        self.flat = FILTERS * output_lengths(history)[-1]
+        self.head = nn.Sequential(nn.Linear(self.flat, latent_dim), nn.LayerNorm(latent_dim))
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        x = self.convs(h.transpose(1, 2))  # (B, n_o, T) -> (B, 32, T/8)
+        return self.head(x.flatten(1))
+
+    def block_outputs(self, h: torch.Tensor) -> list[torch.Tensor]:
+        """Every block's output (B, 32, L_k), for checking the sizes against the table."""
+        outs, x = [], h.transpose(1, 2)
+        for k in range(0, len(self.convs), 2):
+            x = self.convs[k + 1](self.convs[k](x))
+            outs.append(x)
+        return outs
