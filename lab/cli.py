@@ -69,14 +69,33 @@ def _actuator_fit(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from lab.evaluate import evaluate_run
+    from lab.evaluate import evaluate_onnx, evaluate_run
     from reports.robot_log import write
 
     if not args.out.endswith((".parquet", ".csv")):
         raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
-    log = evaluate_run(args.run, args.steps, args.seed)
+    if bool(args.run) == bool(args.policy):
+        raise UserInputError("give --run RUN_ID (a teacher) or --policy DIR/policy.onnx (an exported student)")
+    log = evaluate_run(args.run, args.steps, args.seed) if args.run else evaluate_onnx(args.policy, args.steps, args.seed)
     write(log, args.out)
-    print(f"wrote {len(log.frame)} steps of {log.meta.configuration} ({args.run}) to {args.out}")
+    print(f"wrote {len(log.frame)} steps of {log.meta.configuration} ({log.meta.run_id}) to {args.out}")
+    return 0
+
+
+def _distill(args: argparse.Namespace) -> int:
+    from lab.distill import distill
+    from trainers.student.dagger import DaggerConfig
+
+    distill(args.teacher, DaggerConfig(iterations=args.iterations), args.envs, args.seed)
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from lab.export import export
+
+    meta = export(args.run, args.out)
+    print(f"wrote {os.path.join(args.out, 'policy.onnx')} and policy.json (history {meta['history_length']} x "
+          f"{meta['inputs']['obs_history'][2]} -> 12 actions)")
     return 0
 
 
@@ -220,8 +239,21 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print only the JSON line")
 
 
+def _args_distill(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--teacher", required=True, metavar="RUN_ID", help="a finished teacher run")
+    p.add_argument("--iterations", type=int, default=100)
+    p.add_argument("--envs", type=int, default=256)
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _args_export(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", required=True, metavar="RUN_ID", help="a student run made by `lab distill`")
+    p.add_argument("--out", required=True, help="folder for policy.onnx and policy.json")
+
+
 def _args_eval(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--run", required=True, metavar="RUN_ID", help="a training run (see `lab runs`)")
+    p.add_argument("--run", default=None, metavar="RUN_ID", help="a teacher run (see `lab runs`)")
+    p.add_argument("--policy", default=None, metavar="DIR/policy.onnx", help="an exported student (sim2sim)")
     p.add_argument("--steps", type=int, default=10000, help="policy steps at 50 Hz")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
@@ -334,6 +366,9 @@ COMMANDS: tuple[Command, ...] = (
             _args_demo, _demo),
     Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",
             _args_runs, _runs),
+    Command(("distill",), "train a student (TCN history encoder) from a teacher by online DAgger",
+            _args_distill, _distill),
+    Command(("export",), "export a student (no ID head) as ONNX with its metadata", _args_export, _export),
     Command(("eval",), "roll a trained policy out under the paper's command protocol; write a robot log",
             _args_eval, _eval),
     Command(("import-log",), "convert a real GO2 log (Unitree SDK low-level state) into the robot-log schema",

@@ -19,16 +19,62 @@ from reports import robot_log as RL
 from trainers.env.go2_env import quat_to_rotmat
 
 
+PROTOCOL = ("env.commands.mode=protocol", "env.episode_length_s=1e9")
+
+
 def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:
-    env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", "env.commands.mode=protocol",
-                                                  "env.episode_length_s=1e9"))
+    """A teacher run's policy in MuJoCo (privileged observations from the simulator)."""
+    env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", *PROTOCOL))
+    return _rollout_log(env, policy, steps, cfg.run.config, run_id, progress)
+
+
+def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:
+    """sim2sim: an exported student (ONNX, observations only) through onnxruntime at 50 Hz."""
+    import json
+    import os
+
+    import onnxruntime
+
+    from lab.config.overrides import apply_override
+    from lab.train import load_run_config
+    from trainers.env.go2_env import GO2Env
+    from trainers.errors import UserInputError
+
+    meta_path = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "policy.json")
+    if not (os.path.isfile(policy_path) and os.path.isfile(meta_path)):
+        raise UserInputError(f"--policy {policy_path!r}: needs policy.onnx with its policy.json (from `lab export`)")
+    with open(meta_path) as f:
+        meta = json.load(f)
+    cfg, _ = load_run_config(meta["teacher_run"])
+    cfg.env.num_envs = 1
+    for o in (f"env.seed={seed}", *PROTOCOL):
+        apply_override(cfg, o)
+    env = GO2Env(cfg.env)
+    sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
+    T = int(meta["history_length"])
+    hist = np.repeat(env.get_observations()["policy"].numpy()[:, None], T, axis=1)
+
+    def act(obs):
+        nonlocal hist
+        hist = np.roll(hist, -1, axis=1)
+        hist[:, -1] = obs["policy"].numpy()
+        return torch.from_numpy(sess.run(None, {"obs_history": hist.astype(np.float32)})[0])
+
+    return _rollout_log(env, act, steps, meta["configuration"], meta["student_run"], progress, reset_history=True,
+                        history=lambda: hist)
+
+
+def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool,
+                 reset_history: bool = False, history=None) -> RL.RobotLog:
     obs = env.get_observations()
     rows = {k: np.empty((steps, 12)) for k in RL.JOINT_FIELDS}
     cmd, base_v = np.empty((steps, 3)), np.empty((steps, 3))
     falls = 0
     with torch.inference_mode():
         for t in range(steps):
-            obs, _, done, extras = env.step(policy(obs))
+            obs, _, done, extras = env.step(act(obs))
+            if reset_history and bool(done[0]):  # a fall: the history restarts from the new stance
+                history()[:] = obs["policy"].numpy()[:, None]
             rows["q"][t], rows["dq"][t] = env.qpos[0, env.index.joint_qpos], env.qvel[0, env.index.joint_dof]
             rows["q_des"][t], rows["tau"][t] = env.q_des[0], obs["tau_applied"][0].numpy()
             cmd[t] = env.commands.commands[0]
@@ -44,5 +90,5 @@ def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool 
         data[c] = cmd[:, i]
     for i, c in enumerate(RL.BASE_VELOCITY_COLUMNS):
         data[c] = base_v[:, i]
-    meta = RL.LogMeta(configuration=cfg.run.config, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
+    meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
     return RL.RobotLog(meta, pd.DataFrame(data))

@@ -1,0 +1,109 @@
+"""Student: distillation loss, frozen teacher, a smoke DAgger run, ONNX export parity, sim2sim log."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from lab import tracking
+from lab.config.presets import resolve
+from lab.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
+from lab.export import ExportedStudent, export, load_student
+from lab.train import train
+from reports import robot_log as RL
+from trainers.student.dagger import DaggerConfig, distillation_loss
+
+
+def test_distillation_loss_by_hand():
+    a, a_hat = torch.tensor([[1.0, 2.0], [0.0, 0.0]]), torch.tensor([[1.0, 0.0], [3.0, 0.0]])
+    l, l_hat = torch.tensor([[1.0], [1.0]]), torch.tensor([[0.0], [3.0]])
+    loss, m = distillation_loss(a, a_hat, l, l_hat)
+    # actions: (4 + 9) / 2 = 6.5; latents: (1 + 4) / 2 = 2.5
+    assert m["action_mse"] == pytest.approx(6.5) and m["latent_mse"] == pytest.approx(2.5)
+    assert loss.item() == pytest.approx(9.0)
+
+
+@pytest.fixture(scope="module")
+def teacher(tmp_path_factory):
+    data = tmp_path_factory.mktemp("student") / "data"
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    run_id = train(resolve("with_aux", "smoke", 0), console=False)
+    yield run_id, data
+    if old is None:
+        os.environ.pop("IDH_DATA_DIR")
+    else:
+        os.environ["IDH_DATA_DIR"] = old
+
+
+@pytest.fixture(scope="module")
+def student_run(teacher):
+    run_id, _ = teacher
+    from lab.policies import load_policy
+
+    _, _, _, runner = load_policy(run_id, 1)
+    before = {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
+    sid = distill(run_id, DaggerConfig(iterations=2, steps=4, epochs=1, minibatches=2), num_envs=4, eval_steps=10,
+                  console=False)
+    return sid, before
+
+
+def test_smoke_dagger_run_writes_its_metrics_and_keeps_the_teacher(teacher, student_run):
+    sid, before = student_run
+    run = tracking.client().get_run(sid)
+    assert run.info.status == "FINISHED" and run.data.tags["idh.teacher"] == teacher[0]
+    assert {ACTION_MSE, LATENT_MSE, TRACKING_RATIO} <= set(run.data.metrics)
+    student, _, _ = load_student(sid)
+    after = student.teacher.state_dict()
+    for k, v in before.items():
+        torch.testing.assert_close(after[k], v, rtol=0, atol=0)  # the teacher's weights never change
+
+
+def test_onnx_export_parity_and_no_torque_output(student_run, tmp_path):
+    import onnx
+    import onnxruntime
+
+    sid, _ = student_run
+    meta = export(sid, str(tmp_path))
+    assert meta["history_length"] == 100 and meta["joint_order"][0] == "FL_hip_joint"
+    model = onnx.load(str(tmp_path / "policy.onnx"))
+    (out,) = model.graph.output
+    assert out.name == "actions" and [d.dim_value for d in out.type.tensor_type.shape.dim] == [1, 12]
+    student, _, _ = load_student(sid)
+    torch_model = ExportedStudent(student).eval()
+    sess = onnxruntime.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        h = rng.normal(size=(1, 100, 42)).astype(np.float32)
+        with torch.no_grad():
+            ref = torch_model(torch.from_numpy(h)).numpy()
+        got = sess.run(None, {"obs_history": h})[0]
+        assert np.abs(got - ref).max() <= 1e-5
+    assert json.loads((tmp_path / "policy.json").read_text())["q_des"].startswith("default_joint_pos")
+
+
+def test_sim2sim_log_passes_the_schema(teacher, student_run, tmp_path):
+    run_id, data = teacher
+    sid, _ = student_run
+    export(sid, str(tmp_path / "exp"))
+    env = {**os.environ, "IDH_DATA_DIR": str(data)}
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--policy", str(tmp_path / "exp" / "policy.onnx"),
+                        "--steps", "30", "--out", str(tmp_path / "s2s.parquet")], env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    log = RL.read(str(tmp_path / "s2s.parquet"))
+    assert len(log.frame) == 30 and log.meta.run_id == sid and log.meta.source == "sim"
+
+
+def test_bad_teacher_run_is_one_line(teacher):
+    _, data = teacher
+    env = {**os.environ, "IDH_DATA_DIR": str(data)}
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "distill", "--teacher", "deadbeef00"], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and "no MLflow run 'deadbeef00'" in p.stderr and p.stderr.count("\n") == 1
