@@ -29,10 +29,15 @@ def _cpu(cfg: TrainConfig) -> None:
     cfg.env.terrain.kind = "flat"
     cfg.run.iterations = 300
     cfg.run.save_interval = 25
-    # penalties ramp in over the first 100 iterations (24 steps each): with the paper's full penalty
-    # weights from the start, legged_gym's clip at zero left most steps without reward and the robot
-    # only learned to stand (BENCHMARKS.md)
-    cfg.env.rewards.penalty_curriculum_steps = 100 * 24
+
+
+def _cpu_pd(cfg: TrainConfig) -> None:
+    """`cpu` with a stiff plain PD (kp 40, kd 1) and no domain randomization: the setup that walks on
+    2 cores in ~5.5 minutes (BENCHMARKS.md, "Training"); not the paper's actuator or randomization."""
+    _cpu(cfg)
+    cfg.env.robot.actuator = "pd"
+    cfg.env.robot.kp, cfg.env.robot.kd = 40.0, 1.0
+    cfg.env.randomization.enabled = False
 
 
 def _demo(cfg: TrainConfig) -> None:
@@ -57,7 +62,7 @@ def _smoke(cfg: TrainConfig) -> None:
     cfg.run.gait_eval_steps = 20
 
 
-PROFILES = {"paper": _paper, "cpu": _cpu, "demo": _demo, "smoke": _smoke}
+PROFILES = {"paper": _paper, "cpu": _cpu, "cpu_pd": _cpu_pd, "demo": _demo, "smoke": _smoke}
 
 
 def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[str] | tuple[str, ...] = (),

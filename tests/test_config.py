@@ -1,0 +1,44 @@
+"""Configurations, profiles and --set overrides resolve to the documented values."""
+
+from __future__ import annotations
+
+import pytest
+
+from lab.config.io import config_hash, from_json, to_json
+from lab.config.presets import resolve
+from lab.config.rsl import to_rsl_rl
+from trainers.errors import UserInputError
+
+
+def test_paper_configurations_and_profiles():
+    assert (resolve("baseline").idh.head, resolve("no_aux").idh.alpha_dyn, resolve("no_aux").idh.w_dyn) == \
+        (False, 0.0, -5e-4)
+    w = resolve("with_aux")
+    assert (w.idh.alpha_dyn, w.idh.w_dyn) == (3e-4, -1e-2)
+    p = resolve("with_aux", "paper")
+    assert (p.env.num_envs, p.env.terrain.kind, p.run.iterations) == (4096, "rough", 5000)
+    assert (p.ppo.num_steps_per_env, p.ppo.num_learning_epochs, p.ppo.num_mini_batches, p.ppo.desired_kl) == \
+        (24, 5, 4, 0.01)
+    c = resolve("baseline", "cpu_pd")
+    assert (c.env.robot.actuator, c.env.robot.kp, c.env.robot.kd, c.env.randomization.enabled) == ("pd", 40.0, 1.0, False)
+    assert resolve("baseline", "cpu").env.randomization.enabled and resolve("baseline", "cpu").env.robot.actuator == "net"
+
+
+def test_overrides_types_and_the_rsl_dict():
+    cfg = resolve("with_aux", "smoke", 3, ["ppo.learning_rate=5e-4", "env.rewards.weights.power=-1e-4",
+                                           "policy.actor_hidden=256,128", "env.noise.enabled=false"])
+    assert cfg.ppo.learning_rate == 5e-4 and cfg.env.rewards.weights == {"power": -1e-4}
+    assert cfg.policy.actor_hidden == (256, 128) and cfg.env.noise.enabled is False and cfg.env.seed == 3
+    d = to_rsl_rl(cfg)
+    assert d["actor"]["class_name"] == "trainers.ppo.idh_actor:IDHActor"
+    assert d["algorithm"]["class_name"] == "trainers.ppo.idh_ppo:IDHPPO" and d["actor"]["num_torques"] == 12
+    assert d["algorithm"]["alpha_dyn"] == 3e-4 and d["actor"]["hidden_dims"] == [256, 128]
+    assert from_json(to_json(cfg)) == cfg
+    assert config_hash(cfg) == config_hash(resolve("with_aux", "smoke", 4, ["ppo.learning_rate=5e-4",
+                                                                           "env.rewards.weights.power=-1e-4",
+                                                                           "policy.actor_hidden=256,128",
+                                                                           "env.noise.enabled=false"]))
+    from trainers.env.go2_env import GO2Env
+
+    with pytest.raises(UserInputError, match="unknown reward term"):  # a typo in a weight's name
+        GO2Env(resolve("with_aux", "smoke", 0, ["env.rewards.weights.powr=-1"]).env)
