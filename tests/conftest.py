@@ -14,3 +14,19 @@ os.environ.setdefault("IDH_DATA_DIR", os.path.join(_HOME, "data"))
 import torch  # noqa: E402
 
 torch.set_num_threads(1)
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def smoke_teacher(tmp_path_factory):
+    """A finished with_aux training at the smoke profile in its own data dir: (run_id, data dir)."""
+    from lab.config.presets import resolve
+    from lab.train import train
+
+    data = tmp_path_factory.mktemp("smoke_teacher") / "data"
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    run_id = train(resolve("with_aux", "smoke", 0), console=False)
+    yield run_id, data
+    os.environ["IDH_DATA_DIR"] = old if old is not None else os.path.join(_HOME, "data")

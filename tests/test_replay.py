@@ -7,25 +7,11 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 from rerun.chunk import RrdReader
 
 from lab.config.presets import resolve
 from lab.replay import rollout, save
 from lab.train import train
-
-
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    data = tmp_path_factory.mktemp("replay") / "data"
-    old = os.environ.get("IDH_DATA_DIR")
-    os.environ["IDH_DATA_DIR"] = str(data)
-    run_id = train(resolve("with_aux", "smoke", 0), console=False)
-    yield run_id, data
-    if old is None:
-        os.environ.pop("IDH_DATA_DIR")
-    else:
-        os.environ["IDH_DATA_DIR"] = old
 
 
 def _chunks(path):
@@ -45,8 +31,8 @@ def _column(chunks, name):
     return values
 
 
-def test_replay_records_geometry_poses_and_the_rollouts_torques(smoke_run, tmp_path):
-    run_id, _ = smoke_run
+def test_replay_records_geometry_poses_and_the_rollouts_torques(smoke_teacher, tmp_path):
+    run_id, _ = smoke_teacher
     traces, model, terrain = rollout([run_id], steps=30)
     path = save(traces, model, terrain, str(tmp_path / "r.rrd"))
     chunks = _chunks(path)
@@ -68,16 +54,16 @@ def test_replay_records_geometry_poses_and_the_rollouts_torques(smoke_run, tmp_p
     assert proc.returncode == 0, proc.stderr
 
 
-def test_two_runs_side_by_side_share_commands(smoke_run):
-    run_id, _ = smoke_run
+def test_two_runs_side_by_side_share_commands(smoke_teacher):
+    run_id, _ = smoke_teacher
     traces, _, _ = rollout([run_id, run_id], steps=10)
     assert len(traces) == 2
     np.testing.assert_array_equal(traces[0].commands, traces[1].commands)
     np.testing.assert_allclose(traces[1].xpos[:, 1, 1] - traces[0].xpos[:, 1, 1], 1.0, atol=1e-9)
 
 
-def test_replay_from_a_log_and_bad_inputs(smoke_run, tmp_path):
-    run_id, data = smoke_run
+def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path):
+    run_id, data = smoke_teacher
     env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
     log = tmp_path / "log.parquet"
     p = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run_id, "--steps", "20", "--out", str(log)],
@@ -96,14 +82,14 @@ def test_replay_from_a_log_and_bad_inputs(smoke_run, tmp_path):
         assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
 
 
-def test_serve_web_binds_localhost_only(smoke_run, tmp_path):
+def test_serve_web_binds_localhost_only(smoke_teacher, tmp_path):
     import signal
     import time
 
-    _, data = smoke_run
+    _, data = smoke_teacher
     log = tmp_path / "log.parquet"
     env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
-    run_id = smoke_run[0]
+    run_id = smoke_teacher[0]
     assert subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run_id, "--steps", "10", "--out", str(log)],
                           env=env, capture_output=True, timeout=300).returncode == 0
     port = 9000 + os.getpid() % 500

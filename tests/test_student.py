@@ -12,10 +12,8 @@ import pytest
 import torch
 
 from lab import tracking
-from lab.config.presets import resolve
 from lab.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
 from lab.export import ExportedStudent, export, load_student
-from lab.train import train
 from reports import robot_log as RL
 from trainers.student.dagger import DaggerConfig, distillation_loss
 
@@ -30,21 +28,8 @@ def test_distillation_loss_by_hand():
 
 
 @pytest.fixture(scope="module")
-def teacher(tmp_path_factory):
-    data = tmp_path_factory.mktemp("student") / "data"
-    old = os.environ.get("IDH_DATA_DIR")
-    os.environ["IDH_DATA_DIR"] = str(data)
-    run_id = train(resolve("with_aux", "smoke", 0), console=False)
-    yield run_id, data
-    if old is None:
-        os.environ.pop("IDH_DATA_DIR")
-    else:
-        os.environ["IDH_DATA_DIR"] = old
-
-
-@pytest.fixture(scope="module")
-def student_run(teacher):
-    run_id, _ = teacher
+def student_run(smoke_teacher):
+    run_id, _ = smoke_teacher
     from lab.policies import load_policy
 
     _, _, _, runner = load_policy(run_id, 1)
@@ -54,10 +39,10 @@ def student_run(teacher):
     return sid, before
 
 
-def test_smoke_dagger_run_writes_its_metrics_and_keeps_the_teacher(teacher, student_run):
+def test_smoke_dagger_run_writes_its_metrics_and_keeps_the_teacher(smoke_teacher, student_run):
     sid, before = student_run
     run = tracking.client().get_run(sid)
-    assert run.info.status == "FINISHED" and run.data.tags["idh.teacher"] == teacher[0]
+    assert run.info.status == "FINISHED" and run.data.tags["idh.teacher"] == smoke_teacher[0]
     assert {ACTION_MSE, LATENT_MSE, TRACKING_RATIO} <= set(run.data.metrics)
     student, _, _ = load_student(sid)
     after = student.teacher.state_dict()
@@ -88,8 +73,8 @@ def test_onnx_export_parity_and_no_torque_output(student_run, tmp_path):
     assert json.loads((tmp_path / "policy.json").read_text())["q_des"].startswith("default_joint_pos")
 
 
-def test_sim2sim_log_passes_the_schema(teacher, student_run, tmp_path):
-    run_id, data = teacher
+def test_sim2sim_log_passes_the_schema(smoke_teacher, student_run, tmp_path):
+    run_id, data = smoke_teacher
     sid, _ = student_run
     export(sid, str(tmp_path / "exp"))
     env = {**os.environ, "IDH_DATA_DIR": str(data)}
@@ -101,8 +86,8 @@ def test_sim2sim_log_passes_the_schema(teacher, student_run, tmp_path):
     assert len(log.frame) == 30 and log.meta.run_id == sid and log.meta.source == "sim"
 
 
-def test_bad_teacher_run_is_one_line(teacher):
-    _, data = teacher
+def test_bad_teacher_run_is_one_line(smoke_teacher):
+    _, data = smoke_teacher
     env = {**os.environ, "IDH_DATA_DIR": str(data)}
     p = subprocess.run([sys.executable, "-m", "lab.cli", "distill", "--teacher", "deadbeef00"], env=env,
                        capture_output=True, text=True, timeout=120)
