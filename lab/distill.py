@@ -15,12 +15,11 @@ import time
 import numpy as np
 import torch
 
-from trainers.names import episode_sum_key
-from trainers.student.dagger import DaggerConfig, History, Student, dagger_iteration
-
 from lab import tracking
 from lab.policies import load_policy
 from lab.train import TAG, git_sha
+from trainers.names import episode_sum_key
+from trainers.student.dagger import DaggerConfig, History, Student, dagger_iteration
 
 ACTION_MSE, LATENT_MSE = "distill/action_mse", "distill/latent_mse"
 STUDENT_TRACKING, TRACKING_RATIO = "student/tracking_lin_vel", "student/tracking_ratio"

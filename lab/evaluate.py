@@ -18,7 +18,6 @@ from lab.policies import load_policy
 from reports import robot_log as RL
 from trainers.env.go2_env import quat_to_rotmat
 
-
 PROTOCOL = ("env.commands.mode=protocol", "env.episode_length_s=1e9")
 
 

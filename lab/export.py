@@ -16,15 +16,14 @@ import tempfile
 import torch
 import torch.nn as nn
 
+from lab import tracking
+from lab.policies import load_policy
+from lab.train import TAG
 from trainers.env import observations as L
 from trainers.errors import UserInputError
 from trainers.ppo.idh_actor import ExportedTeacher
 from trainers.robot import constants as C
 from trainers.student.dagger import Student
-
-from lab import tracking
-from lab.policies import load_policy
-from lab.train import TAG
 
 
 class ExportedStudent(nn.Module):
@@ -44,10 +43,7 @@ class ExportedStudent(nn.Module):
 def load_student(run_id: str) -> tuple[Student, object, str]:
     """(student with trained encoder, teacher config, teacher run id) of a `lab distill` run."""
     c = tracking.client()
-    try:
-        run = c.get_run(run_id)
-    except Exception:  # noqa: BLE001
-        raise UserInputError(f"no MLflow run {run_id!r}; `lab runs` lists the runs") from None
+    run = tracking.get_run(run_id)
     if run.data.tags.get(TAG + "kind") != "student":
         raise UserInputError(f"run {run_id!r} is not a student run; make one with `lab distill --teacher RUN_ID`")
     teacher_run = run.data.tags[TAG + "teacher"]

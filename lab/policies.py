@@ -10,7 +10,6 @@ import tempfile
 from lab import tracking
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
-from lab.config.schema import TrainConfig
 from lab.train import load_run_config
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
@@ -42,5 +41,3 @@ def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = ())
         runner.load(checkpoint_path(run_id, local))
     return env, runner.get_inference_policy(), cfg, runner
 
-
-__all__ = ["TrainConfig", "checkpoint_path", "load_policy"]

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from reports.robot_log import RobotLog, read
+from trainers.env.go2_env import quat_to_rotmat
 from trainers.env.rewards import PAPER_WEIGHTS
 from trainers.errors import UserInputError
 from trainers.names import REWARD_TERMS
@@ -63,7 +64,6 @@ class Trace:
 def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tuple[list[Trace], mujoco.MjModel, object]:
     """Roll each run's policy out: ``envs`` robots per run, the paper's command protocol, the same seed."""
     from lab.policies import load_policy
-    from trainers.env.go2_env import quat_to_rotmat
 
     traces, model, terrain = [], None, None
     for run_id in run_ids:
@@ -154,7 +154,7 @@ def _log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> 
             shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], centers=[pos], colors=[color], fill_mode="solid")
         elif gt == mujoco.mjtGeom.mjGEOM_CAPSULE:
             # MuJoCo capsules run along their local z; Rerun's along z too, from the start point
-            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[pos - _rot(quat) @ [0, 0, size[1]]],
+            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[pos - quat_to_rotmat(model.geom_quat[g:g + 1])[0] @ [0, 0, size[1]]],
                                   quaternions=[quat], colors=[color])
         elif gt == mujoco.mjtGeom.mjGEOM_CYLINDER:
             shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[quat],
@@ -181,20 +181,13 @@ def _log_meshes(rec: rr.RecordingStream, xml: str | None, root: str) -> int:
         mid = m.geom_dataid[g]
         va, vn = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
         fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
-        verts = m.mesh_vert[va:va + vn] @ _rot(_quat_xyzw(m.geom_quat[g])).T + m.geom_pos[g]  # mesh -> body frame
+        verts = m.mesh_vert[va:va + vn] @ quat_to_rotmat(m.geom_quat[g:g + 1])[0].T + m.geom_pos[g]  # mesh -> body
         name = m.geom(g).name or f"mesh{g}"
         rec.log(f"{root}/{m.body(m.geom_bodyid[g]).name}/visual/{name}",
                 rr.Mesh3D(vertex_positions=verts, triangle_indices=m.mesh_face[fa:fa + fn],
                           vertex_colors=np.tile([60, 60, 70], (vn, 1))), static=True)
         count += 1
     return count
-
-
-def _rot(xyzw: np.ndarray) -> np.ndarray:
-    x, y, z, w = xyzw
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _log_terrain(rec: rr.RecordingStream, terrain) -> None:

@@ -19,13 +19,7 @@ def select_runs(run_ids: list[str] | None = None, experiment: str | None = None,
     """Finished teacher runs: those named, else those of an experiment/study, else of every experiment."""
     c = tracking.client()
     if run_ids:
-        runs = []
-        for rid in run_ids:
-            try:
-                runs.append(c.get_run(rid))
-            except Exception:  # noqa: BLE001 - mlflow raises several exception types for a bad id
-                raise UserInputError(f"no MLflow run {rid!r}; `lab runs` lists the runs") from None
-        return runs
+        return [tracking.get_run(rid) for rid in run_ids]
     exps = [c.get_experiment_by_name(experiment)] if experiment else c.search_experiments()
     exps = [e for e in exps if e is not None]
     if experiment and not exps:

@@ -52,6 +52,16 @@ def client() -> MlflowClient:
     return MlflowClient(tracking_uri())
 
 
+def get_run(run_id: str):
+    """The MLflow run ``run_id``; UserInputError with one line if the store has none such."""
+    from trainers.errors import UserInputError
+
+    try:
+        return client().get_run(run_id)
+    except Exception:  # noqa: BLE001 - mlflow raises MlflowException/RestException variants for a bad id
+        raise UserInputError(f"no MLflow run {run_id!r} at {redact(tracking_uri())}; `lab runs` lists the runs") from None
+
+
 def experiment_id(name: str) -> str:
     """Id of experiment ``name``, created with an artifact folder under the data dir if it is new."""
     c = client()

@@ -99,12 +99,7 @@ def _last_logged_step(run_id: str) -> int:
 
 def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
     """Resolved config and local dir of a training run; UserInputError if the id is not one."""
-    c = tracking.client()
-    try:
-        run = c.get_run(run_id)
-    except Exception:  # noqa: BLE001 - mlflow raises MlflowException/RestException variants
-        raise UserInputError(f"no MLflow run {run_id!r} at {tracking.redact(tracking.tracking_uri())}; "
-                             "`lab runs` lists the runs") from None
+    run = tracking.get_run(run_id)
     local = run.data.tags.get(TAG + "local_dir")
     if run.data.tags.get(TAG + "kind") != "teacher" or not local:
         raise UserInputError(f"run {run_id!r} is not a training run made by `lab train`")

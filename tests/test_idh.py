@@ -12,7 +12,12 @@ from lab.config.presets import resolve
 from lab.config.rsl import to_rsl_rl
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
-from trainers.ppo.dynamics import AddLossGradient, check_coefficients, dynamics_loss, dynamics_reward
+from trainers.ppo.dynamics import (
+    AddLossGradient,
+    check_coefficients,
+    dynamics_loss,
+    dynamics_reward,
+)
 from trainers.ppo.runner import IDHRunner
 
 

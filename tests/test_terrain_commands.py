@@ -9,7 +9,12 @@ import pytest
 from trainers.env.commands import CommandGenerator
 from trainers.env.config import CommandConfig
 from trainers.env.scene import compile_scene
-from trainers.env.terrain import TERRAIN_TYPES, Terrain, TerrainConfig, TerrainCurriculum
+from trainers.env.terrain import (
+    TERRAIN_TYPES,
+    Terrain,
+    TerrainConfig,
+    TerrainCurriculum,
+)
 from trainers.robot.model import ContactOptions
 
 

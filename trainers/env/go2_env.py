@@ -33,9 +33,9 @@ from trainers.env.terrain import Terrain, TerrainCurriculum
 from trainers.names import (
     EPISODE_LENGTH,
     NAN_RESETS,
+    PENALTY_SCALE,
     REWARD_TERMS,
     TERMINATIONS_PREFIX,
-    PENALTY_SCALE,
     TERRAIN_LEVEL,
     UNCLIPPED_REWARD,
     episode_sum_key,
