@@ -18,6 +18,7 @@ name = "{name}"
 base_config = "with_aux"
 profile = "smoke"
 seeds = [0, 1]
+overrides = {overrides}
 trials = {trials}
 kind = "search"
 sampler = "random"
@@ -43,10 +44,10 @@ def env(tmp_path, monkeypatch):
     return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}
 
 
-def study_file(tmp_path, trials=2, name=None):
+def study_file(tmp_path, trials=2, name=None, overrides=()):
     name = name or f"tiny_{uuid.uuid4().hex[:8]}"
     path = tmp_path / f"{name}.toml"
-    path.write_text(TINY.format(name=name, trials=trials))
+    path.write_text(TINY.format(name=name, trials=trials, overrides=list(overrides)).replace("'", '"'))
     return name, str(path)
 
 
@@ -110,19 +111,22 @@ def _children_of(pid):
 
 
 def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env):
-    name, path = study_file(tmp_path, trials=2)
+    # 30 iterations (~6 s a seed here) keep the second seed of trial 0 training while the test notices the first
+    # one finished; with the smoke profile's 3 (~1 s) CI once killed the worker between trials, so nothing went stale
+    name, path = study_file(tmp_path, trials=2, overrides=["run.iterations=30"])
     study_path_of[name] = path
     parent = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", "--study", path, "--workers", "1"], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.time() + 300
     killed = False
     while time.time() < deadline and not killed:  # kill the worker once the first seed of a trial is done
-        time.sleep(0.5)
+        time.sleep(0.2)
         if len(finished_children(name)) >= 1:
             for pid in _children_of(parent.pid):
                 os.kill(pid, signal.SIGKILL)
                 killed = True
     assert killed
+    assert len(finished_children(name)) == 1, "the worker finished its trial before the kill: the test lost its race"
     parent.wait(timeout=600)
     assert parent.returncode == 0, parent.stdout.read()[-3000:]
     s = trial_states(name, env)
