@@ -40,7 +40,7 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
     return {"run_id": run_id, "config": run.data.tags.get("idh.config"), "reached": reached,
             "best_tracking_fraction": round(best, 3), "total_wall_s": round(elapsed, 1),
             "update_share": round(learn_share, 3), "trots": bool(m.get("gait/trots", 0.0)),
-            "stance_speed_m_s": m.get("gait/stance_speed_m_s"),
+            "stance_slip_m_s": m.get("gait/stance_slip_m_s"), "stance_speed_m_s": m.get("gait/stance_speed_m_s"),
             "contact_fraction": {leg: m.get(f"gait/{leg}_contact_fraction") for leg in ("FL", "FR", "RL", "RR")}}
 
 

@@ -201,7 +201,8 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         c.log_batch(run_id, metrics=[Metric(GAIT_PREFIX + k, v, now, cfg.run.iterations - 1) for k, v in gait.items()])
         if console:
             feet = ", ".join(f"{leg} {gait[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
-            print(f"gait: contact fraction {feet}; stance foot speed {gait['stance_speed_m_s']:.3f} m/s; "
+            print(f"gait: contact fraction {feet}; stance foot slip {gait['stance_slip_m_s']:.3f} m/s "
+                  f"(centre {gait['stance_speed_m_s']:.3f}); "
                   f"falls {gait['falls_per_env_minute']:.2f}/env-min; trots: {'yes' if gait['trots'] else 'no'}")
     c.set_terminated(run_id, "FINISHED")
     return run_id

@@ -56,9 +56,9 @@ def test_shipped_net_recovers_the_plant_on_unseen_data(small_log):
     assert max(report.rmse.values()) < 1.5  # N m
 
 
-def test_runtime_equals_the_net_and_keeps_history():
+@pytest.mark.parametrize("n", [3, 300])  # 300 envs = 1200 rows a type: a full and a partial chunk of 1024
+def test_runtime_equals_the_net_and_keeps_history(n):
     net = load_net().net
-    n = 3
     rt = ActuatorNetRuntime(n, net)
     rng = np.random.default_rng(0)
     es = [rng.normal(0, 0.2, (n, 12)) for _ in range(5)]

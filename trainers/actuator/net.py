@@ -101,15 +101,25 @@ def load_net(path: str | None = None) -> ActuatorNetFile:
     return ActuatorNetFile(net, blob["meta"])
 
 
+def by_type(a: np.ndarray) -> np.ndarray:
+    """View (3 types, N, 4 legs) of a (N, 12) array in the project's joint order (leg-major, then
+    hip, thigh, calf): a.reshape(N, 4, 3) with the type axis moved first. No copy."""
+    return a.reshape(a.shape[0], len(C.LEGS), N_TYPES).transpose(2, 0, 1)
+
+
+assert (by_type(np.arange(12)[None])[:, 0].ravel() == TYPE_ORDER).all()  # the view groups joints like TYPE_ORDER
+
+
 class ActuatorNetRuntime:
     """Batched evaluation for (num_envs, 12) joints, keeping the e/dq history of the last substeps.
 
-    The net's input buffer x (3 types, 4 joints x N envs, 6) is itself the history, used as a ring:
+    The net's input buffer x (3 types, N envs x 4 legs, 6) is itself the history, used as a ring:
     at phase p, column p holds e_t, column (p + 1) % 3 holds e_{t-1} ... (likewise dq in columns 3-5).
     Instead of shifting columns every substep, the first layer's weight rows are permuted to match the
     phase (one precomputed copy per phase). Input and output scales are folded into the first and last
-    layers, and rows are evaluated in chunks whose activations stay in cache. Same numbers as
-    ``ActuatorNet.forward``.
+    layers, and rows are evaluated in chunks whose activations stay in cache; every view the loop
+    touches is made once here. Inputs and outputs move between (N, 12) and the type-major buffers
+    through strided views (``by_type``), not gathers. Same numbers as ``ActuatorNet.forward``.
     """
 
     CHUNK = 1024  # rows per type per chunk
@@ -119,7 +129,9 @@ class ActuatorNetRuntime:
         self.n = num_envs
         rows = 4 * num_envs
         self._x = torch.zeros(N_TYPES, rows, 2 * HISTORY)
-        self._x_np = self._x.numpy()
+        x4 = self._x.numpy().reshape(N_TYPES, num_envs, 4, 2 * HISTORY)
+        self._e_cols = [x4[..., c] for c in range(HISTORY)]  # (3, N, 4) views of ring column c
+        self._dq_cols = [x4[..., HISTORY + c] for c in range(HISTORY)]
         w = [p.detach().clone() for p in net.weights]
         b = [p.detach().clone() for p in net.biases]
         w[0] = w[0] / net.in_scale.detach().transpose(1, 2)  # (x / s) W = x (W / s^T)
@@ -134,62 +146,57 @@ class ActuatorNetRuntime:
         self._phase = 0
         chunk = min(self.CHUNK, rows)
         width = HIDDEN[0]
-        self._pp = [torch.empty(N_TYPES, chunk, width) for _ in range(2)]
-        self._tmp = torch.empty(N_TYPES, chunk, width)
+        pp = [torch.empty(N_TYPES, chunk, width) for _ in range(2)]
+        tmp = torch.empty(N_TYPES, chunk, width)
         self._out = torch.empty(N_TYPES, rows, 1)
-        self._out_np = self._out.numpy()
+        self._out_by_type = self._out.numpy().reshape(N_TYPES, num_envs, 4)
+        self._chunks = []  # per chunk: input rows, two ping-pong activations, softsign scratch, output rows
+        for c in range(0, rows, chunk):
+            n = min(chunk, rows - c)
+            self._chunks.append((self._x[:, c:c + n], pp[0][:, :n], pp[1][:, :n], tmp[:, :n], self._out[:, c:c + n]))
         self._tau = np.empty((num_envs, 12))
+        self._tau_by_type = by_type(self._tau)
         clip = net.in_clip.detach().numpy()[:, 0]  # (3, 6): e clip in [0], dq clip in [HISTORY]
-        self._e_clip = np.repeat(clip[:, None, 0], 4 * num_envs, 1).reshape(N_TYPES, num_envs, 4)
-        self._dq_clip = np.repeat(clip[:, None, HISTORY], 4 * num_envs, 1).reshape(N_TYPES, num_envs, 4)
-
-    def _columns(self, x_slot: np.ndarray) -> np.ndarray:
-        """View of one input column (3, 4N) as (3, N, 4)."""
-        return x_slot.reshape(N_TYPES, self.n, 4)
+        self._e_clip = np.ascontiguousarray(clip[:, 0]).reshape(N_TYPES, 1, 1)
+        self._dq_clip = np.ascontiguousarray(clip[:, HISTORY]).reshape(N_TYPES, 1, 1)
 
     def reset(self, ids: np.ndarray, e: np.ndarray, dq: np.ndarray) -> None:
         """Fill the history of envs ``ids`` with the current e and dq (len(ids), 12)."""
-        x = self._x_np.reshape(N_TYPES, self.n, 4, 2 * HISTORY)
-        e_g = e[:, TYPE_ORDER].reshape(len(ids), N_TYPES, 4).transpose(1, 0, 2)
-        dq_g = dq[:, TYPE_ORDER].reshape(len(ids), N_TYPES, 4).transpose(1, 0, 2)
-        e_g = np.clip(e_g, -self._e_clip[:, ids], self._e_clip[:, ids])
-        dq_g = np.clip(dq_g, -self._dq_clip[:, ids], self._dq_clip[:, ids])
-        x[:, ids, :, :HISTORY] = e_g[..., None]
-        x[:, ids, :, HISTORY:] = dq_g[..., None]
+        e_g = np.clip(by_type(e), -self._e_clip, self._e_clip)
+        dq_g = np.clip(by_type(dq), -self._dq_clip, self._dq_clip)
+        for c in range(HISTORY):
+            self._e_cols[c][:, ids] = e_g
+            self._dq_cols[c][:, ids] = dq_g
 
     @torch.no_grad()
     def _forward(self, w0: torch.Tensor) -> torch.Tensor:
         """Net output (3, 4N, 1) for the input buffer, chunk by chunk."""
-        rows = self._x.shape[1]
-        last = len(self._w_rest)
-        for c in range(0, rows, self.CHUNK):
-            h = self._x[:, c:c + self.CHUNK]
-            for i in range(last + 1):
-                w = w0 if i == 0 else self._w_rest[i - 1]
-                if i < last:
-                    out = self._pp[i % 2][:, :h.shape[1]]
-                    torch.baddbmm(self._b[i], h, w, out=out)
-                    tmp = self._tmp[:, :h.shape[1]]  # softsign in place: h / (1 + |h|)
-                    torch.abs(out, out=tmp)
-                    tmp.add_(1.0)
-                    out.div_(tmp)
-                else:
-                    out = self._out[:, c:c + self.CHUNK]
-                    torch.baddbmm(self._b[i], h, w, out=out)
-                h = out
+        w1, w2, w3 = self._w_rest
+        b0, b1, b2, b3 = self._b
+        for x, h0, h1, tmp, out in self._chunks:
+            torch.baddbmm(b0, x, w0, out=h0)
+            self._softsign_(h0, tmp)
+            torch.baddbmm(b1, h0, w1, out=h1)
+            self._softsign_(h1, tmp)
+            torch.baddbmm(b2, h1, w2, out=h0)
+            self._softsign_(h0, tmp)
+            torch.baddbmm(b3, h0, w3, out=out)
         return self._out
+
+    @staticmethod
+    def _softsign_(h: torch.Tensor, tmp: torch.Tensor) -> None:
+        """h <- h / (1 + |h|) in place, ``tmp`` as scratch."""
+        torch.abs(h, out=tmp)
+        tmp.add_(1.0)
+        h.div_(tmp)
 
     @torch.no_grad()
     def torque(self, e: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Torque (num_envs, 12) [N m] for this substep's e = q_des - q and dq."""
+        """Torque (num_envs, 12) [N m] for this substep's e = q_des - q and dq (the array is reused)."""
         p = self._phase = (self._phase + 1) % HISTORY
-        x = self._x_np
-        e_g = self._columns(x[..., p])
-        e_g[...] = e[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
-        np.clip(e_g, -self._e_clip, self._e_clip, out=e_g)
-        dq_g = self._columns(x[..., HISTORY + p])
-        dq_g[...] = dq[:, TYPE_ORDER].reshape(self.n, N_TYPES, 4).transpose(1, 0, 2)
-        np.clip(dq_g, -self._dq_clip, self._dq_clip, out=dq_g)
+        e_g, dq_g = self._e_cols[p], self._dq_cols[p]
+        np.clip(by_type(e), -self._e_clip, self._e_clip, out=e_g)
+        np.clip(by_type(dq), -self._dq_clip, self._dq_clip, out=dq_g)
         self._forward(self._w0[p])
-        self._tau[:, TYPE_ORDER] = self._out_np.reshape(N_TYPES, self.n, 4).transpose(1, 0, 2).reshape(self.n, 12)
+        self._tau_by_type[...] = self._out_by_type
         return self._tau

@@ -14,6 +14,7 @@ Contact and foot sensors are MuJoCo's derived fields, which lag the state by one
 from __future__ import annotations
 
 import os
+import threading
 
 import mujoco
 import numpy as np
@@ -94,6 +95,7 @@ class GO2Env(VecEnv):
         self.model, idx = self.scene.model, self.scene.index
         self.index = idx
         self.sim = ShardedBatch(self.model, self.num_envs, cfg.nthread or os.cpu_count() or 1, cfg.shards)
+        self._net_done = [threading.Event() for _ in range(self.sim.nshard)]
         self.nthread = self.sim.nthread
         n = self.num_envs
         # full (N, ...) copies of the state the env reads, refreshed from the shards after physics
@@ -198,6 +200,8 @@ class GO2Env(VecEnv):
         self.dq_prev[:] = self.qvel[:, self._jd]
         self._target = self.q_des + self.randomizer.motor_offset
         self.tau[:] = 0.0
+        for ev in self._net_done:
+            ev.clear()
         self.sim.parallel(self._substeps)
         self.tau /= self.cfg.decimation
         self.sim.pull("qpos", self.qpos)
@@ -211,8 +215,12 @@ class GO2Env(VecEnv):
         qpos, qvel, ctrl = self.sim.views("qpos")[k], self.sim.views("qvel")[k], self.sim.views("ctrl")[k]
         target, strength = self._target[rows], self.randomizer.motor_strength[rows]
         limit, tau_sum = self.index.torque_limit, self.tau[rows]
-        for _ in range(self.cfg.decimation):
+        for i in range(self.cfg.decimation):
+            if i == 0 and k > 0:  # stagger: start after shard k-1's first actuator call, so nets overlap physics
+                self._net_done[k - 1].wait()
             tau = np.clip(strength * actuator.torque(target - qpos[:, self._jq], qvel[:, self._jd]), -limit, limit)
+            if i == 0:
+                self._net_done[k].set()
             ctrl[:] = tau
             tau_sum += tau
             batch.step()

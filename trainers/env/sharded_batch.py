@@ -2,9 +2,11 @@
 
 With K = 1 (the default) this is one Batch using ``nthread`` threads. With K > 1 each shard's Batch
 has nthread / K threads and each shard runs its decimation loop (actuator model + physics) on its own
-Python thread, so the actuator model of one shard can overlap the physics of another. On the 2-core
-reference machine both layouts measured the same (the actuator net's matmuls do not run faster on
-two threads there; BENCHMARKS.md), so K = 1 is kept as the simpler default. Every shard is a plain
+Python thread, so the actuator model of one shard can overlap the physics of another. The env
+staggers the shards (shard k starts its first actuator call after shard k-1's), so two nets do not
+run at once: on the 2-core reference machine they barely run faster side by side. Measured there
+(BENCHMARKS.md): K = 2 staggered gives the same env steps/s as K = 1 (within +-2%) while its raw
+physics is ~3% slower (two Python threads), so K = 1 is kept as the simpler default. Every shard is a plain
 Batch, so the layout never changes the physics; only the actuator net's float32 matmuls round
 differently for other batch shapes (~1e-7 relative).
 

@@ -1,9 +1,17 @@
 """Gait figures from contact sensors: is the policy stepping, or skating on soft contacts?
 
-Per foot: contact fraction (share of steps its contact sensor fires), speed while in contact
-(horizontal, m/s), swing height (mean clearance of the foot sphere's bottom above the terrain while
-in the air, m); falls (episodes ended by a base/thigh contact or a flip, per env-minute). A run
-"trots" when every foot lifts (contact fraction < 0.95) and in-contact foot speed <= 0.15 m/s.
+Per foot: contact fraction (share of steps its contact sensor fires), horizontal speed while in
+contact (m/s) in two forms, swing height (mean clearance of the foot sphere's bottom above the terrain
+while in the air, m); falls (episodes ended by a base/thigh contact or a flip, per env-minute).
+
+- stance speed: the foot sphere's centre. It also moves when a foot rolls without slipping
+  (|v| = |omega| r for the calf's angular velocity omega and foot radius r), so a clean trot reads
+  0.1-0.2 m/s here;
+- stance slip: the velocity of the sphere's lowest point, where it touches (locally level) ground,
+  v_p = v_c + omega x (-r z) = (v_x - r omega_y, v_y + r omega_x): zero when the foot rolls, the
+  foot's sliding speed when it skates.
+
+A run "trots" when every foot lifts (contact fraction < 0.95) and the stance slip is <= 0.15 m/s.
 """
 
 from __future__ import annotations
@@ -14,8 +22,14 @@ import numpy as np
 
 from trainers.robot import constants as C
 
-TROT_MAX_STANCE_SPEED = 0.15  # m/s
+TROT_MAX_STANCE_SLIP = 0.15  # m/s, contact-point speed of a foot in contact
 LIFT_MAX_CONTACT_FRACTION = 0.95
+
+
+def contact_point_slip(v: np.ndarray, w: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Horizontal speed (...) of a sphere's lowest point from its centre velocity v (..., 3), angular
+    velocity w (..., 3) and radius (...): |(v + w x (-r z))_xy| = |(v_x - r w_y, v_y + r w_x)|."""
+    return np.hypot(v[..., 0] - radius * w[..., 1], v[..., 1] + radius * w[..., 0])
 
 
 @dataclass
@@ -24,6 +38,7 @@ class GaitMeter:
     steps: int = 0
     contact_steps: np.ndarray = field(default_factory=lambda: np.zeros(4))
     stance_speed_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    stance_slip_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     swing_height_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     falls: int = 0
 
@@ -32,12 +47,15 @@ class GaitMeter:
         sd, idx = env.sensordata, env.index
         contact = sd[:, idx.foot_contact[:, 0]] > 0  # (N, 4)
         pos = sd[:, idx.foot_pos]
-        speed = np.linalg.norm(sd[:, idx.foot_vel][..., :2], axis=2)
+        v, w = sd[:, idx.foot_vel], sd[:, idx.foot_angvel]  # (N, 4, 3) world frame
+        speed = np.linalg.norm(v[..., :2], axis=2)
         radius = env.model.geom_size[idx.foot_geoms, 0]
+        slip = contact_point_slip(v, w, radius)
         clearance = pos[..., 2] - radius - env.terrain.height_at(pos[..., :2])
         self.steps += 1
         self.contact_steps += contact.sum(0)
         self.stance_speed_sum += np.where(contact, speed, 0.0).sum(0)
+        self.stance_slip_sum += np.where(contact, slip, 0.0).sum(0)
         self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
         self.falls += int(terminated.sum())
 
@@ -45,14 +63,17 @@ class GaitMeter:
         samples = self.steps * self.num_envs
         contact = self.contact_steps / max(samples, 1)
         stance_speed = self.stance_speed_sum / np.maximum(self.contact_steps, 1)
+        stance_slip = self.stance_slip_sum / np.maximum(self.contact_steps, 1)
         swing = self.swing_height_sum / np.maximum(samples - self.contact_steps, 1)
         out: dict[str, float] = {}
         for i, leg in enumerate(C.LEGS):
             out[f"{leg}_contact_fraction"] = float(contact[i])
             out[f"{leg}_stance_speed_m_s"] = float(stance_speed[i])
+            out[f"{leg}_stance_slip_m_s"] = float(stance_slip[i])
             out[f"{leg}_swing_height_m"] = float(swing[i])
-        total_stance = float(self.stance_speed_sum.sum() / max(self.contact_steps.sum(), 1))
-        out["stance_speed_m_s"] = total_stance
+        in_contact = max(self.contact_steps.sum(), 1)
+        out["stance_speed_m_s"] = float(self.stance_speed_sum.sum() / in_contact)
+        out["stance_slip_m_s"] = total_slip = float(self.stance_slip_sum.sum() / in_contact)
         out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
-        out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_stance <= TROT_MAX_STANCE_SPEED))
+        out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
         return out

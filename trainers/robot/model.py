@@ -189,6 +189,8 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
                         objname=f"{leg}_foot_site")
         spec.add_sensor(name=f"{leg}_foot_vel", type=mujoco.mjtSensor.mjSENS_FRAMELINVEL, objtype=site,
                         objname=f"{leg}_foot_site")
+        spec.add_sensor(name=f"{leg}_foot_angvel", type=mujoco.mjtSensor.mjSENS_FRAMEANGVEL, objtype=site,
+                        objname=f"{leg}_foot_site")
 
 
 @dataclass
@@ -206,7 +208,8 @@ class RobotIndex:
     thigh_contact: np.ndarray  # (4, 3) net contact force per thigh
     collision_contact: np.ndarray  # (B, 3) penalized bodies: thighs, then calf geoms other than feet
     foot_pos: np.ndarray  # (4, 3)
-    foot_vel: np.ndarray  # (4, 3)
+    foot_vel: np.ndarray  # (4, 3) linear velocity of the foot sphere's centre, world frame
+    foot_angvel: np.ndarray  # (4, 3) angular velocity of the foot (its calf), world frame
     mass: float
 
 
@@ -233,5 +236,6 @@ def index_model(model: mujoco.MjModel, limits: dict[str, float]) -> RobotIndex:
         collision_contact=np.concatenate([thigh, np.stack(calf)]) if calf else thigh,
         foot_pos=np.stack([_sensor_slice(model, f"{leg}_foot_pos") for leg in C.LEGS]),
         foot_vel=np.stack([_sensor_slice(model, f"{leg}_foot_vel") for leg in C.LEGS]),
+        foot_angvel=np.stack([_sensor_slice(model, f"{leg}_foot_angvel") for leg in C.LEGS]),
         mass=float(model.body_subtreemass[model.body(C.BASE_BODY).id]),
     )

@@ -1,0 +1,66 @@
+"""Gait figures: the contact-point slip of a rolling sphere (MuJoCo) and GaitMeter's bookkeeping."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import mujoco
+import numpy as np
+import pytest
+
+from trainers.eval.gait import GaitMeter, contact_point_slip
+
+BALL = """
+<mujoco><option timestep="0.001" cone="elliptic"/>
+  <worldbody><geom type="plane" size="5 5 .1" friction="1 0 0"/>
+    <body pos="0 0 0.022"><freejoint/>
+      <geom type="sphere" size="0.022" mass="0.1" friction="1 0 0" condim="3"/><site name="c"/></body>
+  </worldbody>
+  <sensor><framelinvel objtype="site" objname="c"/><frameangvel objtype="site" objname="c"/></sensor>
+</mujoco>"""
+
+
+def test_sliding_ball_ends_rolling_at_five_sevenths_with_zero_contact_point_slip():
+    # a solid sphere launched at v0 without spin slides until it rolls at v = 5/7 v0 (angular momentum
+    # about the contact point is conserved: m r v0 = (2/5 m r^2 + m r^2) v / r)
+    m = mujoco.MjModel.from_xml_string(BALL)
+    d = mujoco.MjData(m)
+    d.qvel[0] = 1.0
+    mujoco.mj_forward(m, d)
+    v, w = d.sensordata[:3], d.sensordata[3:]
+    assert contact_point_slip(v, w, 0.022) == pytest.approx(1.0, abs=1e-6)  # no spin yet: slips at v0
+    for _ in range(1000):
+        mujoco.mj_step(m, d)
+    v, w = d.sensordata[:3], d.sensordata[3:]
+    assert np.linalg.norm(v[:2]) == pytest.approx(5 / 7, abs=0.01)  # the centre still moves...
+    assert contact_point_slip(v, w, 0.022) < 0.01  # ...the touching point does not
+
+
+def _fake_env(contact, vel, angvel, z):
+    """One env, four feet of radius 0.02 m over flat ground at height 0; sensordata laid out per foot."""
+    sd = np.concatenate([contact.astype(float), z, vel.ravel(), angvel.ravel()])[None]
+    feet = np.arange(4)
+    idx = SimpleNamespace(foot_contact=feet[:, None], foot_pos=np.repeat((4 + feet)[:, None], 3, 1),  # x = y = z = z_i
+                          foot_vel=8 + 3 * feet[:, None] + np.arange(3), foot_angvel=20 + 3 * feet[:, None] + np.arange(3),
+                          foot_geoms=feet)
+    model = SimpleNamespace(geom_size=np.full((4, 3), 0.02))
+    terrain = SimpleNamespace(height_at=lambda xy: np.zeros(xy.shape[:-1]))
+    return SimpleNamespace(sensordata=sd, index=idx, model=model, terrain=terrain)
+
+
+def test_gait_meter_counts_rolling_feet_as_trotting_and_skating_feet_not():
+    meter = GaitMeter(num_envs=1)
+    rolling_v, rolling_w = np.tile([0.2, 0.0, 0.0], (4, 1)), np.tile([0.0, 10.0, 0.0], (4, 1))  # 0.2 = 10 * 0.02
+    # step 1: FL, RR in contact and rolling; FR, RL swing; every foot position component reads z = 0.07
+    meter.update(_fake_env(np.array([1, 0, 0, 1]), rolling_v, rolling_w, np.full(4, 0.07)), np.zeros(1, bool))
+    meter.update(_fake_env(np.array([0, 1, 1, 0]), rolling_v, rolling_w, np.full(4, 0.07)), np.zeros(1, bool))
+    s = meter.summary(dt=0.02)
+    assert s["FL_contact_fraction"] == 0.5 and s["stance_speed_m_s"] == pytest.approx(0.2)
+    assert s["stance_slip_m_s"] == pytest.approx(0.0, abs=1e-12)
+    assert s["FL_swing_height_m"] == pytest.approx(0.05)  # 0.07 - radius 0.02 - ground 0
+    assert s["trots"] == 1.0
+    skating = GaitMeter(num_envs=1)
+    for contact in ([1, 0, 0, 1], [0, 1, 1, 0]):
+        skating.update(_fake_env(np.array(contact), rolling_v, np.zeros((4, 3)), np.full(4, 0.07)), np.zeros(1, bool))
+    s = skating.summary(dt=0.02)
+    assert s["stance_slip_m_s"] == pytest.approx(0.2) and s["trots"] == 0.0
