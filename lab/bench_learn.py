@@ -3,7 +3,8 @@
 Tracking fraction at iteration i = episode_sum/tracking_lin_vel / (w * episode/length_s): the mean
 per-step linear-velocity reward of the episodes that ended, as a share of its maximum 1.0 (w = the
 term's weight; one step earns at most w * dt). A run counts once its tracking fraction reaches
-``threshold`` (0.8) and its end-of-run gait trots (every foot lifts, in-contact foot speed <= 0.15 m/s).
+``threshold`` (0.8) and its end-of-run gait trots (every foot lifts, contact-point slip <= 0.15 m/s):
+``walks`` = reached and trots.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
     return {"run_id": run_id, "config": run.data.tags.get("idh.config"), "reached": reached,
             "best_tracking_fraction": round(best, 3), "total_wall_s": round(elapsed, 1),
             "update_share": round(learn_share, 3), "trots": bool(m.get("gait/trots", 0.0)),
+            "walks": reached is not None and bool(m.get("gait/trots", 0.0)),
             "stance_slip_m_s": m.get("gait/stance_slip_m_s"), "stance_speed_m_s": m.get("gait/stance_speed_m_s"),
             "contact_fraction": {leg: m.get(f"gait/{leg}_contact_fraction") for leg in ("FL", "FR", "RL", "RR")}}
 

@@ -31,4 +31,7 @@ def test_time_to_tracking_from_metric_history(tmp_path, monkeypatch):
     assert r["reached"] == {"iteration": 3, "wall_s": 9.0, "env_steps": 3 * 2400}
     assert r["best_tracking_fraction"] == pytest.approx(0.9)
     assert r["update_share"] == pytest.approx(1 / 3, abs=1e-3) and r["trots"] is True
-    assert time_to_tracking(run_id, 0.95)["reached"] is None
+    assert r["walks"] is True
+    assert time_to_tracking(run_id, 0.95)["reached"] is None and time_to_tracking(run_id, 0.95)["walks"] is False
+    c.log_batch(run_id, metrics=[Metric("gait/trots", 0.0, now, 4)])  # a skating end-of-run gait: no walk
+    assert time_to_tracking(run_id, 0.8)["walks"] is False
