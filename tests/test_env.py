@@ -232,3 +232,28 @@ def test_penalty_curriculum_scales_only_penalties_in_the_reward():
         expected = terms[:, w > 0].sum(1) + scale * terms[:, w < 0].sum(1)
         np.testing.assert_allclose(rew.numpy(), expected, rtol=1e-5, atol=1e-7)
         np.testing.assert_allclose(e.episode_sums - before, terms, rtol=1e-9)  # logged with full weights
+
+
+def test_an_error_in_one_shard_raises_instead_of_hanging_the_other():
+    import threading
+
+    env = GO2Env(EnvConfig(num_envs=4, seed=0, shards=2, nthread=2))
+    env.reset()
+
+    def broken(e, dq):
+        raise RuntimeError("actuator failed")
+
+    env.actuators[0].torque = broken  # shard 1 waits on shard 0's first actuator call
+    errors = []
+
+    def step():
+        try:
+            env.step(torch.zeros(4, 12))
+        except RuntimeError as exc:
+            errors.append(str(exc))
+
+    t = threading.Thread(target=step, daemon=True)
+    t.start()
+    t.join(30)
+    assert not t.is_alive(), "env.step hung"
+    assert errors == ["actuator failed"]

@@ -215,15 +215,17 @@ class GO2Env(VecEnv):
         qpos, qvel, ctrl = self.sim.views("qpos")[k], self.sim.views("qvel")[k], self.sim.views("ctrl")[k]
         target, strength = self._target[rows], self.randomizer.motor_strength[rows]
         limit, tau_sum = self.index.torque_limit, self.tau[rows]
-        for i in range(self.cfg.decimation):
-            if i == 0 and k > 0:  # stagger: start after shard k-1's first actuator call, so nets overlap physics
-                self._net_done[k - 1].wait()
-            tau = np.clip(strength * actuator.torque(target - qpos[:, self._jq], qvel[:, self._jd]), -limit, limit)
-            if i == 0:
+        if k > 0:  # stagger: start after shard k-1's first actuator call, so nets overlap physics, not each other
+            self._net_done[k - 1].wait()
+        try:
+            for i in range(self.cfg.decimation):
+                tau = np.clip(strength * actuator.torque(target - qpos[:, self._jq], qvel[:, self._jd]), -limit, limit)
                 self._net_done[k].set()
-            ctrl[:] = tau
-            tau_sum += tau
-            batch.step()
+                ctrl[:] = tau
+                tau_sum += tau
+                batch.step()
+        finally:
+            self._net_done[k].set()  # an error here must not leave shard k+1 waiting forever
 
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         idx, sd = self.index, self.sensordata
