@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from lab import tracking
 from trainers.env.rewards import PAPER_WEIGHTS
-from trainers.names import COLLECTION_S, EPISODE_LENGTH, LEARNING_S, episode_sum_key
+from trainers.names import COLLECTION_S, EPISODE_LENGTH, GAIT_PREFIX, LEARNING_S, episode_sum_key
+from trainers.robot.constants import LEGS
 
 
 def _history(c, run_id: str, key: str) -> dict[int, float]:
@@ -38,12 +39,16 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
                 reached = {"iteration": it + 1, "wall_s": round(elapsed, 1), "env_steps": (it + 1) * steps_per_it}
     learn_share = sum(_history(c, run_id, LEARNING_S).values()) / max(sum(wall.values()), 1e-9)
     m = run.data.metrics
+
+    def gait(key: str) -> float | None:
+        return m.get(GAIT_PREFIX + key)
+
+    trots = bool(gait("trots") or 0.0)
     return {"run_id": run_id, "config": run.data.tags.get("idh.config"), "reached": reached,
             "best_tracking_fraction": round(best, 3), "total_wall_s": round(elapsed, 1),
-            "update_share": round(learn_share, 3), "trots": bool(m.get("gait/trots", 0.0)),
-            "walks": reached is not None and bool(m.get("gait/trots", 0.0)),
-            "stance_slip_m_s": m.get("gait/stance_slip_m_s"), "stance_speed_m_s": m.get("gait/stance_speed_m_s"),
-            "contact_fraction": {leg: m.get(f"gait/{leg}_contact_fraction") for leg in ("FL", "FR", "RL", "RR")}}
+            "update_share": round(learn_share, 3), "trots": trots, "walks": reached is not None and trots,
+            "stance_slip_m_s": gait("stance_slip_m_s"), "stance_speed_m_s": gait("stance_speed_m_s"),
+            "contact_fraction": {leg: gait(f"{leg}_contact_fraction") for leg in LEGS}}
 
 
 def bench_learn(profile: str = "cpu", configs=("baseline", "no_aux", "with_aux"), seed: int = 0) -> list[dict]:

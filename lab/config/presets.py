@@ -32,8 +32,9 @@ def _cpu(cfg: TrainConfig) -> None:
 
 
 def _cpu_pd(cfg: TrainConfig) -> None:
-    """`cpu` with a stiff plain PD (kp 40, kd 1) and no domain randomization: the setup that walks on
-    2 cores in ~5.5 minutes (BENCHMARKS.md, "Training"); not the paper's actuator or randomization."""
+    """`cpu` with a stiff plain PD (kp 40, kd 1) and no domain randomization: the setup that tracks its
+    commands on 2 cores in ~5.5-7 minutes, feet sliding under load (BENCHMARKS.md, "Training"); not
+    the paper's actuator or randomization."""
     _cpu(cfg)
     cfg.env.robot.actuator = "pd"
     cfg.env.robot.kp, cfg.env.robot.kd = 40.0, 1.0
