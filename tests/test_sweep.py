@@ -13,6 +13,9 @@ import pytest
 
 from lab import tracking
 
+# grace_s: a live worker whose heartbeat lapses longer than this is declared dead and its trial re-run;
+# with 3 s a fully loaded CI box (tests beside a training) once lapsed, and a 4th trial trained beside
+# the original. 20 s keeps the killed-worker test short and a live worker alive.
 TINY = """
 name = "{name}"
 base_config = "with_aux"
@@ -31,8 +34,8 @@ last_k = 2
 [pruner]
 kind = "none"
 [fault]
-heartbeat_s = 1
-grace_s = 3
+heartbeat_s = 2
+grace_s = 20
 max_retry = 3
 """
 
