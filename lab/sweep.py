@@ -248,7 +248,37 @@ def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
     return runs[0].info.run_id if runs else None
 
 
-def run_trial(trial, spec: StudySpec, base_track: float) -> float:
+class TrialTakenOver(RuntimeError):
+    """This worker's trial was failed as stale by another process (its heartbeat lapsed) and re-queued."""
+
+
+def _still_running(trial) -> bool:
+    """Whether ``trial`` is still RUNNING in the study's storage (another worker may have failed it as stale)."""
+    from optuna.trial import TrialState
+
+    return any(t.number == trial.number for t in trial.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
+
+
+def _taken_over(trial, taken_over: list[int] | None) -> TrialTakenOver:
+    if taken_over is not None:
+        taken_over.append(trial.number)
+    return TrialTakenOver(f"trial {trial.number} was failed as stale by another worker (heartbeat lapsed "
+                          "longer than fault.grace_s); its retry takes over and reuses the finished seeds")
+
+
+def _check_not_taken_over(trial, taken_over: list[int] | None) -> None:
+    if not _still_running(trial):
+        raise _taken_over(trial, taken_over)
+
+
+def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] | None = None) -> float:
+    """Train (or reuse) every seed of one trial; return its score.
+
+    Before each seed and before returning, the trial must still be RUNNING: a live worker whose
+    heartbeat lapsed past the grace period has had its trial failed and re-queued by another process,
+    and training on would duplicate the retry's work; then ``TrialTakenOver`` is raised and the
+    trial's number appended to ``taken_over``.
+    """
     import optuna
 
     from lab.config.presets import resolve
@@ -258,6 +288,7 @@ def run_trial(trial, spec: StudySpec, base_track: float) -> float:
     if not trial.user_attrs.get("queued"):
         trial.set_user_attr("skipped", True)
         raise optuna.TrialPruned("no queued trial left (another worker took the last one)")
+    _check_not_taken_over(trial, taken_over)
     point = suggest(trial, spec)
     phash = params_hash(spec, point)
     trial.set_user_attr("params_hash", phash)
@@ -275,6 +306,7 @@ def run_trial(trial, spec: StudySpec, base_track: float) -> float:
     metrics = []
     try:
         for i, seed in enumerate(spec.seeds):
+            _check_not_taken_over(trial, taken_over)
             child = _find_child(spec, phash, seed)
             if child is None:
                 cfg = resolve(point["config"], spec.profile, seed, overrides)
@@ -291,6 +323,13 @@ def run_trial(trial, spec: StudySpec, base_track: float) -> float:
         trial.set_user_attr("failure", str(exc))
         c.set_terminated(parent, "FAILED")
         raise
+    except TrialTakenOver:
+        c.set_terminated(parent, "KILLED")
+        raise
+    except optuna.exceptions.UpdateFinishedTrialError:  # a write to the trial after another process failed it
+        c.set_terminated(parent, "KILLED")
+        raise _taken_over(trial, taken_over) from None
+    _check_not_taken_over(trial, taken_over)
     value = score(metrics, spec, base_track)
     c.log_metric(parent, "sweep/score", value)
     c.set_terminated(parent, "FINISHED")
@@ -312,9 +351,16 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
     base_track = baseline_tracking(spec) if spec.kind == "search" else 0.0
     from optuna.trial import TrialState
 
+    taken_over: list[int] = []
     while study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
         # any error fails only its trial (Optuna logs why; `lab sweep status` shows it) and the worker goes on
-        study.optimize(lambda t: run_trial(t, spec, base_track), n_trials=1, catch=(TrainingDivergedError, Exception))
+        try:
+            study.optimize(lambda t: run_trial(t, spec, base_track, taken_over), n_trials=1,
+                           catch=(TrainingDivergedError, Exception))
+        except ValueError:  # Optuna cannot tell a trial another process already failed
+            if not taken_over:
+                raise
+            print(f"worker {worker}: trial {taken_over.pop()} was taken over by its retry", flush=True)
 
 
 def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int | None = None,

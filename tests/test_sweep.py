@@ -222,3 +222,51 @@ def test_pruned_trial_stops_after_its_first_seed(tmp_path, env, monkeypatch):
         S.run_trial(trial, spec, 0.0)
     assert len(finished_children(name)) == 1  # seed 1 never trained
     assert trial.user_attrs["seeds_done"] == [0]
+
+
+def test_a_trial_failed_as_stale_stops_its_live_worker_before_the_next_seed(tmp_path, env):
+    # another process failed this worker's trial (its heartbeat lapsed) and re-queued it: training on
+    # would duplicate the retry's seeds, so run_trial stops before training anything
+    from optuna.trial import TrialState
+
+    from lab.sweep import TrialTakenOver, create_study, enqueue_missing, load_spec, open_storage, run_trial
+
+    name, path = study_file(tmp_path, trials=1)
+    spec = load_spec(path)
+    study = create_study(spec, open_storage(f"sqlite:///{tmp_path}/optuna.db", spec))
+    enqueue_missing(study, spec, None)
+    trial = study.ask()
+    assert trial.user_attrs["queued"]
+    study.tell(trial.number, state=TrialState.FAIL)  # what fail_stale_trials does in the other process
+    taken = []
+    with pytest.raises(TrialTakenOver, match=f"trial {trial.number} was failed as stale"):
+        run_trial(trial, spec, 0.0, taken)
+    assert taken == [trial.number]
+    assert finished_children(name) == []  # no seed was trained
+
+
+def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, monkeypatch):
+    from optuna.trial import TrialState
+
+    import lab.train
+    from lab.sweep import TrialTakenOver, create_study, enqueue_missing, load_spec, open_storage, run_trial
+
+    name, path = study_file(tmp_path, trials=1)
+    spec = load_spec(path)
+    study = create_study(spec, open_storage(f"sqlite:///{tmp_path}/optuna.db", spec))
+    enqueue_missing(study, spec, None)
+    trial = study.ask()
+    real_train = lab.train.train
+
+    def train_then_go_stale(cfg, **kw):  # the other process fails the trial while seed 0 trains
+        run_id = real_train(cfg, **kw)
+        study.tell(trial.number, state=TrialState.FAIL)
+        return run_id
+
+    monkeypatch.setattr(lab.train, "train", train_then_go_stale)
+    taken = []
+    with pytest.raises(TrialTakenOver):
+        run_trial(trial, spec, 0.0, taken)
+    assert taken == [trial.number]
+    kids = finished_children(name)
+    assert [k.data.tags["idh.seed"] for k in kids] == ["0"]  # seed 1 never started; the retry reuses seed 0
