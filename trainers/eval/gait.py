@@ -5,8 +5,8 @@ contact (m/s) in two forms, swing height (mean clearance of the foot sphere's bo
 while in the air, m); falls (episodes ended by a base/thigh contact or a flip, per env-minute).
 
 - stance speed: the foot sphere's centre. It also moves when a foot rolls without slipping
-  (|v| = |omega| r for the calf's angular velocity omega and foot radius r), so a clean trot reads
-  0.1-0.2 m/s here;
+  (|v| = |omega| r for the calf's angular velocity omega and foot radius r); on the policies trained
+  so far it read 4-19% above the slip (BENCHMARKS.md, "Training");
 - stance slip: the velocity of the sphere's lowest point, where it touches (locally level) ground,
   v_p = v_c + omega x (-r z) = (v_x - r omega_y, v_y + r omega_x): zero when the foot rolls, the
   foot's sliding speed when it skates.
