@@ -14,9 +14,8 @@ import numpy as np
 import pandas as pd
 import torch
 
-from lab.policies import load_policy
+from lab.policies import load_policy, robot_state
 from reports import robot_log as RL
-from trainers.env.go2_env import quat_to_rotmat
 
 PROTOCOL = ("env.commands.mode=protocol", "env.episode_length_s=1e9")
 
@@ -74,10 +73,10 @@ def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress
             obs, _, done, extras = env.step(act(obs))
             if reset_history and bool(done[0]):  # a fall: the history restarts from the new stance
                 history()[:] = obs["policy"].numpy()[:, None]
-            rows["q"][t], rows["dq"][t] = env.qpos[0, env.index.joint_qpos], env.qvel[0, env.index.joint_dof]
-            rows["q_des"][t], rows["tau"][t] = env.q_des[0], obs["tau_applied"][0].numpy()
-            cmd[t] = env.commands.commands[0]
-            base_v[t] = quat_to_rotmat(env.qpos[:1, 3:7])[0].T @ env.qvel[0, :3]
+            state = robot_state(env, obs)
+            for f in RL.JOINT_FIELDS:
+                rows[f][t] = state[f][0]
+            cmd[t], base_v[t] = state["cmd"][0], state["base_vel"][0]
             falls += int(done[0] and not extras["time_outs"][0])
             if progress and (t + 1) % max(1, steps // 10) == 0:
                 print(f"  eval: {t + 1}/{steps} steps, falls {falls}", file=sys.stderr)

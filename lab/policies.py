@@ -7,11 +7,13 @@ import io
 import os
 import tempfile
 
+import numpy as np
+
 from lab import tracking
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
 from lab.train import load_run_config
-from trainers.env.go2_env import GO2Env
+from trainers.env.go2_env import GO2Env, quat_to_rotmat
 from trainers.errors import UserInputError
 from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
@@ -41,3 +43,13 @@ def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = ())
         runner.load(checkpoint_path(run_id, local))
     return env, runner.get_inference_policy(), cfg, runner
 
+
+
+def robot_state(env: GO2Env, obs) -> dict[str, np.ndarray]:
+    """What eval and replay record of every robot after a step, (num_envs, ...) each: joint q and dq,
+    position targets q_des, the applied torque tau (mean over the step's substeps), the command
+    (vx, vy, wz) and the base velocity in the base frame (R^T v)."""
+    return {"q": env.qpos[:, env.index.joint_qpos].copy(), "dq": env.qvel[:, env.index.joint_dof].copy(),
+            "q_des": env.q_des.copy(), "tau": obs["tau_applied"].numpy().copy(),
+            "cmd": env.commands.commands.copy(),
+            "base_vel": np.einsum("nji,nj->ni", quat_to_rotmat(env.qpos[:, 3:7]), env.qvel[:, :3])}

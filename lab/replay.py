@@ -63,7 +63,7 @@ class Trace:
 
 def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tuple[list[Trace], mujoco.MjModel, object]:
     """Roll each run's policy out: ``envs`` robots per run, the paper's command protocol, the same seed."""
-    from lab.policies import load_policy
+    from lab.policies import load_policy, robot_state
 
     traces, model, terrain = [], None, None
     for run_id in run_ids:
@@ -85,10 +85,10 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
                     rec["tau_pred"][i] = actor.torque_prediction.numpy()
                 obs, _, _, _ = env.step(actions)
                 xpos[i], xquat[i] = env.sim.views("xpos")[0], env.sim.views("xquat")[0]
-                rec["q"][i], rec["dq"][i] = env.qpos[:, env.index.joint_qpos], env.qvel[:, env.index.joint_dof]
-                rec["q_des"][i], rec["tau"][i] = env.q_des, obs["tau_applied"].numpy()
-                cmd[i] = env.commands.commands
-                base_v[i] = np.einsum("nji,nj->ni", quat_to_rotmat(env.qpos[:, 3:7]), env.qvel[:, :3])
+                state = robot_state(env, obs)
+                for f in ("q", "dq", "q_des", "tau"):
+                    rec[f][i] = state[f]
+                cmd[i], base_v[i] = state["cmd"], state["base_vel"]
                 for term in REWARD_TERMS:
                     rewards[term][i] = env.last_terms[term] * PAPER_WEIGHTS[term] * env.dt
                 contacts[i] = env.sensordata[:, env.index.foot_contact[:, 0]] > 0
