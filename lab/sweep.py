@@ -384,6 +384,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
               flush=True)
     env = {k: v for k, v in os.environ.items() if k in ("IDH_DATA_DIR", "MLFLOW_TRACKING_URI", "HOME")}
     ctx = mp.get_context("spawn")
+    beaten: set[int] = set()
     while True:
         procs = [ctx.Process(target=_worker, args=(spec.path, profile, url, env, spec.overrides, w))
                  for w in range(max(1, workers))]
@@ -395,6 +396,11 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
         if not running and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
             break
         if running:  # a worker died mid-trial: wait out the grace period, then fail and re-queue it
+            study_id = st.get_study_id_from_name(spec.name)
+            for t in running:  # one beat each: a trial killed before its first heartbeat would never go stale
+                if t.number not in beaten:
+                    st.record_heartbeat(st.get_trial_id_from_study_id_trial_number(study_id, t.number))
+                    beaten.add(t.number)
             time.sleep(float(spec.fault.get("grace_s", 180)) + 1)
             fail_stale_trials(study)
     return status(spec.name, url, spec)
