@@ -88,7 +88,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
     for _ in range(warmup_steps):
         env.step(walking_like_actions(t_sim, num_envs, rng))
         t_sim += env.dt
-    contact_stats = {"slip": 0.0, "depth": 0.0, "n": 0}
+    contact_stats = {"speed": 0.0, "depth": 0.0, "n": 0}
     env_time = raw_time = 0.0
     env_steps = raw_substeps = 0
     start = time.perf_counter()
@@ -136,7 +136,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
         "build_s": round(build_s, 2),
         "measured_env_steps": env_steps * num_envs,
         "nan_resets": env.nan_reset_total,
-        "stance_foot_speed_m_s": round(contact_stats["slip"] / max(contact_stats["n"], 1), 4),
+        "stance_foot_speed_m_s": round(contact_stats["speed"] / max(contact_stats["n"], 1), 4),
         "stance_foot_depth_mm": round(1000 * contact_stats["depth"] / max(contact_stats["n"], 1), 2),
     }
 
@@ -149,6 +149,6 @@ def _accumulate_contact_figures(env: GO2Env, stats: dict) -> None:
     pos = sd[:, env.index.foot_pos]
     radius = env.model.geom_size[env.index.foot_geoms, 0]
     depth = np.clip(env.terrain.height_at(pos[..., :2]) - (pos[..., 2] - radius), 0.0, None)
-    stats["slip"] += float(speed[contact].sum())
+    stats["speed"] += float(speed[contact].sum())
     stats["depth"] += float(depth[contact].sum())
     stats["n"] += int(contact.sum())

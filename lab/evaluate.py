@@ -58,12 +58,13 @@ def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress:
         hist[:, -1] = obs["policy"].numpy()
         return torch.from_numpy(sess.run(None, {"obs_history": hist.astype(np.float32)})[0])
 
-    return _rollout_log(env, act, steps, meta["configuration"], meta["student_run"], progress, reset_history=True,
-                        history=lambda: hist)
+    return _rollout_log(env, act, steps, meta["configuration"], meta["student_run"], progress, history=lambda: hist)
 
 
 def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool,
-                 reset_history: bool = False, history=None) -> RL.RobotLog:
+                 history=None) -> RL.RobotLog:
+    """Step ``act`` for ``steps`` policy steps and log robot 0; ``history()`` (a student's observation
+    history, when given) is refilled from the new stance after a fall."""
     obs = env.get_observations()
     rows = {k: np.empty((steps, 12)) for k in RL.JOINT_FIELDS}
     cmd, base_v = np.empty((steps, 3)), np.empty((steps, 3))
@@ -71,7 +72,7 @@ def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress
     with torch.inference_mode():
         for t in range(steps):
             obs, _, done, extras = env.step(act(obs))
-            if reset_history and bool(done[0]):  # a fall: the history restarts from the new stance
+            if history is not None and bool(done[0]):  # a fall: the history restarts from the new stance
                 history()[:] = obs["policy"].numpy()[:, None]
             state = robot_state(env, obs)
             for f in RL.JOINT_FIELDS:

@@ -44,12 +44,11 @@ def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = ())
     return env, runner.get_inference_policy(), cfg, runner
 
 
-
 def robot_state(env: GO2Env, obs) -> dict[str, np.ndarray]:
     """What eval and replay record of every robot after a step, (num_envs, ...) each: joint q and dq,
     position targets q_des, the applied torque tau (mean over the step's substeps), the command
-    (vx, vy, wz) and the base velocity in the base frame (R^T v)."""
-    return {"q": env.qpos[:, env.index.joint_qpos].copy(), "dq": env.qvel[:, env.index.joint_dof].copy(),
-            "q_des": env.q_des.copy(), "tau": obs["tau_applied"].numpy().copy(),
-            "cmd": env.commands.commands.copy(),
+    (vx, vy, wz) and the base velocity in the base frame (R^T v). Some are views of the env's live
+    arrays: copy them out before the next step (both callers store them into their own arrays)."""
+    return {"q": env.qpos[:, env.index.joint_qpos], "dq": env.qvel[:, env.index.joint_dof],
+            "q_des": env.q_des, "tau": obs["tau_applied"].numpy(), "cmd": env.commands.commands,
             "base_vel": np.einsum("nji,nj->ni", quat_to_rotmat(env.qpos[:, 3:7]), env.qvel[:, :3])}

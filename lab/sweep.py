@@ -259,7 +259,7 @@ def _still_running(trial) -> bool:
     return any(t.number == trial.number for t in trial.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
 
 
-def _taken_over(trial, taken_over: list[int] | None) -> TrialTakenOver:
+def _taken_over_error(trial, taken_over: list[int] | None) -> TrialTakenOver:
     if taken_over is not None:
         taken_over.append(trial.number)
     return TrialTakenOver(f"trial {trial.number} was failed as stale by another worker (heartbeat lapsed "
@@ -268,7 +268,7 @@ def _taken_over(trial, taken_over: list[int] | None) -> TrialTakenOver:
 
 def _check_not_taken_over(trial, taken_over: list[int] | None) -> None:
     if not _still_running(trial):
-        raise _taken_over(trial, taken_over)
+        raise _taken_over_error(trial, taken_over)
 
 
 def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] | None = None) -> float:
@@ -328,7 +328,7 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
         raise
     except optuna.exceptions.UpdateFinishedTrialError:  # a write to the trial after another process failed it
         c.set_terminated(parent, "KILLED")
-        raise _taken_over(trial, taken_over) from None
+        raise _taken_over_error(trial, taken_over) from None
     _check_not_taken_over(trial, taken_over)
     value = score(metrics, spec, base_track)
     c.log_metric(parent, "sweep/score", value)

@@ -126,7 +126,6 @@ class ActuatorNetRuntime:
 
     def __init__(self, num_envs: int, net: ActuatorNet):
         self.net = net
-        self.n = num_envs
         rows = 4 * num_envs
         self._x = torch.zeros(N_TYPES, rows, 2 * HISTORY)
         x4 = self._x.numpy().reshape(N_TYPES, num_envs, 4, 2 * HISTORY)

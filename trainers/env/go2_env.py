@@ -220,7 +220,8 @@ class GO2Env(VecEnv):
         try:
             for i in range(self.cfg.decimation):
                 tau = np.clip(strength * actuator.torque(target - qpos[:, self._jq], qvel[:, self._jd]), -limit, limit)
-                self._net_done[k].set()
+                if i == 0:
+                    self._net_done[k].set()
                 ctrl[:] = tau
                 tau_sum += tau
                 batch.step()
