@@ -52,11 +52,12 @@ def walking_like_actions(t: float, num_envs: int, rng: np.random.Generator) -> t
 
 
 def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0, threads: int = 0,
-              shards: int = 1, actuator: str = "net", block: int = 10, warmup_steps: int = 25, seed: int = 0,
+              shards: int | None = None, actuator: str = "net", block: int = 10, warmup_steps: int = 25, seed: int = 0,
               progress: bool = True, sim: ContactOptions | None = None) -> dict:
     """Measure raw physics and full env throughput; return the JSON-able result."""
     torch.set_num_threads(1)  # MuJoCo uses the cores during collection (see MEASURED.md)
-    cfg = EnvConfig(num_envs=num_envs, seed=seed, nthread=threads, shards=shards, sim=sim or ContactOptions())
+    cfg = EnvConfig(num_envs=num_envs, seed=seed, nthread=threads, sim=sim or ContactOptions())
+    cfg.shards = cfg.shards if shards is None else shards
     cfg.terrain.kind = terrain
     cfg.robot.actuator = actuator
     t_build = time.perf_counter()

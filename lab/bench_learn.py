@@ -4,7 +4,7 @@ Tracking fraction at iteration i = episode_sum/tracking_lin_vel / (w * episode/l
 per-step linear-velocity reward of the episodes that ended, as a share of its maximum 1.0 (w = the
 term's weight; one step earns at most w * dt). A run counts once its tracking fraction reaches
 ``threshold`` (0.8) and its end-of-run gait trots (every foot lifts, contact-point slip <= 0.15 m/s):
-``walks`` = reached and trots.
+``walks`` = reached and trots. ``bench_learn`` stops each training at the threshold.
 """
 
 from __future__ import annotations
@@ -13,6 +13,11 @@ from lab import tracking
 from trainers.env.rewards import PAPER_WEIGHTS
 from trainers.names import COLLECTION_S, EPISODE_LENGTH, GAIT_PREFIX, LEARNING_S, episode_sum_key
 from trainers.robot.constants import LEGS
+
+
+def tracking_fraction(episode_sum: float, episode_length_s: float) -> float:
+    """Mean per-step linear-velocity reward as a share of its maximum: sum / (w * length) (module doc)."""
+    return episode_sum / (PAPER_WEIGHTS["tracking_lin_vel"] * episode_length_s)
 
 
 def _history(c, run_id: str, key: str) -> dict[int, float]:
@@ -28,12 +33,11 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
     track = _history(c, run_id, episode_sum_key("tracking_lin_vel"))
     length = _history(c, run_id, EPISODE_LENGTH)
     wall = {k: v + _history(c, run_id, LEARNING_S).get(k, 0.0) for k, v in _history(c, run_id, COLLECTION_S).items()}
-    w = PAPER_WEIGHTS["tracking_lin_vel"]
     elapsed, reached, best = 0.0, None, 0.0
     for it in sorted(wall):
         elapsed += wall[it]
         if it in track and length.get(it, 0) > 0:
-            frac = track[it] / (w * length[it])
+            frac = tracking_fraction(track[it], length[it])
             best = max(best, frac)
             if reached is None and frac >= threshold:
                 reached = {"iteration": it + 1, "wall_s": round(elapsed, 1), "env_steps": (it + 1) * steps_per_it}
@@ -51,9 +55,13 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
             "contact_fraction": {leg: gait(f"{leg}_contact_fraction") for leg in LEGS}}
 
 
-def bench_learn(profile: str = "cpu", configs=("baseline", "no_aux", "with_aux"), seed: int = 0) -> list[dict]:
-    """Train each configuration once and measure it."""
+def bench_learn(profile: str = "cpu", configs=("baseline", "no_aux", "with_aux"), seed: int = 0,
+                threshold: float = 0.8) -> list[dict]:
+    """Train each configuration once, stopping at the first iteration that reaches ``threshold``
+    (``run.stop_at_tracking``; the profile's iterations are the cap), and measure it: the gait figures
+    are then the gait of the policy that reached the threshold."""
     from lab.config.presets import resolve
     from lab.train import train
 
-    return [time_to_tracking(train(resolve(name, profile, seed))) for name in configs]
+    return [time_to_tracking(train(resolve(name, profile, seed, [f"run.stop_at_tracking={threshold}"])), threshold)
+            for name in configs]

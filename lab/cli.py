@@ -174,7 +174,7 @@ def _bench_learn(args: argparse.Namespace) -> int:
     from lab.bench_learn import bench_learn, time_to_tracking
 
     results = ([time_to_tracking(r, args.threshold) for r in args.runs] if args.runs
-               else bench_learn(args.profile, args.configs, args.seed))
+               else bench_learn(args.profile, args.configs, args.seed, args.threshold))
     for r in results:
         print(json.dumps(r))
     return 0
@@ -234,7 +234,7 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--terrain", choices=("flat", "rough"), default="flat")
     p.add_argument("--seconds", type=float, default=20.0, help="measuring time (after warm-up)")
     p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: one per core)")
-    p.add_argument("--shards", type=int, default=1, help="Batch shards, one Python thread each")
+    p.add_argument("--shards", type=int, default=None, help="Batch shards, one Python thread each (default: env.shards)")
     p.add_argument("--actuator", choices=("net", "pd", "plant"), default="net")
     p.add_argument("--json", action="store_true", help="print only the JSON line")
 

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from lab import tracking
+from lab.bench_learn import tracking_fraction
 from lab.config.io import config_hash, flatten, from_json, to_json
 from lab.config.rsl import to_rsl_rl
 from lab.config.schema import TrainConfig
@@ -30,7 +31,7 @@ from trainers.actuator.net import default_net_path
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import GaitMeter
-from trainers.names import ENV_STEPS_PER_S, GAIT_PREFIX, MEAN_REWARD, episode_sum_key
+from trainers.names import ENV_STEPS_PER_S, EPISODE_LENGTH, GAIT_PREFIX, MEAN_REWARD, episode_sum_key
 from trainers.ppo.idh_ppo import TrainingDivergedError
 from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
@@ -129,16 +130,39 @@ class _CompactConsole:
         eta = (time.time() - self._t0) / done * (self.total - 1 - it)
         m = getattr(self.runner.logger.writer, "_buffer", {})
         fps = m.get(ENV_STEPS_PER_S, 0.0)
-        track = m.get(episode_sum_key("tracking_lin_vel"))
+        track, length = m.get(episode_sum_key("tracking_lin_vel")), m.get(EPISODE_LENGTH, 0.0)
         reward = m.get(MEAN_REWARD)
         parts = [f"it {it + 1:>5}/{self.total}", f"ETA {int(eta) // 60:d}:{int(eta) % 60:02d}", f"{fps:,.0f} steps/s"]
         if reward is not None:
             parts.append(f"reward {reward:8.3f}")
-        if track is not None:
-            parts.append(f"tracking_lin_vel {track:6.3f}")
+        if track is not None and length > 0:  # share of the term's maximum, as `lab bench learn` counts it
+            parts.append(f"tracking {tracking_fraction(track, length):5.3f}  episode {length:4.1f} s")
         learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
         print("  ".join(parts), flush=True)
+
+
+class TrackingReached(Exception):
+    """Raised after the iteration whose tracking fraction first reached ``run.stop_at_tracking``."""
+
+    def __init__(self, iteration: int, fraction: float):
+        super().__init__(f"tracking fraction {fraction:.3f} at iteration {iteration + 1}")
+        self.iteration, self.fraction = iteration, fraction
+
+
+def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
+    """Wrap rsl-rl's per-iteration log call: after it, end training once the iteration's tracking
+    fraction (``lab.bench_learn.tracking_fraction``) is >= threshold."""
+    log = runner.logger.log
+
+    def log_then_check(*args, **kwargs):
+        log(*args, **kwargs)
+        m = runner.logger.writer._buffer  # this iteration's metrics, flushed by the next save
+        track, length = m.get(episode_sum_key("tracking_lin_vel")), m.get(EPISODE_LENGTH, 0.0)
+        if track is not None and length > 0 and tracking_fraction(track, length) >= threshold:
+            raise TrackingReached(kwargs["it"], tracking_fraction(track, length))
+
+    runner.logger.log = log_then_check
 
 
 def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:
@@ -183,10 +207,20 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         print(f"run {run_id} ({cfg.run.config}, seed {cfg.run.seed}, profile {cfg.run.profile}): "
               f"{'resuming at iteration ' + str(start + 1) if resume else 'starting'}, {cfg.env.num_envs} envs, "
               f"store {tracking.redact(tracking.tracking_uri())}", flush=True)
+    if cfg.run.stop_at_tracking > 0:
+        _stop_at_tracking(runner, cfg.run.stop_at_tracking)
+    last_iteration = cfg.run.iterations - 1
     try:
         if remaining > 0:
             with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
-                runner.learn(remaining, init_at_random_ep_len=not resume)
+                try:
+                    runner.learn(remaining, init_at_random_ep_len=not resume)
+                except TrackingReached as reached:
+                    last_iteration = reached.iteration
+                    runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
+                    c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
+                    if console:
+                        print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
         gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
     except TrainingDivergedError:
         c.set_terminated(run_id, "FAILED")
@@ -198,7 +232,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
-        c.log_batch(run_id, metrics=[Metric(GAIT_PREFIX + k, v, now, cfg.run.iterations - 1) for k, v in gait.items()])
+        c.log_batch(run_id, metrics=[Metric(GAIT_PREFIX + k, v, now, last_iteration) for k, v in gait.items()])
         if console:
             feet = ", ".join(f"{leg} {gait[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
             print(f"gait: contact fraction {feet}; stance foot slip {gait['stance_slip_m_s']:.3f} m/s "

@@ -12,6 +12,7 @@ from trainers.env.go2_env import GO2Env, quat_to_rotmat
 from trainers.env.randomization import measure_restitution, restitution_to_dampratio
 from trainers.env.rewards import PAPER_WEIGHTS
 from trainers.names import NAN_RESETS, REWARD_TERMS, episode_sum_key
+from trainers.robot import constants as C
 from trainers.rsl_adapter import VecEnv
 
 
@@ -83,6 +84,20 @@ def test_randomization_draws_inside_ranges_and_reach_the_model():
     np.testing.assert_allclose(model_k.body_ipos[e.index.base_body],
                                e.model.body_ipos[e.index.base_body] + r.com_displacement[k])
     assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(r.restitution[k], 0.005))
+
+
+@pytest.mark.parametrize("damping, expected", [(0.0, 0.0), (0.7, 0.7), (None, C.JOINT_DAMPING)])
+def test_joint_damping_setting_reaches_the_stepped_model(damping, expected):
+    """Passive joint torque is -b dq: with dq = 1 rad/s on every joint, qfrc_passive = -b on each."""
+    import mujoco
+
+    e = make_env(2, robot__joint_damping=damping)
+    m = e.sim.batches[-1].get_model(0)  # the last env, in the last shard
+    d = mujoco.MjData(m)
+    d.qpos[:] = e.qpos[-1]
+    d.qvel[e.index.joint_dof] = 1.0
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.qfrc_passive[e.index.joint_dof], -expected, atol=1e-12)
 
 
 @pytest.mark.parametrize("e_target", [0.1, 0.25, 0.4])

@@ -56,6 +56,21 @@ def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
     assert "it     3/3" in out and "ETA" in out and "gait: contact fraction" in out
 
 
+def test_stop_at_tracking_ends_the_run_at_the_first_iteration_that_reaches_it(store):
+    """Smoke episodes last 0.3 s and start at random lengths, so iteration 0 already ends episodes; every
+    tracking reward is > 0, so a threshold of 1e-6 is reached there and the 3-iteration run stops after it."""
+    from lab.bench_learn import time_to_tracking
+
+    run_id = train(resolve("baseline", "smoke", 0, ["run.stop_at_tracking=1e-6"]), console=False)
+    c = tracking.client()
+    run = c.get_run(run_id)
+    assert run.info.status == "FINISHED" and run.data.tags["idh.stopped_at_tracking"] == "1"
+    assert [m.step for m in c.get_metric_history(run_id, "perf/env_steps_per_s")] == [0]
+    assert [m.step for m in c.get_metric_history(run_id, "gait/stance_slip_m_s")] == [0]
+    assert {a.path for a in c.list_artifacts(run_id, "checkpoints")} == {"checkpoints/model_0.pt"}
+    assert time_to_tracking(run_id, 1e-6)["reached"]["iteration"] == 1
+
+
 def _lab(args, env, **kw):
     return subprocess.Popen([sys.executable, "-m", "lab.cli", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, **kw)

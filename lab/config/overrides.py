@@ -61,7 +61,11 @@ def apply_override(cfg, assignment: str) -> None:
         if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
             break
         if last:
-            setattr(obj, part, _parse(text, getattr(obj, part), key))
+            optional = "None" in str(next(f.type for f in dataclasses.fields(obj) if f.name == part))
+            if optional and text.strip().lower() in ("none", "null"):  # e.g. env.robot.joint_damping=none
+                setattr(obj, part, None)
+            else:
+                setattr(obj, part, _parse(text, getattr(obj, part), key))
             return
         obj = getattr(obj, part)
     close = difflib.get_close_matches(key, _paths(cfg), n=1)

@@ -63,6 +63,7 @@ class RunConfig:
     collect_threads: int = 1  # torch threads while MuJoCo steps (see MEASURED.md)
     update_threads: int = 2  # torch threads during the PPO update
     gait_eval_steps: int = 250  # policy steps of the end-of-run gait summary
+    stop_at_tracking: float = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
 
 
 @dataclass

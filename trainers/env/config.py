@@ -19,6 +19,10 @@ class RobotConfig:
     clip_actions: float = 100.0
     kp: float = C.PD_STIFFNESS  # for actuator = pd
     kd: float = C.PD_DAMPING
+    # Passive viscous damping of the 12 joints in MuJoCo [N m s/rad]; None keeps the MJCF's (2 in the shipped
+    # model, from the Menagerie description). Isaac Gym setups such as the paper's and legged_gym's have
+    # none (0): there the actuator model is the whole drive. Measured both ways (BENCHMARKS.md, "Training").
+    joint_damping: float | None = None
 
 
 @dataclass
@@ -80,7 +84,7 @@ class EnvConfig:
     episode_length_s: float = 20.0
     decimation: int = 4  # physics substeps per policy step: 0.005 s x 4 = 50 Hz
     nthread: int = 0  # MuJoCo threads; 0: one per core
-    shards: int = 1  # Batch shards, each stepped by its own thread (see sharded_batch.py)
+    shards: int = 2  # Batch shards, each stepped by its own thread, staggered (see sharded_batch.py)
     sim: ContactOptions = field(default_factory=ContactOptions)
     robot: RobotConfig = field(default_factory=RobotConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
@@ -103,6 +107,8 @@ class EnvConfig:
             raise UserInputError(f"env.decimation must be >= 1, got {self.decimation}")
         if self.robot.actuator not in ("net", "pd", "plant"):
             raise UserInputError(f"robot.actuator must be net, pd or plant, got {self.robot.actuator!r}")
+        if self.robot.joint_damping is not None and self.robot.joint_damping < 0:
+            raise UserInputError(f"robot.joint_damping must be >= 0 or none, got {self.robot.joint_damping}")
         if self.commands.mode not in ("ranges", "protocol"):
             raise UserInputError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
         if self.sim.cone not in ("pyramidal", "elliptic"):

@@ -93,6 +93,8 @@ class GO2Env(VecEnv):
         self.terrain = Terrain.generate(cfg.terrain)
         self.scene = compile_scene(cfg.robot.xml, cfg.sim, self.terrain)
         self.model, idx = self.scene.model, self.scene.index
+        if cfg.robot.joint_damping is not None:
+            self.model.dof_damping[idx.joint_dof] = cfg.robot.joint_damping
         self.index = idx
         self.sim = ShardedBatch(self.model, self.num_envs, cfg.nthread or os.cpu_count() or 1, cfg.shards)
         self._net_done = [threading.Event() for _ in range(self.sim.nshard)]

@@ -1,12 +1,12 @@
 """N simulations as K ``mujoco.batch.Batch`` shards, each stepped (with its actuator model) by its own thread.
 
-With K = 1 (the default) this is one Batch using ``nthread`` threads. With K > 1 each shard's Batch
-has nthread / K threads and each shard runs its decimation loop (actuator model + physics) on its own
-Python thread, so the actuator model of one shard can overlap the physics of another. The env
-staggers the shards (shard k starts its first actuator call after shard k-1's), so two nets do not
-run at once: on the 2-core reference machine they barely run faster side by side. Measured there
-(BENCHMARKS.md): K = 2 staggered gives the same env steps/s as K = 1 (within +-2%) while its raw
-physics is ~3% slower (two Python threads), so K = 1 is kept as the simpler default. Every shard is a plain
+With K = 1 this is one Batch using ``nthread`` threads. With K > 1 (K = 2 is the env's default) each
+shard's Batch has nthread / K threads and each shard runs its decimation loop (actuator model + physics)
+on its own Python thread, so the actuator model of one shard can overlap the physics of another. The
+env staggers the shards (shard k starts its first actuator call after shard k-1's), so two nets do not
+run at once. Measured (BENCHMARKS.md): on the 2-core AMD EPYC box K = 2 gives 3-4% more env steps/s
+than K = 1 (flat and rough), on the earlier Intel box the same within +-2%; raw physics of two shards
+is ~2-3% slower than one Batch. Every shard is a plain
 Batch, so the layout never changes the physics; only the actuator net's float32 matmuls round
 differently for other batch shapes (~1e-7 relative).
 
