@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test demo bench bench-env bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
+.PHONY: setup test demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -21,13 +21,13 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: setup
-	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q --durations=12
 
 # The README's first command: install, train the three configurations briefly, evaluate, write the report.
 demo: setup
 	$(VENV)/bin/lab demo
 
-bench: bench-env bench-report bench-replay
+bench: bench-env bench-stand bench-report bench-replay
 
 bench-env: setup
 	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 20 --json
@@ -40,6 +40,10 @@ $(CONFIGS): setup
 		echo "== $@ seed $$seed profile $(PROFILE)"; \
 		$(VENV)/bin/lab train --config $@ --seed $$seed --profile $(PROFILE) || exit $$?; \
 	done
+
+# Terminations of untrained (noise) actions by joint damping, COM range and noise: why learning is slow.
+bench-stand: setup
+	$(PY) benchmarks/stand_probe.py
 
 bench-report: setup
 	$(PY) benchmarks/bench_report.py

@@ -171,7 +171,8 @@ def test_nan_state_resets_only_that_env():
     for _ in range(5):
         e.step(z)
         ref.step(z)
-    e.sim.views("qvel")[0][3, 8] = np.nan  # a blow-up in env 3
+    k = next(i for i, rows in enumerate(e.sim.slices) if rows.start <= 3 < rows.stop)
+    e.sim.views("qvel")[k][3 - e.sim.slices[k].start, 8] = np.nan  # a blow-up in env 3, in its shard
     obs, rew, done, extras = e.step(z)
     ref.step(z)
     assert done.tolist() == [False, False, False, True, False, False]
