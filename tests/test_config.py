@@ -42,3 +42,18 @@ def test_overrides_types_and_the_rsl_dict():
 
     with pytest.raises(UserInputError, match="unknown reward term"):  # a typo in a weight's name
         GO2Env(resolve("with_aux", "smoke", 0, ["env.rewards.weights.powr=-1"]).env)
+
+
+def test_optional_fields_parse_as_their_type_or_none():
+    """`T | None` fields: a number parses as T, none/null gives None, anything else one clear line."""
+    assert resolve("baseline", "smoke", 0).env.robot.joint_damping is None  # the MJCF's damping
+    cfg = resolve("baseline", "smoke", 0, ["env.robot.joint_damping=0.5", "env.robot.xml=/tmp/go2.xml"])
+    assert cfg.env.robot.joint_damping == 0.5 and isinstance(cfg.env.robot.joint_damping, float)
+    assert cfg.env.robot.xml == "/tmp/go2.xml"
+    assert resolve("baseline", "smoke", 0, ["env.robot.joint_damping=0.5", "env.robot.joint_damping=none"]
+                   ).env.robot.joint_damping is None
+    assert from_json(to_json(cfg)) == cfg
+    with pytest.raises(UserInputError, match="expected float or none"):
+        resolve("baseline", "smoke", 0, ["env.robot.joint_damping=soft"])
+    with pytest.raises(UserInputError, match="joint_damping must be >= 0"):
+        resolve("baseline", "smoke", 0, ["env.robot.joint_damping=-1"])

@@ -43,6 +43,27 @@ def _parse(text: str, current, key: str):
     raise UserInputError(f"--set {key}={text}: expected {type(current).__name__} (current value {current!r})")
 
 
+_OPTIONAL_TYPES = {"float": 0.0, "int": 0, "bool": False}  # the sample value that types a `T | None` field
+
+
+def _parse_field(text: str, obj, name: str, key: str):
+    """Parse ``text`` for field ``name`` of dataclass ``obj``: typed by its current value, or for a
+    ``T | None`` field (e.g. env.robot.joint_damping) by T, with none/null giving None."""
+    annotation = str(next(f.type for f in dataclasses.fields(obj) if f.name == name))
+    current = getattr(obj, name)
+    if "None" not in annotation:
+        return _parse(text, current, key)
+    if text.strip().lower() in ("none", "null"):
+        return None
+    base = annotation.replace("| None", "").replace("None |", "").strip()
+    if current is None and base in _OPTIONAL_TYPES:
+        current = _OPTIONAL_TYPES[base]
+    try:
+        return _parse(text, current, key)
+    except UserInputError:
+        raise UserInputError(f"--set {key}={text}: expected {base} or none") from None
+
+
 def apply_override(cfg, assignment: str) -> None:
     """Apply one ``a.b.c=value`` to ``cfg`` in place."""
     if "=" not in assignment:
@@ -61,11 +82,7 @@ def apply_override(cfg, assignment: str) -> None:
         if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
             break
         if last:
-            optional = "None" in str(next(f.type for f in dataclasses.fields(obj) if f.name == part))
-            if optional and text.strip().lower() in ("none", "null"):  # e.g. env.robot.joint_damping=none
-                setattr(obj, part, None)
-            else:
-                setattr(obj, part, _parse(text, getattr(obj, part), key))
+            setattr(obj, part, _parse_field(text, obj, part, key))
             return
         obj = getattr(obj, part)
     close = difflib.get_close_matches(key, _paths(cfg), n=1)
