@@ -13,8 +13,10 @@ import io
 import json
 import os
 import random
+import signal
 import subprocess
 import sys
+import threading
 import time
 from importlib.metadata import version
 
@@ -165,6 +167,24 @@ def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
     runner.logger.log = log_then_check
 
 
+@contextlib.contextmanager
+def _sigterm_raises():
+    """While training, SIGTERM (`kill PID`, a batch scheduler's stop) raises SystemExit(143), so the run
+    is marked KILLED instead of being left RUNNING; the previous handler comes back afterwards."""
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield
+        return
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:
     """Roll the deterministic policy out for ``steps`` policy steps and measure its gait."""
     policy = runner.get_inference_policy()
@@ -211,17 +231,18 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         _stop_at_tracking(runner, cfg.run.stop_at_tracking)
     last_iteration = cfg.run.iterations - 1
     try:
-        if remaining > 0:
-            with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
-                try:
-                    runner.learn(remaining, init_at_random_ep_len=not resume)
-                except TrackingReached as reached:
-                    last_iteration = reached.iteration
-                    runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
-                    c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
-                    if console:
-                        print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
-        gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
+        with _sigterm_raises():
+            if remaining > 0:
+                with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
+                    try:
+                        runner.learn(remaining, init_at_random_ep_len=not resume)
+                    except TrackingReached as reached:
+                        last_iteration = reached.iteration
+                        runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
+                        c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
+                        if console:
+                            print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
+            gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
     except TrainingDivergedError:
         c.set_terminated(run_id, "FAILED")
         raise

@@ -15,7 +15,7 @@ from lab import tracking
 
 # grace_s: a live worker whose heartbeat lapses longer than this is declared dead and its trial re-run;
 # with 3 s a fully loaded CI box (tests beside a training) once lapsed, and a 4th trial trained beside
-# the original. 20 s keeps the killed-worker test short and a live worker alive.
+# the original. 12 s (6 beats) keeps the killed-worker tests short and a live worker alive.
 TINY = """
 name = "{name}"
 base_config = "with_aux"
@@ -35,7 +35,7 @@ last_k = 2
 kind = "none"
 [fault]
 heartbeat_s = 2
-grace_s = 20
+grace_s = 12
 max_retry = 3
 """
 
@@ -161,7 +161,8 @@ def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     from lab.paths import PROJECT_ROOT
 
     study_path_of["paper"] = str(PROJECT_ROOT / "studies" / "paper.toml")
-    p = lab(["sweep", "--study", "paper", "--profile", "smoke", "--workers", "2", "--set", "run.gait_eval_steps=0"], env,
+    p = lab(["sweep", "--study", "paper", "--profile", "smoke", "--workers", "2", "--set", "run.gait_eval_steps=0",
+             "--set", "run.iterations=1"], env,
             timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     kids = finished_children("paper")

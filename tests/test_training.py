@@ -108,6 +108,23 @@ def test_resume_after_kill_gives_a_continuous_history(store):
     assert "with_aux" in row and "smoke" in row and " 14 " in row
 
 
+def test_sigterm_marks_the_run_killed(store):
+    """`kill PID` (SIGTERM, what a batch scheduler sends) exits with 128 + 15 and leaves the run KILLED."""
+    env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
+    proc = _lab(["train", "--profile", "smoke", "--set", "run.iterations=500", "--set", "run.gait_eval_steps=0"], env)
+    run_id, deadline = None, time.time() + 240
+    for line in proc.stdout:
+        if line.startswith("run "):
+            run_id = line.split()[1]
+        if line.startswith("it     2/500"):
+            proc.send_signal(signal.SIGTERM)
+            break
+        assert time.time() < deadline
+    proc.wait(timeout=60)
+    assert run_id and proc.returncode == 143
+    assert tracking.client().get_run(run_id).info.status == "KILLED"
+
+
 @pytest.mark.parametrize("args, needle", [
     (["train", "--config", "with_aux", "--set", "idh.alpha_dyn=-1"], "alpha_dyn must be >= 0"),
     (["train", "--config", "no_aux", "--set", "idh.w_dyn=0.5"], "w_dyn must be <= 0"),
