@@ -62,7 +62,7 @@ def test_two_runs_side_by_side_share_commands(smoke_teacher):
     np.testing.assert_allclose(traces[1].xpos[:, 1, 1] - traces[0].xpos[:, 1, 1], 1.0, atol=1e-9)
 
 
-def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path):
+def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path, monkeypatch, capsys):
     run_id, data = smoke_teacher
     env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
     log = tmp_path / "log.parquet"
@@ -74,12 +74,17 @@ def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path):
     assert p.returncode == 0, p.stderr
     chunks = _chunks(tmp_path / "l.rrd")
     assert len(_column(next(v for k, v in chunks.items() if k.endswith("/FL_calf")), "Transform3D:translation")) == 20
-    for args, needle in [(["--run", "feedfacecafe"], "no MLflow run"), (["--log", str(tmp_path / "none.parquet")],
-                                                                           "does not exist"),
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", "--run", "feedfacecafe"], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 2 and "no MLflow run" in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    from lab.cli import main  # the same error path in-process (a CLI start costs ~4 s here)
+
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    for args, needle in [(["--log", str(tmp_path / "none.parquet")], "does not exist"),
                          (["--run", run_id, "--save", str(tmp_path / "x.txt")], "use a .rrd file name")]:
-        p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", *args], env=env, capture_output=True, text=True,
-                           timeout=300)
-        assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
+        assert main(["replay", *args]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.startswith("error: ") and err.count("\n") == 1, err
 
 
 def test_serve_web_binds_localhost_only(smoke_teacher, tmp_path):

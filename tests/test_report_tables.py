@@ -85,11 +85,12 @@ def test_real_robot_table_from_logs(tmp_path):
     assert "Safe Occupancy Zone [\\%] $\\uparrow$" in tex and "\\toprule" in tex
 
 
-def test_real_robot_bad_inputs(tmp_path):
+def test_real_robot_bad_inputs(tmp_path, capsys):
     proc = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--table", "real_robot", "--logs",
                            str(tmp_path / "none")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "neither a file nor a folder" in proc.stderr and proc.stderr.count("\n") == 1
     (tmp_path / "empty").mkdir()
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--table", "real_robot", "--logs",
-                           str(tmp_path / "empty")], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "no robot logs" in proc.stderr
+    from lab.cli import main  # the same error path in-process (a CLI start costs ~4 s here)
+
+    assert main(["report", "--table", "real_robot", "--logs", str(tmp_path / "empty")]) == 2
+    assert "no robot logs" in capsys.readouterr().err
