@@ -113,6 +113,12 @@ def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
         return from_json(f.read()), local
 
 
+def _tracking_of(metrics: dict[str, float]) -> float | None:
+    """An iteration's tracking fraction from its metrics; None when no episode ended in it."""
+    track, length = metrics.get(episode_sum_key("tracking_lin_vel")), metrics.get(EPISODE_LENGTH, 0.0)
+    return tracking_fraction(track, length) if track is not None and length > 0 else None
+
+
 class _CompactConsole:
     """Replaces rsl-rl's 40-line iteration report by one line: iteration, ETA, env steps/s, rewards."""
 
@@ -132,13 +138,13 @@ class _CompactConsole:
         eta = (time.time() - self._t0) / done * (self.total - 1 - it)
         m = getattr(self.runner.logger.writer, "_buffer", {})
         fps = m.get(ENV_STEPS_PER_S, 0.0)
-        track, length = m.get(episode_sum_key("tracking_lin_vel")), m.get(EPISODE_LENGTH, 0.0)
+        track, length = _tracking_of(m), m.get(EPISODE_LENGTH, 0.0)
         reward = m.get(MEAN_REWARD)
         parts = [f"it {it + 1:>5}/{self.total}", f"ETA {int(eta) // 60:d}:{int(eta) % 60:02d}", f"{fps:,.0f} steps/s"]
         if reward is not None:
             parts.append(f"reward {reward:8.3f}")
-        if track is not None and length > 0:  # share of the term's maximum, as `lab bench learn` counts it
-            parts.append(f"tracking {tracking_fraction(track, length):5.3f}  episode {length:4.1f} s")
+        if track is not None:  # share of the term's maximum, as `lab bench learn` counts it
+            parts.append(f"tracking {track:5.3f}  episode {length:4.1f} s")
         learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
         print("  ".join(parts), flush=True)
@@ -159,10 +165,9 @@ def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
 
     def log_then_check(*args, **kwargs):
         log(*args, **kwargs)
-        m = runner.logger.writer._buffer  # this iteration's metrics, flushed by the next save
-        track, length = m.get(episode_sum_key("tracking_lin_vel")), m.get(EPISODE_LENGTH, 0.0)
-        if track is not None and length > 0 and tracking_fraction(track, length) >= threshold:
-            raise TrackingReached(kwargs["it"], tracking_fraction(track, length))
+        fraction = _tracking_of(runner.logger.writer._buffer)  # this iteration's, flushed by the next save
+        if fraction is not None and fraction >= threshold:
+            raise TrackingReached(kwargs["it"], fraction)
 
     runner.logger.log = log_then_check
 

@@ -57,3 +57,5 @@ def test_optional_fields_parse_as_their_type_or_none():
         resolve("baseline", "smoke", 0, ["env.robot.joint_damping=soft"])
     with pytest.raises(UserInputError, match="joint_damping must be >= 0"):
         resolve("baseline", "smoke", 0, ["env.robot.joint_damping=-1"])
+    with pytest.raises(UserInputError, match=r"stop_at_tracking must lie in \[0, 1\]"):
+        resolve("baseline", "smoke", 0, ["run.stop_at_tracking=1.5"])

@@ -96,6 +96,9 @@ def validate(cfg: TrainConfig) -> None:
         raise UserInputError("idh.alpha_dyn and idh.w_dyn need the ID head (idh.head=true)")
     if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
         raise UserInputError("run.iterations and run.save_interval must be >= 1")
+    if not 0.0 <= cfg.run.stop_at_tracking <= 1.0:
+        raise UserInputError(f"run.stop_at_tracking must lie in [0, 1] (a tracking fraction; 0 = off), "
+                             f"got {cfg.run.stop_at_tracking}")
     if cfg.ppo.num_steps_per_env * cfg.env.num_envs < cfg.ppo.num_mini_batches:
         raise UserInputError("ppo.num_mini_batches exceeds the rollout size (envs x steps)")
     cfg.env.validate()
