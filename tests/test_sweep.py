@@ -114,9 +114,10 @@ def _children_of(pid):
 
 
 def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env):
-    # 30 iterations (~6 s a seed here) keep the second seed of trial 0 training while the test notices the first
-    # one finished; with the smoke profile's 3 (~1 s) CI once killed the worker between trials, so nothing went stale
-    name, path = study_file(tmp_path, trials=2, overrides=["run.iterations=30"])
+    # 15 iterations (~4 s a seed on the AMD box) keep the second seed of trial 0 training while the test (polling
+    # every 0.2 s) notices the first one finished; with the smoke profile's 3 (~1 s) CI once killed the worker
+    # between trials, so nothing went stale
+    name, path = study_file(tmp_path, trials=2, overrides=["run.iterations=15"])
     study_path_of[name] = path
     parent = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", "--study", path, "--workers", "1"], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

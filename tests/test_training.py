@@ -76,19 +76,26 @@ def _lab(args, env, **kw):
                             stderr=subprocess.STDOUT, text=True, **kw)
 
 
-def test_resume_after_kill_gives_a_continuous_history(store):
-    env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
-    proc = _lab(["train", "--config", "with_aux", "--profile", "smoke", "--set", "run.iterations=14",
-                 "--set", "run.save_interval=2", "--set", "run.gait_eval_steps=0"], env)
+def _signal_at(proc, progress: str, sig) -> str | None:
+    """Read a `lab train` subprocess's output, send ``sig`` once a line starts with ``progress``, wait for
+    the exit; return the run id it printed."""
     run_id, deadline = None, time.time() + 240
     for line in proc.stdout:
         if line.startswith("run "):
             run_id = line.split()[1]
-        if line.startswith("it     7/14"):
-            proc.send_signal(signal.SIGKILL)
+        if line.startswith(progress):
+            proc.send_signal(sig)
             break
         assert time.time() < deadline
     proc.wait(timeout=60)
+    return run_id
+
+
+def test_resume_after_kill_gives_a_continuous_history(store):
+    env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
+    proc = _lab(["train", "--config", "with_aux", "--profile", "smoke", "--set", "run.iterations=14",
+                 "--set", "run.save_interval=2", "--set", "run.gait_eval_steps=0"], env)
+    run_id = _signal_at(proc, "it     7/14", signal.SIGKILL)
     assert run_id and proc.returncode == -signal.SIGKILL
     c = tracking.client()
     logged = [m.step for m in c.get_metric_history(run_id, "perf/env_steps_per_s")]
@@ -112,15 +119,7 @@ def test_sigterm_marks_the_run_killed(store):
     """`kill PID` (SIGTERM, what a batch scheduler sends) exits with 128 + 15 and leaves the run KILLED."""
     env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
     proc = _lab(["train", "--profile", "smoke", "--set", "run.iterations=500", "--set", "run.gait_eval_steps=0"], env)
-    run_id, deadline = None, time.time() + 240
-    for line in proc.stdout:
-        if line.startswith("run "):
-            run_id = line.split()[1]
-        if line.startswith("it     2/500"):
-            proc.send_signal(signal.SIGTERM)
-            break
-        assert time.time() < deadline
-    proc.wait(timeout=60)
+    run_id = _signal_at(proc, "it     2/500", signal.SIGTERM)
     assert run_id and proc.returncode == 143
     assert tracking.client().get_run(run_id).info.status == "KILLED"
 
