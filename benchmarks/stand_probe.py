@@ -48,6 +48,10 @@ def probe(damping: float | None, com: float, noise: float, envs: int = 256, step
             "base_height_last_s": float(np.mean(heights[-int(1 / env.dt):]))}
 
 
+def _share(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--envs", type=int, default=256)
@@ -57,12 +61,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     for damping, com, noise in SETTINGS:
         r = probe(damping, com, noise, args.envs)
-
-        def share(v):
-            return "-" if v is None else f"{v:.2f}"
-
         print(f"| {'MJCF (2)' if damping is None else damping} | {com} | {noise} | {r['terminated']:.2f} | "
-              f"{share(r['terminated_com_x_below_5cm'])} | {share(r['terminated_com_x_above_10cm'])} | "
+              f"{_share(r['terminated_com_x_below_5cm'])} | {_share(r['terminated_com_x_above_10cm'])} | "
               f"{r['base_height_last_s']:.3f} |", flush=True)
 
 

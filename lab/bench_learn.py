@@ -15,8 +15,11 @@ from trainers.names import COLLECTION_S, EPISODE_LENGTH, GAIT_PREFIX, LEARNING_S
 from trainers.robot.constants import LEGS
 
 
-def tracking_fraction(episode_sum: float, episode_length_s: float) -> float:
-    """Mean per-step linear-velocity reward as a share of its maximum: sum / (w * length) (module doc)."""
+def tracking_fraction(episode_sum: float | None, episode_length_s: float | None) -> float | None:
+    """Mean per-step linear-velocity reward as a share of its maximum: sum / (w * length) (module doc);
+    None when no episode ended in the iteration (no sum logged, or zero length)."""
+    if episode_sum is None or not episode_length_s or episode_length_s <= 0:
+        return None
     return episode_sum / (PAPER_WEIGHTS["tracking_lin_vel"] * episode_length_s)
 
 
@@ -36,8 +39,8 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
     elapsed, reached, best = 0.0, None, 0.0
     for it in sorted(wall):
         elapsed += wall[it]
-        if it in track and length.get(it, 0) > 0:
-            frac = tracking_fraction(track[it], length[it])
+        frac = tracking_fraction(track.get(it), length.get(it))
+        if frac is not None:
             best = max(best, frac)
             if reached is None and frac >= threshold:
                 reached = {"iteration": it + 1, "wall_s": round(elapsed, 1), "env_steps": (it + 1) * steps_per_it}

@@ -114,9 +114,8 @@ def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
 
 
 def _tracking_of(metrics: dict[str, float]) -> float | None:
-    """An iteration's tracking fraction from its metrics; None when no episode ended in it."""
-    track, length = metrics.get(episode_sum_key("tracking_lin_vel")), metrics.get(EPISODE_LENGTH, 0.0)
-    return tracking_fraction(track, length) if track is not None and length > 0 else None
+    """An iteration's tracking fraction from its buffered metrics (None when no episode ended in it)."""
+    return tracking_fraction(metrics.get(episode_sum_key("tracking_lin_vel")), metrics.get(EPISODE_LENGTH))
 
 
 class _CompactConsole:
