@@ -33,7 +33,18 @@ from trainers.actuator.net import default_net_path
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import GaitMeter
-from trainers.names import ENV_STEPS_PER_S, EPISODE_LENGTH, GAIT_PREFIX, MEAN_REWARD, episode_sum_key
+from trainers.names import (
+    ASSIST_KP,
+    CLIPPED_FRACTION,
+    COMMAND_SCALE,
+    DR_SCALE,
+    DYNAMICS_REWARD_SHARE,
+    ENV_STEPS_PER_S,
+    EPISODE_LENGTH,
+    GAIT_PREFIX,
+    MEAN_REWARD,
+    episode_sum_key,
+)
 from trainers.ppo.idh_ppo import TrainingDivergedError
 from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
@@ -144,6 +155,14 @@ class _CompactConsole:
             parts.append(f"reward {reward:8.3f}")
         if track is not None:  # share of the term's maximum, as `lab bench learn` counts it
             parts.append(f"tracking {track:5.3f}  episode {length:4.1f} s")
+        if CLIPPED_FRACTION in m:
+            parts.append(f"clipped {m[CLIPPED_FRACTION]:.2f}")
+        if DYNAMICS_REWARD_SHARE in m:
+            parts.append(f"dyn share {m[DYNAMICS_REWARD_SHARE]:.2f}")
+        curricula = [f"{label} {m[key]:.2f}" for key, label, end in
+                     ((ASSIST_KP, "assist kp", 0.0), (DR_SCALE, "dr", 1.0), (COMMAND_SCALE, "cmd", 1.0))
+                     if key in m and m[key] != end]
+        parts += curricula
         learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
         print("  ".join(parts), flush=True)
@@ -192,6 +211,7 @@ def _sigterm_raises():
 def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:
     """Roll the deterministic policy out for ``steps`` policy steps and measure its gait."""
     policy = runner.get_inference_policy()
+    env.finish_curriculum()  # measured without assistance, under the full randomization ranges
     meter = GaitMeter(env.num_envs)
     obs = env.get_observations()
     with torch.inference_mode():

@@ -54,6 +54,12 @@ TERMINATIONS_PREFIX = "termination/"  # + reason: share of finished episodes end
 NAN_RESETS = "env/nan_resets"  # envs reset this step because their physics state was not finite
 TERRAIN_LEVEL = "curriculum/terrain_level"  # mean terrain level over all envs
 PENALTY_SCALE = "curriculum/penalty_scale"  # factor on the penalty weights in the reward (0 -> 1)
+ASSIST_KP = "curriculum/assist_kp"  # kp_a of the stiffness warm start [N m/rad] (0 = the actuator model alone)
+ASSIST_KD = "curriculum/assist_kd"  # kd_a [N m s/rad]
+DR_SCALE = "curriculum/dr_scale"  # share of the randomization ranges (1 = the configured, paper's ranges)
+COMMAND_SCALE = "curriculum/command_scale"  # share of the command ranges drawn from
+CLIPPED_FRACTION = "reward/clipped_fraction"  # share of steps whose total reward was clipped to zero
+DYNAMICS_REWARD_SHARE = "dynamics/reward_share"  # |r_dyn episode sum| / sum of |episode sums| of all terms
 UNCLIPPED_REWARD = "reward_before_clip"  # extras key (not a metric): env total before its clip at zero
 
 

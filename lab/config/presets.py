@@ -5,7 +5,7 @@ from __future__ import annotations
 from lab.config.overrides import apply_override
 from lab.config.schema import TrainConfig
 from trainers.errors import UserInputError
-from trainers.ppo.dynamics import check_coefficients
+from trainers.ppo.dynamics import REWARD_REDUCTIONS, check_coefficients
 
 # The paper's configurations: baseline (no head), dynamics reward without / with the auxiliary loss.
 CONFIGURATIONS: dict[str, dict] = {
@@ -23,19 +23,34 @@ def _paper(cfg: TrainConfig) -> None:
     cfg.run.save_interval = 100
 
 
-def _cpu(cfg: TrainConfig) -> None:
-    """2-core machine: flat ground, 1024 envs; the paper's networks, rewards and randomization."""
+def _cpu_plain(cfg: TrainConfig) -> None:
+    """2-core machine: flat ground, 1024 envs; the paper's networks, rewards and randomization from the
+    first iteration, no curricula (the `cpu` profile before its curricula; it stands, BENCHMARKS.md)."""
     cfg.env.num_envs = 1024
     cfg.env.terrain.kind = "flat"
     cfg.run.iterations = 300
     cfg.run.save_interval = 25
 
 
+def _cpu(cfg: TrainConfig) -> None:
+    """`cpu_plain` with the curricula that make the paper's actuator net learn on 2 cores (BENCHMARKS.md,
+    "Walking teachers"): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations 50-110),
+    randomization ranges from nominal to the paper's over iterations 110-200, the two-sided linear-velocity
+    term, lateral commands +-0.5 m/s and an initial action std of 0.5. Ends at the paper's actuator and ranges."""
+    _cpu_plain(cfg)
+    cur = cfg.env.curriculum
+    cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (50, 110)
+    cur.dr_scale_start, cur.dr_iterations = 0.0, (110, 200)
+    cfg.env.rewards.lin_vel_form = "two_sided"
+    cfg.env.commands.lin_vel_y = (-0.5, 0.5)
+    cfg.ppo.init_noise_std = 0.5
+
+
 def _cpu_pd(cfg: TrainConfig) -> None:
-    """`cpu` with a stiff plain PD (kp 40, kd 1) and no domain randomization: the setup that tracks its
+    """`cpu_plain` with a stiff plain PD (kp 40, kd 1) and no domain randomization: the setup that tracks its
     commands on 2 cores in ~5.5-7 minutes, feet sliding under load (BENCHMARKS.md, "Training"); not
     the paper's actuator or randomization."""
-    _cpu(cfg)
+    _cpu_plain(cfg)
     cfg.env.robot.actuator = "pd"
     cfg.env.robot.kp, cfg.env.robot.kd = 40.0, 1.0
     cfg.env.randomization.enabled = False
@@ -63,7 +78,7 @@ def _smoke(cfg: TrainConfig) -> None:
     cfg.run.gait_eval_steps = 20
 
 
-PROFILES = {"paper": _paper, "cpu": _cpu, "cpu_pd": _cpu_pd, "demo": _demo, "smoke": _smoke}
+PROFILES = {"paper": _paper, "cpu": _cpu, "cpu_plain": _cpu_plain, "cpu_pd": _cpu_pd, "demo": _demo, "smoke": _smoke}
 
 
 def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[str] | tuple[str, ...] = (),
@@ -92,6 +107,8 @@ def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[st
 def validate(cfg: TrainConfig) -> None:
     """One-line errors for inconsistent settings."""
     check_coefficients(cfg.idh.alpha_dyn, cfg.idh.w_dyn)
+    if cfg.idh.reward_reduce not in REWARD_REDUCTIONS:
+        raise UserInputError(f"idh.reward_reduce must be one of {', '.join(REWARD_REDUCTIONS)}, got {cfg.idh.reward_reduce!r}")
     if not cfg.idh.head and (cfg.idh.alpha_dyn != 0 or cfg.idh.w_dyn != 0):
         raise UserInputError("idh.alpha_dyn and idh.w_dyn need the ID head (idh.head=true)")
     if cfg.run.iterations < 1 or cfg.run.save_interval < 1:

@@ -46,6 +46,8 @@ def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
             "alpha_dyn": cfg.idh.alpha_dyn,
             "w_dyn": cfg.idh.w_dyn,
             "reward_inside_clip": cfg.idh.reward_inside_clip,
+            "reward_dt": cfg.idh.reward_dt,
+            "reward_reduce": cfg.idh.reward_reduce,
             "dt": cfg.env.dt,
             "update_threads": cfg.run.update_threads,
         },

@@ -50,6 +50,8 @@ class IDHConfig:
     alpha_dyn: float = 0.0  # L_dyn = alpha_dyn * ||tau_a - tau_p||^2 (>= 0)
     w_dyn: float = 0.0  # r_dyn = w_dyn * dt * ||tau_a - tau_p||^2 (<= 0)
     reward_inside_clip: bool = True  # r_dyn joins the env terms before the clip at zero (legged_gym-style)
+    reward_dt: bool = True  # r_dyn carries the policy period dt like the other terms (the paper writes none)
+    reward_reduce: str = "sum"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm) or their "mean"
 
 
 @dataclass

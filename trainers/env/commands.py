@@ -14,6 +14,7 @@ class CommandGenerator:
     def __init__(self, cfg: CommandConfig, num_envs: int, dt: float, rng: np.random.Generator):
         self.cfg, self.dt, self.rng = cfg, dt, rng
         self.commands = np.zeros((num_envs, 3))
+        self.scale = 1.0  # command curriculum: the ranges' share used by later draws (trainers/env/curriculum.py)
         self.steps = np.zeros(num_envs, dtype=np.int64)  # policy steps since the env's episode start
         if cfg.mode == "protocol":
             durations = np.array([seg[0] for seg in cfg.protocol])
@@ -23,11 +24,13 @@ class CommandGenerator:
             self._values = np.array([seg[1:] for seg in cfg.protocol], dtype=float)
 
     def _draw(self, n: int) -> np.ndarray:
-        c = self.cfg
+        c, s = self.cfg, self.scale
         cmd = np.stack([self.rng.uniform(*c.lin_vel_x, n), self.rng.uniform(*c.lin_vel_y, n),
-                        self.rng.uniform(*c.ang_vel_yaw, n)], axis=1)
+                        self.rng.uniform(*c.ang_vel_yaw, n)], axis=1) * s
         small = np.linalg.norm(cmd[:, :2], axis=1) < c.small_to_zero
         cmd[small, :2] = 0.0
+        if c.standing_fraction > 0:
+            cmd[self.rng.uniform(size=n) < c.standing_fraction] = 0.0
         return cmd
 
     def _protocol(self, steps: np.ndarray) -> np.ndarray:

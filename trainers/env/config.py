@@ -33,6 +33,7 @@ class CommandConfig:
     lin_vel_y: tuple[float, float] = (-1.0, 1.0)  # m/s
     ang_vel_yaw: tuple[float, float] = (-1.0, 1.0)  # rad/s
     small_to_zero: float = 0.2  # planar commands with norm below this become zero (legged_gym)
+    standing_fraction: float = 0.0  # share of drawn commands set to (0, 0, 0): standing still (ranges mode)
     # protocol: (duration s, vx, vy, wz) segments, cycled: 0.6 m/s forward, switching to -0.6 and back
     protocol: tuple[tuple[float, float, float, float], ...] = ((5.0, 0.6, 0.0, 0.0), (5.0, -0.6, 0.0, 0.0))
 
@@ -45,6 +46,10 @@ class RewardConfig:
     soft_dof_pos_limit: float = 0.9  # share of the joint range inside which dof_pos_limits is zero
     contact_force_threshold: float = 0.1  # N: ||F|| > threshold counts as a collision (paper)
     clip_total_at_zero: bool = True  # legged_gym's only_positive_rewards
+    # tracking_lin_vel's form: "saturating" (the paper's: 1 at or above the commanded speed along the
+    # command) or "two_sided" (legged_gym's exp(-||v_cmd - v_xy||^2 / sigma), which also penalises overspeed
+    # and lateral drift). See rewards.tracking_lin_vel.
+    lin_vel_form: str = "saturating"
     # penalty curriculum: the penalties' weights in the reward ramp 0 -> 1 over this many policy steps
     # of the batch (0: full weights from the start). Episode sums are always logged with full weights.
     penalty_curriculum_steps: int = 0
@@ -70,6 +75,27 @@ class RandomizationConfig:
 
 
 @dataclass
+class CurriculumConfig:
+    """Training curricula (trainers/env/curriculum.py): each ends at the paper's setting; an env that is
+    never told an iteration (evaluation, replay, export) runs at that end state. Iterations count from 0."""
+
+    # stiffness warm start: tau = actuator(e, dq) + kp_a (q_des - q) - kd_a dq, with kp_a = assist_kp and
+    # kd_a = assist_kd up to iteration assist_iterations[0], linearly to exactly 0 at assist_iterations[1]
+    assist_kp: float = 0.0  # N m/rad; 0 = no assistance
+    assist_kd: float = 0.0  # N m s/rad
+    assist_iterations: tuple[int, int] = (0, 0)
+    # randomization ranges around their nominal values (COM 0, strength 1, offset 0, the MJCF's foot
+    # friction, restitution 0) scaled by dr_scale: dr_scale_start up to dr_iterations[0], linearly to 1
+    dr_scale_start: float = 1.0
+    dr_iterations: tuple[int, int] = (0, 0)
+    # command ranges scaled by c: c starts at command_scale_start and grows by command_scale_step after each
+    # iteration whose tracking fraction (share of tracking_lin_vel's maximum) reaches command_threshold
+    command_scale_start: float = 1.0
+    command_scale_step: float = 0.0
+    command_threshold: float = 0.8
+
+
+@dataclass
 class ObsScales:
     dof_pos: float = 1.0
     dof_vel: float = 0.05
@@ -85,6 +111,9 @@ class EnvConfig:
     decimation: int = 4  # physics substeps per policy step: 0.005 s x 4 = 50 Hz
     nthread: int = 0  # MuJoCo threads; 0: one per core
     shards: int = 2  # Batch shards, each stepped by its own thread, staggered (see sharded_batch.py)
+    # what ends an episode besides a flip: "base_thighs" (a base or thigh contact) or "base" (a base contact
+    # only, as legged_gym and unitree_rl_gym); thigh contacts are penalised by the collision term either way
+    terminate_on: str = "base_thighs"
     sim: ContactOptions = field(default_factory=ContactOptions)
     robot: RobotConfig = field(default_factory=RobotConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
@@ -93,6 +122,7 @@ class EnvConfig:
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     obs_scales: ObsScales = field(default_factory=ObsScales)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
 
     @property
     def dt(self) -> float:
@@ -111,6 +141,14 @@ class EnvConfig:
             raise UserInputError(f"robot.joint_damping must be >= 0 or none, got {self.robot.joint_damping}")
         if self.commands.mode not in ("ranges", "protocol"):
             raise UserInputError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
+        if self.terminate_on not in ("base_thighs", "base"):
+            raise UserInputError(f"env.terminate_on must be base_thighs or base, got {self.terminate_on!r}")
+        if self.rewards.lin_vel_form not in ("saturating", "two_sided"):
+            raise UserInputError(f"env.rewards.lin_vel_form must be saturating or two_sided, "
+                                 f"got {self.rewards.lin_vel_form!r}")
+        if not 0.0 <= self.commands.standing_fraction <= 1.0:
+            raise UserInputError(f"env.commands.standing_fraction must lie in [0, 1], got {self.commands.standing_fraction}")
+        self.curriculum_validate()
         if self.sim.cone not in ("pyramidal", "elliptic"):
             raise UserInputError(f"sim.cone must be pyramidal or elliptic, got {self.sim.cone!r}")
         for name in ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution"):
@@ -120,3 +158,17 @@ class EnvConfig:
         if not (0.0 <= self.randomization.restitution[0] and self.randomization.restitution[1] < 1.0):
             raise UserInputError("randomization.restitution must lie in [0, 1)")
         self.terrain.validate()
+
+    def curriculum_validate(self) -> None:
+        c = self.curriculum
+        if c.assist_kp < 0 or c.assist_kd < 0:
+            raise UserInputError(f"env.curriculum.assist_kp and assist_kd must be >= 0, got {c.assist_kp}, {c.assist_kd}")
+        for name in ("assist_iterations", "dr_iterations"):
+            window = getattr(c, name)
+            if len(window) != 2 or window[0] < 0 or window[1] < window[0]:
+                raise UserInputError(f"env.curriculum.{name} must be [begin, end] with 0 <= begin <= end, got {list(window)}")
+        for name in ("dr_scale_start", "command_scale_start"):
+            if not 0.0 <= getattr(c, name) <= 1.0:
+                raise UserInputError(f"env.curriculum.{name} must lie in [0, 1], got {getattr(c, name)}")
+        if c.command_scale_step < 0 or not 0.0 <= c.command_threshold <= 1.0:
+            raise UserInputError("env.curriculum.command_scale_step must be >= 0 and command_threshold in [0, 1]")

@@ -26,12 +26,18 @@ from trainers.actuator.plant import ReferencePlant
 from trainers.env import observations as obs_layout
 from trainers.env.commands import CommandGenerator
 from trainers.env.config import EnvConfig
+from trainers.env.curriculum import CurriculumState, assist_gains, dr_scale, next_command_scale
 from trainers.env.randomization import DomainRandomizer
 from trainers.env.rewards import StepState, compute_terms, resolve_weights
 from trainers.env.scene import compile_scene
 from trainers.env.sharded_batch import ShardedBatch
 from trainers.env.terrain import Terrain, TerrainCurriculum
 from trainers.names import (
+    ASSIST_KD,
+    ASSIST_KP,
+    CLIPPED_FRACTION,
+    COMMAND_SCALE,
+    DR_SCALE,
     EPISODE_LENGTH,
     NAN_RESETS,
     PENALTY_SCALE,
@@ -134,6 +140,9 @@ class GO2Env(VecEnv):
         self.spawn_xy = np.zeros((n, 2))
         self.commanded_distance = np.zeros(n)
         self.nan_reset_total = 0
+        self.curriculum_state = CurriculumState()  # iteration None: the end state (no assist, full ranges)
+        self.assist_kp = self.assist_kd = 0.0
+        self._track_sum = self._track_steps = 0.0  # tracking_lin_vel sums / steps of episodes ended this iteration
         self.last_terms: dict[str, np.ndarray] = {}
         self.extras: dict = {"log": {}}
         self._reset_envs(np.arange(n))
@@ -217,11 +226,16 @@ class GO2Env(VecEnv):
         qpos, qvel, ctrl = self.sim.views("qpos")[k], self.sim.views("qvel")[k], self.sim.views("ctrl")[k]
         target, strength = self._target[rows], self.randomizer.motor_strength[rows]
         limit, tau_sum = self.index.torque_limit, self.tau[rows]
+        kp_a, kd_a = self.assist_kp, self.assist_kd
         if k > 0:  # stagger: start after shard k-1's first actuator call, so nets overlap physics, not each other
             self._net_done[k - 1].wait()
         try:
             for i in range(self.cfg.decimation):
-                tau = np.clip(strength * actuator.torque(target - qpos[:, self._jq], qvel[:, self._jd]), -limit, limit)
+                e, dq = target - qpos[:, self._jq], qvel[:, self._jd]
+                tau = strength * actuator.torque(e, dq)
+                if kp_a or kd_a:  # stiffness warm start: tau += kp_a (q_des - q) - kd_a dq
+                    tau += kp_a * e - kd_a * dq
+                np.clip(tau, -limit, limit, out=tau)
                 if i == 0:
                     self._net_done[k].set()
                 ctrl[:] = tau
@@ -255,7 +269,7 @@ class GO2Env(VecEnv):
             soft_q_upper=self.soft_q_upper, dt=self.dt)
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
-                              rc.contact_force_threshold)
+                              rc.contact_force_threshold, rc.lin_vel_form)
         term_matrix = np.stack([terms[t] for t in REWARD_TERMS], 1)  # (N, 16)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
@@ -265,19 +279,24 @@ class GO2Env(VecEnv):
         unclipped = (weighted * np.where(self._is_penalty, scale, 1.0)).sum(1) if scale < 1.0 else weighted.sum(1)
         reward = np.clip(unclipped, 0.0, None) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
-        contact = (np.linalg.norm(sd[:, idx.base_contact], axis=1) > rc.contact_force_threshold) | \
-                  (np.linalg.norm(sd[:, idx.thigh_contact], axis=2) > rc.contact_force_threshold).any(1)
+        contact = np.linalg.norm(sd[:, idx.base_contact], axis=1) > rc.contact_force_threshold
+        if self.cfg.terminate_on == "base_thighs":
+            contact |= (np.linalg.norm(sd[:, idx.thigh_contact], axis=2) > rc.contact_force_threshold).any(1)
         flipped = kin["g"][:, 2] > 0.0
         time_out = self._ep_len >= self.max_episode_length
         terminated = (contact | flipped | bad) & ~time_out
         done = terminated | time_out | bad
         log = {NAN_RESETS: float(bad.sum())}
+        if rc.clip_total_at_zero:
+            log[CLIPPED_FRACTION] = float((unclipped < 0).mean())
         self.nan_reset_total += int(bad.sum())
         done_ids = np.where(done)[0]
         if len(done_ids):
             for j, term in enumerate(REWARD_TERMS):
                 log[episode_sum_key(term)] = torch.from_numpy(self.episode_sums[done_ids, j].copy())
             log[EPISODE_LENGTH] = torch.from_numpy(self._ep_len[done_ids] * self.dt)
+            self._track_sum += float(self.episode_sums[done_ids, 0].sum())
+            self._track_steps += float(self._ep_len[done_ids].sum())
             for reason, mask in (("time_out", time_out), ("contact", contact & ~time_out & ~bad),
                                  ("flipped", flipped & ~contact & ~time_out & ~bad), ("nan", bad)):
                 log[TERMINATIONS_PREFIX + reason] = float(mask[done_ids].mean())
@@ -289,6 +308,8 @@ class GO2Env(VecEnv):
                 kin[key][done_ids] = value
         log[TERRAIN_LEVEL] = float(self.curriculum.level.mean())
         log[PENALTY_SCALE] = scale
+        log[ASSIST_KP], log[ASSIST_KD] = self.assist_kp, self.assist_kd
+        log[DR_SCALE], log[COMMAND_SCALE] = self.randomizer.scale, self.commands.scale
         self._obs = self._compute_observations(kin, tau_applied)
         self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
         if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
@@ -355,6 +376,47 @@ class GO2Env(VecEnv):
         return TensorDict({"policy": torch.from_numpy(noisy), "privileged": torch.from_numpy(priv.copy()),
                            "critic": torch.from_numpy(critic),
                            "tau_applied": torch.from_numpy(tau_applied.astype(np.float32))}, batch_size=[n])
+
+    # ------------------------------------------------------------------------------------ curricula
+    def begin_iteration(self, iteration: int) -> None:
+        """Set the curricula (``env.curriculum``) for training iteration ``iteration``; the runner calls it
+        before each iteration's rollout. The command scale moves on the tracking fraction of the episodes
+        that ended since the previous call. On the first call every env is reset, so all start under it."""
+        c, st = self.cfg.curriculum, self.curriculum_state
+        first = st.iteration is None
+        if first:
+            st.command_scale = c.command_scale_start
+        elif iteration > st.iteration:
+            tracking = (self._track_sum / (self._w_dt[0] * self._track_steps)) if self._track_steps else None
+            st.command_scale = next_command_scale(c, st.command_scale, tracking)
+        self._track_sum = self._track_steps = 0.0
+        st.iteration = iteration
+        self._apply_curriculum()
+        if first:
+            self.reset()
+
+    def _apply_curriculum(self) -> None:
+        st, c = self.curriculum_state, self.cfg.curriculum
+        if st.iteration is None:  # not training: the end state
+            self.assist_kp = self.assist_kd = 0.0
+            self.randomizer.scale = self.commands.scale = 1.0
+            return
+        self.assist_kp, self.assist_kd = assist_gains(c, st.iteration)
+        self.randomizer.scale = dr_scale(c, st.iteration)
+        self.commands.scale = st.command_scale
+
+    def finish_curriculum(self) -> None:
+        """Back to the end state (no assistance, full ranges and commands) and reset every env: how a
+        trained policy is evaluated (the end-of-run gait summary)."""
+        self.curriculum_state = CurriculumState()
+        self._apply_curriculum()
+        self.reset()
+
+    def load_curriculum(self, state: dict) -> None:
+        """Continue the curricula from a checkpoint's ``CurriculumState.to_dict()`` (``--resume``)."""
+        self.curriculum_state = CurriculumState.from_dict(state)
+        self._apply_curriculum()
+        self.reset()  # every env drawn again under the restored ranges
 
     def penalty_scale(self) -> float:
         """Factor on the penalty terms' weights in the reward: ramps linearly 0 -> 1 over

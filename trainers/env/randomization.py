@@ -10,6 +10,8 @@
   depends on the timestep), so e(zeta) is measured once per timestep by dropping a foot-sized sphere
   (``restitution_curve``) and inverted by interpolation.
 Fields are written into the Batch's per-simulation model arrays; other envs are untouched.
+``scale`` (the randomization curriculum, trainers/env/curriculum.py) shrinks every range about its
+nominal value (COM 0, strength 1, offset 0, the MJCF's foot friction, restitution 0) for later draws.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import mujoco
 import numpy as np
 
 from trainers.env.config import RandomizationConfig
+from trainers.env.curriculum import scaled_range
 from trainers.env.sharded_batch import ShardedBatch
 from trainers.robot.model import RobotIndex
 
@@ -83,17 +86,24 @@ class DomainRandomizer:
         self._ipos0 = self._ipos[0][0, index.base_body].copy()
         self.friction[:] = self._friction[0][0, index.foot_geoms[0], 0]
         self.restitution[:] = 0.0
+        self.nominal = {"com_displacement": 0.0, "motor_strength": 1.0, "motor_offset": 0.0,
+                        "friction": float(self.friction[0]), "restitution": 0.0}
+        self.scale = 1.0  # share of each range's extent about its nominal value used by draw()
+
+    def range(self, name: str) -> tuple[float, float]:
+        """The range ``name`` draws from at the current scale."""
+        return scaled_range(getattr(self.cfg, name), self.nominal[name], self.scale)
 
     def draw(self, ids: np.ndarray) -> None:
         """New parameters for envs ``ids``, written into the batch's model."""
         if not self.cfg.enabled or len(ids) == 0:
             return
-        c, n, rng = self.cfg, len(ids), self.rng
-        self.com_displacement[ids] = rng.uniform(*c.com_displacement, size=(n, 3))
-        self.motor_strength[ids] = rng.uniform(*c.motor_strength, size=(n, 12))
-        self.motor_offset[ids] = rng.uniform(*c.motor_offset, size=(n, 12))
-        self.friction[ids] = rng.uniform(*c.friction, size=n)
-        self.restitution[ids] = rng.uniform(*c.restitution, size=n)
+        n, rng, r = len(ids), self.rng, self.range
+        self.com_displacement[ids] = rng.uniform(*r("com_displacement"), size=(n, 3))
+        self.motor_strength[ids] = rng.uniform(*r("motor_strength"), size=(n, 12))
+        self.motor_offset[ids] = rng.uniform(*r("motor_offset"), size=(n, 12))
+        self.friction[ids] = rng.uniform(*r("friction"), size=n)
+        self.restitution[ids] = rng.uniform(*r("restitution"), size=n)
         feet, base = self.index.foot_geoms, self.index.base_body
         for k, local, sel in self.sim.split(ids):
             g = ids[sel]

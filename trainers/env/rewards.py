@@ -82,6 +82,14 @@ def tracking_lin_vel(s: StepState, sigma: float) -> np.ndarray:
     return np.where(moving, r_moving, r_still)
 
 
+def tracking_lin_vel_two_sided(s: StepState, sigma: float) -> np.ndarray:
+    """exp(-||v_cmd - v_xy||^2 / sigma) (legged_gym): penalises overspeed and lateral drift as well."""
+    return np.exp(-((s.commands[:, :2] - s.lin_vel_b[:, :2]) ** 2).sum(1) / sigma)
+
+
+LIN_VEL_FORMS = {"saturating": tracking_lin_vel, "two_sided": tracking_lin_vel_two_sided}
+
+
 def tracking_ang_vel(s: StepState, sigma: float) -> np.ndarray:
     """exp(-(w_cmd - w_z)^2 / sigma)."""
     return np.exp(-((s.commands[:, 2] - s.ang_vel_b[:, 2]) ** 2) / sigma)
@@ -160,10 +168,11 @@ def smoothness_2_l2(s: StepState) -> np.ndarray:
 
 
 def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
-                  force_threshold: float) -> dict[str, np.ndarray]:
-    """Every term's raw value r_i (N,), keyed by ``trainers.names.REWARD_TERMS``."""
+                  force_threshold: float, lin_vel_form: str = "saturating") -> dict[str, np.ndarray]:
+    """Every term's raw value r_i (N,), keyed by ``trainers.names.REWARD_TERMS``; ``lin_vel_form`` picks
+    the linear-velocity term (``LIN_VEL_FORMS``)."""
     return {
-        "tracking_lin_vel": tracking_lin_vel(s, sigma_v),
+        "tracking_lin_vel": LIN_VEL_FORMS[lin_vel_form](s, sigma_v),
         "tracking_ang_vel": tracking_ang_vel(s, sigma_w),
         "orientation": orientation_l2(s),
         "lin_vel_z": lin_vel_z_l2(s),

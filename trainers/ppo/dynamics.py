@@ -19,9 +19,16 @@ def check_coefficients(alpha_dyn: float, w_dyn: float) -> None:
         raise UserInputError(f"idh.w_dyn must be <= 0 (the dynamics reward is a penalty), got {w_dyn}")
 
 
-def dynamics_reward(tau_a: torch.Tensor, tau_p: torch.Tensor, w_dyn: float, dt: float) -> torch.Tensor:
-    """r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, shape (N,)."""
-    return w_dyn * dt * ((tau_a - tau_p) ** 2).sum(-1)
+REWARD_REDUCTIONS = ("sum", "mean")
+
+
+def dynamics_reward(tau_a: torch.Tensor, tau_p: torch.Tensor, w_dyn: float, dt: float,
+                    reduce: str = "sum") -> torch.Tensor:
+    """r_dyn = w_dyn * dt * ||tau_a - tau_p||^2 (``reduce`` "sum" over the 12 joints, the paper's norm) or
+    w_dyn * dt * ||tau_a - tau_p||^2 / 12 ("mean"); shape (N,). dt = 1 drops the policy-period factor
+    (the paper writes r_dyn without it, every other weight "x dt")."""
+    sq = (tau_a - tau_p) ** 2
+    return w_dyn * dt * (sq.sum(-1) if reduce == "sum" else sq.mean(-1))
 
 
 def dynamics_loss(tau_a: torch.Tensor, tau_p: torch.Tensor, alpha_dyn: float) -> tuple[torch.Tensor, dict[str, float]]:

@@ -5,7 +5,8 @@ Changes to rsl-rl's PPO, all here and small:
 - ``process_env_step``: tau_a, the torque the actuator applied during the step (the env's
   ``tau_applied`` observation group of the next observation), becomes (1) the dynamics reward
   r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, added to the env reward before PPO stores it, and (2) the
-  training label of the stored transition. When the env clips its total reward at zero (legged_gym's
+  training label of the stored transition. ``reward_dt`` (x dt or not) and ``reward_reduce`` (sum or mean
+  over the joints) choose how r_dyn is read from the paper (``dynamics.dynamics_reward``). When the env clips its total reward at zero (legged_gym's
   only_positive_rewards, the default), r_dyn joins the total before that clip, like any other term:
   r = max(0, sum_i w_i dt r_i + r_dyn) (``reward_inside_clip``; with False it is added after the
   clip, where an untrained head's penalty made every step's reward negative and the policy learned to
@@ -23,7 +24,10 @@ import math
 import torch
 
 from trainers.names import (
+    CLIPPED_FRACTION,
+    DYNAMICS_REWARD_SHARE,
     DYNAMICS_TERM,
+    REWARD_TERMS,
     TORQUE_ERROR_ROLLOUT,
     UNCLIPPED_REWARD,
     episode_sum_key,
@@ -39,10 +43,12 @@ class TrainingDivergedError(RuntimeError):
 
 class IDHPPO(PPO):
     def __init__(self, actor, critic, storage, alpha_dyn: float = 0.0, w_dyn: float = 0.0, dt: float = 0.02,
-                 update_threads: int = 0, reward_inside_clip: bool = True, **ppo_kwargs) -> None:
+                 update_threads: int = 0, reward_inside_clip: bool = True, reward_dt: bool = True,
+                 reward_reduce: str = "sum", **ppo_kwargs) -> None:
         check_coefficients(alpha_dyn, w_dyn)
         super().__init__(actor, critic, storage, **ppo_kwargs)
         self.alpha_dyn, self.w_dyn, self.dt = alpha_dyn, w_dyn, dt
+        self.reward_dt, self.reward_reduce = dt if reward_dt else 1.0, reward_reduce
         self.update_threads = update_threads  # torch threads during update(); collection keeps its own
         self.reward_inside_clip = reward_inside_clip
         self.has_head = getattr(self._raw_actor, "num_torques", 0) > 0
@@ -75,17 +81,24 @@ class IDHPPO(PPO):
             labelled = self.transition.observations.copy()  # shallow: only the label tensor changes
             labelled[TORQUE_LABEL_GROUP] = tau_a
             self.transition.observations = labelled
-            r_dyn = dynamics_reward(tau_a, self._tau_pred, self.w_dyn, self.dt)
+            r_dyn = dynamics_reward(tau_a, self._tau_pred, self.w_dyn, self.reward_dt, self.reward_reduce)
+            log = extras.setdefault("log", {})
             if self.reward_inside_clip and UNCLIPPED_REWARD in extras:  # in place: rsl-rl's logger then reports the total reward
-                rewards.copy_(torch.clamp(extras[UNCLIPPED_REWARD].to(rewards.device) + r_dyn, min=0.0))
+                total = extras[UNCLIPPED_REWARD].to(rewards.device) + r_dyn
+                log[CLIPPED_FRACTION] = float((total < 0).float().mean())  # r = max(0, sum_i w_i dt r_i + r_dyn)
+                rewards.copy_(torch.clamp(total, min=0.0))
             else:
                 rewards += r_dyn
             self._dyn_episode += r_dyn
-            log = extras.setdefault("log", {})
             log[TORQUE_ERROR_ROLLOUT] = ((tau_a - self._tau_pred) ** 2).sum(-1).mean()
             done = dones.bool()
             if done.any():
-                log[episode_sum_key(DYNAMICS_TERM)] = self._dyn_episode[done].clone()
+                dyn = self._dyn_episode[done].clone()
+                log[episode_sum_key(DYNAMICS_TERM)] = dyn
+                env_sums = [log[episode_sum_key(t)] for t in REWARD_TERMS if episode_sum_key(t) in log]
+                if env_sums:  # |r_dyn sum| / (sum_i |term_i sum| + |r_dyn sum|), per ended episode
+                    magnitude = torch.stack([x.to(dyn.device).abs() for x in env_sums]).sum(0) + dyn.abs()
+                    log[DYNAMICS_REWARD_SHARE] = dyn.abs() / magnitude.clamp_min(1e-12)
                 self._dyn_episode[done] = 0.0
         super().process_env_step(obs, rewards, dones, extras)
 
