@@ -79,6 +79,9 @@ def _eval(args: argparse.Namespace) -> int:
     log = evaluate_run(args.run, args.steps, args.seed) if args.run else evaluate_onnx(args.policy, args.steps, args.seed)
     write(log, args.out)
     print(f"wrote {len(log.frame)} steps of {log.meta.configuration} ({log.meta.run_id}) to {args.out}")
+    from reports.command_tracking import command_tracking, describe
+
+    print(f"speed tracking (after {1.0:.0f} s of each command): {describe(command_tracking(log))}")
     return 0
 
 
@@ -177,6 +180,22 @@ def _bench_learn(args: argparse.Namespace) -> int:
                else bench_learn(args.profile, args.configs, args.seed, args.threshold))
     for r in results:
         print(json.dumps(r))
+    return 0
+
+
+def _walk_check(args: argparse.Namespace) -> int:
+    from lab.walk_check import describe, walk_check
+
+    if args.every < 1 or args.eval_steps < 100 or args.gait_envs < 1:
+        raise UserInputError("--every and --gait-envs must be >= 1 and --eval-steps >= 100 (2 s at 50 Hz)")
+    rows = walk_check(args.run, args.every, eval_steps=args.eval_steps, gait_envs=args.gait_envs, seed=args.seed)
+    for row in rows:
+        print(describe(row), flush=True)
+    first = next((r for r in rows if r["walks"]), None)
+    print(f"first walking checkpoint: iteration {first['iteration']}, {first['minutes']} min, "
+          f"{first['env_steps'] / 1e6:.2f} M env steps" if first else "no checkpoint walks")
+    if args.json:
+        print(json.dumps(rows))
     return 0
 
 
@@ -323,6 +342,15 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
 
 
+def _args_walk_check(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", required=True, metavar="RUN_ID", help="a teacher run of `lab train`")
+    p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last always)")
+    p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
+    p.add_argument("--gait-envs", type=int, default=64, help="robots of the gait and falls rollout (250 steps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="also print every checkpoint's figures as one JSON line")
+
+
 def _args_generate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="log file to write (.parquet or .csv)")
     p.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per robot")
@@ -383,6 +411,8 @@ COMMANDS: tuple[Command, ...] = (
             _args_bench_env, _bench_env),
     Command(("bench", "learn"), "train each configuration once; time and env steps to tracking 0.8 with a trot",
             _args_bench_learn, _bench_learn),
+    Command(("walk-check",), "does a teacher walk? speed on the protocol, trot and falls at every checkpoint",
+            _args_walk_check, _walk_check),
     Command(("actuator", "generate"), "write actuator logs from the reference actuator plant",
             _args_generate, _actuator_generate),
     Command(("actuator", "fit"), "fit the actuator network to a log; report per-joint RMSE and R^2",

@@ -31,8 +31,10 @@ def checkpoint_path(run_id: str, local_dir: str) -> str:
     return c.download_artifacts(run_id, latest, tempfile.mkdtemp(prefix="idh-ckpt-"))
 
 
-def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = ()):
-    """(env, deterministic policy, config) of a run; ``overrides`` apply to its config (e.g. commands)."""
+def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = (), checkpoint: str | None = None):
+    """(env, deterministic policy, config, runner) of a run at its latest checkpoint (or ``checkpoint``, a
+    model_<it>.pt path); ``overrides`` apply to its config (e.g. commands). The env runs the curricula's end
+    state: the actuator model alone, the full randomization ranges."""
     cfg, local = load_run_config(run_id)
     cfg.env.num_envs = num_envs
     for o in overrides:
@@ -40,7 +42,7 @@ def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = ())
     env = GO2Env(cfg.env)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = IDHRunner(env, to_rsl_rl(cfg), log_dir=None)
-        runner.load(checkpoint_path(run_id, local))
+        runner.load(checkpoint or checkpoint_path(run_id, local))
     return env, runner.get_inference_policy(), cfg, runner
 
 

@@ -210,8 +210,15 @@ def _sigterm_raises():
 
 def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:
     """Roll the deterministic policy out for ``steps`` policy steps and measure its gait."""
-    policy = runner.get_inference_policy()
-    env.finish_curriculum()  # measured without assistance, under the full randomization ranges
+    summary = measure_gait(runner.get_inference_policy(), env, steps)
+    runner.alg.train_mode()
+    return summary
+
+
+def measure_gait(policy, env: GO2Env, steps: int) -> dict[str, float]:
+    """The gait (trainers/eval/gait.py) of ``policy`` over ``steps`` policy steps of every env of ``env``,
+    without assistance and under the full randomization ranges (the curricula's end state)."""
+    env.finish_curriculum()
     meter = GaitMeter(env.num_envs)
     obs = env.get_observations()
     with torch.inference_mode():
@@ -219,7 +226,6 @@ def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]
             obs, _, dones, extras = env.step(policy(obs))
             terminated = (dones & ~extras["time_outs"]).numpy()
             meter.update(env, terminated)
-    runner.alg.train_mode()
     return meter.summary(env.dt)
 
 

@@ -26,6 +26,9 @@ def test_dynamics_reward_and_loss_by_hand():
     tau_p = torch.tensor([[0.0, 0.0, 0.0], [3.0, 0.0, 4.0]])
     # ||.||^2 = 5 and 25; r = w dt ||.||^2 with w = -1e-2, dt = 0.02
     torch.testing.assert_close(dynamics_reward(tau_a, tau_p, -1e-2, 0.02), torch.tensor([-1e-3, -5e-3]))
+    # the mean over the 3 joints: 5/3 and 25/3; without dt (the paper's formula as written): x 50
+    torch.testing.assert_close(dynamics_reward(tau_a, tau_p, -1e-2, 0.02, "mean"), torch.tensor([-1e-3, -5e-3]) / 3)
+    torch.testing.assert_close(dynamics_reward(tau_a, tau_p, -1e-2, 1.0), torch.tensor([-5e-2, -25e-2]))
     loss, metrics = dynamics_loss(tau_a, tau_p, 3e-4)
     assert loss.item() == pytest.approx(3e-4 * 15.0)
     assert metrics["torque_prediction_error"] == pytest.approx(15.0)
@@ -60,8 +63,8 @@ def test_injected_gradient_equals_the_gradient_of_the_summed_loss():
         torch.testing.assert_close(a, b)
 
 
-def _runner(config):
-    cfg = resolve(config, "smoke", 0)
+def _runner(config, overrides=()):
+    cfg = resolve(config, "smoke", 0, overrides)
     env = GO2Env(cfg.env)
     with contextlib.redirect_stdout(io.StringIO()):
         return IDHRunner(env, to_rsl_rl(cfg), log_dir=None), cfg
@@ -114,17 +117,28 @@ def test_dynamics_reward_is_added_and_logged_per_episode():
     assert (env_reward >= 0).all() and (r_dyn < 0).all()
     stored = alg.storage.observations["tau_applied"][0]
     torch.testing.assert_close(stored, obs2["tau_applied"])  # the label is the torque of that transition
+    total = extras["reward_before_clip"] + r_dyn
+    assert extras["log"]["reward/clipped_fraction"] == pytest.approx(float((total < 0).float().mean()))
 
 
-def test_exported_policy_has_12_outputs_and_no_torque_rows(tmp_path):
-    runner, _ = _runner("with_aux")
+@pytest.mark.parametrize("normalize", [False, True])
+def test_exported_policy_has_12_outputs_and_no_torque_rows(tmp_path, normalize):
+    runner, _ = _runner("with_aux", [f"policy.obs_normalization={normalize}"])
+    actor = runner.alg.get_policy()
+    if normalize:  # statistics of a shifted, scaled batch: the export must apply them too
+        from tensordict import TensorDict
+
+        batch = TensorDict({"policy": 3 + 2 * torch.randn(64, 42), "privileged": 5 + 4 * torch.randn(64, 79),
+                            "critic": torch.randn(64, 121)}, batch_size=[64])
+        actor.update_normalization(batch)
+        assert actor.privileged_normalizer.mean.mean().item() == pytest.approx(5.0, abs=0.5)
+        assert actor.obs_normalizer.std.mean().item() == pytest.approx(2.0, abs=0.3)
     with contextlib.redirect_stdout(io.StringIO()):
         runner.export_policy_to_jit(str(tmp_path))
         runner.export_policy_to_onnx(str(tmp_path))
     jit = torch.jit.load(str(tmp_path / "policy.pt"))
     x = torch.randn(3, 42 + 79)
     assert jit(x).shape == (3, 12)
-    actor = runner.alg.get_policy()
     with torch.no_grad():
         from tensordict import TensorDict
 

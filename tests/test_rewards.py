@@ -50,6 +50,16 @@ def test_tracking_lin_vel_zero_command_rewards_standing_still():
     assert r[0] == 1.0 and r[1] == pytest.approx(math.exp(-0.25 / 0.25))
 
 
+def test_two_sided_tracking_penalises_overspeed_and_drift():
+    cmd = np.array([[0.6, 0, 0], [0.6, 0, 0]])
+    v = np.array([[0.8, 0.3, 0], [0.6, 0.0, 0]])  # 0.2 too fast and 0.3 sideways; exactly on command
+    r = R.tracking_lin_vel_two_sided(state(commands=cmd, lin_vel_b=v), sigma=0.25)
+    assert r[0] == pytest.approx(math.exp(-(0.04 + 0.09) / 0.25))  # exp(-0.52) = 0.5945
+    assert r[1] == 1.0
+    terms = R.compute_terms(state(commands=cmd, lin_vel_b=v), 0.25, 0.25, 0.25, 0.1, "two_sided")
+    assert terms["tracking_lin_vel"][0] == pytest.approx(math.exp(-0.52))
+
+
 def test_tracking_ang_vel():
     s = state(commands=np.array([[0, 0, 1.0], [0, 0, 0]]), ang_vel_b=np.array([[0, 0, 0.5], [0, 0, 0]]))
     np.testing.assert_allclose(R.tracking_ang_vel(s, 0.25), [math.exp(-1.0), 1.0])

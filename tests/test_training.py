@@ -8,6 +8,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from lab import tracking
@@ -93,8 +94,12 @@ def _signal_at(proc, progress: str, sig) -> str | None:
 
 def test_resume_after_kill_gives_a_continuous_history(store):
     env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
+    curricula = ["--set", "env.curriculum.dr_scale_start=0", "--set", "env.curriculum.dr_iterations=[2,12]",
+                 "--set", "env.curriculum.assist_kp=10", "--set", "env.curriculum.assist_iterations=[0,10]",
+                 "--set", "env.curriculum.command_scale_start=0.5", "--set", "env.curriculum.command_scale_step=0.1",
+                 "--set", "env.curriculum.command_threshold=0"]
     proc = _lab(["train", "--config", "with_aux", "--profile", "smoke", "--set", "run.iterations=14",
-                 "--set", "run.save_interval=2", "--set", "run.gait_eval_steps=0"], env)
+                 "--set", "run.save_interval=2", "--set", "run.gait_eval_steps=0", *curricula], env)
     run_id = _signal_at(proc, "it     7/14", signal.SIGKILL)
     assert run_id and proc.returncode == -signal.SIGKILL
     c = tracking.client()
@@ -108,6 +113,15 @@ def test_resume_after_kill_gives_a_continuous_history(store):
         steps = sorted(m.step for m in c.get_metric_history(run_id, key))
         assert steps == list(range(14)), (key, steps)
     assert c.get_run(run_id).info.status == "FINISHED"
+    # the curricula continue where they stood: dr_scale (i - 2) / 10 from iteration 2 to 12, kp_a 10 (1 - i / 10),
+    # and the command scale 0.5 + 0.1 i (threshold 0: every iteration with an ended episode grows it; the
+    # smoke profile's 0.3-s episodes end in every iteration), capped at 1
+    def history(key):
+        return [m.value for m in sorted(c.get_metric_history(run_id, key), key=lambda m: m.step)]
+    iterations = np.arange(14)
+    np.testing.assert_allclose(history("curriculum/dr_scale"), np.clip((iterations - 2) / 10, 0, 1), atol=1e-6)
+    np.testing.assert_allclose(history("curriculum/assist_kp"), np.clip(10 * (1 - iterations / 10), 0, None), atol=1e-5)
+    np.testing.assert_allclose(history("curriculum/command_scale"), np.minimum(1.0, 0.5 + 0.1 * iterations), atol=1e-6)
     listing = subprocess.run([sys.executable, "-m", "lab.cli", "runs"], env=env, capture_output=True, text=True,
                              timeout=120)
     assert listing.returncode == 0 and run_id in listing.stdout and "FINISHED" in listing.stdout

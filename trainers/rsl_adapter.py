@@ -10,7 +10,7 @@ from importlib.metadata import version
 from rsl_rl.algorithms import PPO  # noqa: F401  (re-exported)
 from rsl_rl.env import VecEnv  # noqa: F401
 from rsl_rl.models import MLPModel  # noqa: F401
-from rsl_rl.modules import MLP  # noqa: F401
+from rsl_rl.modules import MLP, EmpiricalNormalization  # noqa: F401
 from rsl_rl.runners import OnPolicyRunner  # noqa: F401
 from rsl_rl.utils import LogWriter  # noqa: F401
 from tensordict import TensorDict  # noqa: F401  (rsl-rl's observation container)

@@ -19,7 +19,7 @@ def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
             "class_name": ACTOR_CLASS,
             "hidden_dims": list(pol.actor_hidden),
             "activation": pol.activation,
-            "obs_normalization": False,
+            "obs_normalization": pol.obs_normalization,
             "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": p.init_noise_std,
                                  "std_type": "scalar"},
             "privileged_group": "privileged",
@@ -28,7 +28,7 @@ def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
             "num_torques": 12 if cfg.idh.head else 0,
         },
         "critic": {"class_name": "MLPModel", "hidden_dims": list(pol.critic_hidden), "activation": pol.activation,
-                   "obs_normalization": False},
+                   "obs_normalization": pol.obs_normalization},
         "algorithm": {
             "class_name": ALGORITHM_CLASS,
             "num_learning_epochs": p.num_learning_epochs,

@@ -40,6 +40,9 @@ class PolicyConfig:
     encoder_hidden: tuple[int, ...] = (256, 128)
     latent_dim: int = 16
     activation: str = "elu"
+    # empirical mean/std normalization of the actor's policy observations and privileged vector and of the
+    # critic's input (rsl-rl's EmpiricalNormalization); exports and students carry the normalizers
+    obs_normalization: bool = False
 
 
 @dataclass

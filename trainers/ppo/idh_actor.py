@@ -5,6 +5,10 @@ MLP 512-256-128 ELU ends in one Linear layer with n_a + n_tau rows: the first n_
 action distribution, the last n_tau (12 with the ID head, 0 for the baseline) are the torque
 prediction tau_p [N m]. The head shares every hidden layer with the policy.
 
+With ``obs_normalization`` the policy observations and the privileged vector (friction up to 4.5, contact
+forces in body weights) each pass an empirical mean/std normalizer (rsl-rl's, updated after every PPO
+update); exports and the student carry both.
+
 Exports (TorchScript/ONNX through rsl-rl's exporters) contain the encoder, the trunk and the action rows
 only: the last layer is cut to n_a rows, so an exported graph has no torque output.
 """
@@ -17,7 +21,7 @@ import torch
 import torch.nn as nn
 
 from trainers.ppo.dynamics import AddLossGradient, dynamics_loss
-from trainers.rsl_adapter import MLP, MLPModel, TensorDict
+from trainers.rsl_adapter import MLP, EmpiricalNormalization, MLPModel, TensorDict
 
 TORQUE_LABEL_GROUP = "tau_applied"  # observation group carrying tau_a; a training label, never an input
 
@@ -38,7 +42,9 @@ class IDHActor(MLPModel):
         self.privileged_group = privileged_group
         self.num_torques = num_torques
         self.num_action_params = self.distribution.input_dim if self.distribution is not None else output_dim
-        self.encoder = MLP(obs[privileged_group].shape[-1], latent_dim, encoder_dims, activation)
+        n_priv = obs[privileged_group].shape[-1]
+        self.privileged_normalizer = EmpiricalNormalization(n_priv) if obs_normalization else nn.Identity()
+        self.encoder = MLP(n_priv, latent_dim, encoder_dims, activation)
         self.mlp = MLP(self.obs_dim + latent_dim, self.num_action_params + num_torques, hidden_dims, activation)
         if self.distribution is not None:
             self.distribution.init_mlp_weights(self.mlp)
@@ -49,10 +55,20 @@ class IDHActor(MLPModel):
     def _get_latent_dim(self) -> int:
         return self.obs_dim + self._latent_dim
 
+    def encode(self, privileged: torch.Tensor) -> torch.Tensor:
+        """l_t = mu(normalized s_hat_t), (N, n_l)."""
+        return self.encoder(self.privileged_normalizer(privileged))
+
     def get_latent(self, obs: TensorDict, masks=None, hidden_state=None) -> torch.Tensor:
         """x_t = [normalized policy observations, mu(s_hat_t)]."""
         policy = self.obs_normalizer(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
-        return torch.cat([policy, self.encoder(obs[self.privileged_group])], dim=-1)
+        return torch.cat([policy, self.encode(obs[self.privileged_group])], dim=-1)
+
+    def update_normalization(self, obs: TensorDict) -> None:
+        """Policy-observation statistics (rsl-rl's) and the privileged vector's."""
+        super().update_normalization(obs)
+        if self.obs_normalization:
+            self.privileged_normalizer.update(obs[self.privileged_group])
 
     def forward(self, obs: TensorDict, masks=None, hidden_state=None, stochastic_output: bool = False) -> torch.Tensor:
         out = self.mlp(self.get_latent(obs))
@@ -86,6 +102,7 @@ class ExportedTeacher(nn.Module):
     def __init__(self, actor: IDHActor):
         super().__init__()
         self.obs_normalizer = copy.deepcopy(actor.obs_normalizer)
+        self.privileged_normalizer = copy.deepcopy(actor.privileged_normalizer)
         self.encoder = copy.deepcopy(actor.encoder)
         self.mlp = copy.deepcopy(actor.mlp)
         last = self.mlp[len(self.mlp) - 1]
@@ -102,7 +119,7 @@ class ExportedTeacher(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         policy = self.obs_normalizer(x[:, :self.num_policy_obs])
-        latent = self.encoder(x[:, self.num_policy_obs:])
+        latent = self.encoder(self.privileged_normalizer(x[:, self.num_policy_obs:]))
         return self.deterministic_output(self.mlp(torch.cat([policy, latent], dim=-1)))
 
     @torch.jit.export

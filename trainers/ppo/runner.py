@@ -53,10 +53,16 @@ class IDHRunner(OnPolicyRunner):
             self.logger.log = log
 
 
+def checkpoints(directory: str) -> list[str]:
+    """Every model_<it>.pt in ``directory``, by iteration."""
+    if not os.path.isdir(directory):
+        return []
+    found = sorted((int(f[6:-3]), f) for f in os.listdir(directory)
+                   if f.startswith("model_") and f.endswith(".pt") and f[6:-3].isdigit())
+    return [os.path.join(directory, f) for _, f in found]
+
+
 def latest_checkpoint(directory: str) -> str | None:
     """The model_<it>.pt with the highest iteration in ``directory``, or None."""
-    if not os.path.isdir(directory):
-        return None
-    found = [(int(f[6:-3]), f) for f in os.listdir(directory)
-             if f.startswith("model_") and f.endswith(".pt") and f[6:-3].isdigit()]
-    return os.path.join(directory, max(found)[1]) if found else None
+    found = checkpoints(directory)
+    return found[-1] if found else None

@@ -57,7 +57,7 @@ class Student(torch.nn.Module):
         return self.teacher.distribution.deterministic_output(out) if self.teacher.distribution is not None else out
 
     def teacher_latent(self, privileged: torch.Tensor) -> torch.Tensor:
-        return self.teacher.encoder(privileged)
+        return self.teacher.encode(privileged)
 
     def forward(self, history: torch.Tensor) -> torch.Tensor:
         """Student action from the observation history (B, T, n_o); o_t is its last row."""

@@ -1,0 +1,74 @@
+"""`lab walk-check --run RUN_ID`: does a trained teacher walk? Checked at every saved checkpoint.
+
+A checkpoint walks when, with the actuator model alone and the paper's full randomization ranges:
+- it moves at the commanded speed: `lab eval`'s protocol (0.6 m/s forward, -0.6 back, 5 s each), after
+  1 s of each command mean base vx within 0.1 m/s of the command, mean |vy| <= 0.1 m/s
+  (reports.command_tracking);
+- it trots: every foot lifts, contact-point slip <= 0.15 m/s (trainers.eval.gait), over ``gait_envs``
+  robots on the run's training commands;
+- it rarely falls: <= 0.1 falls a robot-minute (the same gait rollout).
+The report gives each checkpoint's training wall time and env steps, so "minutes to walking" is read
+off the first checkpoint that walks.
+"""
+
+from __future__ import annotations
+
+import os
+
+from lab import tracking
+from lab.evaluate import PROTOCOL, _rollout_log
+from lab.policies import load_policy
+from lab.train import load_run_config, measure_gait
+from reports.command_tracking import command_tracking, tracks_commands
+from trainers.env.go2_env import GO2Env
+from trainers.errors import UserInputError
+from trainers.names import COLLECTION_S, LEARNING_S
+from trainers.ppo.runner import checkpoints
+
+MAX_FALLS_PER_MINUTE = 0.1
+
+
+def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 64,
+                     gait_steps: int = 250, seed: int = 0) -> dict:
+    """Speed tracking, gait and falls of one checkpoint (module doc); ``walks`` combines the three."""
+    env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", *PROTOCOL), checkpoint)
+    rows = command_tracking(_rollout_log(env, policy, eval_steps, cfg.run.config, run_id, progress=False))
+    cfg.env.num_envs, cfg.env.seed = gait_envs, seed + 1
+    gait = measure_gait(policy, GO2Env(cfg.env), gait_steps)
+    speed_ok = tracks_commands(rows)
+    falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
+    return {"speed": rows, "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
+            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok}
+
+
+def walk_check(run_id: str, every: int = 1, **kwargs) -> list[dict]:
+    """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last always), in order,
+    each with its iteration, the training wall time up to it [s] and its env steps."""
+    cfg, local = load_run_config(run_id)
+    found = checkpoints(local)
+    if not found:
+        raise UserInputError(f"run {run_id!r} has no checkpoint in {local}")
+    chosen = [p for i, p in enumerate(found) if i % every == 0 or i == len(found) - 1]
+    c = tracking.client()
+    wall = {m.step: m.value for m in c.get_metric_history(run_id, COLLECTION_S)}
+    for m in c.get_metric_history(run_id, LEARNING_S):
+        wall[m.step] = wall.get(m.step, 0.0) + m.value
+    steps_per_it = cfg.env.num_envs * cfg.ppo.num_steps_per_env
+    out = []
+    for path in chosen:
+        it = int(os.path.basename(path)[6:-3])
+        row = {"iteration": it + 1, "minutes": round(sum(v for k, v in wall.items() if k <= it) / 60, 2),
+               "env_steps": (it + 1) * steps_per_it, **check_checkpoint(run_id, path, **kwargs)}
+        out.append(row)
+    return out
+
+
+def describe(row: dict) -> str:
+    """One line per checkpoint."""
+    speed = ", ".join(f"{r['cmd_vx']:+.1f}->{r['base_vx']:+.2f}" for r in row["speed"])
+    vy = max((r["abs_vy"] for r in row["speed"]), default=float("nan"))
+    g = row["gait"]
+    contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
+    return (f"it {row['iteration']:>4}  {row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
+            f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f}  "
+            f"falls {g['falls_per_env_minute']:.2f}/min  walks: {'yes' if row['walks'] else 'no'}")

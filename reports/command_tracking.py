@@ -1,0 +1,52 @@
+"""Speed tracking of a robot log under piecewise-constant commands (the paper's 0.6 / -0.6 m/s protocol).
+
+For every commanded planar velocity (cmd_vx, cmd_vy), over the steps at least ``settle_s`` after that
+command began (a command segment starts where the command changes):
+  base_vx = mean of the logged base-frame vx,  abs_vy = mean |base vy - cmd vy|,  error = base_vx - cmd_vx.
+The walking criterion of the project (issue "Teachers that walk"): |error| <= 0.1 m/s for every command
+and abs_vy <= 0.1 m/s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from reports.robot_log import BASE_VELOCITY_COLUMNS, COMMAND_COLUMNS, RobotLog
+from trainers.errors import UserInputError
+
+SETTLE_S = 1.0
+MAX_SPEED_ERROR = 0.1  # m/s
+MAX_LATERAL = 0.1  # m/s
+
+
+def command_tracking(log: RobotLog, settle_s: float = SETTLE_S) -> list[dict[str, float]]:
+    """One row per distinct planar command: cmd_vx, cmd_vy, base_vx, abs_vy, error, steps (module doc)."""
+    frame = log.frame
+    if not set(BASE_VELOCITY_COLUMNS[:2]) <= set(frame.columns):
+        raise UserInputError("the log has no base velocity columns (base_vx, base_vy); speed tracking needs them")
+    cmd = frame[list(COMMAND_COLUMNS[:2])].to_numpy()
+    v = frame[list(BASE_VELOCITY_COLUMNS[:2])].to_numpy()
+    t = frame["time"].to_numpy()
+    changed = np.r_[True, (np.diff(cmd, axis=0) != 0).any(1)]
+    segment_start = t[np.maximum.accumulate(np.where(changed, np.arange(len(t)), 0))]
+    settled = t - segment_start >= settle_s - 1e-9
+    rows = []
+    for c in np.unique(cmd[settled], axis=0):
+        sel = settled & (cmd == c).all(1)
+        base_vx = float(v[sel, 0].mean())
+        rows.append({"cmd_vx": float(c[0]), "cmd_vy": float(c[1]), "base_vx": base_vx,
+                     "abs_vy": float(np.abs(v[sel, 1] - c[1]).mean()), "error": base_vx - float(c[0]),
+                     "steps": int(sel.sum())})
+    return rows
+
+
+def tracks_commands(rows: list[dict[str, float]]) -> bool:
+    """Every command's |error| <= 0.1 m/s and mean |vy - cmd vy| <= 0.1 m/s."""
+    return bool(rows) and all(abs(r["error"]) <= MAX_SPEED_ERROR and r["abs_vy"] <= MAX_LATERAL for r in rows)
+
+
+def describe(rows: list[dict[str, float]]) -> str:
+    """One line: 'cmd +0.60: vx +0.55 (err -0.05), |vy| 0.04; ...; tracks: yes'."""
+    parts = [f"cmd {r['cmd_vx']:+.2f}: vx {r['base_vx']:+.2f} (err {r['error']:+.2f}), |vy| {r['abs_vy']:.2f}"
+             for r in rows]
+    return "; ".join(parts) + f"; tracks: {'yes' if tracks_commands(rows) else 'no'}"

@@ -1,0 +1,40 @@
+"""Speed tracking of a robot log under the protocol, on a log whose velocities are set by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from reports import robot_log as RL
+from reports.command_tracking import command_tracking, describe, tracks_commands
+
+
+def _log(vx_forward: float, vx_back: float, vy: float) -> RL.RobotLog:
+    """4 s at 50 Hz: +0.6 for 2 s, then -0.6 for 2 s; the base reaches its speed 0.5 s after each switch
+    and is at 0 before (so the first second of each command must not count)."""
+    t = np.arange(200) * 0.02
+    cmd_vx = np.where(t < 2.0, 0.6, -0.6)
+    since = np.where(t < 2.0, t, t - 2.0)
+    base_vx = np.where(since < 0.5, 0.0, np.where(t < 2.0, vx_forward, vx_back))
+    data = {"time": t, "cmd_vx": cmd_vx, "cmd_vy": 0.0, "cmd_wz": 0.0, "base_vx": base_vx,
+            "base_vy": vy, "base_vz": 0.0}
+    for f in RL.JOINT_FIELDS:
+        for col in RL.joint_columns(f):
+            data[col] = 0.0
+    return RL.RobotLog(RL.LogMeta(configuration="baseline", run_id="r", source="sim", rate_hz=50.0), pd.DataFrame(data))
+
+
+def test_speed_after_one_second_of_each_command():
+    rows = command_tracking(_log(0.65, -0.52, 0.05))
+    by_cmd = {r["cmd_vx"]: r for r in rows}
+    assert by_cmd[0.6]["base_vx"] == pytest.approx(0.65) and by_cmd[0.6]["error"] == pytest.approx(0.05)
+    assert by_cmd[-0.6]["error"] == pytest.approx(0.08)  # -0.52 - (-0.6)
+    assert by_cmd[0.6]["steps"] == 50 and by_cmd[-0.6]["steps"] == 50  # t - start >= 1 s of each 2-s segment
+    assert by_cmd[0.6]["abs_vy"] == pytest.approx(0.05)
+    assert tracks_commands(rows) and describe(rows).endswith("tracks: yes")
+
+
+@pytest.mark.parametrize("forward, back, vy", [(0.75, -0.6, 0.0), (0.6, -0.45, 0.0), (0.6, -0.6, 0.15)])
+def test_too_fast_too_slow_or_drifting_does_not_track(forward, back, vy):
+    assert not tracks_commands(command_tracking(_log(forward, back, vy)))
