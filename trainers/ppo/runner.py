@@ -5,11 +5,41 @@ checkpoint stores where the curricula stand (``curriculum``) so a resumed run co
 from __future__ import annotations
 
 import os
+import pickle
+import zipfile
 
 import torch
 
 from trainers.atomic import atomic_path
+from trainers.errors import UserInputError
 from trainers.rsl_adapter import OnPolicyRunner
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0][:160] if text else type(exc).__name__
+
+
+def read_checkpoint(path: str) -> dict:
+    """A checkpoint's dict, unpickled with ``weights_only=True``: tensors, numbers, strings and plain
+    containers only, so a crafted file cannot run code (rsl-rl's own ``load`` unpickles anything).
+    UserInputError with one line for a file that is missing, torn or holds anything else."""
+    if not os.path.isfile(path):
+        raise UserInputError(f"checkpoint {path} does not exist")
+    if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; anything else is torn or foreign
+        raise UserInputError(f"checkpoint {path} cannot be read (not a zip archive); "
+                             f"it is truncated or not a torch checkpoint")
+    try:
+        saved = torch.load(path, weights_only=True, map_location="cpu")
+    except pickle.UnpicklingError as exc:
+        raise UserInputError(f"checkpoint {path} holds more than weights and numbers ({_first_line(exc)}); "
+                             f"refusing to unpickle it: only load checkpoints written by `lab train`") from None
+    except (RuntimeError, EOFError, OSError) as exc:
+        raise UserInputError(f"checkpoint {path} cannot be read ({_first_line(exc)}); "
+                             f"it is truncated or not a torch checkpoint") from None
+    if not isinstance(saved, dict) or "actor_state_dict" not in saved:
+        raise UserInputError(f"checkpoint {path} is not a `lab train` checkpoint (no actor_state_dict)")
+    return saved
 
 
 class IDHRunner(OnPolicyRunner):
@@ -24,10 +54,16 @@ class IDHRunner(OnPolicyRunner):
             torch.save(saved, tmp)
         self.logger.save_model(path, self.current_learning_iteration)
 
+    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None):
+        """rsl-rl's load through ``read_checkpoint`` (no arbitrary unpickling); returns the saved dict."""
+        saved = read_checkpoint(path)
+        if self.alg.load(saved, load_cfg, strict):
+            self.current_learning_iteration = saved["iter"]
+        return saved
+
     def resume_from(self, path: str) -> int:
         """Load a checkpoint and continue after its iteration; return the first iteration to run."""
-        self.load(path)
-        saved = torch.load(path, weights_only=False, map_location="cpu")
+        saved = self.load(path)
         if "curriculum" in saved and hasattr(self.env, "load_curriculum"):
             self.env.load_curriculum(saved["curriculum"])
         self.current_learning_iteration += 1  # the checkpointed iteration is complete
