@@ -136,7 +136,8 @@ def open_storage(url: str | None, spec: StudySpec):
                           engine_kwargs={"pool_pre_ping": True} if url.startswith("postgresql") else None)
     except Exception as exc:  # noqa: BLE001 - sqlalchemy/driver errors of many kinds
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UserInputError(f"cannot open study storage {tracking.redact(url)}: {first[:200]}") from None
+        raise UserInputError(f"cannot open study storage {tracking.redact(url)}: "
+                             f"{tracking.redact_text(first, url)[:200]}") from None
 
 
 def _sampler(spec: StudySpec, worker: int = 0):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from urllib.parse import urlsplit, urlunsplit
+from urllib.parse import parse_qsl, unquote, urlencode, urlsplit, urlunsplit
 
 from lab.paths import data_dir
 from trainers.names import RSL_LOGGER_TAGS
@@ -38,13 +38,47 @@ def tracking_uri() -> str:
     return os.environ.get("MLFLOW_TRACKING_URI") or embedded_uri()
 
 
-def redact(uri: str) -> str:
-    """The URI with any password replaced by ***, for messages and logs."""
+SECRET_QUERY_KEYS = ("password", "passwd", "pwd", "pass", "secret", "token", "key", "sslpassword", "api_key")
+
+
+def _secret_values(uri: str) -> list[str]:
+    """The password of the userinfo and the values of secret-looking query keys, raw and URL-decoded."""
     parts = urlsplit(uri)
-    if parts.password is None:
+    values = []
+    userinfo = parts.netloc.rpartition("@")[0]
+    if ":" in userinfo:
+        values.append(userinfo.split(":", 1)[1])
+    values += [v for k, v in parse_qsl(parts.query, keep_blank_values=True) if k.lower() in SECRET_QUERY_KEYS]
+    out = {x for v in values if v for x in (v, unquote(v))}
+    return sorted(out, key=len, reverse=True)
+
+
+def redact(uri: str) -> str:
+    """The URI with its password (userinfo, or a password/secret/token query key) replaced by ***."""
+    if not _secret_values(uri):
         return uri
-    netloc = f"{parts.username}:***@{parts.hostname}" + (f":{parts.port}" if parts.port else "")
-    return urlunsplit(parts._replace(netloc=netloc))
+    parts = urlsplit(uri)
+    user, sep, host = parts.netloc.rpartition("@")
+    if sep and ":" in user:
+        user = user.split(":", 1)[0] + ":***"
+    netloc = f"{user}@{host}" if sep else parts.netloc
+    query = parts.query
+    if query:
+        pairs = parse_qsl(query, keep_blank_values=True)
+        query = urlencode([(k, "***" if k.lower() in SECRET_QUERY_KEYS else v) for k, v in pairs], safe="*")
+    return urlunsplit(parts._replace(netloc=netloc, query=query))
+
+
+def redact_text(text: str, uri: str) -> str:
+    """``text`` (a driver's error message) with every secret of ``uri`` and the URI itself redacted."""
+    text = text.replace(uri, redact(uri))
+    for secret in _secret_values(uri):
+        text = text.replace(secret, "***")
+        # a driver that splits 'user:p@ss@host' at the first '@' names the host 'ss@host': hide such tails
+        for tail in secret.split("@")[1:]:
+            if tail:
+                text = text.replace(tail + "@", "***@")
+    return text
 
 
 def client() -> MlflowClient:
