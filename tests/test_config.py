@@ -59,3 +59,15 @@ def test_optional_fields_parse_as_their_type_or_none():
         resolve("baseline", "smoke", 0, ["env.robot.joint_damping=-1"])
     with pytest.raises(UserInputError, match=r"stop_at_tracking must lie in \[0, 1\]"):
         resolve("baseline", "smoke", 0, ["run.stop_at_tracking=1.5"])
+
+
+@pytest.mark.parametrize("assignment, needle", [
+    ("idh.alpha_dyn=nan", "finite"),
+    ("ppo.gamma=nan", "finite"),
+    ("env.rewards.weights.power=inf", "finite"),
+    ("env.rewards.weights.powr=-1e-4", "unknown reward term"),
+    ("env.num_envs=0", "env.num_envs"),
+])
+def test_non_finite_numbers_unknown_terms_and_zero_envs_are_named(assignment, needle):
+    with pytest.raises(UserInputError, match=needle):
+        resolve("with_aux", "cpu", 0, [assignment])

@@ -156,11 +156,12 @@ def test_bad_training_input_is_one_line(store, args, needle):
     assert not (store / "runs").exists() or not any((store / "runs").iterdir())
 
 
-def test_diverged_training_stops_with_one_line_and_a_failed_run(store):
+@pytest.mark.parametrize("setting", ["ppo.learning_rate=1e30", "idh.w_dyn=-1e30"])
+def test_diverged_training_stops_with_one_line_and_a_failed_run(store, setting):
     env = {**os.environ, "IDH_DATA_DIR": str(store)}
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--set",
-                           "ppo.init_noise_std=nan"], env=env, capture_output=True, text=True, timeout=180)
+    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--set", setting,
+                           "--set", "run.iterations=5"], env=env, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 3, proc.stdout + proc.stderr
-    assert proc.stderr.startswith("error: the policy produced non-finite actions") and proc.stderr.count("\n") == 1
+    assert proc.stderr.startswith("error: ") and "diverged" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
     assert run.info.status == "FAILED"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import json
+import math
 
 from trainers.errors import UserInputError
 
@@ -31,7 +32,10 @@ def _parse(text: str, current, key: str):
         if isinstance(current, int):
             return int(text)
         if isinstance(current, float):
-            return float(text)
+            value = float(text)
+            if not math.isfinite(value):
+                raise UserInputError(f"--set {key}={text}: must be a finite number")
+            return value
         if isinstance(current, tuple):
             items = json.loads(text) if text.strip().startswith("[") else [t for t in text.split(",") if t.strip()]
             kind = type(current[0]) if current else float

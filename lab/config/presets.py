@@ -106,6 +106,7 @@ def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[st
 
 def validate(cfg: TrainConfig) -> None:
     """One-line errors for inconsistent settings."""
+    cfg.env.validate()
     check_coefficients(cfg.idh.alpha_dyn, cfg.idh.w_dyn)
     if cfg.idh.reward_reduce not in REWARD_REDUCTIONS:
         raise UserInputError(f"idh.reward_reduce must be one of {', '.join(REWARD_REDUCTIONS)}, got {cfg.idh.reward_reduce!r}")
@@ -118,4 +119,3 @@ def validate(cfg: TrainConfig) -> None:
                              f"got {cfg.run.stop_at_tracking}")
     if cfg.ppo.num_steps_per_env * cfg.env.num_envs < cfg.ppo.num_mini_batches:
         raise UserInputError("ppo.num_mini_batches exceeds the rollout size (envs x steps)")
-    cfg.env.validate()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from trainers.env.rewards import resolve_weights
 from trainers.env.terrain import TerrainConfig
 from trainers.errors import UserInputError
 from trainers.robot import constants as C
@@ -131,6 +132,7 @@ class EnvConfig:
 
     def validate(self) -> None:
         """Raise UserInputError with one line for an inconsistent config."""
+        resolve_weights(self.rewards.weights)  # unknown term names
         if self.num_envs < 1:
             raise UserInputError(f"env.num_envs must be >= 1, got {self.num_envs}")
         if self.decimation < 1:

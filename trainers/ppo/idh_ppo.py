@@ -64,7 +64,7 @@ class IDHPPO(PPO):
     def act(self, obs: TensorDict) -> torch.Tensor:
         try:
             actions = super().act(obs)
-        except RuntimeError as exc:  # torch's Normal refuses NaN/negative std before we see the actions
+        except (RuntimeError, ValueError) as exc:  # torch's Normal refuses NaN/inf parameters before we see actions
             if not self._params_finite():
                 raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf network parameters); "
                                             "training diverged") from exc
@@ -82,6 +82,9 @@ class IDHPPO(PPO):
             labelled[TORQUE_LABEL_GROUP] = tau_a
             self.transition.observations = labelled
             r_dyn = dynamics_reward(tau_a, self._tau_pred, self.w_dyn, self.reward_dt, self.reward_reduce)
+            if not torch.isfinite(r_dyn).all():
+                raise TrainingDivergedError("the dynamics reward is not finite (the ID head's prediction "
+                                            "diverged); training diverged")
             log = extras.setdefault("log", {})
             if self.reward_inside_clip and UNCLIPPED_REWARD in extras:  # in place: rsl-rl's logger then reports the total reward
                 total = extras[UNCLIPPED_REWARD].to(rewards.device) + r_dyn
