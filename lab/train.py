@@ -45,7 +45,6 @@ from trainers.names import (
     MEAN_REWARD,
     episode_sum_key,
 )
-from trainers.ppo.idh_ppo import TrainingDivergedError
 from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
 PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
@@ -231,10 +230,17 @@ def measure_gait(policy, env: GO2Env, steps: int) -> dict[str, float]:
 
 def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bool = True,
           tags: dict[str, str] | None = None) -> str:
-    """Train (or resume) one run; return its MLflow run id. Raises TrainingDivergedError on NaN/inf."""
+    """Train (or resume) one run; return its MLflow run id. Raises TrainingDivergedError on NaN/inf.
+
+    Once the MLflow run exists, every way out but success ends it: FINISHED, FAILED (an error; its first
+    line in the tag ``idh.failure``) or KILLED (SIGTERM, Ctrl-C)."""
     c = tracking.client()
     if resume:
         cfg, local = load_run_config(resume)
+        if tracking.get_run(resume).info.status == "FINISHED":
+            if console:
+                print(f"run {resume} is FINISHED; nothing to resume", flush=True)
+            return resume
         run_id, skip = resume, _last_logged_step(resume)
         checkpoint = latest_checkpoint(local)
         if checkpoint is None:
@@ -244,6 +250,25 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         assert cfg is not None
         run_id, local = _start_run(cfg, tags)
         skip, checkpoint = -1, None
+    try:
+        with _sigterm_raises():
+            _train_run(c, cfg, run_id, local, skip, checkpoint, console)
+    except Exception as exc:
+        text = str(exc).strip()
+        c.set_tag(run_id, TAG + "failure", (text.splitlines()[0] if text else type(exc).__name__)[:500])
+        c.set_terminated(run_id, "FAILED")
+        raise
+    except BaseException:
+        c.set_terminated(run_id, "KILLED")
+        raise
+    c.set_terminated(run_id, "FINISHED")
+    return run_id
+
+
+def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoint: str | None,
+               console: bool) -> None:
+    """The training of ``train`` inside its MLflow run: env, runner, iterations, end-of-run gait."""
+    resume = checkpoint is not None
     _seed_everything(cfg.run.seed + (skip + 1 if resume else 0))
     torch.set_num_threads(cfg.run.collect_threads)
     env = GO2Env(cfg.env)
@@ -260,25 +285,17 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
     if cfg.run.stop_at_tracking > 0:
         _stop_at_tracking(runner, cfg.run.stop_at_tracking)
     last_iteration = cfg.run.iterations - 1
-    try:
-        with _sigterm_raises():
-            if remaining > 0:
-                with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
-                    try:
-                        runner.learn(remaining, init_at_random_ep_len=not resume)
-                    except TrackingReached as reached:
-                        last_iteration = reached.iteration
-                        runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
-                        c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
-                        if console:
-                            print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
-            gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
-    except TrainingDivergedError:
-        c.set_terminated(run_id, "FAILED")
-        raise
-    except BaseException:
-        c.set_terminated(run_id, "KILLED")
-        raise
+    if remaining > 0:
+        with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
+            try:
+                runner.learn(remaining, init_at_random_ep_len=not resume)
+            except TrackingReached as reached:
+                last_iteration = reached.iteration
+                runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
+                c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
+                if console:
+                    print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
+    gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
     if gait:
         from mlflow.entities import Metric
 
@@ -289,5 +306,3 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
             print(f"gait: contact fraction {feet}; stance foot slip {gait['stance_slip_m_s']:.3f} m/s "
                   f"(centre {gait['stance_speed_m_s']:.3f}); "
                   f"falls {gait['falls_per_env_minute']:.2f}/env-min; trots: {'yes' if gait['trots'] else 'no'}")
-    c.set_terminated(run_id, "FINISHED")
-    return run_id

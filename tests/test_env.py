@@ -234,12 +234,13 @@ def test_episode_length_buffer_can_be_randomized_by_the_runner():
 
 def test_penalty_curriculum_scales_only_penalties_in_the_reward():
     cfg = EnvConfig(num_envs=4, seed=0)
-    cfg.rewards.penalty_curriculum_steps = 4
+    cfg.curriculum.penalty_scale_start, cfg.curriculum.penalty_iterations = 0.0, (0, 4)
     cfg.rewards.clip_total_at_zero = False
     cfg.randomization.enabled = False  # no falls: episode sums must not reset inside the check
     e = GO2Env(cfg)
     w = np.array([PAPER_WEIGHTS[t] * 0.02 for t in REWARD_TERMS])
-    for step in range(1, 7):
+    for step in range(1, 7):  # one step per "iteration" here: p = min(1, it / 4)
+        e.begin_iteration(step)
         before = e.episode_sums.copy()
         _, rew, _, extras = e.step(torch.zeros(4, 12))
         terms = np.stack([e.last_terms[t] for t in REWARD_TERMS], 1) * w

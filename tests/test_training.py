@@ -165,3 +165,26 @@ def test_diverged_training_stops_with_one_line_and_a_failed_run(store, setting):
     assert proc.stderr.startswith("error: ") and "diverged" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
     assert run.info.status == "FAILED"
+
+
+def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store):
+    env = {**os.environ, "IDH_DATA_DIR": str(store)}
+    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--set",
+                           "env.robot.actuator_net=/nonexistent/net.pt"], env=env, capture_output=True, text=True,
+                          timeout=180)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1, proc.stderr
+    run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
+    assert run.info.status == "FAILED"
+    assert "/nonexistent/net.pt" in run.data.tags["idh.failure"]
+    again = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run.info.run_id], env=env,
+                           capture_output=True, text=True, timeout=180)
+    assert again.returncode == 2 and "no checkpoint" in again.stderr
+
+
+def test_resuming_a_finished_run_is_a_no_op(store):
+    run_id = train(resolve("baseline", "smoke", 0, ["run.iterations=1", "run.gait_eval_steps=0"]), console=False)
+    c = tracking.client()
+    before = len(c.get_metric_history(run_id, "perf/env_steps_per_s"))
+    assert train(resume=run_id, console=False) == run_id
+    assert c.get_run(run_id).info.status == "FINISHED"
+    assert len(c.get_metric_history(run_id, "perf/env_steps_per_s")) == before

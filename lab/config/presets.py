@@ -34,16 +34,17 @@ def _cpu_plain(cfg: TrainConfig) -> None:
 
 def _cpu(cfg: TrainConfig) -> None:
     """`cpu_plain` with the curricula that make the paper's actuator net learn on 2 cores (BENCHMARKS.md,
-    "Walking teachers"): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations 50-110),
-    randomization ranges from nominal to the paper's over iterations 110-200, the two-sided linear-velocity
-    term, lateral commands +-0.5 m/s and an initial action std of 0.5. Ends at the paper's actuator and ranges."""
+    "Walking teachers"): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations 70-130),
+    randomization ranges from nominal to the paper's over iterations 130-230, penalties ramped in over
+    iterations 0-100, the two-sided linear-velocity term and lateral commands +-0.5 m/s. Ends at the
+    paper's actuator, ranges and weights."""
     _cpu_plain(cfg)
     cur = cfg.env.curriculum
-    cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (50, 110)
-    cur.dr_scale_start, cur.dr_iterations = 0.0, (110, 200)
+    cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (70, 130)
+    cur.dr_scale_start, cur.dr_iterations = 0.0, (130, 230)
+    cur.penalty_scale_start, cur.penalty_iterations = 0.0, (0, 100)
     cfg.env.rewards.lin_vel_form = "two_sided"
     cfg.env.commands.lin_vel_y = (-0.5, 0.5)
-    cfg.ppo.init_noise_std = 0.5
 
 
 def _cpu_pd(cfg: TrainConfig) -> None:

@@ -51,9 +51,6 @@ class RewardConfig:
     # command) or "two_sided" (legged_gym's exp(-||v_cmd - v_xy||^2 / sigma), which also penalises overspeed
     # and lateral drift). See rewards.tracking_lin_vel.
     lin_vel_form: str = "saturating"
-    # penalty curriculum: the penalties' weights in the reward ramp 0 -> 1 over this many policy steps
-    # of the batch (0: full weights from the start). Episode sums are always logged with full weights.
-    penalty_curriculum_steps: int = 0
     weights: dict[str, float] = field(default_factory=dict)  # overrides of rewards.PAPER_WEIGHTS (before x dt)
 
 
@@ -89,6 +86,10 @@ class CurriculumConfig:
     # friction, restitution 0) scaled by dr_scale: dr_scale_start up to dr_iterations[0], linearly to 1
     dr_scale_start: float = 1.0
     dr_iterations: tuple[int, int] = (0, 0)
+    # penalty weights in the reward (every negative-weight term and the dynamics reward) x p: p =
+    # penalty_scale_start up to penalty_iterations[0], linearly to 1; episode sums are logged with full weights
+    penalty_scale_start: float = 1.0
+    penalty_iterations: tuple[int, int] = (0, 0)
     # command ranges scaled by c: c starts at command_scale_start and grows by command_scale_step after each
     # iteration whose tracking fraction (share of tracking_lin_vel's maximum) reaches command_threshold
     command_scale_start: float = 1.0
@@ -165,11 +166,11 @@ class EnvConfig:
         c = self.curriculum
         if c.assist_kp < 0 or c.assist_kd < 0:
             raise UserInputError(f"env.curriculum.assist_kp and assist_kd must be >= 0, got {c.assist_kp}, {c.assist_kd}")
-        for name in ("assist_iterations", "dr_iterations"):
+        for name in ("assist_iterations", "dr_iterations", "penalty_iterations"):
             window = getattr(c, name)
             if len(window) != 2 or window[0] < 0 or window[1] < window[0]:
                 raise UserInputError(f"env.curriculum.{name} must be [begin, end] with 0 <= begin <= end, got {list(window)}")
-        for name in ("dr_scale_start", "command_scale_start"):
+        for name in ("dr_scale_start", "command_scale_start", "penalty_scale_start"):
             if not 0.0 <= getattr(c, name) <= 1.0:
                 raise UserInputError(f"env.curriculum.{name} must lie in [0, 1], got {getattr(c, name)}")
         if c.command_scale_step < 0 or not 0.0 <= c.command_threshold <= 1.0:

@@ -5,6 +5,7 @@
   actuator model alone;
 - randomization ranges: every range scaled about its nominal value by s in [0, 1] (``dr_scale``,
   ``scaled_range``), reaching the configured (paper's) ranges at s = 1;
+- penalties: every negative-weight term's weight (and the dynamics reward) x p in [0, 1] (``penalty_scale``);
 - command ranges: scaled by c, grown by a fixed step after each iteration whose tracking fraction
   reached a threshold (``next_command_scale``), up to 1.
 
@@ -38,6 +39,11 @@ def assist_gains(cfg: CurriculumConfig, iteration: int) -> tuple[float, float]:
 def dr_scale(cfg: CurriculumConfig, iteration: int) -> float:
     """Share s of the randomization ranges at ``iteration``: dr_scale_start, linearly to 1 over dr_iterations."""
     return linear_ramp(iteration, cfg.dr_iterations, cfg.dr_scale_start, 1.0)
+
+
+def penalty_scale(cfg: CurriculumConfig, iteration: int) -> float:
+    """Factor p on the penalties' weights at ``iteration``: penalty_scale_start, linearly to 1 over penalty_iterations."""
+    return linear_ramp(iteration, cfg.penalty_iterations, cfg.penalty_scale_start, 1.0)
 
 
 def scaled_range(bounds: tuple[float, float], nominal: float, scale: float) -> tuple[float, float]:

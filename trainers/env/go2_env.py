@@ -26,7 +26,7 @@ from trainers.actuator.plant import ReferencePlant
 from trainers.env import observations as obs_layout
 from trainers.env.commands import CommandGenerator
 from trainers.env.config import EnvConfig
-from trainers.env.curriculum import CurriculumState, assist_gains, dr_scale, next_command_scale
+from trainers.env.curriculum import CurriculumState, assist_gains, dr_scale, next_command_scale, penalty_scale
 from trainers.env.randomization import DomainRandomizer
 from trainers.env.rewards import StepState, compute_terms, resolve_weights
 from trainers.env.scene import compile_scene
@@ -118,7 +118,7 @@ class GO2Env(VecEnv):
         self.weights = resolve_weights(cfg.rewards.weights)
         self._w_dt = np.array([self.weights[t] * self.dt for t in REWARD_TERMS])
         self._is_penalty = self._w_dt < 0
-        self.global_steps = 0  # policy steps taken by the batch, for the penalty curriculum
+        self.penalty_scale = 1.0  # penalty curriculum: factor on the penalties' weights in the reward
         lo, hi = idx.joint_range[:, 0], idx.joint_range[:, 1]
         mid, half = (lo + hi) / 2, (hi - lo) / 2 * cfg.rewards.soft_dof_pos_limit
         self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
@@ -274,8 +274,7 @@ class GO2Env(VecEnv):
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
         self.episode_sums += weighted  # logged with the full weights, whatever the curriculum scale
-        self.global_steps += 1
-        scale = self.penalty_scale()
+        scale = self.penalty_scale
         unclipped = (weighted * np.where(self._is_penalty, scale, 1.0)).sum(1) if scale < 1.0 else weighted.sum(1)
         reward = np.clip(unclipped, 0.0, None) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
@@ -399,9 +398,10 @@ class GO2Env(VecEnv):
         st, c = self.curriculum_state, self.cfg.curriculum
         if st.iteration is None:  # not training: the end state
             self.assist_kp = self.assist_kd = 0.0
-            self.randomizer.scale = self.commands.scale = 1.0
+            self.randomizer.scale = self.commands.scale = self.penalty_scale = 1.0
             return
         self.assist_kp, self.assist_kd = assist_gains(c, st.iteration)
+        self.penalty_scale = penalty_scale(c, st.iteration)
         self.randomizer.scale = dr_scale(c, st.iteration)
         self.commands.scale = st.command_scale
 
@@ -417,12 +417,6 @@ class GO2Env(VecEnv):
         self.curriculum_state = CurriculumState.from_dict(state)
         self._apply_curriculum()
         self.reset()  # every env drawn again under the restored ranges
-
-    def penalty_scale(self) -> float:
-        """Factor on the penalty terms' weights in the reward: ramps linearly 0 -> 1 over
-        ``rewards.penalty_curriculum_steps`` policy steps (1 throughout when that is 0)."""
-        ramp = self.cfg.rewards.penalty_curriculum_steps
-        return 1.0 if ramp <= 0 else min(1.0, self.global_steps / ramp)
 
     @property
     def episode_length_buf(self) -> torch.Tensor:

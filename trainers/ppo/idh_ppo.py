@@ -27,6 +27,7 @@ from trainers.names import (
     CLIPPED_FRACTION,
     DYNAMICS_REWARD_SHARE,
     DYNAMICS_TERM,
+    PENALTY_SCALE,
     REWARD_TERMS,
     TORQUE_ERROR_ROLLOUT,
     UNCLIPPED_REWARD,
@@ -86,12 +87,13 @@ class IDHPPO(PPO):
                 raise TrainingDivergedError("the dynamics reward is not finite (the ID head's prediction "
                                             "diverged); training diverged")
             log = extras.setdefault("log", {})
+            scaled = r_dyn * log.get(PENALTY_SCALE, 1.0)  # the penalty curriculum's factor; logged at full weight
             if self.reward_inside_clip and UNCLIPPED_REWARD in extras:  # in place: rsl-rl's logger then reports the total reward
-                total = extras[UNCLIPPED_REWARD].to(rewards.device) + r_dyn
+                total = extras[UNCLIPPED_REWARD].to(rewards.device) + scaled
                 log[CLIPPED_FRACTION] = float((total < 0).float().mean())  # r = max(0, sum_i w_i dt r_i + r_dyn)
                 rewards.copy_(torch.clamp(total, min=0.0))
             else:
-                rewards += r_dyn
+                rewards += scaled
             self._dyn_episode += r_dyn
             log[TORQUE_ERROR_ROLLOUT] = ((tau_a - self._tau_pred) ** 2).sum(-1).mean()
             done = dones.bool()
