@@ -8,7 +8,7 @@ import time
 
 from lab import tracking
 from lab.paths import data_dir
-from lab.report_data import histories, select_runs
+from lab.report_data import histories, one_setup_per_config, select_runs
 from reports.figures import curves_figure, real_robot_figure
 from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_table
 from reports.reward_table import reward_table
@@ -35,7 +35,9 @@ def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False):
     if not runs:
         raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
                              "(or `lab train --config NAME`)")
+    setups = one_setup_per_config(runs)
     hist = histories(runs)
+    hist.attrs["setups"] = setups
     if require_all:
         for config in CONFIG_LABELS:
             if config not in set(hist["config"]):

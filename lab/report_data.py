@@ -30,6 +30,39 @@ def select_runs(run_ids: list[str] | None = None, experiment: str | None = None,
     return c.search_runs([e.experiment_id for e in exps], filter_string=filt, max_results=5000) if exps else []
 
 
+def describe_setup(run) -> str:
+    """What a column's runs share, for captions: profile, coefficients and the reading of r_dyn."""
+    p, t = run.data.params, run.data.tags
+    text = f"profile {t.get('idh.profile', '?')}"
+    if p.get("idh.head", "True") == "True":
+        text += f", alpha_dyn {p.get('idh.alpha_dyn', '?')}, w_dyn {p.get('idh.w_dyn', '?')}"
+        if "idh.reward_reduce" in p:
+            clip = "inside" if p.get("idh.reward_inside_clip") == "True" else "outside"
+            dt = " x dt" if p.get("idh.reward_dt") == "True" else ""
+            text += f" (r_dyn: {p['idh.reward_reduce']} over joints{dt}, {clip} the clip)"
+    return text
+
+
+def one_setup_per_config(runs: list) -> dict[str, str]:
+    """{config: its setup's description}; UserInputError (one line) when the runs of one configuration come
+    from more than one setup (config hash without the seed) or the selection mixes profiles."""
+    setups: dict[str, dict[str, list]] = {}
+    for run in runs:
+        config = run.data.tags.get("idh.config", "?")
+        setups.setdefault(config, {}).setdefault(run.data.tags.get("idh.config_hash", "?"), []).append(run)
+    mixed = {c: h for c, h in setups.items() if len(h) > 1}
+    if mixed:
+        c, by_hash = next(iter(mixed.items()))
+        listed = "; ".join(f"{h[:8]}: {describe_setup(rs[0])}, {len(rs)} run(s)" for h, rs in by_hash.items())
+        raise UserInputError(f"the selected runs of {c} come from {len(by_hash)} setups ({listed}); choose one "
+                             f"with --experiment, --study or --runs")
+    profiles = {run.data.tags.get("idh.profile", "?") for run in runs}
+    if len(profiles) > 1:
+        raise UserInputError(f"the selected runs mix profiles ({', '.join(sorted(profiles))}); choose one with "
+                             f"--experiment idh-PROFILE, --study or --runs")
+    return {c: describe_setup(next(iter(h.values()))[0]) for c, h in setups.items()}
+
+
 def histories(runs: list) -> pd.DataFrame:
     """Long table of the report metrics of ``runs``."""
     c = tracking.client()

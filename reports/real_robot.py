@@ -64,6 +64,9 @@ def real_robot_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_
     caption = (f"Performance metrics from robot logs, mean over logs per configuration with 95% t interval "
                f"({'; '.join(f'{CONFIG_LABELS.get(c, c)}: {len(logs[c])} logs, {steps[c]} steps' for c in order)}). "
                f"Bold best, underlined second; arrows give the better direction. Safe occupancy: every joint "
-               f"|tau| <= {torque_safe_frac:g} x its torque limit ({limits} N m) and |dtau/dt| <= {torque_rate_safe:g} N m/s.")
+               f"|tau| <= {torque_safe_frac:g} x its torque limit ({limits} N m) and |dtau/dt| <= {torque_rate_safe:g} N m/s "
+               f"(thresholds ours: the paper gives none). Energy = sum_t,j |tau dq| dt over each log, so it grows "
+               f"with the log's length; the paper's energy / power ratios (1240 s, 945 s, 1023 s) match neither its "
+               f"2 runs x 10,000 steps at 50 Hz (2 x 200 s) nor each other, so its magnitudes cannot be reproduced.")
     table = Table("Performance Metrics Comparison", [CONFIG_LABELS.get(c, c) for c in order], rows, caption)
     return table, {c: [f for f, _ in logs[c]] for c in order}

@@ -56,11 +56,17 @@ def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -
                      for c, p in zip([c for c in configs if c != "baseline"], ps) if not math.isnan(p)]
             if shown:  # Welch needs two seeds a side
                 notes.append(f"Welch p vs baseline, {row.label}: " + ", ".join(shown))
-    caption = (f"Reward Improvements with Dynamics Reward: mean episode sum of each term over the last {last_k} "
-               f"iterations, mean over seeds with 95% t interval ("
+    caption = (f"Reward Improvements with Dynamics Reward: a run's value is the mean over its last {last_k} "
+               f"iterations of the iteration's mean episode sum (over the episodes that ended in that iteration, "
+               f"each term's weighted sum of w_i dt r_i over the episode); mean over seeds with 95% t interval ("
                + "; ".join(f"{CONFIG_LABELS.get(c, c)}: seeds {', '.join(map(str, s))}" for c, s in seeds.items())
                + "). Higher is better for every term (tracking rewards are positive, penalties less negative); "
-               "bold best, underlined second.")
+               "bold best, underlined second. Action Smoothness 1 is exactly 0.625 x Action Rate here "
+               "(q_des = q0 + 0.25 a: 0.1 x 0.25^2 / 0.01); the paper's ratio is 0.37-0.39, so its q_des-to-action "
+               "relation differs."
+               + ("" if not hist.attrs.get("setups") else " Columns: " + "; ".join(
+                   f"{CONFIG_LABELS.get(c, c)}: {hist.attrs['setups'][c]}" for c in configs if c in hist.attrs["setups"])
+                  + "."))
     return Table("Reward Improvements with Dynamics Reward", [CONFIG_LABELS.get(c, c) for c in configs], rows,
                  caption, notes, row_header="Reward", arrows=False)
 

@@ -1,0 +1,39 @@
+"""Reports never mix unlike runs: one setup (config hash without the seed) per column, one profile."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from lab.report_data import one_setup_per_config
+from trainers.errors import UserInputError
+
+
+def _run(config, setup, profile="cpu", alpha="0.0003", w="-0.01", seed=0):
+    params = {"idh.head": str(config != "baseline"), "idh.alpha_dyn": alpha, "idh.w_dyn": w,
+              "idh.reward_reduce": "mean", "idh.reward_dt": "True", "idh.reward_inside_clip": "False"}
+    tags = {"idh.config": config, "idh.config_hash": setup, "idh.profile": profile, "idh.seed": str(seed)}
+    return SimpleNamespace(data=SimpleNamespace(params=params, tags=tags), info=SimpleNamespace(run_id=f"{setup}{seed}"))
+
+
+def test_one_setup_per_column_is_described_for_the_caption():
+    runs = [_run("baseline", "aaaa1111", seed=s) for s in (0, 1)] + [_run("with_aux", "bbbb2222", seed=s) for s in (0, 1)]
+    setups = one_setup_per_config(runs)
+    assert setups["baseline"] == "profile cpu"
+    assert setups["with_aux"] == "profile cpu, alpha_dyn 0.0003, w_dyn -0.01 (r_dyn: mean over joints x dt, outside the clip)"
+
+
+def test_a_column_of_several_coefficient_sets_is_refused_with_the_list():
+    runs = [_run("with_aux", "bbbb2222"), _run("with_aux", "cccc3333", alpha="0.001"), _run("with_aux", "cccc3333",
+                                                                                          alpha="0.001", seed=1)]
+    with pytest.raises(UserInputError) as err:
+        one_setup_per_config(runs)
+    msg = str(err.value)
+    assert "2 setups" in msg and "bbbb2222" in msg and "cccc3333" in msg and "alpha_dyn 0.001" in msg
+    assert "--experiment, --study or --runs" in msg and "\n" not in msg
+
+
+def test_profiles_never_mix():
+    with pytest.raises(UserInputError, match="mix profiles"):
+        one_setup_per_config([_run("baseline", "aaaa1111"), _run("with_aux", "bbbb2222", profile="smoke")])
