@@ -76,6 +76,13 @@ def _eval(args: argparse.Namespace) -> int:
         raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
     if bool(args.run) == bool(args.policy):
         raise UserInputError("give --run RUN_ID (a teacher) or --policy DIR/policy.onnx (an exported student)")
+    if args.run and not args.allow_unfinished:
+        from lab import tracking
+
+        status = tracking.get_run(args.run).info.status
+        if status != "FINISHED":
+            raise UserInputError(f"run {args.run} is {status}, not FINISHED; pass --allow-unfinished to evaluate "
+                                 f"its latest checkpoint anyway")
     log = evaluate_run(args.run, args.steps, args.seed) if args.run else evaluate_onnx(args.policy, args.steps, args.seed)
     write(log, args.out)
     print(f"wrote {len(log.frame)} steps of {log.meta.configuration} ({log.meta.run_id}) to {args.out}")
@@ -276,6 +283,8 @@ def _args_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=10000, help="policy steps at 50 Hz")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
+    p.add_argument("--allow-unfinished", action="store_true",
+                   help="evaluate a run that is RUNNING, FAILED or KILLED (its latest checkpoint)")
 
 
 def _args_import_log(p: argparse.ArgumentParser) -> None:

@@ -129,3 +129,16 @@ def test_cli_bad_robot_xml_is_one_line(tmp_path):
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: robot model"), proc.stderr
         assert proc.stdout == ""
+
+
+def test_a_folder_or_an_xml_error_is_named_in_full(tmp_path):
+    from trainers.robot.model import load_spec
+
+    with pytest.raises(RobotModelError, match="is a folder, not a file"):
+        load_spec(str(tmp_path))
+    bad = tmp_path / "mismatched.xml"
+    bad.write_text("<mujoco><worldbody><body>")
+    with pytest.raises(RobotModelError) as err:
+        load_spec(str(bad))
+    msg = str(err.value)  # MuJoCo's message spans lines: all of it, on one line
+    assert "XML_ERROR_MISMATCHED_ELEMENT" in msg and "\n" not in msg

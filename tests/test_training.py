@@ -179,6 +179,10 @@ def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store):
     again = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run.info.run_id], env=env,
                            capture_output=True, text=True, timeout=180)
     assert again.returncode == 2 and "no checkpoint" in again.stderr
+    evaluated = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run.info.run_id, "--steps", "10",
+                                "--out", str(store / "x.parquet")], env=env, capture_output=True, text=True, timeout=180)
+    assert evaluated.returncode == 2 and "is FAILED, not FINISHED" in evaluated.stderr
+    assert "--allow-unfinished" in evaluated.stderr and not (store / "x.parquet").exists()
 
 
 def test_resuming_a_finished_run_is_a_no_op(store):

@@ -59,13 +59,15 @@ def _find_foot_geom(spec: mujoco.MjSpec, leg: str):
 def load_spec(xml_path: str | None) -> mujoco.MjSpec:
     """Parse an MJCF file; raise RobotModelError with one line if it is missing or invalid."""
     path = xml_path or default_robot_xml()
+    if os.path.isdir(path):
+        raise RobotModelError(f"robot model {path!r} is a folder, not a file; pass --robot-xml PATH to a GO2 MJCF file")
     if not os.path.isfile(path):
         raise RobotModelError(f"robot model {path!r} does not exist; pass --robot-xml PATH to a GO2 MJCF file")
     try:
         return mujoco.MjSpec.from_file(path)
-    except Exception as exc:  # mujoco raises ValueError with a multi-line message
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RobotModelError(f"robot model {path!r} is not a valid MJCF: {first}") from None
+    except Exception as exc:  # mujoco raises ValueError with a multi-line message: keep all of it, on one line
+        whole = "; ".join(line.strip() for line in str(exc).strip().splitlines() if line.strip())
+        raise RobotModelError(f"robot model {path!r} is not a valid MJCF: {whole or type(exc).__name__}") from None
 
 
 def check_spec(spec: mujoco.MjSpec, path: str) -> None:
