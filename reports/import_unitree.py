@@ -25,6 +25,7 @@ SDK_LEG_ORDER = ("FR", "FL", "RR", "RL")
 SDK_INDEX = {f"{leg}_{part}_joint": 3 * SDK_LEG_ORDER.index(leg) + k for leg in SDK_LEG_ORDER
              for k, part in enumerate(C.PARTS)}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+MAX_LOG_BYTES = 512 * 2 ** 20  # 512 MiB on disk: ~1 h of a 500 Hz SDK log as CSV; larger ones are refused
 
 UNITREE_MAPPING = {"time": "timestamp", "time_unit": "s", "q": "q_{i}", "dq": "dq_{i}", "tau": "tau_est_{i}",
                    "q_des": "q_cmd_{i}", "cmd_vx": "vx_cmd", "cmd_vy": "vy_cmd", "cmd_wz": "wz_cmd"}
@@ -49,10 +50,16 @@ def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_i
     """Read a Unitree-style CSV/Parquet log and return it in the robot-log schema (validated)."""
     if not os.path.isfile(path):
         raise UserInputError(f"log {path!r} does not exist")
+    size = os.path.getsize(path)
+    if size > MAX_LOG_BYTES:
+        raise UserInputError(f"log {path!r} is {size / 2 ** 20:.0f} MiB, over the {MAX_LOG_BYTES // 2 ** 20} MiB "
+                             f"this importer reads into memory; split it into shorter logs")
     try:
         src = pd.read_parquet(path) if path.endswith(".parquet") else pd.read_csv(path)
     except Exception as exc:  # noqa: BLE001 - parse errors vary
         raise UserInputError(f"log {path!r} could not be read: {type(exc).__name__}") from None
+    if len(src) < 2:
+        raise UserInputError(f"log {path!r} has {len(src)} data row(s); a log needs at least 2")
     wanted = {"time": mapping["time"]}
     for field in RL.JOINT_FIELDS:
         for joint in C.JOINT_NAMES:
@@ -64,7 +71,16 @@ def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_i
         more = f" (+{len(missing) - 3} more)" if len(missing) > 3 else ""
         raise UserInputError(f"log {path!r} lacks columns {', '.join(missing[:3])}{more}; "
                              "adjust the mapping with --map KEY=COLUMN (see reports/import_unitree.py)")
-    frame = pd.DataFrame({ours: src[theirs].to_numpy(dtype=float) for ours, theirs in wanted.items()})
+    columns = {}
+    for ours, theirs in wanted.items():
+        values = pd.to_numeric(src[theirs], errors="coerce")
+        text = values.isna() & src[theirs].notna()  # empty cells stay NaN (RL.validate names those)
+        if text.any():
+            row = int(np.argmax(text.to_numpy()))
+            raise UserInputError(f"log {path!r}: column {theirs!r} holds a non-number at data row {row + 1} "
+                                 f"({src[theirs].iloc[row]!r}); fix or drop that row")
+        columns[ours] = values.to_numpy(dtype=float)
+    frame = pd.DataFrame(columns)
     frame["time"] = (frame["time"] - frame["time"].iloc[0]) * TIME_UNITS[mapping["time_unit"]]
     dt = np.diff(frame["time"].to_numpy())
     if len(dt) == 0 or (dt <= 0).any():

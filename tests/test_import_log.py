@@ -71,3 +71,26 @@ def test_cli_writes_a_schema_log_and_rejects_bad_ones(tmp_path):
         assert not (tmp_path / f"{name}.parquet").exists()
     proc = _run(str(src), "--config", "x", "--map", "speed=v", "--out", str(out))
     assert proc.returncode == 2 and "--map 'speed=v'" in proc.stderr
+
+
+def test_header_only_text_cells_and_oversize_logs_are_one_line(tmp_path, monkeypatch):
+    import reports.import_unitree as IU
+    from trainers.errors import UserInputError
+
+    mapping = resolve_mapping("unitree")
+    src = tmp_path / "go2.csv"
+    _unitree_csv(src)
+    header = tmp_path / "header.csv"
+    header.write_text(src.read_text().splitlines()[0] + "\n")
+    with pytest.raises(UserInputError, match="0 data row"):
+        import_unitree(str(header), "baseline", mapping)
+    frame = pd.read_csv(src)
+    frame["dq_4"] = frame["dq_4"].astype(object)
+    frame.loc[7, "dq_4"] = "n/a"
+    text = tmp_path / "text.csv"
+    frame.to_csv(text, index=False)
+    with pytest.raises(UserInputError, match=r"column 'dq_4' holds a non-number at data row 8"):
+        import_unitree(str(text), "baseline", mapping)
+    monkeypatch.setattr(IU, "MAX_LOG_BYTES", 1000)  # the size check comes before any read
+    with pytest.raises(UserInputError, match="over the 0 MiB"):
+        import_unitree(str(src), "baseline", mapping)
