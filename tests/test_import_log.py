@@ -86,7 +86,7 @@ def test_header_only_text_cells_and_oversize_logs_are_one_line(tmp_path, monkeyp
         import_unitree(str(header), "baseline", mapping)
     frame = pd.read_csv(src)
     frame["dq_4"] = frame["dq_4"].astype(object)
-    frame.loc[7, "dq_4"] = "n/a"
+    frame.loc[7, "dq_4"] = "high"
     text = tmp_path / "text.csv"
     frame.to_csv(text, index=False)
     with pytest.raises(UserInputError, match=r"column 'dq_4' holds a non-number at data row 8"):
