@@ -51,7 +51,7 @@ bench-report: setup
 bench-replay: setup
 	$(PY) benchmarks/bench_replay.py
 
-# One cpu-profile training per configuration; time and env steps to tracking >= 0.8 with a trot.
+# One cpu-profile training per configuration, walk-checked: minutes and env steps to walking.
 bench-learn: setup
 	$(VENV)/bin/lab bench learn --profile cpu
 

@@ -2,9 +2,11 @@
 
 Tracking fraction at iteration i = episode_sum/tracking_lin_vel / (w * episode/length_s): the mean
 per-step linear-velocity reward of the episodes that ended, as a share of its maximum 1.0 (w = the
-term's weight; one step earns at most w * dt). A run counts once its tracking fraction reaches
-``threshold`` (0.8) and its end-of-run gait trots (every foot lifts, contact-point slip <= 0.15 m/s):
-``walks`` = reached and trots. ``bench_learn`` stops each training at the threshold.
+term's weight; one step earns at most w * dt). ``time_to_tracking``: the first iteration whose fraction
+reaches ``threshold`` and whether the end-of-run gait trots. The fraction saturates (and, with the
+curricula, reads high while the warm start still helps), so ``bench_learn`` trains each configuration
+through its profile and then runs ``lab walk-check`` on its checkpoints: the protocol speed error, the
+gait and falls, and the minutes and env steps to the first checkpoint that walks.
 """
 
 from __future__ import annotations
@@ -59,12 +61,27 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
 
 
 def bench_learn(profile: str = "cpu", configs=("baseline", "no_aux", "with_aux"), seed: int = 0,
-                threshold: float = 0.8) -> list[dict]:
-    """Train each configuration once, stopping at the first iteration that reaches ``threshold``
-    (``run.stop_at_tracking``; the profile's iterations are the cap), and measure it: the gait figures
-    are then the gait of the policy that reached the threshold."""
+                threshold: float = 0.8, every: int = 1) -> list[dict]:
+    """Train each configuration once through its profile, then ``measure`` it."""
     from lab.config.presets import resolve
     from lab.train import train
 
-    return [time_to_tracking(train(resolve(name, profile, seed, [f"run.stop_at_tracking={threshold}"])), threshold)
-            for name in configs]
+    return [measure(train(resolve(name, profile, seed)), threshold, every) for name in configs]
+
+
+def measure(run_id: str, threshold: float = 0.8, every: int = 1) -> dict:
+    """``time_to_tracking`` of a run plus its walk check: per checked checkpoint the protocol speed, gait and
+    falls, and ``first_walking`` (iteration, minutes, env steps) or None."""
+    from lab.walk_check import walk_check
+
+    out = time_to_tracking(run_id, threshold)
+    rows = walk_check(run_id, every)
+    first = next((r for r in rows if r["walks"]), None)
+    out["first_walking"] = (None if first is None else
+                            {k: first[k] for k in ("iteration", "minutes", "env_steps")})
+    out["end"] = {"speed": rows[-1]["speed"], "gait": rows[-1]["gait"], "walks": rows[-1]["walks"]}
+    out["checkpoints"] = [{"iteration": r["iteration"], "minutes": r["minutes"], "walks": r["walks"],
+                           "speed_error": [round(x["error"], 3) for x in r["speed"]],
+                           "stance_slip_m_s": round(r["gait"]["stance_slip_m_s"], 3),
+                           "falls_per_env_minute": round(r["gait"]["falls_per_env_minute"], 3)} for r in rows]
+    return out

@@ -181,10 +181,10 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _bench_learn(args: argparse.Namespace) -> int:
-    from lab.bench_learn import bench_learn, time_to_tracking
+    from lab.bench_learn import bench_learn, measure
 
-    results = ([time_to_tracking(r, args.threshold) for r in args.runs] if args.runs
-               else bench_learn(args.profile, args.configs, args.seed, args.threshold))
+    results = ([measure(r, args.threshold, args.every) for r in args.runs] if args.runs
+               else bench_learn(args.profile, args.configs, args.seed, args.threshold, args.every))
     for r in results:
         print(json.dumps(r))
     return 0
@@ -349,6 +349,7 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threshold", type=float, default=0.8)
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
+    p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always)")
 
 
 def _args_walk_check(p: argparse.ArgumentParser) -> None:
@@ -418,7 +419,7 @@ COMMANDS: tuple[Command, ...] = (
             _args_env_check, _env_check),
     Command(("bench", "env"), "full env step vs raw MuJoCo physics throughput (last line: JSON)",
             _args_bench_env, _bench_env),
-    Command(("bench", "learn"), "train each configuration once; time and env steps to tracking 0.8 with a trot",
+    Command(("bench", "learn"), "train each configuration once; minutes and env steps to walking (walk-check)",
             _args_bench_learn, _bench_learn),
     Command(("walk-check",), "does a teacher walk? speed on the protocol, trot and falls at every checkpoint",
             _args_walk_check, _walk_check),
