@@ -30,6 +30,7 @@ from lab.config.rsl import to_rsl_rl
 from lab.config.schema import TrainConfig
 from lab.paths import PROJECT_ROOT, runs_dir
 from trainers.actuator.net import default_net_path
+from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import GaitMeter
@@ -179,13 +180,17 @@ class TrackingReached(Exception):
 
 def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
     """Wrap rsl-rl's per-iteration log call: after it, end training once the iteration's tracking
-    fraction (``lab.bench_learn.tracking_fraction``) is >= threshold."""
+    fraction (``lab.bench_learn.tracking_fraction``) is >= threshold, counting only iterations at the
+    curricula's end (no assistance, full ranges, weights and commands: a warm-started fraction is not a result)."""
     log = runner.logger.log
+    env = runner.env
+    settled_from = last_ramp_iteration(env.cfg.curriculum)
 
     def log_then_check(*args, **kwargs):
         log(*args, **kwargs)
         fraction = _tracking_of(runner.logger.writer._buffer)  # this iteration's, flushed by the next save
-        if fraction is not None and fraction >= threshold:
+        settled = kwargs["it"] >= settled_from and env.commands.scale >= 1.0
+        if settled and fraction is not None and fraction >= threshold:
             raise TrackingReached(kwargs["it"], fraction)
 
     runner.logger.log = log_then_check

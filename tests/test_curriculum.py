@@ -165,3 +165,10 @@ def test_cpu_profile_ends_at_the_papers_actuator_and_ranges():
     plain = resolve("baseline", "cpu_plain", 0).env.curriculum
     assert plain == CurriculumConfig()
 
+
+
+def test_last_ramp_iteration_counts_only_the_curricula_in_use():
+    assert K.last_ramp_iteration(CurriculumConfig()) == 0
+    c = CurriculumConfig(assist_kp=20.0, assist_iterations=(70, 130), dr_scale_start=0.0, dr_iterations=(130, 230),
+                         penalty_iterations=(0, 400))  # penalty_scale_start 1: that ramp is not in use
+    assert K.last_ramp_iteration(c) == 230

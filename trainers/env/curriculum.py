@@ -60,6 +60,14 @@ def next_command_scale(cfg: CurriculumConfig, scale: float, tracking: float | No
     return min(1.0, scale + cfg.command_scale_step)
 
 
+def last_ramp_iteration(cfg: CurriculumConfig) -> int:
+    """The iteration from which the iteration-driven curricula stand at their end (0 when none is set)."""
+    ends = [cfg.assist_iterations[1] if (cfg.assist_kp or cfg.assist_kd) else 0,
+            cfg.dr_iterations[1] if cfg.dr_scale_start < 1 else 0,
+            cfg.penalty_iterations[1] if cfg.penalty_scale_start < 1 else 0]
+    return max(ends)
+
+
 @dataclass
 class CurriculumState:
     """Where the curricula stand; ``iteration`` None means "not training": the end state."""
