@@ -67,6 +67,9 @@ def test_optional_fields_parse_as_their_type_or_none():
     ("env.rewards.weights.power=inf", "finite"),
     ("env.rewards.weights.powr=-1e-4", "unknown reward term"),
     ("env.num_envs=0", "env.num_envs"),
+    ("env.randomization.friction=0.5", "expected 2 numbers"),
+    ("env.curriculum.assist_iterations=[1,2,3]", "expected 2 numbers"),
+    ("ppo.gamma=[0.9,0.99]", "expected float"),
 ])
 def test_non_finite_numbers_unknown_terms_and_zero_envs_are_named(assignment, needle):
     with pytest.raises(UserInputError, match=needle):

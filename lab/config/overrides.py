@@ -19,6 +19,10 @@ def _paths(obj, prefix: str = "") -> list[str]:
     return out
 
 
+class _Refused(Exception):
+    """A value that parses but is not allowed (its message is the one line to show)."""
+
+
 def _parse(text: str, current, key: str):
     """Parse ``text`` as the type of ``current``; raise UserInputError naming key and expected type."""
     low = text.strip().lower()
@@ -34,14 +38,18 @@ def _parse(text: str, current, key: str):
         if isinstance(current, float):
             value = float(text)
             if not math.isfinite(value):
-                raise UserInputError(f"--set {key}={text}: must be a finite number")
+                raise _Refused(f"--set {key}={text}: must be a finite number")
             return value
         if isinstance(current, tuple):
             items = json.loads(text) if text.strip().startswith("[") else [t for t in text.split(",") if t.strip()]
             kind = type(current[0]) if current else float
+            if len(current) == 2 and kind in (int, float) and len(items) != 2:  # a (low, high) range or window
+                raise _Refused(f"--set {key}={text}: expected 2 numbers like {list(current)}, got {len(items)}")
             return tuple(_parse(str(i), kind(), key) for i in items)
         if current is None or isinstance(current, str):
             return None if low in ("none", "null") and current is None else text
+    except _Refused as refused:
+        raise UserInputError(str(refused)) from None
     except (ValueError, json.JSONDecodeError):
         pass
     raise UserInputError(f"--set {key}={text}: expected {type(current).__name__} (current value {current!r})")
