@@ -356,7 +356,7 @@ def _args_walk_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run", required=True, metavar="RUN_ID", help="a teacher run of `lab train`")
     p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last always)")
     p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
-    p.add_argument("--gait-envs", type=int, default=64, help="robots of the gait and falls rollout (250 steps)")
+    p.add_argument("--gait-envs", type=int, default=256, help="robots of the gait and falls rollout (250 steps)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="also print every checkpoint's figures as one JSON line")
 

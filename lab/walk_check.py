@@ -28,7 +28,7 @@ from trainers.ppo.runner import checkpoints
 MAX_FALLS_PER_MINUTE = 0.1
 
 
-def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 64,
+def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
                      gait_steps: int = 250, seed: int = 0) -> dict:
     """Speed tracking, gait and falls of one checkpoint (module doc); ``walks`` combines the three."""
     env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", *PROTOCOL), checkpoint)
