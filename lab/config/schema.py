@@ -52,9 +52,10 @@ class IDHConfig:
     head: bool = True
     alpha_dyn: float = 0.0  # L_dyn = alpha_dyn * ||tau_a - tau_p||^2 (>= 0)
     w_dyn: float = 0.0  # r_dyn = w_dyn * dt * ||tau_a - tau_p||^2 (<= 0)
-    reward_inside_clip: bool = True  # r_dyn joins the env terms before the clip at zero (legged_gym-style)
+    # how the paper's r_dyn = w_dyn ||tau_a - tau_p||^2 is read (measured, BENCHMARKS.md "Walking teachers"):
+    reward_inside_clip: bool = False  # r_dyn joins the env terms before legged_gym's clip at zero, or after it
     reward_dt: bool = True  # r_dyn carries the policy period dt like the other terms (the paper writes none)
-    reward_reduce: str = "sum"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm) or their "mean"
+    reward_reduce: str = "mean"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm, "sum") or "mean"
 
 
 @dataclass
