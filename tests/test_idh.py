@@ -18,6 +18,7 @@ from trainers.ppo.dynamics import (
     dynamics_loss,
     dynamics_reward,
 )
+from trainers.names import REWARD_TERMS
 from trainers.ppo.runner import IDHRunner
 
 
@@ -100,8 +101,9 @@ def test_alpha_zero_leaves_the_head_untouched_while_ppo_trains_the_trunk(config,
     assert torch.equal(head_b, new_head_b) != head_moves
 
 
-def test_dynamics_reward_is_added_and_logged_per_episode():
-    runner, cfg = _runner("with_aux")
+@pytest.mark.parametrize("inside", [True, False])
+def test_dynamics_reward_is_added_and_logged_per_episode(inside):
+    runner, cfg = _runner("with_aux", [f"idh.reward_inside_clip={inside}", "idh.reward_reduce=sum"])
     alg, env = runner.alg, runner.env
     obs = env.get_observations()
     with torch.inference_mode():
@@ -111,14 +113,38 @@ def test_dynamics_reward_is_added_and_logged_per_episode():
         env_reward = rew.clone()
         alg.process_env_step(obs2, rew, dones, extras)
     r_dyn = cfg.idh.w_dyn * env.dt * ((obs2["tau_applied"] - tau_p) ** 2).sum(-1)
-    # r_dyn joins the env's terms before its clip at zero: r = max(0, sum of weighted terms + r_dyn)
-    expected = torch.clamp(extras["reward_before_clip"] + r_dyn, min=0.0)
-    torch.testing.assert_close(rew, expected)
     assert (env_reward >= 0).all() and (r_dyn < 0).all()
+    if inside:  # r_dyn joins the env's terms before its clip at zero: r = max(0, sum of weighted terms + r_dyn)
+        total = extras["reward_before_clip"] + r_dyn
+        torch.testing.assert_close(rew, torch.clamp(total, min=0.0))
+        assert extras["log"]["reward/clipped_fraction"] == pytest.approx(float((total < 0).float().mean()))
+    else:  # after it: r = max(0, sum of weighted terms) + r_dyn; the clipped share is the env's own
+        torch.testing.assert_close(rew, env_reward + r_dyn)
+        unclipped = extras["reward_before_clip"]
+        assert extras["log"]["reward/clipped_fraction"] == pytest.approx(float((unclipped < 0).float().mean()))
     stored = alg.storage.observations["tau_applied"][0]
     torch.testing.assert_close(stored, obs2["tau_applied"])  # the label is the torque of that transition
-    total = extras["reward_before_clip"] + r_dyn
-    assert extras["log"]["reward/clipped_fraction"] == pytest.approx(float((total < 0).float().mean()))
+
+
+def test_dynamics_reward_share_of_an_ended_episode():
+    """share = |r_dyn episode sum| / (sum over terms of |episode sum| + |r_dyn sum|), for the episodes that end."""
+    runner, cfg = _runner("with_aux")
+    alg, env = runner.alg, runner.env
+    obs = env.get_observations()
+    env.episode_length_buf = torch.full((env.num_envs,), env.max_episode_length - 2)  # time-outs in 2 steps
+    shares = None
+    with torch.inference_mode():
+        for _ in range(2):
+            actions = alg.act(obs)
+            obs, rew, dones, extras = env.step(actions)
+            alg.process_env_step(obs, rew, dones, extras)
+        log = extras["log"]
+        dyn = log["episode_sum/dynamics"]
+        terms = torch.stack([log[f"episode_sum/{t}"].float().abs() for t in REWARD_TERMS]).sum(0)
+        shares = log["dynamics/reward_share"]
+    assert bool(dones.all()) and shares.shape == (env.num_envs,)
+    torch.testing.assert_close(shares.double(), (dyn.abs() / (terms + dyn.abs())).double(), rtol=1e-5, atol=1e-7)
+    assert ((shares > 0) & (shares < 1)).all()
 
 
 @pytest.mark.parametrize("normalize", [False, True])
