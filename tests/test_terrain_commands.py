@@ -104,3 +104,18 @@ def test_random_commands_in_ranges_and_resampled_on_timer():
     assert np.array_equal(gen.commands, before)
     gen.step()  # t = 1 s: resampled
     assert not np.array_equal(gen.commands, before)
+
+
+def test_the_paper_profile_uses_the_papers_slopes_only_and_legged_gym_stays_an_option():
+    from lab.config.presets import resolve
+
+    paper = resolve("baseline", "paper", 0).env.terrain
+    assert paper.kind == "rough" and paper.mix == "paper" and paper.levels == 10
+    small = TerrainConfig(kind="rough", mix="paper", levels=2, columns=4, tile_size=2.0, border=0.5)
+    assert Terrain.generate(small).tile_types == ["smooth_slope", "smooth_slope", "rough_slope", "rough_slope"]
+    lg = TerrainConfig(kind="rough", mix="legged_gym", levels=2, columns=10, tile_size=2.0, border=0.5)
+    # legged_gym's shares 0.1 / 0.1 / 0.35 / 0.25 / 0.2 over 10 columns: 1, 1, 3-4, 2-3, 2 columns
+    types = Terrain.generate(lg).tile_types
+    assert types.count("smooth_slope") == 1 and types.count("discrete") == 2 and "stairs_up" in types
+    with pytest.raises(ValueError, match="terrain.mix"):
+        TerrainConfig(mix="mountain").validate()

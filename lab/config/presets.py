@@ -16,9 +16,11 @@ CONFIGURATIONS: dict[str, dict] = {
 
 
 def _paper(cfg: TrainConfig) -> None:
-    """Isaac Gym scale: rough terrain with curriculum, 4096 envs, 5000 iterations, legged_gym PPO."""
+    """Isaac Gym scale: the paper's terrain (smooth and rough slopes, 10 levels, curriculum), 4096 envs,
+    5000 iterations, legged_gym PPO."""
     cfg.env.num_envs = 4096
     cfg.env.terrain.kind = "rough"
+    cfg.env.terrain.mix = "paper"
     cfg.run.iterations = 5000
     cfg.run.save_interval = 100
 

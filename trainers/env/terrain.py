@@ -2,8 +2,8 @@
 
 The rough terrain follows legged_gym's layout: ``levels`` rows (x) of rising difficulty times
 ``columns`` (y) of terrain types, each tile ``tile_size`` metres square, with a flat border around.
-Tile types by column share (legged_gym's proportions): smooth slope 0.1, rough slope 0.1, stairs up
-0.35, stairs down 0.25, discrete obstacles 0.2. With difficulty d = level / levels in [0, 0.9]:
+Tile types by column share (``mix``): legged_gym's smooth slope 0.1, rough slope 0.1, stairs up 0.35,
+stairs down 0.25, discrete obstacles 0.2, or the paper's smooth and rough slopes (0.5 each). With difficulty d = level / levels in [0, 0.9]:
 slope = 0.4 d, step height = 0.05 + 0.18 d (steps 0.31 m deep), obstacle height = 0.05 + 0.2 d,
 rough-slope noise +-0.05 m. Every tile has a flat 2 m platform at its centre where robots spawn.
 Stairs up: the platform is the pit and robots climb out; stairs down: the platform is the top.
@@ -24,6 +24,9 @@ from trainers.errors import UserInputError
 from trainers.robot.model import ROBOT_GROUP_CONTYPE, TERRAIN_CONTYPE
 
 TERRAIN_TYPES = ("smooth_slope", "rough_slope", "stairs_up", "stairs_down", "discrete")
+# Column shares of the tile types, by name: the paper's "smooth and rough terrains with 10 levels of
+# progressive hardness" (slopes only), and legged_gym's default mix (60% stairs and obstacles).
+TERRAIN_MIXES = {"paper": (0.5, 0.5, 0.0, 0.0, 0.0), "legged_gym": (0.1, 0.1, 0.35, 0.25, 0.2)}
 
 
 @dataclass
@@ -34,16 +37,23 @@ class TerrainConfig:
     tile_size: float = 8.0  # m
     border: float = 4.0  # m of flat ground around the tiles
     horizontal_scale: float = 0.1  # m per heightfield sample
-    proportions: tuple[float, ...] = (0.1, 0.1, 0.35, 0.25, 0.2)
+    mix: str = "legged_gym"  # a name of TERRAIN_MIXES, or "custom" to use ``proportions``
+    proportions: tuple[float, ...] = (0.1, 0.1, 0.35, 0.25, 0.2)  # shares of TERRAIN_TYPES when mix = custom
     platform: float = 2.0  # m, flat square at each tile centre
     curriculum: bool = True
     max_init_level: int = 5
     seed: int = 0
     foot_height_grid: tuple[float, ...] = (-0.1, 0.0, 0.1)  # m offsets of the 3x3 height samples per foot
 
+    def shares(self) -> tuple[float, ...]:
+        """Column shares of TERRAIN_TYPES: the named mix's, or ``proportions`` for mix = custom."""
+        return self.proportions if self.mix == "custom" else TERRAIN_MIXES[self.mix]
+
     def validate(self) -> None:
         if self.kind not in ("flat", "rough"):
             raise UserInputError(f"terrain.kind must be 'flat' or 'rough', got {self.kind!r}")
+        if self.mix not in (*TERRAIN_MIXES, "custom"):
+            raise UserInputError(f"terrain.mix must be one of {', '.join(TERRAIN_MIXES)} or custom, got {self.mix!r}")
         if len(self.proportions) != len(TERRAIN_TYPES) or abs(sum(self.proportions) - 1) > 1e-6:
             raise UserInputError(f"terrain.proportions must be {len(TERRAIN_TYPES)} shares summing to 1")
         if self.levels < 1 or self.columns < 1:
@@ -103,7 +113,7 @@ class Terrain:
         nx = cfg.levels * n_tile + 2 * n_border  # x: levels
         ny = cfg.columns * n_tile + 2 * n_border  # y: types
         heights = np.zeros((ny, nx))
-        cum = np.cumsum(cfg.proportions)
+        cum = np.cumsum(cfg.shares())
         types = [TERRAIN_TYPES[int(np.searchsorted(cum, (col + 0.5) / cfg.columns))] for col in range(cfg.columns)]
         origins = np.zeros((cfg.levels, cfg.columns, 3))
         for level in range(cfg.levels):
