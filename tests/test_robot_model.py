@@ -142,3 +142,22 @@ def test_a_folder_or_an_xml_error_is_named_in_full(tmp_path):
         load_spec(str(bad))
     msg = str(err.value)  # MuJoCo's message spans lines: all of it, on one line
     assert "XML_ERROR_MISMATCHED_ELEMENT" in msg and "\n" not in msg
+
+
+def test_a_description_tuned_for_other_solver_options_stands_like_ours(tmp_path):
+    """Menagerie-style contact values (soft foot solimp, margin 0.001, condim 1 on the body) are replaced in
+    preparation: the robot stands at our model's height (within 5 mm) with no episode ended."""
+    from lab.envcheck import env_check
+
+    text = open(default_robot_xml()).read()
+    text = text.replace('<geom group="3" friction="0.6 0.005 0.0001"/>',
+                        '<geom group="3" condim="1" margin="0.001" friction="0.6 0.005 0.0001"/>')
+    text = text.replace('<geom group="3" priority="1" condim="3" friction="0.8 0.02 0.01"/>',
+                        '<geom group="3" priority="1" condim="6" margin="0.001" solimp="0.015 1 0.031" '
+                        'friction="0.4 0.02 0.01"/>')
+    assert text.count('margin="0.001"') == 2
+    menagerie_style = tmp_path / "go2_menagerie_contacts.xml"
+    menagerie_style.write_text(text)
+    ours, theirs = env_check(None), env_check(str(menagerie_style))  # 16 robots, 200 steps
+    assert theirs["episodes_ended"] == 0
+    assert abs(theirs["mean_base_height_m"] - ours["mean_base_height_m"]) < 0.005

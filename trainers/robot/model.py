@@ -14,6 +14,11 @@ What ``prepare_spec`` changes for training:
 - collision filtering: robot geoms collide with the terrain only (no self-collision);
 - feet get priority 1 (their friction/solref decide foot contacts, so randomizing them randomizes the
   contact), ``foot_condim`` and a site for position/velocity sensors;
+- every robot geom's contact parameters are set here, not taken from the description (they are tuned
+  for a description's own solver options; the Menagerie GO2's soft foot solimp "0.015 1 0.031", margin
+  0.001 and condim 1 sank its base ~30 mm under ours): MuJoCo's default solimp (0.9 0.95 0.001 0.5 2)
+  and solref (0.02 1), margin and gap 0, condim 3, friction 0.8 on the feet (the randomization's
+  nominal value) and 0.6 elsewhere (``ContactOptions``);
 - contact sensors (feet, base, thighs, calves without feet), foot position/velocity sensors;
 - solver options and a small arena.
 """
@@ -124,6 +129,10 @@ class ContactOptions:
     iterations: int = 10
     ls_iterations: int = 10
     foot_condim: int = 3
+    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)  # MuJoCo's defaults, on every robot geom
+    solref: tuple[float, float] = (0.02, 1.0)
+    foot_friction: tuple[float, float, float] = (0.8, 0.02, 0.01)
+    body_friction: tuple[float, float, float] = (0.6, 0.005, 0.0001)
 
 
 def prepare_spec(spec: mujoco.MjSpec, options: ContactOptions) -> dict[str, float]:
@@ -144,11 +153,16 @@ def prepare_spec(spec: mujoco.MjSpec, options: ContactOptions) -> dict[str, floa
     for geom in spec.geoms:
         geom.contype = ROBOT_GROUP_CONTYPE
         geom.conaffinity = TERRAIN_CONTYPE
+        geom.solimp, geom.solref = list(options.solimp), list(options.solref)
+        geom.margin = geom.gap = 0.0
+        geom.condim = 3
+        geom.friction = list(options.body_friction)
     for leg in C.LEGS:
         foot = _find_foot_geom(spec, leg)
         foot.name = f"{leg}_foot"
         foot.priority = 1
         foot.condim = options.foot_condim
+        foot.friction = list(options.foot_friction)
         old = spec.site(f"{leg}_foot_site")
         if old is not None:
             spec.delete(old)
