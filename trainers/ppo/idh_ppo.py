@@ -62,13 +62,20 @@ class IDHPPO(PPO):
     def _params_finite(self) -> bool:
         return all(torch.isfinite(p).all() for m in (self._raw_actor, self._raw_critic) for p in m.parameters())
 
+    def _raise_if_diverged(self, exc: BaseException) -> None:
+        """TrainingDivergedError (from ``exc``) when the networks or the action std are no longer usable."""
+        if not self._params_finite():
+            raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf network parameters); "
+                                        "training diverged") from exc
+        std = getattr(self._raw_actor, "output_std", None)
+        if std is not None and not bool((torch.isfinite(std) & (std > 0)).all()):
+            raise TrainingDivergedError("the action std left (0, inf) (an update overshot); training diverged") from exc
+
     def act(self, obs: TensorDict) -> torch.Tensor:
         try:
             actions = super().act(obs)
         except (RuntimeError, ValueError) as exc:  # torch's Normal refuses NaN/inf parameters before we see actions
-            if not self._params_finite():
-                raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf network parameters); "
-                                            "training diverged") from exc
+            self._raise_if_diverged(exc)
             raise
         if not torch.isfinite(actions).all():
             raise TrainingDivergedError("the policy produced non-finite actions (NaN/inf); training diverged")
@@ -114,6 +121,9 @@ class IDHPPO(PPO):
             torch.set_num_threads(self.update_threads)
         try:
             losses = super().update()
+        except (RuntimeError, ValueError) as exc:
+            self._raise_if_diverged(exc)
+            raise
         finally:
             torch.set_num_threads(collect_threads)
         bad = [k for k, v in losses.items() if v is not None and not math.isfinite(v)]
