@@ -19,6 +19,7 @@ import sys
 import threading
 import time
 from importlib.metadata import version
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -82,7 +83,7 @@ def _seed_everything(seed: int) -> None:
 
 
 def _start_run(cfg: TrainConfig, extra_tags: dict[str, str] | None = None) -> tuple[str, str]:
-    """Create the MLflow run with its tags, params and config artifacts; return (run_id, local dir)."""
+    """Create the MLflow run with its tags and working folder; return (run_id, local dir)."""
     c = tracking.client()
     exp = tracking.experiment_id(cfg.run.experiment)
     tags = {TAG + "config": cfg.run.config, TAG + "seed": str(cfg.run.seed), TAG + "profile": cfg.run.profile,
@@ -93,6 +94,12 @@ def _start_run(cfg: TrainConfig, extra_tags: dict[str, str] | None = None) -> tu
     local = runs_dir() / run_id
     local.mkdir(parents=True, exist_ok=True)
     c.set_tag(run_id, TAG + "local_dir", str(local))
+    return run_id, str(local)
+
+
+def _record_run(c, cfg: TrainConfig, run_id: str, local: str) -> None:
+    """Params, resolved config, package versions and the actuator net of a new run."""
+    local = Path(local)
     params = flatten(cfg)
     from mlflow.entities import Param
 
@@ -104,7 +111,6 @@ def _start_run(cfg: TrainConfig, extra_tags: dict[str, str] | None = None) -> tu
     c.log_artifact(run_id, str(local / "resolved.json"), "config")
     c.log_artifact(run_id, str(local / "versions.json"), "config")
     c.log_artifact(run_id, cfg.env.robot.actuator_net or default_net_path(), "actuator")
-    return run_id, str(local)
 
 
 def _last_logged_step(run_id: str) -> int:
@@ -259,6 +265,8 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         skip, checkpoint = -1, None
     try:
         with _sigterm_raises():
+            if not resume:
+                _record_run(c, cfg, run_id, local)
             _train_run(c, cfg, run_id, local, skip, checkpoint, console)
     except Exception as exc:
         text = str(exc).strip()

@@ -169,13 +169,14 @@ def test_diverged_training_stops_with_one_line_and_a_failed_run(store, setting):
 
 def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store):
     env = {**os.environ, "IDH_DATA_DIR": str(store)}
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--set",
-                           "env.robot.actuator_net=/nonexistent/net.pt"], env=env, capture_output=True, text=True,
-                          timeout=180)
+    broken = store.parent / "broken.xml"  # parsed only when the env is built, after the run exists
+    broken.write_text("<mujoco><worldbody><body>")
+    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--robot-xml", str(broken)],
+                          env=env, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 2 and proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1, proc.stderr
     run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
     assert run.info.status == "FAILED"
-    assert "/nonexistent/net.pt" in run.data.tags["idh.failure"]
+    assert "broken.xml" in run.data.tags["idh.failure"] and "not a valid MJCF" in run.data.tags["idh.failure"]
     again = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run.info.run_id], env=env,
                            capture_output=True, text=True, timeout=180)
     assert again.returncode == 2 and "no checkpoint" in again.stderr

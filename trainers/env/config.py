@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 from trainers.env.rewards import resolve_weights
@@ -138,6 +139,9 @@ class EnvConfig:
             raise UserInputError(f"env.num_envs must be >= 1, got {self.num_envs}")
         if self.decimation < 1:
             raise UserInputError(f"env.decimation must be >= 1, got {self.decimation}")
+        if self.robot.actuator == "net" and self.robot.actuator_net and not os.path.isfile(self.robot.actuator_net):
+            raise UserInputError(f"env.robot.actuator_net {self.robot.actuator_net!r} does not exist; give a net "
+                                 f"file from `lab actuator fit`, or none for the shipped net")
         if self.robot.actuator not in ("net", "pd", "plant"):
             raise UserInputError(f"robot.actuator must be net, pd or plant, got {self.robot.actuator!r}")
         if self.robot.joint_damping is not None and self.robot.joint_damping < 0:
