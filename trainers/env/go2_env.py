@@ -142,6 +142,7 @@ class GO2Env(VecEnv):
         self.nan_reset_total = 0
         self.curriculum_state = CurriculumState()  # iteration None: the end state (no assist, full ranges)
         self.assist_kp = self.assist_kd = 0.0
+        self._track_term = REWARD_TERMS.index("tracking_lin_vel")
         self._track_sum = self._track_steps = 0.0  # tracking_lin_vel sums / steps of episodes ended this iteration
         self.last_terms: dict[str, np.ndarray] = {}
         self.extras: dict = {"log": {}}
@@ -294,7 +295,7 @@ class GO2Env(VecEnv):
             for j, term in enumerate(REWARD_TERMS):
                 log[episode_sum_key(term)] = torch.from_numpy(self.episode_sums[done_ids, j].copy())
             log[EPISODE_LENGTH] = torch.from_numpy(self._ep_len[done_ids] * self.dt)
-            self._track_sum += float(self.episode_sums[done_ids, 0].sum())
+            self._track_sum += float(self.episode_sums[done_ids, self._track_term].sum())
             self._track_steps += float(self._ep_len[done_ids].sum())
             for reason, mask in (("time_out", time_out), ("contact", contact & ~time_out & ~bad),
                                  ("flipped", flipped & ~contact & ~time_out & ~bad), ("nan", bad)):
@@ -386,7 +387,8 @@ class GO2Env(VecEnv):
         if first:
             st.command_scale = c.command_scale_start
         elif iteration > st.iteration:
-            tracking = (self._track_sum / (self._w_dt[0] * self._track_steps)) if self._track_steps else None
+            w_dt = self._w_dt[self._track_term]  # one step earns at most w dt: the fraction of that maximum
+            tracking = (self._track_sum / (w_dt * self._track_steps)) if self._track_steps else None
             st.command_scale = next_command_scale(c, st.command_scale, tracking)
         self._track_sum = self._track_steps = 0.0
         st.iteration = iteration
