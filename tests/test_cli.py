@@ -60,6 +60,8 @@ def test_actuator_generate_then_fit(tmp_path):
 @pytest.mark.parametrize("args, needle", [
     (("actuator", "fit", "--log", "/no/such.parquet", "--out", "/tmp/x.pt"), "does not exist"),
     (("actuator", "generate", "--out", "/tmp/log.txt"), ".parquet or .csv"),
+    (("walk-check", "--run", "anything", "--every", "0"), "--every and --gait-envs must be >= 1"),
+    (("walk-check", "--run", "no-such-run"), "no MLflow run 'no-such-run'"),
 ])
 def test_bad_actuator_input_is_one_line(args, needle):
     proc = lab(*args)
