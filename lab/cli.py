@@ -329,7 +329,8 @@ def _args_sweep(p: argparse.ArgumentParser) -> None:
     p.add_argument("action", nargs="?", choices=("run", "status"), default="run",
                    help="run (default; resumes a started study) or status")
     p.add_argument("--study", required=True, help="a study name in studies/ or a .toml path")
-    p.add_argument("--storage", default=None, help="Optuna storage URL (default: sqlite under the data dir)")
+    p.add_argument("--storage", default=None,
+                   help="journal file PATH.log (default <data>/optuna/journal.log, one machine) or postgresql://...")
     p.add_argument("--workers", type=int, default=1, help="local worker processes")
     p.add_argument("--trials", type=int, default=None, help="trials of a search study (default: the file's)")
     p.add_argument("--profile", default=None, help="training profile (default: the file's)")

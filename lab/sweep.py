@@ -10,9 +10,10 @@ period and re-queued with the same params (RetryFailedTrialCallback); its finish
 MLflow by (study, params hash, seed) and not trained again. A diverged training fails its trial and
 the study goes on. Re-running the same command resumes the study.
 
-Storage: default ``sqlite:///<data>/optuna/optuna.db`` (created once by the parent; Optuna's journal
-file has no heartbeats), or ``--storage postgresql://...`` for several machines, each running the same
-command against it.
+Storage (``lab.sweep_storage``): default the journal file ``<data>/optuna/journal.log`` (one machine;
+a dead worker is told by its free lease lock and its trial re-queued at once), or ``--storage
+postgresql://...`` for several machines, each running the same command against it (heartbeats).
+Workers end with their parent, however it dies.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab import sweep_storage
 from lab import tracking
 from lab.paths import PROJECT_ROOT, data_dir
 from trainers.errors import UserInputError
@@ -110,34 +112,11 @@ def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
 
 
 # ------------------------------------------------------------------------------------------ storage
-def default_storage_url() -> str:
-    folder = data_dir() / "optuna"
-    folder.mkdir(parents=True, exist_ok=True)
-    return f"sqlite:///{folder / 'optuna.db'}"
-
-
 def open_storage(url: str | None, spec: StudySpec):
-    """An Optuna RDBStorage with heartbeats and retries; UserInputError if it cannot be reached."""
-    import warnings
-
-    import optuna
-    from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
-
-    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    url = url or default_storage_url()
-    if not url.startswith(("sqlite:///", "postgresql://", "postgresql+psycopg2://", "mysql")):
-        raise UserInputError(f"--storage {tracking.redact(url)!r}: use sqlite:///PATH or postgresql://USER@HOST/DB")
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    """The study's Optuna storage (``lab.sweep_storage``) with the study file's fault settings."""
     f = spec.fault
-    try:
-        return RDBStorage(url, heartbeat_interval=int(f.get("heartbeat_s", 60)), grace_period=int(f.get("grace_s", 180)),
-                          heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
-                              max_retry=int(f.get("max_retry", 3))),
-                          engine_kwargs={"pool_pre_ping": True} if url.startswith("postgresql") else None)
-    except Exception as exc:  # noqa: BLE001 - sqlalchemy/driver errors of many kinds
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UserInputError(f"cannot open study storage {tracking.redact(url)}: "
-                             f"{tracking.redact_text(first, url)[:200]}") from None
+    return sweep_storage.open_storage(url, int(f.get("heartbeat_s", 60)), int(f.get("grace_s", 180)),
+                                int(f.get("max_retry", 3)))
 
 
 def _sampler(spec: StudySpec, worker: int = 0):
@@ -173,8 +152,8 @@ def enqueue_missing(study, spec: StudySpec, trials: int | None) -> int:
 
     alive = [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL
              and not t.user_attrs.get("skipped")]
-    if spec.kind == "grid":
-        have = {t.params.get("config") for t in alive}
+    if spec.kind == "grid":  # a WAITING trial has no params yet: its point is in its fixed_params
+        have = {t.params.get("config", t.system_attrs.get("fixed_params", {}).get("config")) for t in alive}
         todo = [p for p in spec.points if p not in have]
         for p in todo:
             study.enqueue_trial({"config": p}, user_attrs={"queued": True})
@@ -272,13 +251,15 @@ def _check_not_taken_over(trial, taken_over: list[int] | None) -> None:
         raise _taken_over_error(trial, taken_over)
 
 
-def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] | None = None) -> float:
+def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] | None = None,
+              lease: sweep_storage.WorkerLease | None = None) -> float:
     """Train (or reuse) every seed of one trial; return its score.
 
     Before each seed and before returning, the trial must still be RUNNING: a live worker whose
     heartbeat lapsed past the grace period has had its trial failed and re-queued by another process,
     and training on would duplicate the retry's work; then ``TrialTakenOver`` is raised and the
-    trial's number appended to ``taken_over``.
+    trial's number appended to ``taken_over``. ``lease`` (the worker's) is written into the trial first, so
+    a parent can tell when this worker has died.
     """
     import optuna
 
@@ -289,6 +270,8 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
     if not trial.user_attrs.get("queued"):
         trial.set_user_attr("skipped", True)
         raise optuna.TrialPruned("no queued trial left (another worker took the last one)")
+    if lease is not None:
+        lease.claim(trial)
     _check_not_taken_over(trial, taken_over)
     point = suggest(trial, spec)
     phash = params_hash(spec, point)
@@ -337,18 +320,20 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
     return value
 
 
-def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides: list[str], worker: int = 0) -> None:
-    """A worker process: take queued trials until none is left."""
+def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides: list[str], worker: int,
+            parent_pid: int) -> None:
+    """A worker process: take queued trials until none is left; dies with its parent."""
+    sweep_storage.die_with_parent(parent_pid)
     os.environ.update(env)
     import torch
 
     from trainers.ppo.idh_ppo import TrainingDivergedError
 
     torch.set_num_threads(1)
+    lease = sweep_storage.WorkerLease()
     spec = load_spec(spec_path, profile)
     spec.overrides = list(overrides)
-    storage = open_storage(url, spec)
-    study = create_study(spec, storage, worker + 1 + os.getpid() % 997 * 10)
+    study = create_study(spec, open_storage(url, spec), worker + 1 + os.getpid() % 997 * 10)
     base_track = baseline_tracking(spec) if spec.kind == "search" else 0.0
     from optuna.trial import TrialState
 
@@ -356,12 +341,22 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
     while study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
         # any error fails only its trial (Optuna logs why; `lab sweep status` shows it) and the worker goes on
         try:
-            study.optimize(lambda t: run_trial(t, spec, base_track, taken_over), n_trials=1,
+            study.optimize(lambda t: run_trial(t, spec, base_track, taken_over, lease), n_trials=1,
                            catch=(TrainingDivergedError, Exception))
         except ValueError:  # Optuna cannot tell a trial another process already failed
             if not taken_over:
                 raise
             print(f"worker {worker}: trial {taken_over.pop()} was taken over by its retry", flush=True)
+
+
+def recover(study, spec: StudySpec, journal: bool, progress: bool = True) -> list[int]:
+    """Fail and re-queue the trials whose workers died; end their MLflow runs KILLED; return the trials."""
+    reaped = sweep_storage.reap_orphans(study, journal, int(spec.fault.get("max_retry", 3)))
+    closed = sweep_storage.close_orphan_runs(study, spec.name, f"idh-{spec.profile}")
+    if progress and (reaped or closed):
+        print(f"study {spec.name}: trial(s) {reaped} lost their worker and were re-queued; {closed} MLflow run(s) "
+              "ended KILLED", flush=True)
+    return reaped
 
 
 def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int | None = None,
@@ -373,12 +368,14 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     spec = load_spec(name, profile)
     if overrides:
         spec.overrides = list(spec.overrides) + list(overrides)
-    url = storage or default_storage_url()
+    url = storage or sweep_storage.default_storage_url()
+    journal = sweep_storage.is_journal(url)
     st = open_storage(url, spec)
-    study = create_study(spec, st)  # once, in the parent (concurrent creation races on sqlite)
+    study = create_study(spec, st)  # once, in the parent (concurrent creation of a new RDB store races)
     tracking.experiment_id(f"idh-{spec.profile}")  # create the MLflow store here: workers racing to migrate it fail
     if spec.kind == "search":
         baseline_tracking(spec)  # fail early, in one line, before any worker starts
+    recover(study, spec, journal, progress)  # a previous parent or its workers were killed
     queued = enqueue_missing(study, spec, trials)
     if progress:
         print(f"study {spec.name}: {queued} trial(s) queued, {workers} worker(s), storage {tracking.redact(url)}",
@@ -387,16 +384,19 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     ctx = mp.get_context("spawn")
     beaten: set[int] = set()
     while True:
-        procs = [ctx.Process(target=_worker, args=(spec.path, profile, url, env, spec.overrides, w))
+        procs = [ctx.Process(target=_worker, args=(spec.path, profile, url, env, spec.overrides, w, os.getpid()))
                  for w in range(max(1, workers))]
         for p in procs:
             p.start()
         for p in procs:
             p.join()
+        recover(study, spec, journal, progress)  # a worker on this machine died mid-trial: re-queued at once
         running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
         if not running and not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
             break
-        if running:  # a worker died mid-trial: wait out the grace period, then fail and re-queue it
+        if running and journal:  # another live `lab sweep` of this study, or a trial popped by a dying worker
+            time.sleep(5.0)
+        elif running:  # PostgreSQL, a worker on another machine: wait out the grace period, then re-queue
             study_id = st.get_study_id_from_name(spec.name)
             for t in running:  # one beat each: a trial killed before its first heartbeat would never go stale
                 if t.number not in beaten:
@@ -404,6 +404,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
                     beaten.add(t.number)
             time.sleep(float(spec.fault.get("grace_s", 180)) + 1)
             fail_stale_trials(study)
+    sweep_storage.close_orphan_runs(study, spec.name, f"idh-{spec.profile}")
     return status(spec.name, url, spec)
 
 
@@ -416,7 +417,7 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
     try:
         study = optuna.load_study(study_name=spec.name, storage=st)
     except KeyError:
-        raise UserInputError(f"study {spec.name!r} has not been started in {tracking.redact(storage or default_storage_url())};"
+        raise UserInputError(f"study {spec.name!r} has not been started in {tracking.redact(storage or sweep_storage.default_storage_url())};"
                              f" run `lab sweep --study {spec.name}`") from None
     rows = []
     for t in study.get_trials(deepcopy=False):

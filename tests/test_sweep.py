@@ -178,7 +178,9 @@ def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     (["sweep", "--study", "no_such_study"], "unknown study 'no_such_study'"),
     (["sweep", "--study", "dyn_coeffs", "--storage", "postgresql://nobody:secret@127.0.0.1:1/none"],
      "cannot open study storage postgresql://nobody:***@127.0.0.1:1/none"),
-    (["sweep", "--study", "dyn_coeffs", "--storage", "redis://x"], "use sqlite:///PATH or postgresql://"),
+    (["sweep", "--study", "dyn_coeffs", "--storage", "redis://x"], "use a journal file PATH.log"),
+    (["sweep", "--study", "dyn_coeffs", "--storage", "sqlite:///x.db"], "SQLite cannot hand out trials"),
+    (["sweep", "--study", "dyn_coeffs", "--storage", "/no/such/dir/j.log"], "folder /no/such/dir does not exist"),
     (["sweep", "status", "--study", "dyn_coeffs"], "has not been started"),
 ])
 def test_bad_study_input_is_one_line(tmp_path, env, args, needle):
@@ -235,7 +237,7 @@ def test_a_trial_failed_as_stale_stops_its_live_worker_before_the_next_seed(tmp_
 
     name, path = study_file(tmp_path, trials=1)
     spec = load_spec(path)
-    study = create_study(spec, open_storage(f"sqlite:///{tmp_path}/optuna.db", spec))
+    study = create_study(spec, open_storage(f"{tmp_path}/journal.log", spec))
     enqueue_missing(study, spec, None)
     trial = study.ask()
     assert trial.user_attrs["queued"]
@@ -255,7 +257,7 @@ def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, m
 
     name, path = study_file(tmp_path, trials=1)
     spec = load_spec(path)
-    study = create_study(spec, open_storage(f"sqlite:///{tmp_path}/optuna.db", spec))
+    study = create_study(spec, open_storage(f"{tmp_path}/journal.log", spec))
     enqueue_missing(study, spec, None)
     trial = study.ask()
     real_train = lab.train.train
