@@ -274,3 +274,26 @@ def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, m
     assert taken == [trial.number]
     kids = finished_children(name)
     assert [k.data.tags["idh.seed"] for k in kids] == ["0"]  # seed 1 never started; the retry reuses seed 0
+
+
+@pytest.mark.parametrize("table, line, needle", [
+    ("fault", "grace = 30", "unknown key fault.grace; known: heartbeat_s, grace_s, max_retry"),
+    ("space", "alpha_dyn = 1e-3", "space.alpha_dyn must be list, got 0.001"),
+    ("space", 'alpha_dyn = [1e-5, "a"]', "space.alpha_dyn must be a range [low, high]"),
+    ("space", "w_dyn = [-1e-1]", "space.w_dyn must be a range [low, high], got [-0.1]"),
+    ("objective", "last_k = true", "objective.last_k must be int, got True"),
+    ("objective", "tracking_tolerance = nan", "objective.tracking_tolerance must be int or float, got nan"),
+    ("objective", 'baseline_tracking = "best"', 'objective.baseline_tracking must be "auto" or a number'),
+    ("pruner", 'kind = "hyperband"', "pruner.kind must be median or none, got 'hyperband'"),
+])
+def test_a_bad_key_or_value_in_a_study_table_is_named(tmp_path, table, line, needle):
+    from lab.sweep import load_spec
+    from trainers.errors import UserInputError
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\n[{table}]\n{line}\n')
+    with pytest.raises(UserInputError) as err:
+        load_spec(str(bad))
+    assert needle in str(err.value) and "\n" not in str(err.value), str(err.value)
+    bad.write_text(f'name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\n')
+    assert load_spec(str(bad)).name == "x"  # the same file without the line is fine
