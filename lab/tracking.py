@@ -8,6 +8,8 @@ point with ``log_metric`` on sqlite, 0.18 s for 1000 points in a batch).
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import logging
 import os
 import time
@@ -81,9 +83,38 @@ def redact_text(text: str, uri: str) -> str:
     return text
 
 
+_READY: set[str] = set()  # embedded stores this process has seen created
+
+
+@contextlib.contextmanager
+def _store_lock():
+    """An exclusive ``flock`` on ``<data>/mlflow/.create.lock``: one process at a time creates the store."""
+    path = data_dir() / "mlflow" / ".create.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _ensure_store(uri: str) -> None:
+    """Create (migrate) the embedded store under the lock: processes racing in MLflow's alembic migration of
+    a fresh file fail ("expected to match one row ... in 'alembic_version'")."""
+    if uri in _READY:
+        return
+    with _store_lock():
+        MlflowClient(uri).search_experiments(max_results=1)
+    _READY.add(uri)
+
+
 def client() -> MlflowClient:
     """A client on ``tracking_uri()`` (the URI is passed explicitly; the process's MLflow globals are untouched)."""
-    return MlflowClient(tracking_uri())
+    uri = tracking_uri()
+    if uri == embedded_uri():
+        _ensure_store(uri)
+    return MlflowClient(uri)
 
 
 def get_run(run_id: str):
@@ -102,10 +133,19 @@ def experiment_id(name: str) -> str:
     exp = c.get_experiment_by_name(name)
     if exp is not None:
         return exp.experiment_id
-    location = None  # a shared server decides its own artifact store
-    if tracking_uri() == embedded_uri():
-        location = (data_dir() / "mlflow" / "artifacts" / name).as_uri()
-    return c.create_experiment(name, artifact_location=location)
+    if tracking_uri() != embedded_uri():  # a shared server decides its own artifact store
+        try:
+            return c.create_experiment(name)
+        except Exception:  # noqa: BLE001 - another process created it first (RESOURCE_ALREADY_EXISTS)
+            exp = c.get_experiment_by_name(name)
+            if exp is None:
+                raise
+            return exp.experiment_id
+    with _store_lock():  # two first trainings at once must not both create it
+        exp = c.get_experiment_by_name(name)
+        if exp is not None:
+            return exp.experiment_id
+        return c.create_experiment(name, artifact_location=(data_dir() / "mlflow" / "artifacts" / name).as_uri())
 
 
 class MlflowLogWriter(LogWriter):
