@@ -48,7 +48,7 @@ from trainers.names import (
     PENALTY_SCALE,
     episode_sum_key,
 )
-from trainers.ppo.runner import IDHRunner, latest_checkpoint
+from trainers.ppo.runner import IDHRunner, checkpoints, read_checkpoint
 
 PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
 TAG = "idh."
@@ -241,6 +241,22 @@ def measure_gait(policy, env: GO2Env, steps: int) -> dict[str, float]:
     return meter.summary(env.dt)
 
 
+def readable_checkpoint(folder: str, console: bool = True) -> str | None:
+    """The newest checkpoint in ``folder`` that reads back (a torn one is named and skipped), or None."""
+    found = checkpoints(folder)
+    for path in reversed(found):
+        try:
+            read_checkpoint(path)
+        except UserInputError as exc:
+            if console:
+                print(f"skipping {exc}", flush=True)
+            continue
+        if console and path != found[-1]:
+            print(f"resuming from the previous good checkpoint {os.path.basename(path)}", flush=True)
+        return path
+    return None
+
+
 def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bool = True,
           tags: dict[str, str] | None = None) -> str:
     """Train (or resume) one run; return its MLflow run id. Raises TrainingDivergedError on NaN/inf.
@@ -255,9 +271,9 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
                 print(f"run {resume} is FINISHED; nothing to resume", flush=True)
             return resume
         run_id, skip = resume, _last_logged_step(resume)
-        checkpoint = latest_checkpoint(local)
+        checkpoint = readable_checkpoint(local, console)
         if checkpoint is None:
-            raise UserInputError(f"run {resume!r} has no checkpoint in {local} yet; start it again instead")
+            raise UserInputError(f"run {resume!r} has no readable checkpoint in {local}; start it again instead")
         c.update_run(run_id, status="RUNNING")
     else:
         assert cfg is not None

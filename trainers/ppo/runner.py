@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import signal
 import zipfile
 
 import torch
@@ -42,17 +43,35 @@ def read_checkpoint(path: str) -> dict:
     return saved
 
 
+FAULT_ENV = "IDH_FAULT"  # tests only: "PHASE@ITERATION" makes the process SIGKILL itself at that point of save
+
+
+def fault_point(phase: str, iteration: int) -> None:
+    """Die by SIGKILL here when ``$IDH_FAULT`` names this phase and iteration (how tests kill at an exact
+    point instead of racing a timer); a no-op otherwise."""
+    if os.environ.get(FAULT_ENV) == f"{phase}@{iteration}":
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 class IDHRunner(OnPolicyRunner):
     def save(self, path: str, infos: dict | None = None) -> None:
-        """Write the checkpoint to a temp file, then rename: a kill never leaves a torn checkpoint."""
+        """Flush the iteration's metrics, then write the checkpoint to a temp file and rename it into place:
+        a kill at any point leaves either the previous checkpoint (the iteration re-runs; its logged
+        metrics are kept, the re-run's dropped) or this one with all its metrics, never a gap or a torn file."""
+        it = self.current_learning_iteration
+        writer = getattr(self.logger, "writer", None)
+        if hasattr(writer, "flush"):
+            writer.flush()
+        fault_point("metrics_flushed", it)
         saved = self.alg.save()
-        saved["iter"] = self.current_learning_iteration
+        saved["iter"] = it
         saved["infos"] = infos
         if hasattr(self.env, "curriculum_state"):
             saved["curriculum"] = self.env.curriculum_state.to_dict()
         with atomic_path(path) as tmp:
             torch.save(saved, tmp)
-        self.logger.save_model(path, self.current_learning_iteration)
+        fault_point("checkpoint_renamed", it)
+        self.logger.save_model(path, it)
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None):
         """rsl-rl's load through ``read_checkpoint`` (no arbitrary unpickling); returns the saved dict."""

@@ -1,0 +1,88 @@
+"""Kills at each phase of a checkpoint save, and a torn last checkpoint: resume keeps a gapless history."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from lab import tracking
+from trainers.ppo.runner import FAULT_ENV
+
+KEYS = ("perf/env_steps_per_s", "loss/surrogate", "reward/clipped_fraction")  # logged every iteration
+
+
+@pytest.fixture()
+def env(tmp_path, monkeypatch):
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}
+
+
+def lab(args, env):
+    return subprocess.run([sys.executable, "-m", "lab.cli", *args], env=env, capture_output=True, text=True, timeout=300)
+
+
+def run_id_of(stdout: str) -> str:
+    return next(line.split()[1] for line in stdout.splitlines() if line.startswith("run "))
+
+
+def steps(run_id, key):
+    return sorted(m.step for m in tracking.client().get_metric_history(run_id, key))
+
+
+TRAIN = ["train", "--profile", "smoke", "--set", "run.iterations=8", "--set", "run.save_interval=2",
+         "--set", "run.gait_eval_steps=0"]
+
+
+@pytest.mark.parametrize("phase", ["metrics_flushed", "checkpoint_renamed"])
+def test_a_kill_at_each_phase_of_a_save_leaves_every_iteration_logged_once(env, phase):
+    # iteration 4 is saved: killed after its metrics are flushed (checkpoint 2 is the last in place) or after
+    # checkpoint 4 is renamed into place (before its upload); with the rename first and the flush second (the
+    # old order) a kill between them lost every key's step 4
+    killed = lab(TRAIN, {**env, FAULT_ENV: f"{phase}@4"})
+    assert killed.returncode == -signal.SIGKILL, killed.stdout[-1500:] + killed.stderr[-1500:]
+    run_id = run_id_of(killed.stdout)
+    for key in KEYS:
+        assert steps(run_id, key) == list(range(5)), (key, steps(run_id, key))
+    done = lab(["train", "--resume", run_id], env)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    start = 3 if phase == "metrics_flushed" else 5
+    assert f"resuming at iteration {start + 1}" in done.stdout
+    for key in KEYS:
+        assert steps(run_id, key) == list(range(8)), (key, steps(run_id, key))  # no gap, no step twice
+    assert tracking.client().get_run(run_id).info.status == "FINISHED"
+
+
+def test_a_torn_last_checkpoint_resumes_from_the_previous_good_one(env, tmp_path):
+    killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@6"})
+    assert killed.returncode == -signal.SIGKILL
+    run_id = run_id_of(killed.stdout)
+    folder = tmp_path / "data" / "runs" / run_id
+    last = folder / "model_6.pt"
+    last.write_bytes(last.read_bytes()[:1000])  # truncated, as by a full disk or a bad copy
+    done = lab(["train", "--resume", run_id], env)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert "skipping checkpoint" in done.stdout and "model_6.pt cannot be read" in done.stdout
+    assert "resuming from the previous good checkpoint model_4.pt" in done.stdout
+    assert "resuming at iteration 6" in done.stdout
+    for key in KEYS:
+        assert steps(run_id, key) == list(range(8)), (key, steps(run_id, key))
+    assert tracking.client().get_run(run_id).info.status == "FINISHED"
+
+
+def test_a_run_with_no_readable_checkpoint_fails_cleanly_and_keeps_its_status(env, tmp_path):
+    killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@2"})
+    run_id = run_id_of(killed.stdout)
+    torn = sorted((tmp_path / "data" / "runs" / run_id).glob("model_*.pt"))
+    assert [p.name for p in torn] == ["model_0.pt", "model_2.pt"]
+    for p in torn:
+        p.write_bytes(b"torn")
+    before = tracking.client().get_run(run_id).info.status
+    done = lab(["train", "--resume", run_id], env)
+    assert done.returncode == 2 and "has no readable checkpoint" in done.stderr and done.stderr.count("\n") == 1, \
+        done.stderr
+    assert tracking.client().get_run(run_id).info.status == before  # not flipped to RUNNING for good
