@@ -157,7 +157,7 @@ def _replay(args: argparse.Namespace) -> int:
         raise UserInputError("--save and --serve-web exclude each other: save a file, or serve it")
     path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs)
     if args.serve_web:
-        return serve_web(path, args.bind, args.port)
+        return serve_web(path, args.bind, args.port, temporary=args.save is None)
     print(f"wrote {path}; view it with `.venv/bin/rerun {path}`")
     return 0
 

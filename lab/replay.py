@@ -15,6 +15,8 @@ robots offset 1 m apart in y.
 from __future__ import annotations
 
 import os
+import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -267,12 +269,43 @@ def save(traces, model, terrain, path: str) -> str:
     return path
 
 
-def serve_web(path: str, bind: str = "127.0.0.1", port: int = 9090) -> int:
-    """Serve a saved recording in the web viewer (blocking), bound to ``bind``; analytics turned off."""
+def _stop_group(proc: subprocess.Popen) -> None:
+    """SIGTERM ``proc``'s whole process group (SIGKILL if its leader outlives 10 s) and reap the leader."""
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=10)
+    except ProcessLookupError:
+        pass
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def serve_web(path: str, bind: str = "127.0.0.1", port: int = 9090, temporary: bool = False) -> int:
+    """Serve a saved recording in the web viewer (blocking), bound to ``bind``; analytics turned off.
+
+    However the command ends (the viewer exits, Ctrl-C, SIGTERM) the viewer process is stopped and a
+    ``temporary`` recording removed with its folder; returns the exit code (128 + signal when stopped)."""
     rerun = os.path.join(os.path.dirname(sys.executable), "rerun")
     subprocess.run([rerun, "analytics", "disable"], capture_output=True, timeout=30)
     print(f"serving {path} at http://{bind}:{port} (Ctrl-C stops)", flush=True)
-    return subprocess.call([rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(port), path])
+    # its own process group: `rerun` is a Python launcher whose child (the server) must stop with it
+    viewer = subprocess.Popen([rerun, "--serve-web", "--bind", bind, "--web-viewer-port", str(port), path],
+                              start_new_session=True)
+
+    def stop(signum, _frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        return viewer.wait()
+    except KeyboardInterrupt:
+        return 128 + signal.SIGINT
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        _stop_group(viewer)
+        if temporary:
+            shutil.rmtree(os.path.dirname(path), ignore_errors=True)
 
 
 def replay(run_ids: list[str] | None, log_path: str | None, steps: int, seed: int, out: str | None,

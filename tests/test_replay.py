@@ -109,9 +109,20 @@ def test_serve_web_binds_localhost_only(smoke_teacher, tmp_path):
             listening = [line for line in out if "rerun" in line]
         assert any(f"127.0.0.1:{port}" in line for line in listening), listening
         assert all("127.0.0.1:" in line.split()[3] for line in listening), listening  # gRPC too, no 0.0.0.0
+        served = next(line.split()[1] for line in p.stdout.read1().decode().splitlines() if line.startswith("serving"))
+        assert os.path.isfile(served)
+        p.send_signal(signal.SIGTERM)  # to the command only, as a scheduler or `kill PID` would
+        assert p.wait(timeout=30) == 128 + signal.SIGTERM
+        deadline = time.time() + 10  # the server closes its sockets as it exits, a moment after the command
+        while time.time() < deadline and "rerun" in (out := subprocess.run(["ss", "-ltnpH"], capture_output=True,
+                                                                             text=True).stdout):
+            time.sleep(0.2)
+        assert "rerun" not in out, out  # the viewer (web and gRPC ports) stopped with the command
+        assert not os.path.exists(served) and not os.path.exists(os.path.dirname(served))  # its temp recording too
     finally:
-        os.killpg(p.pid, signal.SIGTERM)
-        p.wait(timeout=30)
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
 
 
 def test_visual_meshes_of_the_robot_model_are_recorded(tmp_path, monkeypatch):
