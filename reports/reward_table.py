@@ -17,14 +17,14 @@ import pandas as pd
 from reports.real_robot import CONFIG_LABELS
 from reports.stats import mean_ci, welch_p
 from reports.tables import Row, Table
-from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, episode_sum_key
+from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, SHAPING_TERMS, episode_sum_key
 
 DECIMALS = {"tracking_lin_vel": 2, "tracking_ang_vel": 2}
 
 
 def run_values(hist: pd.DataFrame, last_k: int = 100) -> pd.DataFrame:
     """One row per (run, term): config, seed, value = mean of the last ``last_k`` points."""
-    keys = {episode_sum_key(t): t for t in (*REWARD_TERMS, DYNAMICS_TERM)}
+    keys = {episode_sum_key(t): t for t in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS)}
     h = hist[hist["metric"].isin(keys)]
     h = h.sort_values("step").groupby(["run_id", "metric"], sort=False).tail(last_k)
     out = h.groupby(["run_id", "config", "seed", "metric"], as_index=False)["value"].mean()
@@ -37,9 +37,9 @@ def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -
     configs = [c for c in CONFIG_LABELS if c in set(vals["config"])]
     configs += sorted(set(vals["config"]) - set(configs))
     rows = []
-    for term in (*REWARD_TERMS, DYNAMICS_TERM):
+    for term in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS):  # shaping rows last, labelled as not the paper's
         per = [vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs]
-        if term == DYNAMICS_TERM and not any(per):
+        if term not in REWARD_TERMS and not any(per):
             continue
         stats = [mean_ci(v) for v in per]
         rows.append(Row(PAPER_LABELS[term], [s[0] for s in stats], higher_is_better=True,
@@ -48,7 +48,7 @@ def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -
     notes = []
     if pvalues and "baseline" in configs:
         base = [vals[(vals["term"] == t) & (vals["config"] == "baseline")]["value"].tolist()
-                for t in (*REWARD_TERMS, DYNAMICS_TERM)]
+                for t in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS) if t in {_term_of(r.label) for r in rows}]
         for row, b in zip(rows, base):
             ps = [welch_p(vals[(vals["term"] == _term_of(row.label)) & (vals["config"] == c)]["value"].tolist(), b)
                   for c in configs if c != "baseline"]

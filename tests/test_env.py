@@ -248,7 +248,7 @@ def test_penalty_curriculum_scales_only_penalties_in_the_reward():
         assert extras["log"]["curriculum/penalty_scale"] == pytest.approx(scale)
         expected = terms[:, w > 0].sum(1) + scale * terms[:, w < 0].sum(1)
         np.testing.assert_allclose(rew.numpy(), expected, rtol=1e-5, atol=1e-7)
-        np.testing.assert_allclose(e.episode_sums - before, terms, rtol=1e-9)  # logged with full weights
+        np.testing.assert_allclose((e.episode_sums - before)[:, :16], terms, rtol=1e-9)  # logged with full weights
 
 
 def test_an_error_in_one_shard_raises_instead_of_hanging_the_other():

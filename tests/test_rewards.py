@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from trainers.env import rewards as R
-from trainers.names import REWARD_TERMS
+from trainers.names import ENV_TERMS, REWARD_TERMS
 
 
 def state(**over) -> R.StepState:
@@ -103,4 +103,32 @@ def test_penalty_terms_by_hand():
     np.testing.assert_allclose(t["action_rate"], [0.5, 0])
     np.testing.assert_allclose(t["smoothness_1"], [0.04, 0])
     np.testing.assert_allclose(t["smoothness_2"], [(0.3 - 0.2 + 0.2) ** 2, 0])
-    assert set(t) == set(REWARD_TERMS) and all(v.shape == (2,) for v in t.values())
+    assert set(t) == set(ENV_TERMS) and all(v.shape == (2,) for v in t.values())
+
+
+def test_feet_air_time_pays_touchdowns_after_the_target_only_while_commanded_to_move():
+    cmd = np.array([[0.5, 0, 0], [0.0, 0.05, 0.8]])  # moving; |v_xy| 0.05 <= 0.1: turning in place pays nothing
+    air = np.array([[0.3, 0.6, 0.9, 0.0], [0.7, 0.0, 0.0, 0.0]])
+    first = np.array([[True, True, False, False], [True, False, False, False]])
+    r = R.feet_air_time(state(commands=cmd, foot_air_time=air, foot_first_contact=first), target=0.5)
+    np.testing.assert_allclose(r, [(0.3 - 0.5) + (0.6 - 0.5), 0.0])  # the foot still in the air (0.9) waits
+    assert R.feet_air_time(state(commands=cmd), target=0.5).tolist() == [0.0, 0.0]  # no bookkeeping: 0
+
+
+def test_air_time_bookkeeping_over_a_hand_made_step_sequence():
+    # one foot, dt 0.1: stance, 3 steps in the air, a one-step flicker of contact loss, stance again
+    contacts = [True, False, False, False, True, False, True, True]
+    air, prev = np.zeros((1, 4)), np.zeros((1, 4), bool)
+    counted, firsts = [], []
+    for c in contacts:
+        now = np.zeros((1, 4), bool)
+        now[0, 0] = c
+        a, first, air = R.air_time_step(air, now, prev, 0.1)
+        prev = now
+        counted.append(round(float(a[0, 0]), 6))
+        firsts.append(bool(first[0, 0]))
+    # step 1 still touches (contact at step 0 counts); air from step 2; touchdown at step 4 after 0.3 s
+    # counted (0.2 + 0.1); the lost contact at 5 is bridged by 4 and 6, so no second touchdown
+    assert firsts == [False, False, False, False, True, False, False, False]
+    assert counted[4] == pytest.approx(0.3) and counted[2] == pytest.approx(0.1)
+    assert R.resolve_weights({})["feet_air_time"] == 0.0  # off unless set: the paper's table has no such term

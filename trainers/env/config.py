@@ -53,6 +53,8 @@ class RewardConfig:
     # and lateral drift). See rewards.tracking_lin_vel.
     lin_vel_form: str = "saturating"
     weights: dict[str, float] = field(default_factory=dict)  # overrides of rewards.PAPER_WEIGHTS (before x dt)
+    # feet_air_time (shaping, weight 0 unless set): touchdowns pay (t_air - target) [s]
+    air_time_target: float = 0.5
 
 
 @dataclass
@@ -150,6 +152,8 @@ class EnvConfig:
             raise UserInputError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
         if self.terminate_on not in ("base_thighs", "base"):
             raise UserInputError(f"env.terminate_on must be base_thighs or base, got {self.terminate_on!r}")
+        if not self.rewards.air_time_target > 0:
+            raise UserInputError(f"env.rewards.air_time_target must be > 0 s, got {self.rewards.air_time_target}")
         if self.rewards.lin_vel_form not in ("saturating", "two_sided"):
             raise UserInputError(f"env.rewards.lin_vel_form must be saturating or two_sided, "
                                  f"got {self.rewards.lin_vel_form!r}")

@@ -28,7 +28,7 @@ from trainers.env.commands import CommandGenerator
 from trainers.env.config import EnvConfig
 from trainers.env.curriculum import CurriculumState, assist_gains, dr_scale, next_command_scale, penalty_scale
 from trainers.env.randomization import DomainRandomizer
-from trainers.env.rewards import StepState, compute_terms, resolve_weights
+from trainers.env.rewards import StepState, air_time_step, compute_terms, resolve_weights
 from trainers.env.scene import compile_scene
 from trainers.env.sharded_batch import ShardedBatch
 from trainers.env.terrain import Terrain, TerrainCurriculum
@@ -41,6 +41,7 @@ from trainers.names import (
     EPISODE_LENGTH,
     NAN_RESETS,
     PENALTY_SCALE,
+    ENV_TERMS,
     REWARD_TERMS,
     TERMINATIONS_PREFIX,
     TERRAIN_LEVEL,
@@ -116,7 +117,7 @@ class GO2Env(VecEnv):
         self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng)
         self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng)
         self.weights = resolve_weights(cfg.rewards.weights)
-        self._w_dt = np.array([self.weights[t] * self.dt for t in REWARD_TERMS])
+        self._w_dt = np.array([self.weights[t] * self.dt for t in ENV_TERMS])
         self._is_penalty = self._w_dt < 0
         self.penalty_scale = 1.0  # penalty curriculum: factor on the penalties' weights in the reward
         lo, hi = idx.joint_range[:, 0], idx.joint_range[:, 1]
@@ -135,7 +136,9 @@ class GO2Env(VecEnv):
         self.q_des_prev2 = self.q_des.copy()
         self.dq_prev = np.zeros((n, 12))
         self.tau = np.zeros((n, 12))  # mean applied torque of the last policy step
-        self.episode_sums = np.zeros((n, len(REWARD_TERMS)))
+        self.episode_sums = np.zeros((n, len(ENV_TERMS)))
+        self.foot_air_time = np.zeros((n, 4))  # s since each foot's last contact
+        self.foot_contact_prev = np.zeros((n, 4), dtype=bool)
         self._ep_len = np.zeros(n, dtype=np.int64)
         self.spawn_xy = np.zeros((n, 2))
         self.commanded_distance = np.zeros(n)
@@ -184,6 +187,8 @@ class GO2Env(VecEnv):
         self.dq_prev[ids] = 0.0
         self.tau[ids] = 0.0
         self.episode_sums[ids] = 0.0
+        self.foot_air_time[ids] = 0.0
+        self.foot_contact_prev[ids] = False
         self._ep_len[ids] = 0
         self.spawn_xy[ids] = xy
         self.commanded_distance[ids] = 0.0
@@ -260,6 +265,9 @@ class GO2Env(VecEnv):
         self.commanded_distance += np.linalg.norm(self.commands.commands[:, :2], axis=1) * self.dt
         self.commands.step()
         kin = self._kinematics()
+        air_time, first_contact, self.foot_air_time = air_time_step(self.foot_air_time, kin["foot_contact"],
+                                                                    self.foot_contact_prev, self.dt)
+        self.foot_contact_prev = kin["foot_contact"].copy()
         state = StepState(
             lin_vel_b=kin["lin_vel_b"], ang_vel_b=kin["ang_vel_b"], projected_gravity=kin["g"],
             base_height=kin["base_height"], commands=self.commands.commands, q=kin["q"], dq=kin["dq"],
@@ -267,11 +275,11 @@ class GO2Env(VecEnv):
             q_des=self.q_des, q_des_prev=self.q_des_prev, q_des_prev2=self.q_des_prev2,
             foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
             collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
-            soft_q_upper=self.soft_q_upper, dt=self.dt)
+            soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact)
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
-                              rc.contact_force_threshold, rc.lin_vel_form)
-        term_matrix = np.stack([terms[t] for t in REWARD_TERMS], 1)  # (N, 16)
+                              rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target)
+        term_matrix = np.stack([terms[t] for t in ENV_TERMS], 1)  # (N, 16 + shaping)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
         self.episode_sums += weighted  # logged with the full weights, whatever the curriculum scale
@@ -292,8 +300,9 @@ class GO2Env(VecEnv):
         self.nan_reset_total += int(bad.sum())
         done_ids = np.where(done)[0]
         if len(done_ids):
-            for j, term in enumerate(REWARD_TERMS):
-                log[episode_sum_key(term)] = torch.from_numpy(self.episode_sums[done_ids, j].copy())
+            for j, term in enumerate(ENV_TERMS):
+                if j < len(REWARD_TERMS) or self._w_dt[j] != 0:  # a shaping term is logged when it is on
+                    log[episode_sum_key(term)] = torch.from_numpy(self.episode_sums[done_ids, j].copy())
             log[EPISODE_LENGTH] = torch.from_numpy(self._ep_len[done_ids] * self.dt)
             self._track_sum += float(self.episode_sums[done_ids, self._track_term].sum())
             self._track_steps += float(self._ep_len[done_ids].sum())

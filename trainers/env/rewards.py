@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from trainers.errors import UserInputError
-from trainers.names import REWARD_TERMS
+from trainers.names import ENV_TERMS, REWARD_TERMS, SHAPING_TERMS
 
 # w_i from the paper's table "Active Reward Function Components" (each is multiplied by dt).
 PAPER_WEIGHTS: dict[str, float] = {
@@ -37,6 +37,9 @@ PAPER_WEIGHTS: dict[str, float] = {
     "smoothness_2": -0.1,
 }
 assert tuple(PAPER_WEIGHTS) == REWARD_TERMS
+# Shaping outside the paper's table (trainers.names.SHAPING_TERMS), off unless a profile sets a weight.
+SHAPING_WEIGHTS: dict[str, float] = {"feet_air_time": 0.0}
+assert tuple(SHAPING_WEIGHTS) == SHAPING_TERMS
 
 
 @dataclass
@@ -63,6 +66,8 @@ class StepState:
     soft_q_lower: np.ndarray  # (12,) rad
     soft_q_upper: np.ndarray  # (12,) rad
     dt: float  # policy period [s]
+    foot_air_time: np.ndarray | None = None  # (N, 4) time since each foot last touched, counted to this step [s]
+    foot_first_contact: np.ndarray | None = None  # (N, 4) bool: the foot touches down at this step
 
 
 def tracking_lin_vel(s: StepState, sigma: float) -> np.ndarray:
@@ -167,10 +172,32 @@ def smoothness_2_l2(s: StepState) -> np.ndarray:
     return ((s.q_des - 2 * s.q_des_prev + s.q_des_prev2) ** 2).sum(1)
 
 
+def air_time_step(air_time: np.ndarray, contact: np.ndarray, contact_prev: np.ndarray,
+                  dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One policy step of legged_gym's foot air-time bookkeeping, all (N, 4).
+
+    A foot counts as touching when in contact now or at the last step (the contact flickers); it touches
+    down (``first``) when it touches after time in the air. Returns (air time counted to this step, the
+    touchdown mask, the air time carried to the next step: 0 for touching feet)."""
+    touching = contact | contact_prev
+    first = (air_time > 0) & touching
+    counted = air_time + dt
+    return counted, first, counted * ~touching
+
+
+def feet_air_time(s: StepState, target: float) -> np.ndarray:
+    """sum over feet of (t_air - target) at touchdown, when ||v_cmd,xy|| > 0.1 (legged_gym's stepping term)."""
+    if s.foot_air_time is None:
+        return np.zeros(len(s.commands))
+    moving = np.linalg.norm(s.commands[:, :2], axis=1) > 0.1
+    return ((s.foot_air_time - target) * s.foot_first_contact).sum(1) * moving
+
+
 def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
-                  force_threshold: float, lin_vel_form: str = "saturating") -> dict[str, np.ndarray]:
-    """Every term's raw value r_i (N,), keyed by ``trainers.names.REWARD_TERMS``; ``lin_vel_form`` picks
-    the linear-velocity term (``LIN_VEL_FORMS``)."""
+                  force_threshold: float, lin_vel_form: str = "saturating",
+                  air_time_target: float = 0.5) -> dict[str, np.ndarray]:
+    """Every term's raw value r_i (N,), keyed by ``ENV_TERMS`` (the paper's 16, then the shaping terms);
+    ``lin_vel_form`` picks the linear-velocity term (``LIN_VEL_FORMS``)."""
     return {
         "tracking_lin_vel": LIN_VEL_FORMS[lin_vel_form](s, sigma_v),
         "tracking_ang_vel": tracking_ang_vel(s, sigma_w),
@@ -188,12 +215,14 @@ def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: f
         "action_rate": action_rate_l2(s),
         "smoothness_1": smoothness_1_l2(s),
         "smoothness_2": smoothness_2_l2(s),
+        "feet_air_time": feet_air_time(s, air_time_target),
     }
 
 
 def resolve_weights(overrides: dict[str, float]) -> dict[str, float]:
-    """The paper's weights with ``overrides`` applied; unknown names raise UserInputError."""
-    unknown = sorted(set(overrides) - set(PAPER_WEIGHTS))
+    """The paper's weights and the shaping weights (0) with ``overrides`` applied; unknown names raise
+    UserInputError."""
+    unknown = sorted(set(overrides) - set(ENV_TERMS))
     if unknown:
-        raise UserInputError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(REWARD_TERMS)}")
-    return {**PAPER_WEIGHTS, **overrides}
+        raise UserInputError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(ENV_TERMS)}")
+    return {**PAPER_WEIGHTS, **SHAPING_WEIGHTS, **overrides}

@@ -28,7 +28,7 @@ from trainers.names import (
     DYNAMICS_REWARD_SHARE,
     DYNAMICS_TERM,
     PENALTY_SCALE,
-    REWARD_TERMS,
+    ENV_TERMS,
     TORQUE_ERROR_ROLLOUT,
     UNCLIPPED_REWARD,
     episode_sum_key,
@@ -107,7 +107,7 @@ class IDHPPO(PPO):
             if done.any():
                 dyn = self._dyn_episode[done].clone()
                 log[episode_sum_key(DYNAMICS_TERM)] = dyn
-                env_sums = [log[episode_sum_key(t)] for t in REWARD_TERMS if episode_sum_key(t) in log]
+                env_sums = [log[episode_sum_key(t)] for t in ENV_TERMS if episode_sum_key(t) in log]
                 if env_sums:  # |r_dyn sum| / (sum_i |term_i sum| + |r_dyn sum|), per ended episode
                     magnitude = torch.stack([x.to(dyn.device).abs() for x in env_sums]).sum(0) + dyn.abs()
                     log[DYNAMICS_REWARD_SHARE] = dyn.abs() / magnitude.clamp_min(1e-12)
