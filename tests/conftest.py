@@ -30,3 +30,11 @@ def smoke_teacher(tmp_path_factory):
     run_id = train(resolve("with_aux", "smoke", 0), console=False)
     yield run_id, data
     os.environ["IDH_DATA_DIR"] = old if old is not None else os.path.join(_HOME, "data")
+
+
+@pytest.fixture()
+def lab_env(tmp_path, monkeypatch):
+    """A fresh data dir under tmp_path for this process and its `lab` subprocesses: the env dict to pass them."""
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}

@@ -16,10 +16,8 @@ KEYS = ("perf/env_steps_per_s", "loss/surrogate", "reward/clipped_fraction")  # 
 
 
 @pytest.fixture()
-def env(tmp_path, monkeypatch):
-    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}
+def env(lab_env):
+    return lab_env
 
 
 def lab(args, env):
