@@ -179,7 +179,7 @@ def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store):
     assert "broken.xml" in run.data.tags["idh.failure"] and "not a valid MJCF" in run.data.tags["idh.failure"]
     again = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run.info.run_id], env=env,
                            capture_output=True, text=True, timeout=180)
-    assert again.returncode == 2 and "no checkpoint" in again.stderr
+    assert again.returncode == 2 and "no readable checkpoint" in again.stderr
     evaluated = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run.info.run_id, "--steps", "10",
                                 "--out", str(store / "x.parquet")], env=env, capture_output=True, text=True, timeout=180)
     assert evaluated.returncode == 2 and "is FAILED, not FINISHED" in evaluated.stderr
