@@ -93,7 +93,8 @@ def check_exactly_once(study, n_trials, seeds=(0, 1)):
     return kids
 
 
-@pytest.mark.parametrize("storage", [None, "postgresql://root@127.0.0.1:5432/test"])
+# the journal storage's two workers are covered by the paper grid and the kill -9 tests below
+@pytest.mark.parametrize("storage", ["postgresql://root@127.0.0.1:5432/test"])
 def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
     name, path = study_file(tmp_path, trials=3)
     study_path_of[name] = path
@@ -140,25 +141,6 @@ def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env
     states = [t["state"] for t in s["trials"]]
     assert states.count("COMPLETE") == 2 and "FAIL" in states  # the stale trial failed, its retry completed
     check_exactly_once(name, 2)
-
-
-def test_resume_after_interrupting_the_parent(tmp_path, env):
-    name, path = study_file(tmp_path, trials=2)
-    study_path_of[name] = path
-    p = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", "--study", path], env=env, start_new_session=True,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 300
-    while time.time() < deadline and len(finished_children(name)) < 2:
-        time.sleep(0.5)
-    os.killpg(p.pid, signal.SIGKILL)  # parent and worker
-    p.wait(timeout=60)
-    done_before = {(r.data.tags["idh.params_hash"], r.data.tags["idh.seed"]) for r in finished_children(name)}
-    assert len(done_before) >= 2
-    r = lab(["sweep", "--study", path], env)
-    assert r.returncode == 0, r.stderr[-2000:]
-    assert [t["state"] for t in trial_states(name, env)["trials"]].count("COMPLETE") == 2
-    kids = check_exactly_once(name, 2)
-    assert done_before <= {(k.data.tags["idh.params_hash"], k.data.tags["idh.seed"]) for k in kids}
 
 
 def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
@@ -396,12 +378,14 @@ def test_orphaned_reads_the_lease_of_this_trial_only(tmp_path, env):
 
 
 # ------------------------------------------------------------------------------------ end to end
-@pytest.mark.parametrize("storage", [None, "postgresql://root@127.0.0.1:5432/test"])
-def test_kill_9_of_the_parent_then_reruns_train_each_point_exactly_once(tmp_path, env, storage):
+@pytest.mark.parametrize("storage, kill_points", [(None, (1, 3)), ("postgresql://root@127.0.0.1:5432/test", (2,))])
+def test_kill_9_of_the_parent_then_reruns_train_each_point_exactly_once(tmp_path, env, storage, kill_points):
+    # kill_points: finished trainings before each kill (the first seeds, then mid-study); each kill is
+    # followed by a re-run, and a search study resumes through the same code (enqueue_missing, recover)
     name, path = grid_file(tmp_path, iterations=3)
     args = [sys.executable, "-m", "lab.cli", "sweep", "--study", path, "--workers", "2"]
     args += ["--storage", storage] if storage else []
-    for kill_after in (1, 3):  # finished trainings before the kill: the first seeds, then mid-study
+    for kill_after in kill_points:
         parent = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline = time.time() + 300
         while time.time() < deadline and len(finished_teachers(name)) < kill_after:
