@@ -43,23 +43,6 @@ def is_journal(url: str) -> bool:
     return url.endswith(JOURNAL_SUFFIX) and "://" not in url
 
 
-class _Flock:
-    """Optuna journal file lock (acquire / release) on ``fcntl.flock``: released by the kernel on death."""
-
-    def __init__(self, path: str) -> None:
-        self.path, self._fd = path, None
-
-    def acquire(self) -> bool:
-        self._fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
-        fcntl.flock(self._fd, fcntl.LOCK_EX)
-        return True
-
-    def release(self) -> None:
-        fd, self._fd = self._fd, None
-        if fd is not None:
-            os.close(fd)  # closing drops the lock
-
-
 def open_storage(url: str | None, heartbeat_s: int = 60, grace_s: int = 180, max_retry: int = 3):
     """An Optuna storage for ``url`` (default: the journal file); UserInputError if it cannot be used."""
     import warnings
@@ -80,7 +63,7 @@ def open_storage(url: str | None, heartbeat_s: int = 60, grace_s: int = 180, max
         path = Path(url)
         if not path.parent.is_dir():
             raise UserInputError(f"--storage {url}: folder {path.parent} does not exist")
-        return JournalStorage(JournalFileBackend(str(path), lock_obj=_Flock(str(path) + ".lock")))
+        return JournalStorage(JournalFileBackend(str(path), lock_obj=tracking.FileLock(str(path) + ".lock")))
     if not url.startswith(("postgresql://", "postgresql+psycopg2://")):
         raise UserInputError(f"--storage {tracking.redact(url)!r}: use a journal file PATH{JOURNAL_SUFFIX} (one "
                              "machine) or postgresql://USER@HOST/DB")

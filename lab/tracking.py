@@ -8,7 +8,6 @@ point with ``log_metric`` on sqlite, 0.18 s for 1000 points in a batch).
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
 import logging
 import os
@@ -86,17 +85,35 @@ def redact_text(text: str, uri: str) -> str:
 _READY: set[str] = set()  # embedded stores this process has seen created
 
 
-@contextlib.contextmanager
-def _store_lock():
-    """An exclusive ``flock`` on ``<data>/mlflow/.create.lock``: one process at a time creates the store."""
-    path = data_dir() / "mlflow" / ".create.lock"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
-    finally:
-        os.close(fd)
+class FileLock:
+    """An exclusive ``fcntl.flock`` on ``path`` (acquire / release, or ``with``): released by the kernel when
+    its holder dies, so a kill never leaves it stale. Also Optuna's journal-file lock object."""
+
+    def __init__(self, path: str) -> None:
+        self.path, self._fd = str(path), None
+
+    def acquire(self) -> bool:
+        os.makedirs(os.path.dirname(self.path) or ".", exist_ok=True)
+        self._fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+        fcntl.flock(self._fd, fcntl.LOCK_EX)
+        return True
+
+    def release(self) -> None:
+        fd, self._fd = self._fd, None
+        if fd is not None:
+            os.close(fd)  # closing drops the lock
+
+    def __enter__(self) -> FileLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def _store_lock() -> FileLock:
+    """One process at a time creates the embedded store: ``<data>/mlflow/.create.lock``."""
+    return FileLock(str(data_dir() / "mlflow" / ".create.lock"))
 
 
 def _ensure_store(uri: str) -> None:
