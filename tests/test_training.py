@@ -26,7 +26,8 @@ def store(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("config", ["baseline", "no_aux", "with_aux"])
 def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
-    run_id = train(resolve(config, "smoke", 0))
+    mirrored = config == "with_aux"  # one of the three trains with the mirror augmentation (ID-head label too)
+    run_id = train(resolve(config, "smoke", 0, ["ppo.symmetry_augmentation=true"] if mirrored else []))
     c = tracking.client()
     run = c.get_run(run_id)
     assert run.info.status == "FINISHED"
@@ -40,6 +41,7 @@ def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
     assert (episode_sum_key(DYNAMICS_TERM) in keys) == has_head
     assert ("dynamics/torque_prediction_error" in keys) == has_head
     assert ("loss/dynamics" in keys) == has_head
+    assert ("loss/symmetry" in keys) == mirrored
     if config == "no_aux":
         assert run.data.metrics["loss/dynamics"] == 0.0  # alpha_dyn = 0
     if has_head:

@@ -78,6 +78,7 @@ LOSS_SURROGATE = "loss/surrogate"
 LOSS_VALUE = "loss/value"
 LOSS_ENTROPY = "loss/entropy"
 LOSS_DYNAMICS = "loss/dynamics"  # alpha_dyn * mean ||tau_a - tau_p||^2 over update minibatches
+LOSS_SYMMETRY = "loss/symmetry"  # MSE of mu(mirror(o)) and mirror(mu(o)), with ppo.symmetry_augmentation (not in the loss)
 TORQUE_PREDICTION_ERROR = "dynamics/torque_prediction_error"  # mean ||tau_a - tau_p||^2 [N^2 m^2], update
 TORQUE_ERROR_ROLLOUT = "dynamics/torque_error_rollout"  # the same on rollout steps
 LEARNING_RATE = "train/learning_rate"
@@ -94,6 +95,7 @@ RSL_LOGGER_TAGS: dict[str, str | None] = {
     "Loss/value": LOSS_VALUE,
     "Loss/entropy": LOSS_ENTROPY,
     "Loss/dynamics": LOSS_DYNAMICS,
+    "Loss/symmetry": LOSS_SYMMETRY,
     "Loss/torque_prediction_error": TORQUE_PREDICTION_ERROR,
     "Loss/learning_rate": LEARNING_RATE,
     "Policy/mean_std": ACTION_STD,

@@ -116,6 +116,10 @@ def validate(cfg: TrainConfig) -> None:
         raise UserInputError(f"idh.reward_reduce must be one of {', '.join(REWARD_REDUCTIONS)}, got {cfg.idh.reward_reduce!r}")
     if not cfg.idh.head and (cfg.idh.alpha_dyn != 0 or cfg.idh.w_dyn != 0):
         raise UserInputError("idh.alpha_dyn and idh.w_dyn need the ID head (idh.head=true)")
+    grid = tuple(cfg.env.terrain.foot_height_grid)
+    if cfg.ppo.symmetry_augmentation and (len(grid) != 3 or grid != tuple(-g for g in reversed(grid))):
+        raise UserInputError(f"ppo.symmetry_augmentation needs a mirror-symmetric 3-point "
+                             f"env.terrain.foot_height_grid (e.g. -0.1,0,0.1), got {grid}")
     if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
         raise UserInputError("run.iterations and run.save_interval must be >= 1")
     if not 0.0 <= cfg.run.stop_at_tracking <= 1.0:

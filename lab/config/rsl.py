@@ -6,6 +6,7 @@ from lab.config.schema import TrainConfig
 
 ACTOR_CLASS = "trainers.ppo.idh_actor:IDHActor"
 ALGORITHM_CLASS = "trainers.ppo.idh_ppo:IDHPPO"
+MIRROR_FUNCTION = "trainers.env.symmetry:augment_with_mirror"
 
 
 def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
@@ -50,6 +51,9 @@ def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
             "reward_reduce": cfg.idh.reward_reduce,
             "dt": cfg.env.dt,
             "update_threads": cfg.run.update_threads,
+            "symmetry_cfg": ({"data_augmentation_func": MIRROR_FUNCTION, "use_data_augmentation": True,
+                              "use_mirror_loss": False, "mirror_loss_coeff": 0.0}
+                             if p.symmetry_augmentation else None),
         },
         "logger": logger or "tensorboard",
         "multi_gpu": None,

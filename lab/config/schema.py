@@ -29,6 +29,9 @@ class PPOConfig:
     desired_kl: float = 0.01
     use_clipped_value_loss: bool = True
     init_noise_std: float = 1.0
+    # left-right mirror augmentation (rsl-rl's symmetry_cfg, trainers/env/symmetry.py): every mini-batch
+    # is doubled with its mirrored observations, actions and torque labels (Mittal et al., ICRA 2024)
+    symmetry_augmentation: bool = False
 
 
 @dataclass
