@@ -132,3 +132,17 @@ def test_air_time_bookkeeping_over_a_hand_made_step_sequence():
     assert firsts == [False, False, False, False, True, False, False, False]
     assert counted[4] == pytest.approx(0.3) and counted[2] == pytest.approx(0.1)
     assert R.resolve_weights({})["feet_air_time"] == 0.0  # off unless set: the paper's table has no such term
+
+
+def test_feet_contact_slip_counts_the_touching_point_of_feet_in_contact():
+    r = 0.022
+    v = np.zeros((2, 4, 3))
+    w = np.zeros((2, 4, 3))
+    v[0, 0], w[0, 0] = (0.3, 0.0, 0.0), (0.0, 5.0, 0.0)  # skids: 0.3 - 0.022 x 5 = 0.19 m/s at the ground
+    v[0, 1], w[0, 1] = (0.11, 0.0, 0.0), (0.0, 5.0, 0.0)  # rolls: 0.11 - 0.11 = 0
+    v[0, 2] = (0.0, -0.2, 0.4)  # sideways 0.2 m/s (the vertical 0.4 does not count)
+    v[0, 3] = (3.0, 0.0, 0.0)  # swinging, not in contact
+    contact = np.array([[True, True, True, False], [False] * 4])
+    got = R.feet_contact_slip(state(foot_contact=contact, foot_vel=v, foot_angvel=w, foot_radius=np.full(4, r)))
+    np.testing.assert_allclose(got, [0.19 ** 2 + 0.0 + 0.2 ** 2, 0.0], atol=1e-12)
+    assert R.resolve_weights({})["feet_contact_slip"] == 0.0  # off unless set

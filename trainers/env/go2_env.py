@@ -138,6 +138,7 @@ class GO2Env(VecEnv):
         self.tau = np.zeros((n, 12))  # mean applied torque of the last policy step
         self.episode_sums = np.zeros((n, len(ENV_TERMS)))
         self.foot_air_time = np.zeros((n, 4))  # s since each foot's last contact
+        self._foot_radius = self.model.geom_size[idx.foot_geoms, 0].copy()
         self.foot_contact_prev = np.zeros((n, 4), dtype=bool)
         self._ep_len = np.zeros(n, dtype=np.int64)
         self.spawn_xy = np.zeros((n, 2))
@@ -275,7 +276,8 @@ class GO2Env(VecEnv):
             q_des=self.q_des, q_des_prev=self.q_des_prev, q_des_prev2=self.q_des_prev2,
             foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
             collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
-            soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact)
+            soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact,
+            foot_angvel=kin["foot_angvel"], foot_radius=self._foot_radius)
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
                               rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target)
@@ -340,7 +342,8 @@ class GO2Env(VecEnv):
             "lin_vel_b": lin_vel_b, "ang_vel_b": qvel[:, 3:6].copy(), "g": g,
             "base_height": qpos[:, 2] - foot_ground.mean(1),
             "q": qpos[:, self._jq].copy(), "dq": qvel[:, self._jd].copy(),
-            "foot_pos": foot_pos, "foot_vel": sd[:, idx.foot_vel], "foot_ground": foot_ground,
+            "foot_pos": foot_pos, "foot_vel": sd[:, idx.foot_vel], "foot_angvel": sd[:, idx.foot_angvel],
+            "foot_ground": foot_ground,
             "foot_contact": foot_contact_data[..., 0] > 0,
             "foot_force": -foot_contact_data[..., 1:4],  # ground reaction on the foot, world frame
             "collision_force": np.linalg.norm(sd[:, idx.collision_contact], axis=2),

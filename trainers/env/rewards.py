@@ -38,7 +38,7 @@ PAPER_WEIGHTS: dict[str, float] = {
 }
 assert tuple(PAPER_WEIGHTS) == REWARD_TERMS
 # Shaping outside the paper's table (trainers.names.SHAPING_TERMS), off unless a profile sets a weight.
-SHAPING_WEIGHTS: dict[str, float] = {"feet_air_time": 0.0}
+SHAPING_WEIGHTS: dict[str, float] = {"feet_air_time": 0.0, "feet_contact_slip": 0.0}
 assert tuple(SHAPING_WEIGHTS) == SHAPING_TERMS
 
 
@@ -68,6 +68,8 @@ class StepState:
     dt: float  # policy period [s]
     foot_air_time: np.ndarray | None = None  # (N, 4) time since each foot last touched, counted to this step [s]
     foot_first_contact: np.ndarray | None = None  # (N, 4) bool: the foot touches down at this step
+    foot_angvel: np.ndarray | None = None  # (N, 4, 3) angular velocity of each foot (its calf), world frame [rad/s]
+    foot_radius: np.ndarray | None = None  # (4,) foot sphere radius [m]
 
 
 def tracking_lin_vel(s: StepState, sigma: float) -> np.ndarray:
@@ -193,6 +195,21 @@ def feet_air_time(s: StepState, target: float) -> np.ndarray:
     return ((s.foot_air_time - target) * s.foot_first_contact).sum(1) * moving
 
 
+def contact_point_slip(v: np.ndarray, w: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Horizontal speed (...) of a sphere's lowest point from its centre velocity v (..., 3), angular
+    velocity w (..., 3) and radius (...): |(v + w x (-r z))_xy| = |(v_x - r w_y, v_y + r w_x)|."""
+    return np.hypot(v[..., 0] - radius * w[..., 1], v[..., 1] + radius * w[..., 0])
+
+
+def feet_contact_slip(s: StepState) -> np.ndarray:
+    """sum over feet in contact of the contact point's horizontal speed squared, ||v_p,xy||^2 (what
+    `lab walk-check` reports as slip; the paper's feet_slip term reads the foot centre's 3-D speed)."""
+    if s.foot_angvel is None:
+        return np.zeros(len(s.commands))
+    slip = contact_point_slip(s.foot_vel, s.foot_angvel, s.foot_radius)
+    return (s.foot_contact * slip ** 2).sum(1)
+
+
 def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
                   force_threshold: float, lin_vel_form: str = "saturating",
                   air_time_target: float = 0.5) -> dict[str, np.ndarray]:
@@ -216,6 +233,7 @@ def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: f
         "smoothness_1": smoothness_1_l2(s),
         "smoothness_2": smoothness_2_l2(s),
         "feet_air_time": feet_air_time(s, air_time_target),
+        "feet_contact_slip": feet_contact_slip(s),
     }
 
 

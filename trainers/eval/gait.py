@@ -20,16 +20,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from trainers.env.rewards import contact_point_slip
 from trainers.robot import constants as C
 
 TROT_MAX_STANCE_SLIP = 0.15  # m/s, contact-point speed of a foot in contact
 LIFT_MAX_CONTACT_FRACTION = 0.95
-
-
-def contact_point_slip(v: np.ndarray, w: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """Horizontal speed (...) of a sphere's lowest point from its centre velocity v (..., 3), angular
-    velocity w (..., 3) and radius (...): |(v + w x (-r z))_xy| = |(v_x - r w_y, v_y + r w_x)|."""
-    return np.hypot(v[..., 0] - radius * w[..., 1], v[..., 1] + radius * w[..., 0])
 
 
 @dataclass
