@@ -190,17 +190,30 @@ def _bench_learn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _int_list(text: str, flag: str) -> tuple[int, ...]:
+    """'0' or '0,1,2' -> (0,) or (0, 1, 2); anything else is a one-line error."""
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise UserInputError(f"{flag} takes integers separated by commas (e.g. 0,1,2), got {text!r}") from None
+    if len(set(values)) != len(values):
+        raise UserInputError(f"{flag} lists a seed twice: {text!r}")
+    return values
+
+
 def _walk_check(args: argparse.Namespace) -> int:
-    from lab.walk_check import describe, walk_check
+    from lab.walk_check import describe, first_walking_at_every_seed, walk_check_seeds
 
     if args.every < 1 or args.eval_steps < 100 or args.gait_envs < 1:
         raise UserInputError("--every and --gait-envs must be >= 1 and --eval-steps >= 100 (2 s at 50 Hz)")
-    rows = walk_check(args.run, args.every, eval_steps=args.eval_steps, gait_envs=args.gait_envs, seed=args.seed)
+    seeds = _int_list(args.seed, "--seed")
+    rows = walk_check_seeds(args.run, args.every, seeds, eval_steps=args.eval_steps, gait_envs=args.gait_envs)
     for row in rows:
         print(describe(row), flush=True)
-    first = next((r for r in rows if r["walks"]), None)
-    print(f"first walking checkpoint: iteration {first['iteration']}, {first['minutes']} min, "
-          f"{first['env_steps'] / 1e6:.2f} M env steps" if first else "no checkpoint walks")
+    first = first_walking_at_every_seed(rows)
+    at = f" at eval seeds {','.join(map(str, seeds))}" if len(seeds) > 1 else ""
+    print(f"first walking checkpoint{at}: iteration {first['iteration']}, {first['minutes']} min, "
+          f"{first['env_steps'] / 1e6:.2f} M env steps" if first else f"no checkpoint walks{at}")
     if args.json:
         print(json.dumps(rows))
     return 0
@@ -358,7 +371,7 @@ def _args_walk_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last always)")
     p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
     p.add_argument("--gait-envs", type=int, default=256, help="robots of the gait and falls rollout (250 steps)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", default="0", help="evaluation seed, or seeds as 0,1,2 (walks = walks at every one)")
     p.add_argument("--json", action="store_true", help="also print every checkpoint's figures as one JSON line")
 
 

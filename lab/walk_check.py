@@ -63,12 +63,31 @@ def walk_check(run_id: str, every: int = 1, **kwargs) -> list[dict]:
     return out
 
 
+def walk_check_seeds(run_id: str, every: int = 1, seeds: tuple[int, ...] = (0,), **kwargs) -> list[dict]:
+    """``walk_check`` at each evaluation seed (new robots, randomization draws and noise per seed: one
+    seed's verdict can flip at the criteria's margins). Rows per checkpoint in order, each with its
+    ``seed``; a checkpoint walks when it walks at every seed (``first_walking_at_every_seed``)."""
+    out = []
+    for seed in seeds:
+        out += [{**row, "seed": seed} for row in walk_check(run_id, every, seed=seed, **kwargs)]
+    return sorted(out, key=lambda r: (r["iteration"], r["seed"]))
+
+
+def first_walking_at_every_seed(rows: list[dict]) -> dict | None:
+    """The first checkpoint whose rows (one per seed) all walk, or None."""
+    by_it: dict[int, list[dict]] = {}
+    for row in rows:
+        by_it.setdefault(row["iteration"], []).append(row)
+    return next((group[0] for _, group in sorted(by_it.items()) if all(r["walks"] for r in group)), None)
+
+
 def describe(row: dict) -> str:
     """One line per checkpoint."""
     speed = ", ".join(f"{r['cmd_vx']:+.1f}->{r['base_vx']:+.2f}" for r in row["speed"])
     vy = max((r["abs_vy"] for r in row["speed"]), default=float("nan"))
     g = row["gait"]
     contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
-    return (f"it {row['iteration']:>4}  {row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
+    seed = f"seed {row['seed']}  " if "seed" in row else ""
+    return (f"it {row['iteration']:>4}  {seed}{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
             f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f}  "
             f"falls {g['falls_per_env_minute']:.2f}/min  walks: {'yes' if row['walks'] else 'no'}")

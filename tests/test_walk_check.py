@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from lab.walk_check import walk_check
+from lab.walk_check import describe, first_walking_at_every_seed, walk_check, walk_check_seeds
 
 
 def test_every_checkpoint_in_order_with_time_and_verdict(smoke_teacher, monkeypatch):
@@ -17,3 +17,20 @@ def test_every_checkpoint_in_order_with_time_and_verdict(smoke_teacher, monkeypa
         assert sorted(s["cmd_vx"] for s in r["speed"]) == [-0.6, 0.6]
         assert r["walks"] == (r["tracks_speed"] and r["trots"] and r["few_falls"])
         assert not r["tracks_speed"]  # three iterations of 16 robots do not walk at 0.6 m/s
+
+
+def test_several_eval_seeds_give_a_row_each_and_walk_only_together(smoke_teacher, monkeypatch):
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    rows = walk_check_seeds(run_id, every=2, seeds=(0, 1), eval_steps=300, gait_envs=2, gait_steps=20)
+    assert [(r["iteration"], r["seed"]) for r in rows] == [(1, 0), (1, 1), (3, 0), (3, 1)]
+    assert rows[0]["gait"] != rows[1]["gait"]  # another seed: other robots, draws and noise
+    assert describe(rows[1]).startswith("it    1  seed 1  ")
+
+
+def test_a_checkpoint_walks_when_it_walks_at_every_seed():
+    rows = [{"iteration": 1, "seed": 0, "walks": True}, {"iteration": 1, "seed": 1, "walks": False},
+            {"iteration": 2, "seed": 0, "walks": False}, {"iteration": 2, "seed": 1, "walks": True},
+            {"iteration": 3, "seed": 0, "walks": True}, {"iteration": 3, "seed": 1, "walks": True}]
+    assert first_walking_at_every_seed(rows)["iteration"] == 3
+    assert first_walking_at_every_seed(rows[:4]) is None
