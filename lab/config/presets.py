@@ -38,9 +38,10 @@ def _cpu(cfg: TrainConfig) -> None:
     """`cpu_plain` with the curricula that make the paper's actuator net learn on 2 cores (BENCHMARKS.md,
     "Walking teachers"): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations 70-130),
     randomization ranges from nominal to the paper's over iterations 130-230, penalties ramped in over
-    iterations 0-100, the two-sided linear-velocity term and lateral commands +-0.5 m/s. Ends at the
-    paper's actuator, ranges and weights. (legged_gym's stepping term, `env.rewards.weights.feet_air_time=1`,
-    helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option, not the default.)"""
+    iterations 0-100, the two-sided linear-velocity term, lateral commands +-0.5 m/s and a contact-point slip
+    penalty (`feet_contact_slip`, weight -1, shaping outside the paper's table: BENCHMARKS.md v6). Ends at
+    the paper's actuator, ranges and 16 weights. (legged_gym's stepping term, `feet_air_time=1`, helped
+    one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option, not the default.)"""
     _cpu_plain(cfg)
     cur = cfg.env.curriculum
     cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (70, 130)
@@ -48,6 +49,7 @@ def _cpu(cfg: TrainConfig) -> None:
     cur.penalty_scale_start, cur.penalty_iterations = 0.0, (0, 100)
     cfg.env.rewards.lin_vel_form = "two_sided"
     cfg.env.commands.lin_vel_y = (-0.5, 0.5)
+    cfg.env.rewards.weights["feet_contact_slip"] = -1.0
 
 
 def _cpu_pd(cfg: TrainConfig) -> None:
