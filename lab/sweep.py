@@ -453,12 +453,16 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
     import optuna
 
     spec = spec or load_spec(name)
-    st = open_storage(storage, spec)
+    url = storage or sweep_storage.default_storage_url()
+    not_started = UserInputError(f"study {spec.name!r} has not been started in {tracking.redact(url)}; "
+                                 f"run `lab sweep --study {spec.name}`")
+    if sweep_storage.is_journal(url) and not os.path.exists(url):  # reading must not create the journal
+        raise not_started
+    st = open_storage(url, spec)
     try:
         study = optuna.load_study(study_name=spec.name, storage=st)
     except KeyError:
-        raise UserInputError(f"study {spec.name!r} has not been started in {tracking.redact(storage or sweep_storage.default_storage_url())};"
-                             f" run `lab sweep --study {spec.name}`") from None
+        raise not_started from None
     rows = []
     for t in study.get_trials(deepcopy=False):
         if t.user_attrs.get("skipped"):

@@ -172,6 +172,8 @@ def test_bad_study_input_is_one_line(tmp_path, env, args, needle):
     p = lab(args, env, timeout=120)
     assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
     assert "secret" not in p.stderr
+    if args[1] == "status":  # asking about a study must not create its storage
+        assert not (tmp_path / "data" / "optuna" / "journal.log").exists()
 
 
 def test_bad_study_file(tmp_path, env):
