@@ -14,8 +14,9 @@ tests/test_symmetry.py). The GO2 model is mirror-symmetric but for its base iner
 (go2.xml's principal-axis quaternion): with that tilt removed a mirrored state steps to exactly the
 mirrored next state (PD actuator). The shipped actuator net is not exactly odd, and a hip's input
 flips sign under the mirror: on steady histories (e in +-0.3 rad, dq in +-5 rad/s, measured)
-|tau(x) + tau(-x)| is 0.08 N m on average (p99 0.38) against a mean |tau| of 3.1 N m. With go2.xml as shipped, 15 steps drift by at most
-6e-5 (policy observations), 2.7e-4 (privileged) and 9.6e-4 N m (torques).
+|tau(x) + tau(-x)| is 0.08 N m on average (p99 0.38) against a mean |tau| of 3.1 N m. With go2.xml
+as shipped, 15 steps drift by at most 6e-5 (policy observations), 2.7e-4 (privileged) and 9.6e-4 N m
+(torques).
 """
 
 from __future__ import annotations
