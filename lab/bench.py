@@ -148,7 +148,7 @@ def _accumulate_contact_figures(env: GO2Env, stats: dict) -> None:
     contact = sd[:, env.index.foot_contact[:, 0]] > 0  # (N, 4)
     speed = np.linalg.norm(sd[:, env.index.foot_vel], axis=2)
     pos = sd[:, env.index.foot_pos]
-    radius = env.model.geom_size[env.index.foot_geoms, 0]
+    radius = env.foot_radius
     depth = np.clip(env.terrain.height_at(pos[..., :2]) - (pos[..., 2] - radius), 0.0, None)
     stats["speed"] += float(speed[contact].sum())
     stats["depth"] += float(depth[contact].sum())

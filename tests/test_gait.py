@@ -43,9 +43,8 @@ def _fake_env(contact, vel, angvel, z):
     idx = SimpleNamespace(foot_contact=feet[:, None], foot_pos=np.repeat((4 + feet)[:, None], 3, 1),  # x = y = z = z_i
                           foot_vel=8 + 3 * feet[:, None] + np.arange(3), foot_angvel=20 + 3 * feet[:, None] + np.arange(3),
                           foot_geoms=feet)
-    model = SimpleNamespace(geom_size=np.full((4, 3), 0.02))
     terrain = SimpleNamespace(height_at=lambda xy: np.zeros(xy.shape[:-1]))
-    return SimpleNamespace(sensordata=sd, index=idx, model=model, terrain=terrain)
+    return SimpleNamespace(sensordata=sd, index=idx, foot_radius=np.full(4, 0.02), terrain=terrain)
 
 
 def test_gait_meter_counts_rolling_feet_as_trotting_and_skating_feet_not():

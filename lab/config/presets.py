@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from lab.config.overrides import apply_override
 from lab.config.schema import TrainConfig
+from trainers.env.symmetry import GRID_SIDE
 from trainers.errors import UserInputError
 from trainers.ppo.dynamics import REWARD_REDUCTIONS, check_coefficients
 
@@ -119,8 +120,8 @@ def validate(cfg: TrainConfig) -> None:
     if not cfg.idh.head and (cfg.idh.alpha_dyn != 0 or cfg.idh.w_dyn != 0):
         raise UserInputError("idh.alpha_dyn and idh.w_dyn need the ID head (idh.head=true)")
     grid = tuple(cfg.env.terrain.foot_height_grid)
-    if cfg.ppo.symmetry_augmentation and (len(grid) != 3 or grid != tuple(-g for g in reversed(grid))):
-        raise UserInputError(f"ppo.symmetry_augmentation needs a mirror-symmetric 3-point "
+    if cfg.ppo.symmetry_augmentation and (len(grid) != GRID_SIDE or grid != tuple(-g for g in reversed(grid))):
+        raise UserInputError(f"ppo.symmetry_augmentation needs a mirror-symmetric {GRID_SIDE}-point "
                              f"env.terrain.foot_height_grid (e.g. -0.1,0,0.1), got {grid}")
     if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
         raise UserInputError("run.iterations and run.save_interval must be >= 1")

@@ -138,7 +138,7 @@ class GO2Env(VecEnv):
         self.tau = np.zeros((n, 12))  # mean applied torque of the last policy step
         self.episode_sums = np.zeros((n, len(ENV_TERMS)))
         self.foot_air_time = np.zeros((n, 4))  # s since each foot's last contact
-        self._foot_radius = self.model.geom_size[idx.foot_geoms, 0].copy()
+        self.foot_radius = self.model.geom_size[idx.foot_geoms, 0].copy()  # (4,) m, the foot spheres
         self.foot_contact_prev = np.zeros((n, 4), dtype=bool)
         self._ep_len = np.zeros(n, dtype=np.int64)
         self.spawn_xy = np.zeros((n, 2))
@@ -277,7 +277,7 @@ class GO2Env(VecEnv):
             foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
             collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
             soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact,
-            foot_angvel=kin["foot_angvel"], foot_radius=self._foot_radius)
+            foot_angvel=kin["foot_angvel"], foot_radius=self.foot_radius)
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
                               rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target)

@@ -76,6 +76,7 @@ def _per_foot(width: int, inner: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndar
     return np.array(perm), np.array(sign)
 
 
+JOINTS = _joints()
 POLAR = (np.arange(3), np.array([1.0, -1.0, 1.0]))
 AXIAL = (np.arange(3), np.array([-1.0, 1.0, -1.0]))
 SCALAR = (np.arange(1), np.ones(1))
@@ -83,7 +84,7 @@ _grid_perm = np.array([ix * GRID_SIDE + (GRID_SIDE - 1 - iy) for ix in range(GRI
 GRID = (_grid_perm, np.ones(GRID_SIDE * GRID_SIDE))
 
 BLOCKS: dict[str, tuple[np.ndarray, np.ndarray]] = {
-    "dof_pos": _joints(), "dof_vel": _joints(), "last_action": _joints(), "motor_strength": (_joints()[0], np.ones(12)),
+    "dof_pos": JOINTS, "dof_vel": JOINTS, "last_action": JOINTS, "motor_strength": (JOINTS[0], np.ones(12)),
     "projected_gravity": POLAR, "base_lin_vel": POLAR, "com_displacement": POLAR, "base_ang_vel": AXIAL,
     "lin_vel_command": (np.arange(2), np.array([1.0, -1.0])), "ang_vel_command": (np.arange(1), -np.ones(1)),
     "foot_contact": _per_foot(1, SCALAR), "foot_contact_force_norm": _per_foot(1, SCALAR),
@@ -105,7 +106,7 @@ def layout_mirror(layout: tuple[tuple[str, int], ...]) -> SignedPermutation:
     return SignedPermutation(np.concatenate(perm), np.concatenate(sign))
 
 
-JOINT_MIRROR = SignedPermutation(*_joints())  # actions and the torque label tau_a
+JOINT_MIRROR = SignedPermutation(*JOINTS)  # actions and the torque label tau_a
 POLICY_MIRROR = layout_mirror(L.POLICY_LAYOUT)
 PRIVILEGED_MIRROR = layout_mirror(L.PRIVILEGED_LAYOUT)
 CRITIC_MIRROR = layout_mirror(L.POLICY_LAYOUT + L.PRIVILEGED_LAYOUT)

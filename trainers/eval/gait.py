@@ -44,7 +44,7 @@ class GaitMeter:
         pos = sd[:, idx.foot_pos]
         v, w = sd[:, idx.foot_vel], sd[:, idx.foot_angvel]  # (N, 4, 3) world frame
         speed = np.linalg.norm(v[..., :2], axis=2)
-        radius = env.model.geom_size[idx.foot_geoms, 0]
+        radius = env.foot_radius
         slip = contact_point_slip(v, w, radius)
         clearance = pos[..., 2] - radius - env.terrain.height_at(pos[..., :2])
         self.steps += 1
