@@ -70,6 +70,8 @@ def test_optional_fields_parse_as_their_type_or_none():
     ("env.randomization.friction=0.5", "expected 2 numbers"),
     ("env.curriculum.assist_iterations=[1,2,3]", "expected 2 numbers"),
     ("ppo.gamma=[0.9,0.99]", "expected float"),
+    ("env.rewards.clearance_target=0", "clearance_target must be > 0"),
+    ("env.rewards.air_time_target=-0.5", "air_time_target must be > 0"),
 ])
 def test_non_finite_numbers_unknown_terms_and_zero_envs_are_named(assignment, needle):
     with pytest.raises(UserInputError, match=needle):

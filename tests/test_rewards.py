@@ -146,3 +146,16 @@ def test_feet_contact_slip_counts_the_touching_point_of_feet_in_contact():
     got = R.feet_contact_slip(state(foot_contact=contact, foot_vel=v, foot_angvel=w, foot_radius=np.full(4, r)))
     np.testing.assert_allclose(got, [0.19 ** 2 + 0.0 + 0.2 ** 2, 0.0], atol=1e-12)
     assert R.resolve_weights({})["feet_contact_slip"] == 0.0  # off unless set
+
+
+def test_feet_clearance_speed_charges_horizontal_travel_off_the_swing_height():
+    v = np.zeros((2, 4, 3))
+    v[0, 0] = (1.5, 0.0, 0.0)  # swings at the target height 0.08 m: free
+    v[0, 1] = (0.3, 0.4, -1.0)  # lands at 0.5 m/s horizontal, 0.02 m up: |0.08 - 0.02| x 0.5 = 0.03
+    v[0, 2] = (0.0, 0.0, 0.5)  # lifts straight up from the ground: no horizontal travel, free
+    v[0, 3] = (0.1, 0.0, 0.0)  # skates on the ground: 0.08 x 0.1 = 0.008
+    v[1, 0] = (2.0, 0.0, 0.0)  # too high (0.18 m): |0.08 - 0.18| x 2 = 0.2
+    clearance = np.array([[0.08, 0.02, 0.0, 0.0], [0.18, 0.0, 0.0, 0.0]])
+    got = R.feet_clearance_speed(state(foot_vel=v, foot_clearance=clearance), 0.08)
+    np.testing.assert_allclose(got, [0.03 + 0.008, 0.2], atol=1e-12)
+    assert R.resolve_weights({})["feet_clearance_speed"] == 0.0  # off unless set

@@ -24,7 +24,7 @@ REWARD_TERMS: tuple[str, ...] = (
     "smoothness_1",
     "smoothness_2",
 )
-SHAPING_TERMS: tuple[str, ...] = ("feet_air_time", "feet_contact_slip")
+SHAPING_TERMS: tuple[str, ...] = ("feet_air_time", "feet_contact_slip", "feet_clearance_speed")
 """Shaping terms outside the paper's table: weight 0 (off) unless a profile or ``--set
 env.rewards.weights.<term>=W`` sets one; reported as their own rows, marked as not the paper's."""
 ENV_TERMS: tuple[str, ...] = REWARD_TERMS + SHAPING_TERMS  # every term the env computes, in this order
@@ -51,6 +51,7 @@ PAPER_LABELS: dict[str, str] = {
     DYNAMICS_TERM: "Dynamics",
     "feet_air_time": "Feet Air Time (shaping, not in the paper)",
     "feet_contact_slip": "Feet Contact-Point Slip (shaping, not in the paper)",
+    "feet_clearance_speed": "Feet Clearance x Speed (shaping, not in the paper)",
 }
 
 # Metric keys (slash-namespaced, as rsl-rl passes keys containing "/" through unchanged).

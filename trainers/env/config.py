@@ -55,6 +55,8 @@ class RewardConfig:
     weights: dict[str, float] = field(default_factory=dict)  # overrides of rewards.PAPER_WEIGHTS (before x dt)
     # feet_air_time (shaping, weight 0 unless set): touchdowns pay (t_air - target) [s]
     air_time_target: float = 0.5
+    # feet_clearance_speed (shaping, weight 0 unless set): |h* - h| ||v_foot,xy||, h* the swing clearance [m]
+    clearance_target: float = 0.08
 
 
 @dataclass
@@ -154,6 +156,9 @@ class EnvConfig:
             raise UserInputError(f"env.terminate_on must be base_thighs or base, got {self.terminate_on!r}")
         if not self.rewards.air_time_target > 0:
             raise UserInputError(f"env.rewards.air_time_target must be > 0 s, got {self.rewards.air_time_target}")
+        if not self.rewards.clearance_target > 0:
+            raise UserInputError(f"env.rewards.clearance_target must be > 0 m (the foot's swing clearance), "
+                                 f"got {self.rewards.clearance_target}")
         if self.rewards.lin_vel_form not in ("saturating", "two_sided"):
             raise UserInputError(f"env.rewards.lin_vel_form must be saturating or two_sided, "
                                  f"got {self.rewards.lin_vel_form!r}")

@@ -277,10 +277,12 @@ class GO2Env(VecEnv):
             foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
             collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
             soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact,
-            foot_angvel=kin["foot_angvel"], foot_radius=self.foot_radius)
+            foot_angvel=kin["foot_angvel"], foot_radius=self.foot_radius,
+            foot_clearance=kin["foot_pos"][..., 2] - self.foot_radius - kin["foot_ground"])
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
-                              rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target)
+                              rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target,
+                              rc.clearance_target)
         term_matrix = np.stack([terms[t] for t in ENV_TERMS], 1)  # (N, 16 + shaping)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt

@@ -38,7 +38,7 @@ PAPER_WEIGHTS: dict[str, float] = {
 }
 assert tuple(PAPER_WEIGHTS) == REWARD_TERMS
 # Shaping outside the paper's table (trainers.names.SHAPING_TERMS), off unless a profile sets a weight.
-SHAPING_WEIGHTS: dict[str, float] = {"feet_air_time": 0.0, "feet_contact_slip": 0.0}
+SHAPING_WEIGHTS: dict[str, float] = {"feet_air_time": 0.0, "feet_contact_slip": 0.0, "feet_clearance_speed": 0.0}
 assert tuple(SHAPING_WEIGHTS) == SHAPING_TERMS
 
 
@@ -70,6 +70,7 @@ class StepState:
     foot_first_contact: np.ndarray | None = None  # (N, 4) bool: the foot touches down at this step
     foot_angvel: np.ndarray | None = None  # (N, 4, 3) angular velocity of each foot (its calf), world frame [rad/s]
     foot_radius: np.ndarray | None = None  # (4,) foot sphere radius [m]
+    foot_clearance: np.ndarray | None = None  # (N, 4) foot sphere bottom above the terrain under it [m]
 
 
 def tracking_lin_vel(s: StepState, sigma: float) -> np.ndarray:
@@ -210,9 +211,18 @@ def feet_contact_slip(s: StepState) -> np.ndarray:
     return (s.foot_contact * slip ** 2).sum(1)
 
 
+def feet_clearance_speed(s: StepState, target: float) -> np.ndarray:
+    """sum over feet of |h* - h| ||v_xy||: a foot moving sideways pays for every metre it is off the
+    swing height h* (feet must lift before they travel and stop before they land; Playground's clearance)."""
+    if s.foot_clearance is None:
+        return np.zeros(len(s.commands))
+    speed = np.linalg.norm(s.foot_vel[..., :2], axis=2)  # (N, 4) foot centre's horizontal speed
+    return (np.abs(target - s.foot_clearance) * speed).sum(1)
+
+
 def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
                   force_threshold: float, lin_vel_form: str = "saturating",
-                  air_time_target: float = 0.5) -> dict[str, np.ndarray]:
+                  air_time_target: float = 0.5, clearance_target: float = 0.08) -> dict[str, np.ndarray]:
     """Every term's raw value r_i (N,), keyed by ``ENV_TERMS`` (the paper's 16, then the shaping terms);
     ``lin_vel_form`` picks the linear-velocity term (``LIN_VEL_FORMS``)."""
     return {
@@ -234,6 +244,7 @@ def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: f
         "smoothness_2": smoothness_2_l2(s),
         "feet_air_time": feet_air_time(s, air_time_target),
         "feet_contact_slip": feet_contact_slip(s),
+        "feet_clearance_speed": feet_clearance_speed(s, clearance_target),
     }
 
 
