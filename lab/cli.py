@@ -363,7 +363,7 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threshold", type=float, default=0.8)
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
-    p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always)")
+    p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always; the first, before any update, only at K=1)")
 
 
 def _args_walk_check(p: argparse.ArgumentParser) -> None:

@@ -42,13 +42,14 @@ def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_
 
 
 def walk_check(run_id: str, every: int = 1, **kwargs) -> list[dict]:
-    """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last always), in order,
-    each with its iteration, the training wall time up to it [s] and its env steps."""
+    """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last always; the first,
+    saved before any update, only when ``every`` is 1), in order, each with its iteration, the training
+    wall time up to it [s] and its env steps."""
     cfg, local = load_run_config(run_id)
     found = checkpoints(local)
     if not found:
         raise UserInputError(f"run {run_id!r} has no checkpoint in {local}")
-    chosen = [p for i, p in enumerate(found) if i % every == 0 or i == len(found) - 1]
+    chosen = [p for i, p in enumerate(found) if (i % every == 0 and (i > 0 or every == 1)) or i == len(found) - 1]
     c = tracking.client()
     wall = {m.step: m.value for m in c.get_metric_history(run_id, COLLECTION_S)}
     for m in c.get_metric_history(run_id, LEARNING_S):
@@ -89,5 +90,6 @@ def describe(row: dict) -> str:
     contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
     seed = f"seed {row['seed']}  " if "seed" in row else ""
     return (f"it {row['iteration']:>4}  {seed}{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
-            f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f}  "
+            f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
+            f"x {g['transition_share']:.0%}, mid-stance {g['mid_stance_slip_m_s']:.2f})  "
             f"falls {g['falls_per_env_minute']:.2f}/min  walks: {'yes' if row['walks'] else 'no'}")

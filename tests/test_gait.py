@@ -63,3 +63,21 @@ def test_gait_meter_counts_rolling_feet_as_trotting_and_skating_feet_not():
         skating.update(_fake_env(np.array(contact), rolling_v, np.zeros((4, 3)), np.full(4, 0.07)), np.zeros(1, bool))
     s = skating.summary(dt=0.02)
     assert s["stance_slip_m_s"] == pytest.approx(0.2) and s["trots"] == 0.0
+
+
+def test_gait_meter_splits_contact_slip_into_touchdown_lift_off_and_mid_stance():
+    # FL's contact and slip (a skating foot without spin: slip = v_x) over 9 steps; the other feet swing
+    contacts = [1, 1, 0, 1, 1, 1, 0, 1, 0]
+    slips = [0.1, 0.2, 0.0, 0.5, 0.05, 0.3, 0.0, 0.6, 0.0]
+    meter = GaitMeter(num_envs=1)
+    for c, v in zip(contacts, slips):
+        vel = np.zeros((4, 3))
+        vel[0, 0] = v
+        meter.update(_fake_env(np.array([c, 0, 0, 0]), vel, np.zeros((4, 3)), np.full(4, 0.07)), np.zeros(1, bool))
+    s = meter.summary(dt=0.02)
+    # step 0 is unknown (no step before it): mid-stance; lift-offs at 1 and 5, touchdowns at 3 and 7 (7 also
+    # lifts off: counted once); mid-stance 0 and 4
+    assert s["transition_share"] == pytest.approx(4 / 6)
+    assert s["transition_slip_m_s"] == pytest.approx((0.2 + 0.5 + 0.3 + 0.6) / 4)
+    assert s["mid_stance_slip_m_s"] == pytest.approx((0.1 + 0.05) / 2)
+    assert s["stance_slip_m_s"] == pytest.approx(1.75 / 6)

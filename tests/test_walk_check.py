@@ -23,9 +23,10 @@ def test_several_eval_seeds_give_a_row_each_and_walk_only_together(smoke_teacher
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     rows = walk_check_seeds(run_id, every=2, seeds=(0, 1), eval_steps=300, gait_envs=2, gait_steps=20)
-    assert [(r["iteration"], r["seed"]) for r in rows] == [(1, 0), (1, 1), (3, 0), (3, 1)]
+    # every 2nd of checkpoints 0, 1, 2 (iterations 1-3) is 2: the first, saved before any update, is skipped
+    assert [(r["iteration"], r["seed"]) for r in rows] == [(3, 0), (3, 1)]
     assert rows[0]["gait"] != rows[1]["gait"]  # another seed: other robots, draws and noise
-    assert describe(rows[1]).startswith("it    1  seed 1  ")
+    assert describe(rows[1]).startswith("it    3  seed 1  ")
 
 
 def test_a_checkpoint_walks_when_it_walks_at_every_seed():

@@ -11,6 +11,10 @@ while in the air, m); falls (episodes ended by a base/thigh contact or a flip, p
   v_p = v_c + omega x (-r z) = (v_x - r omega_y, v_y + r omega_x): zero when the foot rolls, the
   foot's sliding speed when it skates.
 
+Contact samples split into transitions (a touchdown: in contact now, not one step before; a lift-off: in
+contact now, not one step after) and mid-stance (the rest), each with its mean slip: is the slip a skating
+stance or feet landing and leaving with horizontal speed?
+
 A run "trots" when every foot lifts (contact fraction < 0.95) and the stance slip is <= 0.15 m/s.
 """
 
@@ -36,6 +40,9 @@ class GaitMeter:
     stance_slip_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     swing_height_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     falls: int = 0
+    transition_steps: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    transition_slip_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    _prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # last step's (contact, slip, touchdown)
 
     def update(self, env, terminated: np.ndarray) -> None:
         """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations."""
@@ -53,6 +60,15 @@ class GaitMeter:
         self.stance_slip_sum += np.where(contact, slip, 0.0).sum(0)
         self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
         self.falls += int(terminated.sum())
+        touchdown = np.zeros_like(contact) if self._prev is None else contact & ~self._prev[0]  # step 0: unknown
+        self.transition_steps += touchdown.sum(0)
+        self.transition_slip_sum += np.where(touchdown, slip, 0.0).sum(0)
+        if self._prev is not None:  # last step's contact samples that lifted off now and were not a touchdown
+            prev_contact, prev_slip, prev_touchdown = self._prev
+            lift_off = prev_contact & ~contact & ~prev_touchdown
+            self.transition_steps += lift_off.sum(0)
+            self.transition_slip_sum += np.where(lift_off, prev_slip, 0.0).sum(0)
+        self._prev = (contact, slip, touchdown)
 
     def summary(self, dt: float) -> dict[str, float]:
         samples = self.steps * self.num_envs
@@ -69,6 +85,10 @@ class GaitMeter:
         in_contact = max(self.contact_steps.sum(), 1)
         out["stance_speed_m_s"] = float(self.stance_speed_sum.sum() / in_contact)
         out["stance_slip_m_s"] = total_slip = float(self.stance_slip_sum.sum() / in_contact)
+        mid = in_contact - self.transition_steps.sum()
+        out["transition_share"] = float(self.transition_steps.sum() / in_contact)
+        out["transition_slip_m_s"] = float(self.transition_slip_sum.sum() / max(self.transition_steps.sum(), 1))
+        out["mid_stance_slip_m_s"] = float((self.stance_slip_sum.sum() - self.transition_slip_sum.sum()) / max(mid, 1))
         out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
         out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
         return out
