@@ -208,12 +208,13 @@ def _walk_check(args: argparse.Namespace) -> int:
         raise UserInputError("--every and --gait-envs must be >= 1 and --eval-steps >= 100 (2 s at 50 Hz)")
     seeds = _int_list(args.seed, "--seed")
     rows = walk_check_seeds(args.run, args.every, seeds, eval_steps=args.eval_steps, gait_envs=args.gait_envs)
+    human = sys.stderr if args.json else sys.stdout  # with --json, stdout carries the JSON alone
     for row in rows:
-        print(describe(row), flush=True)
+        print(describe(row), file=human, flush=True)
     first = first_walking_at_every_seed(rows)
     at = f" at eval seeds {','.join(map(str, seeds))}" if len(seeds) > 1 else ""
     print(f"first walking checkpoint{at}: iteration {first['iteration']}, {first['minutes']} min, "
-          f"{first['env_steps'] / 1e6:.2f} M env steps" if first else f"no checkpoint walks{at}")
+          f"{first['env_steps'] / 1e6:.2f} M env steps" if first else f"no checkpoint walks{at}", file=human)
     if args.json:
         print(json.dumps(rows))
     return 0
@@ -372,7 +373,7 @@ def _args_walk_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
     p.add_argument("--gait-envs", type=int, default=256, help="robots of the gait and falls rollout (250 steps)")
     p.add_argument("--seed", default="0", help="evaluation seed, or seeds as 0,1,2 (walks = walks at every one)")
-    p.add_argument("--json", action="store_true", help="also print every checkpoint's figures as one JSON line")
+    p.add_argument("--json", action="store_true", help="print every checkpoint's figures as one JSON line on stdout (the readable lines go to stderr)")
 
 
 def _args_generate(p: argparse.ArgumentParser) -> None:

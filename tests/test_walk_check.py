@@ -35,3 +35,18 @@ def test_a_checkpoint_walks_when_it_walks_at_every_seed():
             {"iteration": 3, "seed": 0, "walks": True}, {"iteration": 3, "seed": 1, "walks": True}]
     assert first_walking_at_every_seed(rows)["iteration"] == 3
     assert first_walking_at_every_seed(rows[:4]) is None
+
+
+def test_json_flag_leaves_stdout_to_the_json_alone(smoke_teacher, monkeypatch, capsys):
+    import json
+
+    from lab.cli import main
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["walk-check", "--run", run_id, "--every", "5", "--eval-steps", "100", "--gait-envs", "1",
+                 "--json"]) == 0
+    out, err = capsys.readouterr()
+    rows = json.loads(out)  # the whole of stdout parses
+    assert [r["iteration"] for r in rows] == [3]  # every 5th of 3 checkpoints: only the last
+    assert err.splitlines()[0].startswith("it    3  ") and "no checkpoint walks" in err
