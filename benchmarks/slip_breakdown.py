@@ -3,7 +3,8 @@
 Rolls the run's last checkpoint out like `lab walk-check`'s gait rollout (actuator model alone, the paper's
 full randomization ranges, the run's training commands) and bins every foot-in-contact sample's slip by
 the foot's contact force and by its robot's restitution and friction draws.
-Run: `python benchmarks/slip_breakdown.py RUN_ID [--envs 256] [--steps 250] [--seed 1]`.
+Run: `python benchmarks/slip_breakdown.py RUN_ID [--envs 256] [--steps 250] [--seed 1] [--set KEY=VALUE ...]`
+(``--set`` overrides the run's config for the rollout, e.g. env.randomization.material_combine=foot).
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ RESTITUTION_BINS = ((0.0, 0.1), (0.1, 0.2), (0.2, 0.3), (0.3, 0.41))
 FRICTION_BINS = ((0.0, 0.4), (0.4, 0.8), (0.8, 1.5), (1.5, 3.0), (3.0, 4.6))
 
 
-def rollout(run_id: str, envs: int, steps: int, seed: int) -> dict[str, np.ndarray]:
-    """Per foot-in-contact sample: slip [m/s], contact force [N], restitution and friction of its robot."""
-    env, policy, _, _ = load_policy(run_id, envs, (f"env.seed={seed}",))
+def rollout(run_id: str, envs: int, steps: int, seed: int, overrides: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Per foot-in-contact sample: slip [m/s], contact force [N], restitution and friction of its robot's
+    foot material (the draws)."""
+    env, policy, _, _ = load_policy(run_id, envs, (f"env.seed={seed}", *overrides))
     env.finish_curriculum()
     obs = env.get_observations()
     out: dict[str, list] = {"slip": [], "force": [], "restitution": [], "friction": []}
@@ -55,8 +57,9 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=256)
     ap.add_argument("--steps", type=int, default=250)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
-    s = rollout(args.run_id, args.envs, args.steps, args.seed)
+    s = rollout(args.run_id, args.envs, args.steps, args.seed, tuple(args.set))
     print(f"{len(s['slip'])} contact samples, mean slip {s['slip'].mean():.3f} m/s")
     for key, bins in (("force", FORCE_BINS_N), ("restitution", RESTITUTION_BINS), ("friction", FRICTION_BINS)):
         print("\n".join(table(s, key, bins)))

@@ -71,8 +71,21 @@ def test_optional_fields_parse_as_their_type_or_none():
     ("env.curriculum.assist_iterations=[1,2,3]", "expected 2 numbers"),
     ("ppo.gamma=[0.9,0.99]", "expected float"),
     ("env.rewards.clearance_target=0", "clearance_target must be > 0"),
+    ("env.randomization.material_combine=max", "material_combine must be one of average, foot"),
+    ("env.randomization.ground_restitution=1.0", "ground_restitution in"),
     ("env.rewards.air_time_target=-0.5", "air_time_target must be > 0"),
 ])
 def test_non_finite_numbers_unknown_terms_and_zero_envs_are_named(assignment, needle):
     with pytest.raises(UserInputError, match=needle):
         resolve("with_aux", "cpu", 0, [assignment])
+
+
+def test_a_config_stored_before_material_combine_existed_reads_as_foot():
+    import json
+
+    cfg = resolve("baseline", "cpu", 0)
+    assert cfg.env.randomization.material_combine == "average"  # today's default
+    old = json.loads(to_json(cfg))
+    del old["env"]["randomization"]["material_combine"]  # what a run recorded before the key had
+    assert from_json(json.dumps(old)).env.randomization.material_combine == "foot"
+    assert from_json(to_json(cfg)) == cfg  # a stored key is taken as stored

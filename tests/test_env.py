@@ -80,10 +80,26 @@ def test_randomization_draws_inside_ranges_and_reach_the_model():
     k = 5
     model_k = e.sim.batches[0].get_model(k)
     foot = e.index.foot_geoms[0]
-    assert model_k.geom_friction[foot, 0] == pytest.approx(r.friction[k])
+    # the default combine is PhysX's average with legged_gym's ground (mu 1, e 0)
+    assert model_k.geom_friction[foot, 0] == pytest.approx((r.friction[k] + 1.0) / 2)
     np.testing.assert_allclose(model_k.body_ipos[e.index.base_body],
                                e.model.body_ipos[e.index.base_body] + r.com_displacement[k])
-    assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(r.restitution[k], 0.005))
+    assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(r.restitution[k] / 2, 0.005))
+
+
+def test_foot_material_combine_rules_reach_the_model():
+    # a foot material of mu 0.05 and e 0.4 meets the ground: PhysX's average with mu 1, e 0 gives a contact
+    # of mu 0.525 and e 0.2; "foot" keeps 0.05 / 0.4; an icy ground (mu 0.2, e 0.3) averages to 0.125 / 0.35
+    for combine, ground, (mu, e) in (("average", (1.0, 0.0), (0.525, 0.2)), ("foot", (1.0, 0.0), (0.05, 0.4)),
+                                     ("average", (0.2, 0.3), (0.125, 0.35))):
+        env = make_env(2, randomization__friction=(0.05, 0.05), randomization__restitution=(0.4, 0.4),
+                       randomization__material_combine=combine, randomization__ground_friction=ground[0],
+                       randomization__ground_restitution=ground[1])
+        np.testing.assert_allclose(env.randomizer.friction, 0.05)  # the draw: what the privileged vector reads
+        m = env.sim.batches[0].get_model(0)
+        foot = env.index.foot_geoms
+        np.testing.assert_allclose(m.geom_friction[foot, 0], mu, err_msg=combine)
+        np.testing.assert_allclose(m.geom_solref[foot, 1], restitution_to_dampratio(np.array(e), 0.005), err_msg=combine)
 
 
 @pytest.mark.parametrize("damping, expected", [(0.0, 0.0), (0.7, 0.7), (None, C.JOINT_DAMPING)])

@@ -29,9 +29,23 @@ def _build(cls, data):
     return cls(**kwargs)
 
 
+# A key whose default changed what an older config meant: a stored config without it is read with the value
+# the code had before the key existed, so old runs evaluate and resume under the physics they trained with.
+LEGACY_DEFAULTS: dict[tuple[str, ...], object] = {
+    ("env", "randomization", "material_combine"): "foot",  # before 2026-12-16 the draw was the contact's own
+}
+
+
 def from_json(text: str) -> TrainConfig:
-    """Inverse of ``to_json``."""
-    return _build(TrainConfig, json.loads(text))
+    """Inverse of ``to_json``; keys missing from ``text`` take their defaults, or ``LEGACY_DEFAULTS``."""
+    data = json.loads(text)
+    for path, value in LEGACY_DEFAULTS.items():
+        node = data
+        for key in path[:-1]:
+            node = node.get(key) if isinstance(node, dict) else None
+        if isinstance(node, dict) and path[-1] not in node:
+            node[path[-1]] = value
+    return _build(TrainConfig, data)
 
 
 def flatten(cfg: TrainConfig) -> dict[str, str]:

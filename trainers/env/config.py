@@ -12,6 +12,9 @@ from trainers.robot import constants as C
 from trainers.robot.model import ContactOptions
 
 
+
+MATERIAL_COMBINES = ("average", "foot")  # RandomizationConfig.material_combine
+
 @dataclass
 class RobotConfig:
     xml: str | None = None  # GO2 MJCF path; None: the model shipped in trainers/robot/go2.xml
@@ -73,8 +76,14 @@ class RandomizationConfig:
     com_displacement: tuple[float, float] = (-0.15, 0.15)  # m, each axis of the base COM
     motor_strength: tuple[float, float] = (0.9, 1.1)  # x nominal torque, per joint
     motor_offset: tuple[float, float] = (-0.02, 0.02)  # rad, per joint
-    friction: tuple[float, float] = (0.05, 4.5)  # foot sliding friction
-    restitution: tuple[float, float] = (0.0, 0.4)  # foot contact restitution
+    friction: tuple[float, float] = (0.05, 4.5)  # foot material's sliding friction
+    restitution: tuple[float, float] = (0.0, 0.4)  # foot material's restitution
+    # how a foot material meets the ground's (trainers/env/randomization.py): "average" = PhysX's default
+    # combine, as in the paper's Isaac Gym (mu = (mu_foot + mu_ground) / 2, e = (e_foot + e_ground) / 2, with
+    # legged_gym's terrain material mu 1, e 0); "foot" = the draw is the contact's coefficient itself
+    material_combine: str = "average"
+    ground_friction: float = 1.0
+    ground_restitution: float = 0.0
 
 
 @dataclass
@@ -173,6 +182,13 @@ class EnvConfig:
                 raise UserInputError(f"randomization.{name} range ({lo}, {hi}) has low > high")
         if not (0.0 <= self.randomization.restitution[0] and self.randomization.restitution[1] < 1.0):
             raise UserInputError("randomization.restitution must lie in [0, 1)")
+        rz = self.randomization
+        if rz.material_combine not in MATERIAL_COMBINES:
+            raise UserInputError(f"env.randomization.material_combine must be one of {', '.join(MATERIAL_COMBINES)}, "
+                                 f"got {rz.material_combine!r}")
+        if rz.ground_friction < 0 or not 0.0 <= rz.ground_restitution < 1.0:
+            raise UserInputError(f"env.randomization.ground_friction must be >= 0 and ground_restitution in [0, 1), "
+                                 f"got {rz.ground_friction}, {rz.ground_restitution}")
         self.terrain.validate()
 
     def curriculum_validate(self) -> None:

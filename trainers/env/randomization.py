@@ -3,9 +3,17 @@
 - COM displacement: the base body's COM (body_ipos) moves by U(lo, hi) on each axis;
 - motor strength: actuator output times U(0.9, 1.1) per joint;
 - motor offset: the actuator sees e = q_des - q + U(-0.02, 0.02) per joint (an encoder zero error);
-- friction: the feet's sliding friction U(0.05, 4.5) (feet have contact priority, so theirs is used);
-- restitution e ~ U(0, 0.4): the feet's contact damping ratio (solref[1], time constant 0.02 s) is set
-  to the zeta whose bounce has coefficient of restitution e. MuJoCo's unilateral soft contact does not
+- friction: the foot material's sliding friction U(0.05, 4.5);
+- restitution e ~ U(0, 0.4): the foot material's coefficient of restitution;
+- how a foot material meets the ground (``material_combine``): the paper's Isaac Gym combines the two
+  materials of a contact by PhysX's default rule, the average (PxCombineMode::eAVERAGE), with the terrain's
+  own material (legged_gym: friction 1, restitution 0): mu = (mu_foot + 1) / 2 in [0.525, 2.75] and
+  e = e_foot / 2 in [0, 0.2] ("average", the default); "foot" takes the draw as the contact's coefficient
+  (mu in [0.05, 4.5], e in [0, 0.4]). PhysX also applies restitution only to impacts faster than
+  legged_gym's bounce_threshold_velocity (0.5 m/s); MuJoCo's contacts have no such threshold.
+- the contact's friction is written to the feet (they have contact priority, so theirs is used); its
+  restitution e sets the feet's contact damping ratio (solref[1], time constant 0.02 s) to the zeta whose
+  bounce has coefficient of restitution e. MuJoCo's unilateral soft contact does not
   follow the linear spring-damper formula e = exp(-zeta pi / sqrt(1 - zeta^2)) (it bounces higher, and
   depends on the timestep), so e(zeta) is measured once per timestep by dropping a foot-sized sphere
   (``restitution_curve``) and inverted by interpolation.
@@ -108,6 +116,14 @@ class DomainRandomizer:
         for k, local, sel in self.sim.split(ids):
             g = ids[sel]
             self._ipos[k][local, base] = self._ipos0 + self.com_displacement[g]
-            self._friction[k][np.ix_(local, feet, [0])] = self.friction[g, None, None]
+            mu, e = self.contact_coefficients(g)
+            self._friction[k][np.ix_(local, feet, [0])] = mu[:, None, None]
             self._solref[k][np.ix_(local, feet, [0])] = SOLREF_TIMECONST
-            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(self.restitution[g], self.timestep)[:, None, None]
+            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(e, self.timestep)[:, None, None]
+
+    def contact_coefficients(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(friction, restitution) of envs ``ids``' foot-ground contacts from their foot materials (module doc)."""
+        c = self.cfg
+        if c.material_combine == "average":  # PhysX eAVERAGE: (a + b) / 2
+            return (self.friction[ids] + c.ground_friction) / 2, (self.restitution[ids] + c.ground_restitution) / 2
+        return self.friction[ids], self.restitution[ids]
