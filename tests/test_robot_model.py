@@ -146,7 +146,8 @@ def test_a_folder_or_an_xml_error_is_named_in_full(tmp_path):
 
 def test_a_description_tuned_for_other_solver_options_stands_like_ours(tmp_path):
     """Menagerie-style contact values (soft foot solimp, margin 0.001, condim 1 on the body) are replaced in
-    preparation: the robot stands at our model's height (within 5 mm) with no episode ended."""
+    preparation: the same 16 randomized robots stand as ours do (as many episodes ended, within 5 mm of our
+    mean base height, standing: a GO2 lying down has its base ~0.1 m up, the default pose ~0.25 m)."""
     from lab.envcheck import env_check
 
     text = open(default_robot_xml()).read()
@@ -159,5 +160,6 @@ def test_a_description_tuned_for_other_solver_options_stands_like_ours(tmp_path)
     menagerie_style = tmp_path / "go2_menagerie_contacts.xml"
     menagerie_style.write_text(text)
     ours, theirs = env_check(None), env_check(str(menagerie_style))  # 16 robots, 200 steps
-    assert theirs["episodes_ended"] == 0
+    assert theirs["episodes_ended"] == ours["episodes_ended"] <= 2  # an extreme COM draw may fall holding the pose
     assert abs(theirs["mean_base_height_m"] - ours["mean_base_height_m"]) < 0.005
+    assert theirs["mean_base_height_m"] > 0.2
