@@ -11,9 +11,8 @@ from trainers.errors import UserInputError
 from trainers.robot import constants as C
 from trainers.robot.model import ContactOptions
 
-
-
 MATERIAL_COMBINES = ("average", "foot")  # RandomizationConfig.material_combine
+
 
 @dataclass
 class RobotConfig:
