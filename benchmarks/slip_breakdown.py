@@ -10,12 +10,14 @@ Run: `python benchmarks/slip_breakdown.py RUN_ID [--envs 256] [--steps 250] [--s
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 import torch
 
 from lab.policies import load_policy
 from trainers.env.rewards import contact_point_slip
+from trainers.errors import UserInputError
 
 FORCE_BINS_N = ((0, 20), (20, 50), (50, 100), (100, np.inf))
 RESTITUTION_BINS = ((0.0, 0.1), (0.1, 0.2), (0.2, 0.3), (0.3, 0.41))
@@ -59,7 +61,10 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
-    s = rollout(args.run_id, args.envs, args.steps, args.seed, tuple(args.set))
+    try:
+        s = rollout(args.run_id, args.envs, args.steps, args.seed, tuple(args.set))
+    except UserInputError as exc:  # an unknown run, a bad --set: one line, like the lab commands
+        sys.exit(f"error: {exc}")
     print(f"{len(s['slip'])} contact samples, mean slip {s['slip'].mean():.3f} m/s")
     for key, bins in (("force", FORCE_BINS_N), ("restitution", RESTITUTION_BINS), ("friction", FRICTION_BINS)):
         print("\n".join(table(s, key, bins)))
