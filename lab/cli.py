@@ -204,10 +204,12 @@ def _int_list(text: str, flag: str) -> tuple[int, ...]:
 def _walk_check(args: argparse.Namespace) -> int:
     from lab.walk_check import describe, first_walking_at_every_seed, walk_check_seeds
 
-    if args.every < 1 or args.eval_steps < 100 or args.gait_envs < 1:
-        raise UserInputError("--every and --gait-envs must be >= 1 and --eval-steps >= 100 (2 s at 50 Hz)")
+    if args.every < 1 or args.eval_steps < 100 or args.gait_envs < 1 or args.protocol_robots < 0:
+        raise UserInputError("--every and --gait-envs must be >= 1, --protocol-robots >= 0 and --eval-steps >= 100 "
+                             "(2 s at 50 Hz)")
     seeds = _int_list(args.seed, "--seed")
-    rows = walk_check_seeds(args.run, args.every, seeds, eval_steps=args.eval_steps, gait_envs=args.gait_envs)
+    rows = walk_check_seeds(args.run, args.every, seeds, eval_steps=args.eval_steps, gait_envs=args.gait_envs,
+                            protocol_robots=args.protocol_robots)
     human = sys.stderr if args.json else sys.stdout  # with --json, stdout carries the JSON alone
     for row in rows:
         print(describe(row), file=human, flush=True)
@@ -372,6 +374,8 @@ def _args_walk_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last always)")
     p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
     p.add_argument("--gait-envs", type=int, default=256, help="robots of the gait and falls rollout (250 steps)")
+    p.add_argument("--protocol-robots", type=int, default=64, help="also run the protocol on this many robots at once "
+                   "and show their speed (mean, range, share within 0.1 m/s) beside the one-robot verdict; 0: off")
     p.add_argument("--seed", default="0", help="evaluation seed, or seeds as 0,1,2 (walks = walks at every one)")
     p.add_argument("--json", action="store_true", help="print every checkpoint's figures as one JSON line on stdout (the readable lines go to stderr)")
 

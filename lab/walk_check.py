@@ -15,11 +15,16 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+import pandas as pd
+import torch
+
 from lab import tracking
 from lab.evaluate import PROTOCOL, _rollout_log
-from lab.policies import load_policy
+from lab.policies import load_policy, robot_state
 from lab.train import load_run_config, measure_gait
-from reports.command_tracking import command_tracking, tracks_commands
+from reports import robot_log as RL
+from reports.command_tracking import MAX_LATERAL, MAX_SPEED_ERROR, command_tracking, tracks_commands
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.names import COLLECTION_S, LEARNING_S
@@ -29,16 +34,58 @@ MAX_FALLS_PER_MINUTE = 0.1
 
 
 def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
-                     gait_steps: int = 250, seed: int = 0) -> dict:
-    """Speed tracking, gait and falls of one checkpoint (module doc); ``walks`` combines the three."""
+                     gait_steps: int = 250, seed: int = 0, protocol_robots: int = 0) -> dict:
+    """Speed tracking, gait and falls of one checkpoint (module doc); ``walks`` combines the three.
+    With ``protocol_robots`` > 0 the row also carries ``speed_robots`` (``protocol_speed_over_robots``):
+    information beside the one-robot verdict, not part of it."""
     env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", *PROTOCOL), checkpoint)
     rows = command_tracking(_rollout_log(env, policy, eval_steps, cfg.run.config, run_id, progress=False))
     cfg.env.num_envs, cfg.env.seed = gait_envs, seed + 1
     gait = measure_gait(policy, GO2Env(cfg.env), gait_steps)
     speed_ok = tracks_commands(rows)
     falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
-    return {"speed": rows, "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
-            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok}
+    out = {"speed": rows, "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
+           "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok}
+    if protocol_robots > 0:
+        out["speed_robots"] = protocol_speed_over_robots(run_id, checkpoint, protocol_robots, eval_steps, seed)
+    return out
+
+
+def protocol_speed_over_robots(run_id: str, checkpoint: str, robots: int, eval_steps: int = 1500,
+                               seed: int = 0) -> list[dict]:
+    """`lab eval`'s protocol on ``robots`` randomized robots at once (other draws than the one-robot check's;
+    env seed ``seed + 2``), each robot's speed read by ``command_tracking`` as for one robot. One row per
+    command: cmd_vx, the mean / min / max over robots of the settled base vx, the mean of |vy|, and
+    ``share_tracking``, the share of robots within 0.1 m/s of the command with |vy| <= 0.1 m/s."""
+    env, policy, cfg, _ = load_policy(run_id, robots, (f"env.seed={seed + 2}", *PROTOCOL), checkpoint)
+    cmd, vel = np.empty((eval_steps, robots, 2)), np.empty((eval_steps, robots, 2))
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for t in range(eval_steps):
+            obs, _, _, _ = env.step(policy(obs))
+            state = robot_state(env, obs)
+            cmd[t], vel[t] = state["cmd"][:, :2], state["base_vel"][:, :2]
+    meta = RL.LogMeta(configuration=cfg.run.config, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
+    time = np.arange(eval_steps) * env.dt
+    per_robot = []
+    for i in range(robots):
+        frame = pd.DataFrame({"time": time, **{c: cmd[:, i, k] for k, c in enumerate(RL.COMMAND_COLUMNS[:2])},
+                              **{c: vel[:, i, k] for k, c in enumerate(RL.BASE_VELOCITY_COLUMNS[:2])}})
+        per_robot.append(command_tracking(RL.RobotLog(meta, frame)))
+    return summarize_over_robots(per_robot)
+
+
+def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:
+    """``command_tracking`` rows of several robots -> one row per cmd_vx (``protocol_speed_over_robots``)."""
+    rows = []
+    for c in sorted({r["cmd_vx"] for rows_i in per_robot for r in rows_i}):
+        got = [r for rows_i in per_robot for r in rows_i if r["cmd_vx"] == c]
+        vx = np.array([r["base_vx"] for r in got])
+        ok = [abs(r["error"]) <= MAX_SPEED_ERROR and r["abs_vy"] <= MAX_LATERAL for r in got]
+        rows.append({"cmd_vx": c, "mean_vx": float(vx.mean()), "min_vx": float(vx.min()), "max_vx": float(vx.max()),
+                     "mean_abs_vy": float(np.mean([r["abs_vy"] for r in got])),
+                     "share_tracking": float(np.mean(ok)), "robots": len(got)})
+    return rows
 
 
 def walk_check(run_id: str, every: int = 1, **kwargs) -> list[dict]:
@@ -89,7 +136,12 @@ def describe(row: dict) -> str:
     g = row["gait"]
     contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
     seed = f"seed {row['seed']}  " if "seed" in row else ""
+    robots = ""
+    if row.get("speed_robots"):  # information beside the verdict: the protocol on many robots
+        robots = f"  protocol over {row['speed_robots'][0]['robots']} robots: " + ", ".join(
+            f"{r['cmd_vx']:+.1f}->{r['mean_vx']:+.2f} ({r['min_vx']:+.2f}..{r['max_vx']:+.2f}, "
+            f"{r['share_tracking']:.0%} within)" for r in row["speed_robots"])
     return (f"it {row['iteration']:>4}  {seed}{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
             f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
             f"x {g['transition_share']:.0%}, mid-stance {g['mid_stance_slip_m_s']:.2f})  "
-            f"falls {g['falls_per_env_minute']:.2f}/min  walks: {'yes' if row['walks'] else 'no'}")
+            f"falls {g['falls_per_env_minute']:.2f}/min  walks: {'yes' if row['walks'] else 'no'}{robots}")

@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-from lab.walk_check import describe, first_walking_at_every_seed, walk_check, walk_check_seeds
+import pytest
+
+from lab.walk_check import (check_checkpoint, describe, first_walking_at_every_seed, protocol_speed_over_robots,
+                             summarize_over_robots, walk_check, walk_check_seeds)
+from lab.train import load_run_config
+from trainers.ppo.runner import checkpoints
 
 
 def test_every_checkpoint_in_order_with_time_and_verdict(smoke_teacher, monkeypatch):
@@ -50,3 +55,32 @@ def test_json_flag_leaves_stdout_to_the_json_alone(smoke_teacher, monkeypatch, c
     rows = json.loads(out)  # the whole of stdout parses
     assert [r["iteration"] for r in rows] == [3]  # every 5th of 3 checkpoints: only the last
     assert err.splitlines()[0].startswith("it    3  ") and "no checkpoint walks" in err
+
+
+def test_protocol_over_robots_summarizes_each_robots_tracking_per_command():
+    def row(cmd, vx, vy):
+        return {"cmd_vx": cmd, "cmd_vy": 0.0, "base_vx": vx, "abs_vy": vy, "error": vx - cmd, "steps": 200}
+
+    robots = [[row(0.6, 0.55, 0.05), row(-0.6, -0.62, 0.02)],  # tracks both
+              [row(0.6, 0.45, 0.05), row(-0.6, -0.58, 0.15)],  # 0.15 slow; drifts 0.15 sideways
+              [row(0.6, 0.68, 0.10), row(-0.6, -0.75, 0.01)]]  # within (0.08, |vy| at the limit); 0.15 fast
+    back, fwd = summarize_over_robots(robots)
+    assert (back["cmd_vx"], fwd["cmd_vx"]) == (-0.6, 0.6)
+    assert fwd["mean_vx"] == pytest.approx((0.55 + 0.45 + 0.68) / 3) and (fwd["min_vx"], fwd["max_vx"]) == (0.45, 0.68)
+    assert fwd["share_tracking"] == pytest.approx(2 / 3) and back["share_tracking"] == pytest.approx(1 / 3)
+    assert back["mean_abs_vy"] == pytest.approx((0.02 + 0.15 + 0.01) / 3) and back["robots"] == 3
+
+
+def test_protocol_over_robots_reads_each_robot_as_the_one_robot_check(smoke_teacher, monkeypatch):
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    last = checkpoints(load_run_config(run_id)[1])[-1]
+    # one robot at seed 0 is the one-robot check's robot at env seed 2 (the multi-robot rollout uses seed + 2)
+    one = protocol_speed_over_robots(run_id, last, robots=1, eval_steps=600, seed=0)
+    ref = check_checkpoint(run_id, last, eval_steps=600, gait_envs=1, gait_steps=5, seed=2)["speed"]
+    assert [r["cmd_vx"] for r in one] == [r["cmd_vx"] for r in ref] == [-0.6, 0.6]
+    for mine, theirs in zip(one, ref):
+        assert mine["mean_vx"] == mine["min_vx"] == mine["max_vx"] == pytest.approx(theirs["base_vx"], abs=1e-12)
+    row = check_checkpoint(run_id, last, eval_steps=600, gait_envs=1, gait_steps=5, protocol_robots=3)
+    assert [r["robots"] for r in row["speed_robots"]] == [3, 3]
+    assert "protocol over 3 robots: -0.6->" in describe({**row, "iteration": 3, "minutes": 0.1, "env_steps": 384})
