@@ -237,7 +237,7 @@ def measure_gait(policy, env: GO2Env, steps: int) -> dict[str, float]:
         for _ in range(steps):
             obs, _, dones, extras = env.step(policy(obs))
             terminated = (dones & ~extras["time_outs"]).numpy()
-            meter.update(env, terminated)
+            meter.update(env, terminated, dones.numpy().astype(bool))
     return meter.summary(env.dt)
 
 

@@ -81,3 +81,27 @@ def test_gait_meter_splits_contact_slip_into_touchdown_lift_off_and_mid_stance()
     assert s["transition_slip_m_s"] == pytest.approx((0.2 + 0.5 + 0.3 + 0.6) / 4)
     assert s["mid_stance_slip_m_s"] == pytest.approx((0.1 + 0.05) / 2)
     assert s["stance_slip_m_s"] == pytest.approx(1.75 / 6)
+
+
+def test_gait_meter_counts_no_touchdown_or_lift_off_across_a_reset():
+    # FL over 7 steps (slip = v_x); resets at steps 1 and 3: step 1 starts a new episode with FL down, step 3
+    # another with FL up; steps 4-5 are a real touchdown and lift-off
+    steps = [(0, 0.0, False), (1, 0.1, True), (1, 0.2, False), (0, 0.0, True), (1, 0.3, False), (1, 0.4, False),
+             (0, 0.0, False)]
+
+    def run(with_resets: bool) -> dict:
+        meter = GaitMeter(num_envs=1)
+        for c, v, reset in steps:
+            vel = np.zeros((4, 3))
+            vel[0, 0] = v
+            meter.update(_fake_env(np.array([c, 0, 0, 0]), vel, np.zeros((4, 3)), np.full(4, 0.07)),
+                         np.zeros(1, bool), np.array([reset and with_resets]))
+        return meter.summary(dt=0.02)
+
+    s = run(with_resets=True)  # 1 and 2 straddle resets: mid-stance; 4 touches down, 5 lifts off
+    assert s["transition_share"] == pytest.approx(2 / 4)
+    assert s["transition_slip_m_s"] == pytest.approx((0.3 + 0.4) / 2)
+    assert s["mid_stance_slip_m_s"] == pytest.approx((0.1 + 0.2) / 2)
+    s = run(with_resets=False)  # read as one episode, all four contact samples are transitions
+    assert s["transition_share"] == pytest.approx(1.0)
+    assert s["transition_slip_m_s"] == pytest.approx((0.1 + 0.2 + 0.3 + 0.4) / 4)

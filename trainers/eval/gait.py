@@ -13,7 +13,8 @@ while in the air, m); falls (episodes ended by a base/thigh contact or a flip, p
 
 Contact samples split into transitions (a touchdown: in contact now, not one step before; a lift-off: in
 contact now, not one step after) and mid-stance (the rest), each with its mean slip: is the slip a skating
-stance or feet landing and leaving with horizontal speed?
+stance or feet landing and leaving with horizontal speed? Across an env's reset neither is known: the first
+step of a new episode is no touchdown, and the old episode's last contact sample is no lift-off.
 
 A run "trots" when every foot lifts (contact fraction < 0.95) and the stance slip is <= 0.15 m/s.
 """
@@ -44,8 +45,9 @@ class GaitMeter:
     transition_slip_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     _prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # last step's (contact, slip, touchdown)
 
-    def update(self, env, terminated: np.ndarray) -> None:
-        """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations."""
+    def update(self, env, terminated: np.ndarray, reset: np.ndarray | None = None) -> None:
+        """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations; ``reset`` (N,):
+        the envs this step ended (terminations and time-outs), whose state is now a new episode's."""
         sd, idx = env.sensordata, env.index
         contact = sd[:, idx.foot_contact[:, 0]] > 0  # (N, 4)
         pos = sd[:, idx.foot_pos]
@@ -60,12 +62,14 @@ class GaitMeter:
         self.stance_slip_sum += np.where(contact, slip, 0.0).sum(0)
         self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
         self.falls += int(terminated.sum())
-        touchdown = np.zeros_like(contact) if self._prev is None else contact & ~self._prev[0]  # step 0: unknown
+        fresh = np.zeros(contact.shape[0], bool) if reset is None else np.asarray(reset, bool)
+        # a touchdown is contact now and not one step before in the same episode (step 0 and resets: unknown)
+        touchdown = np.zeros_like(contact) if self._prev is None else contact & ~self._prev[0] & ~fresh[:, None]
         self.transition_steps += touchdown.sum(0)
         self.transition_slip_sum += np.where(touchdown, slip, 0.0).sum(0)
         if self._prev is not None:  # last step's contact samples that lifted off now and were not a touchdown
             prev_contact, prev_slip, prev_touchdown = self._prev
-            lift_off = prev_contact & ~contact & ~prev_touchdown
+            lift_off = prev_contact & ~contact & ~prev_touchdown & ~fresh[:, None]
             self.transition_steps += lift_off.sum(0)
             self.transition_slip_sum += np.where(lift_off, prev_slip, 0.0).sum(0)
         self._prev = (contact, slip, touchdown)
