@@ -41,9 +41,11 @@ def _cpu(cfg: TrainConfig) -> None:
     randomization ranges from nominal to the paper's over iterations 130-230, penalties ramped in over
     iterations 0-100, the two-sided linear-velocity term, lateral commands +-0.5 m/s and a contact-point slip
     penalty (`feet_contact_slip`, weight -1, shaping outside the paper's table: BENCHMARKS.md v6). Ends at
-    the paper's actuator, ranges and 16 weights. (legged_gym's stepping term, `feet_air_time=1`, helped
+    the paper's actuator, ranges and 16 weights; 360 iterations, 130 of them at the full ranges (with_aux seed 0
+    walks at 360 and not at 300: BENCHMARKS.md v12). (legged_gym's stepping term, `feet_air_time=1`, helped
     one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option, not the default.)"""
     _cpu_plain(cfg)
+    cfg.run.iterations = 360
     cur = cfg.env.curriculum
     cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (70, 130)
     cur.dr_scale_start, cur.dr_iterations = 0.0, (130, 230)
