@@ -61,6 +61,7 @@ def test_actuator_generate_then_fit(tmp_path):
     (("actuator", "fit", "--log", "/no/such.parquet", "--out", "/tmp/x.pt"), "does not exist"),
     (("actuator", "generate", "--out", "/tmp/log.txt"), ".parquet or .csv"),
     (("walk-check", "--run", "anything", "--every", "0"), "--every and --gait-envs must be >= 1"),
+    (("walk-check", "--run", "anything", "--protocol-robots", "-1"), "--protocol-robots >= 0"),
     (("walk-check", "--run", "no-such-run"), "no MLflow run 'no-such-run'"),
     (("walk-check", "--run", "anything", "--seed", "0,x"), "--seed takes integers separated by commas"),
     (("walk-check", "--run", "anything", "--seed", "1,1"), "--seed lists a seed twice"),
