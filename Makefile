@@ -51,9 +51,10 @@ bench-report: setup
 bench-replay: setup
 	$(PY) benchmarks/bench_replay.py
 
-# One cpu-profile training per configuration, walk-checked: minutes and env steps to walking.
+# One cpu-profile training per configuration; its last checkpoint walk-checked at evaluation seeds 0-2
+# (--every 100: of the ~16 saved checkpoints only the last; --every 1 checks them all, ~3x16 walk-checks).
 bench-learn: setup
-	$(VENV)/bin/lab bench learn --profile cpu
+	$(VENV)/bin/lab bench learn --profile cpu --every 100 --eval-seeds 0,1,2 --protocol-robots 64
 
 # Rebuild the actuator net shipped in the package from reference-plant logs (reproducible, seeded).
 actuator-net: setup

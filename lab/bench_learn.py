@@ -5,7 +5,7 @@ per-step linear-velocity reward of the episodes that ended, as a share of its ma
 term's weight; one step earns at most w * dt). ``time_to_tracking``: the first iteration whose fraction
 reaches ``threshold`` and whether the end-of-run gait trots. The fraction saturates (and, with the
 curricula, reads high while the warm start still helps), so ``bench_learn`` trains each configuration
-through its profile and then runs ``lab walk-check`` on its checkpoints: the protocol speed error, the
+through its profile and then runs ``lab walk-check`` on its checkpoints at each evaluation seed: the protocol speed error, the
 gait and falls, and the minutes and env steps to the first checkpoint that walks.
 """
 
@@ -61,26 +61,34 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
 
 
 def bench_learn(profile: str = "cpu", configs=("baseline", "no_aux", "with_aux"), seed: int = 0,
-                threshold: float = 0.8, every: int = 1) -> list[dict]:
+                threshold: float = 0.8, every: int = 1, eval_seeds: tuple[int, ...] = (0,),
+                protocol_robots: int = 0) -> list[dict]:
     """Train each configuration once through its profile, then ``measure`` it."""
     from lab.config.presets import resolve
     from lab.train import train
 
-    return [measure(train(resolve(name, profile, seed)), threshold, every) for name in configs]
+    return [measure(train(resolve(name, profile, seed)), threshold, every, eval_seeds, protocol_robots)
+            for name in configs]
 
 
-def measure(run_id: str, threshold: float = 0.8, every: int = 1) -> dict:
-    """``time_to_tracking`` of a run plus its walk check: per checked checkpoint the protocol speed, gait and
-    falls, and ``first_walking`` (iteration, minutes, env steps) or None."""
-    from lab.walk_check import walk_check
+def measure(run_id: str, threshold: float = 0.8, every: int = 1, eval_seeds: tuple[int, ...] = (0,),
+            protocol_robots: int = 0, **check) -> dict:
+    """``time_to_tracking`` of a run plus its walk check at each evaluation seed: per checked checkpoint and
+    seed the protocol speed, gait and falls; ``first_walking`` (iteration, minutes, env steps) is the first
+    checkpoint that walks at every seed, or None; ``end`` the last checkpoint's figures per seed (with the
+    protocol over ``protocol_robots`` robots when > 0). ``check``: more of ``check_checkpoint``'s options
+    (eval_steps, gait_envs)."""
+    from lab.walk_check import first_walking_at_every_seed, walk_check_seeds
 
     out = time_to_tracking(run_id, threshold)
-    rows = walk_check(run_id, every)
-    first = next((r for r in rows if r["walks"]), None)
+    rows = walk_check_seeds(run_id, every, eval_seeds, protocol_robots=protocol_robots, **check)
+    first = first_walking_at_every_seed(rows)
     out["first_walking"] = (None if first is None else
                             {k: first[k] for k in ("iteration", "minutes", "env_steps")})
-    out["end"] = {"speed": rows[-1]["speed"], "gait": rows[-1]["gait"], "walks": rows[-1]["walks"]}
-    out["checkpoints"] = [{"iteration": r["iteration"], "minutes": r["minutes"], "walks": r["walks"],
+    last = rows[-1]["iteration"]
+    out["end"] = [{k: r[k] for k in ("seed", "speed", "gait", "walks", "speed_robots") if k in r}
+                  for r in rows if r["iteration"] == last]
+    out["checkpoints"] = [{"iteration": r["iteration"], "seed": r["seed"], "minutes": r["minutes"], "walks": r["walks"],
                            "speed_error": [round(x["error"], 3) for x in r["speed"]],
                            "stance_slip_m_s": round(r["gait"]["stance_slip_m_s"], 3),
                            "falls_per_env_minute": round(r["gait"]["falls_per_env_minute"], 3)} for r in rows]

@@ -43,7 +43,8 @@ def _env_check(args: argparse.Namespace) -> int:
 def _bench_env(args: argparse.Namespace) -> int:
     from lab.bench import bench_env
 
-    result = bench_env(args.envs, args.terrain, args.seconds, args.threads, args.shards, args.actuator)
+    result = bench_env(args.envs, args.terrain, args.seconds, args.threads, args.shards, args.actuator,
+                       backend=args.backend, device=args.device)
     if not args.json:
         for key, value in result.items():
             print(f"{key:<28} {value}")
@@ -183,8 +184,12 @@ def _demo(args: argparse.Namespace) -> int:
 def _bench_learn(args: argparse.Namespace) -> int:
     from lab.bench_learn import bench_learn, measure
 
-    results = ([measure(r, args.threshold, args.every) for r in args.runs] if args.runs
-               else bench_learn(args.profile, args.configs, args.seed, args.threshold, args.every))
+    if args.every < 1 or args.protocol_robots < 0:
+        raise UserInputError("--every must be >= 1 and --protocol-robots >= 0")
+    seeds = _int_list(args.eval_seeds, "--eval-seeds")
+    results = ([measure(r, args.threshold, args.every, seeds, args.protocol_robots) for r in args.runs] if args.runs
+               else bench_learn(args.profile, args.configs, args.seed, args.threshold, args.every, seeds,
+                                args.protocol_robots))
     for r in results:
         print(json.dumps(r))
     return 0
@@ -278,6 +283,8 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=0, help="MuJoCo threads (0: one per core)")
     p.add_argument("--shards", type=int, default=None, help="Batch shards, one Python thread each (default: env.shards)")
     p.add_argument("--actuator", choices=("net", "pd", "plant"), default="net")
+    p.add_argument("--backend", choices=("batch", "warp"), default="batch", help="physics engine (env.backend)")
+    p.add_argument("--device", default="cpu", help="warp's device with --backend warp: cpu or cuda[:N] (env.warp.device)")
     p.add_argument("--json", action="store_true", help="print only the JSON line")
 
 
@@ -367,6 +374,9 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threshold", type=float, default=0.8)
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
     p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always; the first, before any update, only at K=1)")
+    p.add_argument("--eval-seeds", default="0", help="walk-check at these evaluation seeds, e.g. 0,1,2 (walks = at every one)")
+    p.add_argument("--protocol-robots", type=int, default=0, help="also run the protocol on this many robots per "
+                   "checked checkpoint and seed (as `lab walk-check --protocol-robots`); 0: off")
 
 
 def _args_walk_check(p: argparse.ArgumentParser) -> None:

@@ -31,6 +31,8 @@ from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
 
 MAX_FALLS_PER_MINUTE = 0.1
+# DomainRandomizer's per-env draws (trainers/env/randomization.py)
+DRAWS = ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution")
 
 
 def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
@@ -57,12 +59,24 @@ def protocol_speed_over_robots(run_id: str, checkpoint: str, robots: int, eval_s
     env seed ``seed + 2``), each robot's speed read by ``command_tracking`` as for one robot. One row per
     command: cmd_vx, the mean / min / max over robots of the settled base vx, the mean of |vy|, and
     ``share_tracking``, the share of robots within 0.1 m/s of the command with |vy| <= 0.1 m/s."""
+    return summarize_over_robots(protocol_rollout_over_robots(run_id, checkpoint, robots, eval_steps, seed)[0])
+
+
+def protocol_rollout_over_robots(run_id: str, checkpoint: str | None, robots: int, eval_steps: int = 1500,
+                                 seed: int = 0) -> tuple[list[list[dict]], dict[str, np.ndarray], np.ndarray]:
+    """The rollout of ``protocol_speed_over_robots``: (each robot's ``command_tracking`` rows, the robots'
+    randomization draws at the start (name -> (robots, ...) copies of ``DomainRandomizer``'s arrays), and
+    ``reset`` (robots,) bool: the robot was reset (fell) during the rollout, so its later draws differ)."""
     env, policy, cfg, _ = load_policy(run_id, robots, (f"env.seed={seed + 2}", *PROTOCOL), checkpoint)
+    r = env.randomizer
+    draws = {name: getattr(r, name).copy() for name in DRAWS}
     cmd, vel = np.empty((eval_steps, robots, 2)), np.empty((eval_steps, robots, 2))
+    reset = np.zeros(robots, dtype=bool)
     obs = env.get_observations()
     with torch.inference_mode():
         for t in range(eval_steps):
-            obs, _, _, _ = env.step(policy(obs))
+            obs, _, dones, _ = env.step(policy(obs))
+            reset |= dones.numpy().astype(bool)
             state = robot_state(env, obs)
             cmd[t], vel[t] = state["cmd"][:, :2], state["base_vel"][:, :2]
     meta = RL.LogMeta(configuration=cfg.run.config, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
@@ -72,7 +86,7 @@ def protocol_speed_over_robots(run_id: str, checkpoint: str, robots: int, eval_s
         frame = pd.DataFrame({"time": time, **{c: cmd[:, i, k] for k, c in enumerate(RL.COMMAND_COLUMNS[:2])},
                               **{c: vel[:, i, k] for k, c in enumerate(RL.BASE_VELOCITY_COLUMNS[:2])}})
         per_robot.append(command_tracking(RL.RobotLog(meta, frame)))
-    return summarize_over_robots(per_robot)
+    return per_robot, draws, reset
 
 
 def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:

@@ -65,6 +65,8 @@ def test_actuator_generate_then_fit(tmp_path):
     (("walk-check", "--run", "no-such-run"), "no MLflow run 'no-such-run'"),
     (("walk-check", "--run", "anything", "--seed", "0,x"), "--seed takes integers separated by commas"),
     (("walk-check", "--run", "anything", "--seed", "1,1"), "--seed lists a seed twice"),
+    (("bench", "learn", "--runs", "anything", "--eval-seeds", "0,a"), "--eval-seeds takes integers separated by commas"),
+    (("bench", "learn", "--runs", "anything", "--protocol-robots", "-2"), "--protocol-robots >= 0"),
 ])
 def test_bad_actuator_input_is_one_line(args, needle):
     proc = lab(*args)

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import importlib.util
+import os
+
+import numpy as np
 import pytest
 
-from lab.walk_check import (check_checkpoint, describe, first_walking_at_every_seed, protocol_speed_over_robots,
-                             summarize_over_robots, walk_check, walk_check_seeds)
+from lab.evaluate import PROTOCOL
+from lab.policies import load_policy
+from lab.walk_check import (DRAWS, check_checkpoint, describe, first_walking_at_every_seed,
+                             protocol_rollout_over_robots, protocol_speed_over_robots, summarize_over_robots,
+                             walk_check, walk_check_seeds)
 from lab.train import load_run_config
 from trainers.ppo.runner import checkpoints
 
@@ -84,3 +91,49 @@ def test_protocol_over_robots_reads_each_robot_as_the_one_robot_check(smoke_teac
     row = check_checkpoint(run_id, last, eval_steps=600, gait_envs=1, gait_steps=5, protocol_robots=3)
     assert [r["robots"] for r in row["speed_robots"]] == [3, 3]
     assert "protocol over 3 robots: -0.6->" in describe({**row, "iteration": 3, "minutes": 0.1, "env_steps": 384})
+
+
+def _speed_breakdown_module():
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "speed_breakdown.py")
+    spec = importlib.util.spec_from_file_location("speed_breakdown", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_speed_breakdown_relates_each_draw_to_the_speed_error_by_hand():
+    sb = _speed_breakdown_module()
+    error = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    rows = sb.breakdown(error, {"falling": np.array([6.0, 5, 4, 3, 2, 1]), "flat": np.ones(6)})
+    falling, flat = rows
+    assert falling["r"] == pytest.approx(-1.0)
+    # thirds of 6 robots by rank: x 1, 2 (errors 0.6, 0.5) and x 5, 6 (errors 0.2, 0.1)
+    assert falling["low_third_error"] == pytest.approx(0.55) and falling["high_third_error"] == pytest.approx(0.15)
+    assert (falling["low_third_max"], falling["high_third_min"]) == (2.0, 5.0)
+    assert np.isnan(flat["r"])  # a constant draw has no correlation
+
+
+def test_protocol_rollout_returns_the_robots_draws_at_the_start(smoke_teacher, monkeypatch):
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    last = checkpoints(load_run_config(run_id)[1])[-1]
+    per_robot, draws, reset = protocol_rollout_over_robots(run_id, last, robots=3, eval_steps=100, seed=0)
+    assert len(per_robot) == 3 and reset.shape == (3,) and reset.dtype == bool
+    fresh = load_policy(run_id, 3, ("env.seed=2", *PROTOCOL), last)[0].randomizer  # the same robots, unstepped
+    for name in DRAWS:
+        np.testing.assert_array_equal(draws[name], getattr(fresh, name))
+    lo, hi = fresh.cfg.friction  # the paper's full range: eval runs the curricula's end state
+    assert ((draws["friction"] >= lo) & (draws["friction"] <= hi)).all() and len(set(draws["friction"])) == 3
+
+
+def test_bench_learn_measures_a_run_at_every_evaluation_seed(smoke_teacher, monkeypatch):
+    from lab.bench_learn import measure
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    out = measure(run_id, every=5, eval_seeds=(0, 1), protocol_robots=2, eval_steps=600, gait_envs=2, gait_steps=5)
+    # every 5th of 3 checkpoints: only the last (iteration 3), once per seed
+    assert [(r["iteration"], r["seed"]) for r in out["checkpoints"]] == [(3, 0), (3, 1)]
+    assert [e["seed"] for e in out["end"]] == [0, 1] and [len(e["speed_robots"]) for e in out["end"]] == [2, 2]
+    # a checkpoint walks only where it walks at every seed (a 3-iteration smoke policy walks at none)
+    assert out["first_walking"] is None and not any(e["walks"] for e in out["end"])
