@@ -53,13 +53,15 @@ def walking_like_actions(t: float, num_envs: int, rng: np.random.Generator) -> t
 
 def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0, threads: int = 0,
               shards: int | None = None, actuator: str = "net", block: int = 10, warmup_steps: int = 25, seed: int = 0,
-              progress: bool = True, sim: ContactOptions | None = None) -> dict:
+              progress: bool = True, sim: ContactOptions | None = None, backend: str = "batch",
+              device: str = "cpu") -> dict:
     """Measure raw physics and full env throughput; return the JSON-able result."""
     torch.set_num_threads(1)  # MuJoCo uses the cores during collection (see MEASURED.md)
     cfg = EnvConfig(num_envs=num_envs, seed=seed, nthread=threads, sim=sim or ContactOptions())
     cfg.shards = cfg.shards if shards is None else shards
     cfg.terrain.kind = terrain
     cfg.robot.actuator = actuator
+    cfg.backend, cfg.warp.device = backend, device
     t_build = time.perf_counter()
     env = GO2Env(cfg)
     build_s = time.perf_counter() - t_build
@@ -77,6 +79,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
         for name, vs in views.items():
             for v, saved in zip(vs, state[name]):
                 v[...] = saved
+        sim.upload(STATE_FIELDS)
         for b in batches:
             b.forward()
 
@@ -125,6 +128,8 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
     return {
         "num_envs": num_envs,
         "terrain": terrain,
+        "backend": backend,
+        "device": device if backend == "warp" else "cpu",
         "threads": env.nthread,
         "shards": env.sim.nshard,
         "actuator": cfg.robot.actuator,

@@ -164,6 +164,21 @@ def _quiet_env(n=6):
     return make_env(n, randomization__enabled=False, noise__enabled=False)
 
 
+@pytest.mark.parametrize("shards", [1, 2])
+def test_first_observation_sees_the_feet_where_they_are(shards):
+    # the sensors after construction are those of mj_forward at the start state (a bug read them as zeros:
+    # every foot at the world origin), so a second forward of the unchanged state changes nothing
+    cfg = EnvConfig(num_envs=4, seed=0, shards=shards, nthread=2)
+    cfg.terrain.kind = "flat"
+    e = GO2Env(cfg)
+    first = e.sensordata.copy()
+    e.sim.forward()
+    np.testing.assert_array_equal(e.sim.pull("sensordata", np.empty_like(first)), first)
+    # standing start: each foot centre one foot radius plus 0-8 cm above the flat ground (2 cm drop, q0 noise)
+    foot_z = first[:, e.index.foot_pos][..., 2]
+    assert (foot_z > e.foot_radius).all() and (foot_z < 0.1).all()
+
+
 def test_reset_touches_only_its_envs():
     e, ref = _quiet_env(), _quiet_env()
     z = torch.zeros(6, 12)

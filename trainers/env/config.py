@@ -119,6 +119,17 @@ class ObsScales:
 
 
 @dataclass
+class WarpConfig:
+    """The MuJoCo Warp backend (env.backend = "warp"; trainers/env/warp_batch.py)."""
+    device: str = "cpu"  # warp's device for the physics: cpu (slow; how the tests run it) or cuda[:N]
+    nconmax: int = 32  # contacts preallocated per world (4 feet + collisions; an overflow is an error)
+    njmax: int = 128  # constraint rows preallocated per world
+
+
+BACKENDS = ("batch", "warp")
+
+
+@dataclass
 class EnvConfig:
     num_envs: int = 1024
     seed: int = 0
@@ -126,6 +137,9 @@ class EnvConfig:
     decimation: int = 4  # physics substeps per policy step: 0.005 s x 4 = 50 Hz
     nthread: int = 0  # MuJoCo threads; 0: one per core
     shards: int = 2  # Batch shards, each stepped by its own thread, staggered (see sharded_batch.py)
+    # physics engine: "batch" (mujoco.batch.Batch on the CPU cores) or "warp" (MuJoCo Warp, env.warp)
+    backend: str = "batch"
+    warp: WarpConfig = field(default_factory=WarpConfig)
     # what ends an episode besides a flip: "base_thighs" (a base or thigh contact) or "base" (a base contact
     # only, as legged_gym and unitree_rl_gym); thigh contacts are penalised by the collision term either way
     terminate_on: str = "base_thighs"
@@ -160,6 +174,11 @@ class EnvConfig:
             raise UserInputError(f"robot.joint_damping must be >= 0 or none, got {self.robot.joint_damping}")
         if self.commands.mode not in ("ranges", "protocol"):
             raise UserInputError(f"commands.mode must be ranges or protocol, got {self.commands.mode!r}")
+        if self.backend not in BACKENDS:
+            raise UserInputError(f"env.backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.warp.nconmax < 1 or self.warp.njmax < 1:
+            raise UserInputError(f"env.warp.nconmax and env.warp.njmax must be >= 1, got {self.warp.nconmax}, "
+                                 f"{self.warp.njmax}")
         if self.terminate_on not in ("base_thighs", "base"):
             raise UserInputError(f"env.terminate_on must be base_thighs or base, got {self.terminate_on!r}")
         if not self.rewards.air_time_target > 0:

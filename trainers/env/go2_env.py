@@ -82,6 +82,15 @@ def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
     return ReferencePlant(num_envs, torque_limit, vmax, seed=cfg.seed)
 
 
+def make_physics(model: mujoco.MjModel, cfg: EnvConfig):
+    """The physics backend named by ``cfg.backend``: batch (ShardedBatch) or warp (WarpBatch), same interface."""
+    if cfg.backend == "warp":
+        from trainers.env.warp_batch import WarpBatch
+
+        return WarpBatch(model, cfg.num_envs, cfg.warp.device, cfg.warp.nconmax, cfg.warp.njmax)
+    return ShardedBatch(model, cfg.num_envs, cfg.nthread or os.cpu_count() or 1, cfg.shards)
+
+
 class GO2Env(VecEnv):
     """rsl-rl VecEnv over ``cfg.num_envs`` GO2 simulations.
 
@@ -103,7 +112,7 @@ class GO2Env(VecEnv):
         if cfg.robot.joint_damping is not None:
             self.model.dof_damping[idx.joint_dof] = cfg.robot.joint_damping
         self.index = idx
-        self.sim = ShardedBatch(self.model, self.num_envs, cfg.nthread or os.cpu_count() or 1, cfg.shards)
+        self.sim = make_physics(self.model, cfg)
         self._net_done = [threading.Event() for _ in range(self.sim.nshard)]
         self.nthread = self.sim.nthread
         n = self.num_envs

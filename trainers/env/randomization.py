@@ -120,6 +120,7 @@ class DomainRandomizer:
             self._friction[k][np.ix_(local, feet, [0])] = mu[:, None, None]
             self._solref[k][np.ix_(local, feet, [0])] = SOLREF_TIMECONST
             self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(e, self.timestep)[:, None, None]
+        self.sim.model_changed()
 
     def contact_coefficients(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(friction, restitution) of envs ``ids``' foot-ground contacts from their foot materials (module doc)."""

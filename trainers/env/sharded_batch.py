@@ -37,6 +37,13 @@ class ShardedBatch:
         self._pool = ThreadPoolExecutor(nshard - 1, thread_name_prefix="mj-shard") if nshard > 1 else None
         self._views: dict[str, list[np.ndarray]] = {}
         self._unstable_seen = np.zeros(nsim, dtype=np.int64)
+        # Batch.bind of an output field (sensordata) makes a buffer that only later forward / step calls fill:
+        # bound after the env's first reset + forward it read zeros (every foot at the origin) until the
+        # first step. Binding the state the env reads up front makes that first forward land in it.
+        for name in self.BOUND_FIELDS:
+            self.views(name)
+
+    BOUND_FIELDS = ("qpos", "qvel", "ctrl", "sensordata")
 
     UNSTABLE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                          mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL)
@@ -62,6 +69,12 @@ class ShardedBatch:
     def expand(self, name: str) -> list[np.ndarray]:
         """Per-shard per-simulation arrays of a model field (see ``Batch.expand``)."""
         return [b.expand(name) for b in self.batches]
+
+    def upload(self, names) -> None:
+        """Views of ``names`` were written directly (they are the Batch's own memory: nothing to copy)."""
+
+    def model_changed(self) -> None:
+        """The arrays of ``expand`` were written (they are the Batch's own: nothing to copy)."""
 
     def split(self, ids: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Group global env ids by shard: (shard, local ids, positions of those ids in ``ids``)."""
