@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
+.PHONY: setup test test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -21,7 +21,14 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: setup
-	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q --durations=12
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q --durations=12 -m "not warp"
+
+# The MuJoCo Warp backend against the batch backend on warp's CPU device (issue 14): installs the GPU extra
+# (mujoco-warp, warp-lang; no CUDA needed) and keeps warp's compiled kernels in data/warp-cache (the first
+# run compiles for ~5 minutes, later ones load them in seconds).
+test-warp: setup
+	$(PY) -m pip install -q -e '.[test,gpu]'
+	MLFLOW_DISABLE_TELEMETRY=true WARP_CACHE_PATH=$(CURDIR)/data/warp-cache $(PY) -m pytest -q -m warp tests/test_warp_backend.py
 
 # The README's first command: install, train the three configurations briefly, evaluate, write the report.
 demo: setup
