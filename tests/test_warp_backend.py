@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import os
 
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -24,8 +25,8 @@ from trainers.names import ENV_TERMS  # noqa: E402
 STATE = ("qpos", "qvel", "qacc_warmstart", "ctrl")
 
 
-def _env(backend: str, iterations: int | None = None, n: int = 8) -> GO2Env:
-    cfg = EnvConfig(num_envs=n, seed=0, shards=1, backend=backend)
+def _env(backend: str, iterations: int | None = None, n: int = 8, episode_length_s: float = 20.0) -> GO2Env:
+    cfg = EnvConfig(num_envs=n, seed=0, shards=1, backend=backend, episode_length_s=episode_length_s)
     cfg.terrain.kind = "flat"
     if iterations is not None:  # the Newton solve run to convergence (the env's default stops at 10)
         cfg.sim = dataclasses.replace(cfg.sim, iterations=iterations, ls_iterations=50)
@@ -45,6 +46,7 @@ class _Lockstep:
         for name in STATE:
             self.a.views(name), self.w.views(name)
         self.q = self.dq = 0.0
+        self.sensors = np.zeros(batch_env.model.nsensordata)
 
     def step(self) -> None:
         for name in STATE:
@@ -54,6 +56,8 @@ class _Lockstep:
         self.w.step()
         self.q = max(self.q, float(np.abs(self.a.views("qpos")[0] - self.w.views("qpos")[0]).max()))
         self.dq = max(self.dq, float(np.abs(self.a.views("qvel")[0] - self.w.views("qvel")[0]).max()))
+        sd = self.w.pull("sensordata", np.empty_like(self.a.views("sensordata")[0]))
+        self.sensors = np.maximum(self.sensors, np.abs(self.a.views("sensordata")[0] - sd).max(0))
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
@@ -69,25 +73,50 @@ def test_one_physics_step_from_the_same_state_agrees_with_the_solver_converged()
     for act in _actions(50):
         a.step(torch.from_numpy(act))
     assert lock.q <= 1e-5 and lock.dq <= 1e-3
+    # sensors of the step: contact sensors (found flags and net forces) measured within 0.021 N (of ~40 N a
+    # foot), the rest (frame positions and velocities) within 1.6e-6
+    m, contact = a.model, np.zeros(a.model.nsensordata, dtype=bool)
+    for i in np.where(m.sensor_type == mujoco.mjtSensor.mjSENS_CONTACT)[0]:
+        contact[m.sensor_adr[i]:m.sensor_adr[i] + m.sensor_dim[i]] = True
+    assert lock.sensors[contact].max() <= 0.1 and lock.sensors[~contact].max() <= 1e-4
 
 
 def test_the_env_on_warp_has_the_batch_envs_layout_rewards_resets_and_terminations():
-    a, w = _env("batch"), _env("warp")
+    # 0.5-s episodes: every env times out and is reset (new draws, a new start) at steps 25, 50, 75 and 100;
+    # at step 12 robot 3 is turned upside down in both envs, so the flip termination fires in both
+    a, w = (_env(b, episode_length_s=0.5) for b in ("batch", "warp"))
     obs_a, obs_w = a.get_observations(), w.get_observations()
     assert {k: (v.shape, v.dtype) for k, v in obs_a.items()} == {k: (v.shape, v.dtype) for k, v in obs_w.items()}
-    dt_w = np.array([a.weights[t] * a.dt for t in ENV_TERMS])
-    worst_q, worst_term = 0.0, 0.0
+    dt_w = np.abs([a.weights[t] * a.dt for t in ENV_TERMS])
+    jq = a.index.joint_qpos
+    worst_q = worst_term = after_reset_q = 0.0
+    flipped = False
     for t, act in enumerate(_actions(100)):
-        _, _, done_a, _ = a.step(torch.from_numpy(act))
+        if t == 12:
+            for e in (a, w):
+                q = e.qpos[3].copy()
+                q[3:7] = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: gravity along the base's +z
+                e.sim.push("qpos", np.array([3]), q[None])
+        _, _, done_a, ex_a = a.step(torch.from_numpy(act))
         _, _, done_w, _ = w.step(torch.from_numpy(act))
         assert torch.equal(done_a, done_w), f"reset / termination decisions differ at policy step {t + 1}"
-        if t < 10:  # before touchdown (~0.2 s): float32 rounding and the solve's stopping point only
-            jq = a.index.joint_qpos
+        if t == 12:
+            flipped = bool(done_a[3]) and not bool(ex_a["time_outs"][3])
+        if done_a.all():  # every env was just reset: both start again from the same draws and pose
+            after_reset_q = max(after_reset_q, float(np.abs(a.qpos - w.qpos).max()))
+        np.testing.assert_array_equal(a._ep_len, w._ep_len)
+        if t < 10:  # the first episode's first 10 steps, before touchdown
             worst_q = max(worst_q, float(np.abs(a.qpos[:, jq] - w.qpos[:, jq]).max()))
-            terms = np.stack([np.abs(a.last_terms[k] - w.last_terms[k]) for k in ENV_TERMS], 1) * np.abs(dt_w)
+            terms = np.stack([np.abs(a.last_terms[k] - w.last_terms[k]) for k in ENV_TERMS], 1) * dt_w
             worst_term = max(worst_term, float(terms.max()))
-    # measured (BENCHMARKS.md): 2.6e-4 rad, from one joint whose dry friction (frictionloss 0.2 N m) sticks
-    # in one engine and slips in the other at the second physics step; weighted terms 1e-5
+    assert flipped
+    assert after_reset_q <= 1e-6  # float32 storage of the same start
+    # measured (BENCHMARKS.md, 2026-12-16): 2.6e-4 rad, from a joint whose dry friction (frictionloss 0.2 N m)
+    # sticks in one engine and slips in the other at the second physics step (the 10-iteration solve stops at
+    # different points); weighted reward terms 5e-6. Later in an episode (contacts) the two trajectories part
+    # by up to 0.03 rad (float32 vs float64 grown by contact events: the third episode does so from its
+    # 5th step), so a trajectory bound holds for this seed's first episode only; the physics itself is
+    # compared step by step from the same state above.
     assert worst_q <= 1e-3 and worst_term <= 1e-4
 
 
