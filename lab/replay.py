@@ -79,6 +79,8 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
         rec = {name: np.empty((n, k, 12)) for name in ("q", "dq", "q_des", "tau", "tau_pred")}
         cmd, base_v, contacts = np.empty((n, k, 3)), np.empty((n, k, 3)), np.empty((n, k, 4), bool)
         rewards = {term: np.empty((n, k)) for term in REWARD_TERMS}
+        # bound before the first step: a Batch fills a bound output field only in later steps (sharded_batch.py)
+        env.sim.views("xpos"), env.sim.views("xquat")
         obs = env.get_observations()
         with torch.inference_mode():
             for i in range(steps):

@@ -42,6 +42,8 @@ def test_replay_records_geometry_poses_and_the_rollouts_torques(smoke_teacher, t
     poses = _column(chunks[f"/world/{name}/base"], "Transform3D:translation")
     assert len(poses) == 30  # one pose a step
     np.testing.assert_allclose(np.array(poses).reshape(30, 3), traces[0].xpos[:, model.body("base").id], atol=1e-6)
+    # the first frame too shows the robot standing (a view bound after the first step read the origin there)
+    assert 0.2 < traces[0].xpos[0, model.body("base").id, 2] < 0.45
     tau = _column(chunks[f"/series/{name}/FL/tau_applied/FL_thigh_joint"], "Scalars:scalars")
     np.testing.assert_allclose(np.ravel(tau), traces[0].tau[:, 1])
     pred = _column(chunks[f"/series/{name}/FL/tau_predicted/FL_thigh_joint"], "Scalars:scalars")
