@@ -154,6 +154,14 @@ def _report(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     from lab.replay import replay, serve_web
 
+    if args.check:
+        from lab.replay_check import check_recording, describe
+
+        if args.run or args.log or args.save or args.serve_web:
+            raise UserInputError("--check reads a recording: give it alone (no --run, --log, --save or --serve-web)")
+        for row in check_recording(args.check):
+            print(json.dumps(row) if args.json else describe(row))
+        return 0
     if args.serve_web and args.save:
         raise UserInputError("--save and --serve-web exclude each other: save a file, or serve it")
     path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs)
@@ -346,6 +354,9 @@ def _args_replay(p: argparse.ArgumentParser) -> None:
     p.add_argument("--serve-web", action="store_true", help="serve the recording in Rerun's web viewer")
     p.add_argument("--bind", default="127.0.0.1", help="address the web viewer binds (default: this machine only)")
     p.add_argument("--port", type=int, default=9090, help="web viewer port")
+    p.add_argument("--check", default=None, metavar="FILE.rrd", help="read a recording back (no viewer): each robot's "
+                   "contact pattern (trot / pace / bound / pronk / mixed) and speed per command")
+    p.add_argument("--json", action="store_true", help="with --check: one JSON line per robot")
 
 
 def _args_sweep(p: argparse.ArgumentParser) -> None:

@@ -67,6 +67,8 @@ def test_actuator_generate_then_fit(tmp_path):
     (("walk-check", "--run", "anything", "--seed", "1,1"), "--seed lists a seed twice"),
     (("bench", "learn", "--runs", "anything", "--eval-seeds", "0,a"), "--eval-seeds takes integers separated by commas"),
     (("bench", "learn", "--runs", "anything", "--protocol-robots", "-2"), "--protocol-robots >= 0"),
+    (("replay", "--check", "/no/such.rrd"), "no such file"),
+    (("replay", "--check", "/no/such.rrd", "--run", "abc"), "--check reads a recording: give it alone"),
 ])
 def test_bad_actuator_input_is_one_line(args, needle):
     proc = lab(*args)

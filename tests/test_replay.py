@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from rerun.chunk import RrdReader
 
 from lab.config.presets import resolve
@@ -147,3 +148,45 @@ def test_visual_meshes_of_the_robot_model_are_recorded(tmp_path, monkeypatch):
     key = f"/world/{traces[0].name}/base/visual/base_visual"
     verts = _column(chunks[key], "Mesh3D:vertex_positions")
     assert len(verts) == 1 and len(verts[0]) == 4  # the tetrahedron's 4 vertices, in the base frame
+
+
+def _gait(phase_of_leg, steps=200, period=20):
+    """Contacts (steps, 4) of legs FL, FR, RL, RR: on for the first half of each period, shifted by phase."""
+    t = np.arange(steps)[:, None]
+    return ((t + np.array(phase_of_leg)[None, :] * period) % period) < period // 2
+
+
+def test_contact_pattern_names_the_gaits_by_hand():
+    from lab.replay_check import contact_pattern
+
+    trot = contact_pattern(_gait([0, 0.5, 0.5, 0]), rate_hz=50.0)  # FL+RR, then FR+RL
+    assert trot["pattern"] == "trot"
+    assert (trot["diagonal"], trot["lateral"], trot["ipsilateral"]) == pytest.approx((1.0, -1.0, -1.0))
+    assert trot["contact_fraction"]["FL"] == 0.5
+    # 200 steps = 4 s: FL starts in contact and touches down again at steps 20, 40, ..., 180 (9); FR at 10, ..., 190 (10)
+    assert trot["touchdowns_per_s"]["FL"] == 9 / 4 and trot["touchdowns_per_s"]["FR"] == 10 / 4
+    assert contact_pattern(_gait([0, 0.5, 0, 0.5]), 50.0)["pattern"] == "pace"  # FL+RL, then FR+RR
+    assert contact_pattern(_gait([0, 0, 0.5, 0.5]), 50.0)["pattern"] == "bound"  # front pair, then hind pair
+    assert contact_pattern(_gait([0, 0, 0, 0]), 50.0)["pattern"] == "pronk"
+    assert contact_pattern(_gait([0, 0.25, 0.5, 0.75]), 50.0)["pattern"] == "mixed"  # a lateral-sequence walk
+    standing = _gait([0, 0.5, 0.5, 0])
+    standing[:, 0] = True  # FL never lifts
+    assert contact_pattern(standing, 50.0)["pattern"] == "standing"
+
+
+def test_check_reads_a_recording_back(smoke_teacher, tmp_path):
+    from lab.replay_check import check_recording
+
+    run_id, _ = smoke_teacher
+    traces, model, terrain = rollout([run_id], steps=200)
+    t = traces[0]
+    t.contacts = _gait([0, 0.5, 0.5, 0])  # a trot, written over the smoke policy's contacts
+    t.commands[:] = 0.0
+    t.commands[:100, 0], t.commands[100:, 0] = 0.6, -0.6
+    t.base_vel[:, 1] = 0.02
+    t.base_vel[:100, 0], t.base_vel[100:, 0] = 0.55, -0.65
+    (row,) = check_recording(save(traces, model, terrain, str(tmp_path / "trot.rrd")))
+    assert row["robot"] == t.name and row["steps"] == 200 and row["rate_hz"] == 50.0 and row["pattern"] == "trot"
+    back, fwd = row["speed"]  # after 1 s of each command (2 s each)
+    assert (back["cmd_vx"], back["base_vx"], fwd["cmd_vx"], fwd["base_vx"]) == (-0.6, -0.65, 0.6, 0.55)
+    assert abs(fwd["abs_vy"] - 0.02) < 1e-9
