@@ -4,12 +4,9 @@ Per robot of the recording (``/series/<robot>/...``, lab/replay.py), from its fo
 legs FL, FR, RL, RR, at the policy rate:
 - ``contact_fraction`` per leg (share of steps in contact) and ``touchdowns_per_s`` per leg (no contact ->
   contact transitions a second);
-- the Pearson correlation of the contact signals of each pair group, averaged over its two pairs:
-  ``diagonal`` (FL+RR, FR+RL), ``lateral`` (left-right: FL+FR, RL+RR), ``ipsilateral`` (front-hind of a side:
-  FL+RL, FR+RR); +1 is in phase, -1 in antiphase;
-- ``pattern``: "trot" when the diagonal pairs are in phase (>= 0.5) and the others not (<= 0), "pace" for
-  the ipsilateral pairs, "bound" for the lateral ones, "pronk" when all three are >= 0.5, "standing" when a
-  foot never lifts, else "mixed" (footfalls in no one of those phase relations);
+- the contact correlation of each pair group (``diagonal``, ``lateral``, ``ipsilateral``) and the footfall
+  ``pattern`` they make (trot, pace, bound, pronk, standing when a foot never lifts or never touches, mixed):
+  trainers/eval/gait.py, the same figures the gait meter gives over many robots;
 - ``speed``: ``reports.command_tracking`` rows of the recorded command vs base velocity (after 1 s of each
   command), when the recording has base velocities (rollouts do).
 These are descriptions of the footfalls, beside `lab walk-check`'s verdict (whose "trots" is the project's
@@ -26,13 +23,8 @@ import pandas as pd
 from reports import robot_log as RL
 from reports.command_tracking import command_tracking
 from trainers.errors import UserInputError
+from trainers.eval.gait import contact_sums, footfall_pattern, pair_correlations
 from trainers.robot.constants import LEGS
-
-IN_PHASE, NOT_IN_PHASE = 0.5, 0.0  # correlation thresholds of ``pattern``
-PAIRS = {"diagonal": (("FL", "RR"), ("FR", "RL")), "lateral": (("FL", "FR"), ("RL", "RR")),
-         "ipsilateral": (("FL", "RL"), ("FR", "RR"))}
-PATTERN_OF_GROUP = {"diagonal": "trot", "ipsilateral": "pace", "lateral": "bound"}
-
 
 def read_series(path: str) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
     """robot -> series path below ``/series/<robot>/`` -> (sim_time [s] (N,), value (N,)), sorted by time."""
@@ -69,24 +61,12 @@ def read_series(path: str) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
 def contact_pattern(contacts: np.ndarray, rate_hz: float) -> dict:
     """The module doc's figures of one robot's contacts (N, 4) bool, legs in LEGS order, at ``rate_hz``."""
     c = np.asarray(contacts, dtype=bool)
-    leg = {name: i for i, name in enumerate(LEGS)}
     touchdowns = (~c[:-1] & c[1:]).sum(0) / (len(c) / rate_hz)
-    lifts = bool((~c).any(0).all() and c.any(0).all())  # every foot both on and off the ground at times
-    x = c.astype(float)
-    corr = {}
-    for group, pairs in PAIRS.items():
-        corr[group] = (float(np.mean([np.corrcoef(x[:, leg[a]], x[:, leg[b]])[0, 1] for a, b in pairs]))
-                       if lifts else float("nan"))
-    if not lifts:
-        pattern = "standing"
-    elif min(corr.values()) >= IN_PHASE:
-        pattern = "pronk"
-    else:
-        pattern = next((PATTERN_OF_GROUP[g] for g in PATTERN_OF_GROUP if corr[g] >= IN_PHASE
-                        and all(v <= NOT_IN_PHASE for k, v in corr.items() if k != g)), "mixed")
-    return {"contact_fraction": {name: float(c[:, i].mean()) for name, i in leg.items()},
-            "touchdowns_per_s": {name: float(touchdowns[i]) for name, i in leg.items()},
-            **corr, "pattern": pattern}
+    corr = pair_correlations(*contact_sums(c))
+    steps_each_foot = bool(c.any(0).all() and (~c).any(0).all())  # every foot both touches and lifts
+    return {"contact_fraction": {leg: float(c[:, i].mean()) for i, leg in enumerate(LEGS)},
+            "touchdowns_per_s": {leg: float(touchdowns[i]) for i, leg in enumerate(LEGS)},
+            **corr, "pattern": footfall_pattern(corr) if steps_each_foot else "standing"}
 
 
 def check_recording(path: str) -> list[dict]:

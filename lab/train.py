@@ -34,7 +34,7 @@ from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
-from trainers.eval.gait import GaitMeter
+from trainers.eval.gait import GaitMeter, describe_footfalls
 from trainers.names import (
     ASSIST_KP,
     CLIPPED_FRACTION,
@@ -336,4 +336,5 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
             feet = ", ".join(f"{leg} {gait[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
             print(f"gait: contact fraction {feet}; stance foot slip {gait['stance_slip_m_s']:.3f} m/s "
                   f"(centre {gait['stance_speed_m_s']:.3f}); "
-                  f"falls {gait['falls_per_env_minute']:.2f}/env-min; trots: {'yes' if gait['trots'] else 'no'}")
+                  f"falls {gait['falls_per_env_minute']:.2f}/env-min; trots: {'yes' if gait['trots'] else 'no'}; "
+                  f"{describe_footfalls(gait)}")

@@ -27,6 +27,7 @@ from reports import robot_log as RL
 from reports.command_tracking import MAX_LATERAL, MAX_SPEED_ERROR, command_tracking, tracks_commands
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
+from trainers.eval.gait import describe_footfalls
 from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
 
@@ -158,4 +159,5 @@ def describe(row: dict) -> str:
     return (f"it {row['iteration']:>4}  {seed}{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
             f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
             f"x {g['transition_share']:.0%}, mid-stance {g['mid_stance_slip_m_s']:.2f})  "
-            f"falls {g['falls_per_env_minute']:.2f}/min  walks: {'yes' if row['walks'] else 'no'}{robots}")
+            f"falls {g['falls_per_env_minute']:.2f}/min  {describe_footfalls(g)}  walks: {'yes' if row['walks'] else 'no'}"
+            f"{robots}")

@@ -105,3 +105,25 @@ def test_gait_meter_counts_no_touchdown_or_lift_off_across_a_reset():
     s = run(with_resets=False)  # read as one episode, all four contact samples are transitions
     assert s["transition_share"] == pytest.approx(1.0)
     assert s["transition_slip_m_s"] == pytest.approx((0.1 + 0.2 + 0.3 + 0.4) / 4)
+
+
+def test_gait_meter_reads_the_footfall_pattern_from_contact_correlations():
+    from trainers.eval.gait import describe_footfalls, footfall_pattern, pair_correlations
+
+    still, spin = np.zeros((4, 3)), np.zeros((4, 3))
+    meter = GaitMeter(num_envs=1)
+    # three steps of FL+RR, one of FR+RL: diagonal pairs always agree, every other pair disagrees always
+    for contact in ([1, 0, 0, 1], [1, 0, 0, 1], [1, 0, 0, 1], [0, 1, 1, 0]):
+        meter.update(_fake_env(np.array(contact), still, spin, np.full(4, 0.05)), np.zeros(1, bool))
+    s = meter.summary(dt=0.02)
+    assert s["diagonal_contact_corr"] == pytest.approx(1.0) and s["lateral_contact_corr"] == pytest.approx(-1.0)
+    assert s["ipsilateral_contact_corr"] == pytest.approx(-1.0)
+    assert footfall_pattern({k: s[f"{k}_contact_corr"] for k in ("diagonal", "lateral", "ipsilateral")}) == "trot"
+    # by hand, one robot over 4 steps: FL = (1, 1, 0, 0), RR = (1, 0, 1, 0): means 0.5, joint mean 0.25 -> corr 0;
+    # FR = (1, 1, 0, 0) with FL: corr 1; RL = (0, 0, 1, 1): corr -1 with FL
+    c = np.array([[1, 1, 0, 1], [1, 1, 0, 0], [0, 0, 1, 1], [0, 0, 1, 0]], float)  # columns FL, FR, RL, RR
+    corr = pair_correlations(np.array([4]), c.sum(0)[None], (c.T @ c)[None])
+    # diagonal: FL+RR 0, FR+RL -1 -> -0.5; lateral: FL+FR 1, RL+RR 0 -> 0.5; ipsilateral: FL+RL -1, FR+RR 0 -> -0.5
+    assert corr == pytest.approx({"diagonal": -0.5, "lateral": 0.5, "ipsilateral": -0.5})
+    assert footfall_pattern(corr) == "bound"
+    assert describe_footfalls(s) == "footfalls trot (diagonal +1.00, lateral -1.00, ipsilateral -1.00)"

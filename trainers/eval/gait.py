@@ -16,7 +16,13 @@ contact now, not one step after) and mid-stance (the rest), each with its mean s
 stance or feet landing and leaving with horizontal speed? Across an env's reset neither is known: the first
 step of a new episode is no touchdown, and the old episode's last contact sample is no lift-off.
 
-A run "trots" when every foot lifts (contact fraction < 0.95) and the stance slip is <= 0.15 m/s.
+A run "trots" when every foot lifts (contact fraction < 0.95) and the stance slip is <= 0.15 m/s: the
+project's criterion (issue "Teachers that walk"), which does not look at the order of footfalls. Beside it,
+the footfall pattern: per robot the Pearson correlation of two feet's contact signals over the rollout,
+averaged over robots and over the two pairs of a group (``PAIRS``: diagonal FL+RR / FR+RL, lateral FL+FR /
+RL+RR, ipsilateral FL+RL / FR+RR; +1 in phase, -1 in antiphase), and ``footfall_pattern`` naming it: "trot"
+when the diagonal pairs are in phase (>= 0.5) and the other groups not (<= 0), "pace" (ipsilateral),
+"bound" (lateral), "pronk" (all three >= 0.5), else "mixed".
 """
 
 from __future__ import annotations
@@ -30,6 +36,54 @@ from trainers.robot import constants as C
 
 TROT_MAX_STANCE_SLIP = 0.15  # m/s, contact-point speed of a foot in contact
 LIFT_MAX_CONTACT_FRACTION = 0.95
+IN_PHASE, NOT_IN_PHASE = 0.5, 0.0  # contact correlation thresholds of ``footfall_pattern``
+_LEG = {leg: i for i, leg in enumerate(C.LEGS)}
+PAIRS = {"diagonal": (("FL", "RR"), ("FR", "RL")), "lateral": (("FL", "FR"), ("RL", "RR")),
+         "ipsilateral": (("FL", "RL"), ("FR", "RR"))}
+PATTERN_OF_GROUP = {"diagonal": "trot", "ipsilateral": "pace", "lateral": "bound"}
+
+
+def pair_correlations(n: np.ndarray, s: np.ndarray, ss: np.ndarray) -> dict[str, float]:
+    """Contact correlation per pair group (module doc) from per-robot sums over n steps: s (R, 4) = sum of
+    c_i, ss (R, 4, 4) = sum of c_i c_j. corr_ij = (ss_ij/n - m_i m_j) / sqrt(m_i (1 - m_i) m_j (1 - m_j)),
+    m = s / n (c is 0/1, so its variance is m (1 - m)); robots where a foot of the pair never or always
+    touches are left out; nan when no robot is left."""
+    n = np.maximum(np.asarray(n, dtype=float), 1.0)[:, None]
+    m = s / n
+    var = m * (1 - m)
+    out = {}
+    for group, pairs in PAIRS.items():
+        values = []
+        for a, b in pairs:
+            i, j = _LEG[a], _LEG[b]
+            ok = (var[:, i] > 1e-12) & (var[:, j] > 1e-12)
+            cov = ss[:, i, j] / n[:, 0] - m[:, i] * m[:, j]
+            values.append(cov[ok] / np.sqrt(var[ok, i] * var[ok, j]))
+        joined = np.concatenate(values)
+        out[group] = float(joined.mean()) if len(joined) else float("nan")
+    return out
+
+
+def footfall_pattern(corr: dict[str, float]) -> str:
+    """The pattern the pair groups' correlations make (module doc)."""
+    if any(np.isnan(v) for v in corr.values()):
+        return "standing"
+    if min(corr.values()) >= IN_PHASE:
+        return "pronk"
+    return next((PATTERN_OF_GROUP[g] for g in PATTERN_OF_GROUP
+                 if corr[g] >= IN_PHASE and all(v <= NOT_IN_PHASE for k, v in corr.items() if k != g)), "mixed")
+
+
+def describe_footfalls(summary: dict[str, float]) -> str:
+    """'footfalls trot (diagonal +0.85, lateral -0.80, ipsilateral -0.78)' from a GaitMeter summary."""
+    corr = {g: summary.get(f"{g}_contact_corr", float("nan")) for g in PAIRS}
+    return (f"footfalls {footfall_pattern(corr)} (" + ", ".join(f"{g} {v:+.2f}" for g, v in corr.items()) + ")")
+
+
+def contact_sums(contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(n, s, ss) of ``pair_correlations`` for one robot's contact series (T, 4) bool."""
+    c = np.asarray(contacts, dtype=float)
+    return np.array([len(c)]), c.sum(0)[None], np.einsum("ti,tj->ij", c, c)[None]
 
 
 @dataclass
@@ -44,6 +98,10 @@ class GaitMeter:
     transition_steps: np.ndarray = field(default_factory=lambda: np.zeros(4))
     transition_slip_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     _prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # last step's (contact, slip, touchdown)
+    # per robot: steps, sum of c_i, sum of c_i c_j (the footfall pattern's correlations)
+    robot_steps: np.ndarray | None = None
+    robot_contact_sum: np.ndarray | None = None
+    robot_pair_sum: np.ndarray | None = None
 
     def update(self, env, terminated: np.ndarray, reset: np.ndarray | None = None) -> None:
         """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations; ``reset`` (N,):
@@ -62,6 +120,13 @@ class GaitMeter:
         self.stance_slip_sum += np.where(contact, slip, 0.0).sum(0)
         self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
         self.falls += int(terminated.sum())
+        if self.robot_steps is None:
+            n = contact.shape[0]
+            self.robot_steps, self.robot_contact_sum, self.robot_pair_sum = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 4, 4))
+        c = contact.astype(float)
+        self.robot_steps += 1
+        self.robot_contact_sum += c
+        self.robot_pair_sum += c[:, :, None] * c[:, None, :]
         fresh = np.zeros(contact.shape[0], bool) if reset is None else np.asarray(reset, bool)
         # a touchdown is contact now and not one step before in the same episode (step 0 and resets: unknown)
         touchdown = np.zeros_like(contact) if self._prev is None else contact & ~self._prev[0] & ~fresh[:, None]
@@ -95,4 +160,7 @@ class GaitMeter:
         out["mid_stance_slip_m_s"] = float((self.stance_slip_sum.sum() - self.transition_slip_sum.sum()) / max(mid, 1))
         out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
         out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
+        if self.robot_steps is not None:
+            for group, value in pair_correlations(self.robot_steps, self.robot_contact_sum, self.robot_pair_sum).items():
+                out[f"{group}_contact_corr"] = value
         return out
