@@ -1,6 +1,7 @@
 """Which randomization draws make a trained teacher miss the commanded speed: protocol speed error by draw.
 
-Runs `lab walk-check --protocol-robots`'s rollout (the paper's protocol, +0.6 then -0.6 m/s, on N robots with
+Runs `lab walk-check --protocol-robots`'s rollout (the paper's protocol, +0.6 then -0.6 m/s for 5 s each, cycled:
+the default 1500 steps are 30 s; on N robots with
 the paper's full ranges and the actuator model alone; env seed = seed + 2) and, per command, relates each
 robot's settled speed error (base vx - command, after 1 s of the command) to its draws: the Pearson
 correlation and the mean error in the lowest and highest third of each draw. Robots reset during the rollout
