@@ -18,13 +18,12 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pandas as pd
 
-from reports import robot_log as RL
-from reports.command_tracking import command_tracking
+from reports.command_tracking import command_tracking_arrays
 from trainers.errors import UserInputError
 from trainers.eval.gait import contact_sums, footfall_pattern, pair_correlations
 from trainers.robot.constants import LEGS
+
 
 def read_series(path: str) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
     """robot -> series path below ``/series/<robot>/`` -> (sim_time [s] (N,), value (N,)), sorted by time."""
@@ -43,18 +42,18 @@ def read_series(path: str) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]
             if "sim_time" not in rb.schema.names or "Scalars:scalars" not in rb.schema.names:
                 continue
             robot, _, rest = entity[len("/series/"):].partition("/")
-            steps = np.asarray(rb.column("sim_time").cast(pa.int64()).to_pylist(), dtype=np.int64) * 1e-9
+            times = np.asarray(rb.column("sim_time").cast(pa.int64()).to_pylist(), dtype=np.int64) * 1e-9
             values = np.array([v[0] for v in rb.column("Scalars:scalars").to_pylist()], dtype=float)
-            parts.setdefault(robot, {}).setdefault(rest, []).append((steps, values))
+            parts.setdefault(robot, {}).setdefault(rest, []).append((times, values))
     except (OSError, ValueError, RuntimeError) as exc:
         raise UserInputError(f"--check {path!r}: not a readable Rerun recording ({exc})") from None
     out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
     for robot, series in parts.items():
         out[robot] = {}
         for name, chunks in series.items():
-            steps, values = np.concatenate([c[0] for c in chunks]), np.concatenate([c[1] for c in chunks])
-            order = np.argsort(steps, kind="stable")
-            out[robot][name] = (steps[order], values[order])
+            times, values = np.concatenate([c[0] for c in chunks]), np.concatenate([c[1] for c in chunks])
+            order = np.argsort(times, kind="stable")
+            out[robot][name] = (times[order], values[order])
     return out
 
 
@@ -83,12 +82,9 @@ def check_recording(path: str) -> list[dict]:
         rate = 1.0 / float(np.median(np.diff(time)))  # the policy rate of the recording's sim_time timeline
         row = {"robot": robot, "steps": int(len(time)), "rate_hz": round(rate, 3), **contact_pattern(contacts, rate)}
         if all(k in series for k in ("command/vx", "command/vy", "base_velocity/vx", "base_velocity/vy")):
-            frame = pd.DataFrame({"time": series["command/vx"][0],
-                                  **{c: series[f"command/{a}"][1] for c, a in zip(RL.COMMAND_COLUMNS[:2], ("vx", "vy"))},
-                                  **{c: series[f"base_velocity/{a}"][1]
-                                     for c, a in zip(RL.BASE_VELOCITY_COLUMNS[:2], ("vx", "vy"))}})
-            meta = RL.LogMeta(configuration=robot, run_id=robot, source="sim", rate_hz=rate)
-            row["speed"] = command_tracking(RL.RobotLog(meta, frame))
+            cmd = np.stack([series[f"command/{a}"][1] for a in ("vx", "vy")], 1)
+            vel = np.stack([series[f"base_velocity/{a}"][1] for a in ("vx", "vy")], 1)
+            row["speed"] = command_tracking_arrays(series["command/vx"][0], cmd, vel)
         rows.append(row)
     if not rows:
         raise UserInputError(f"--check {path!r}: no robot series in the recording (is it from `lab replay`?)")

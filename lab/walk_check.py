@@ -16,15 +16,14 @@ from __future__ import annotations
 import os
 
 import numpy as np
-import pandas as pd
 import torch
 
 from lab import tracking
 from lab.evaluate import PROTOCOL, _rollout_log
 from lab.policies import load_policy, robot_state
 from lab.train import load_run_config, measure_gait
-from reports import robot_log as RL
-from reports.command_tracking import MAX_LATERAL, MAX_SPEED_ERROR, command_tracking, tracks_commands
+from reports.command_tracking import (MAX_LATERAL, MAX_SPEED_ERROR, command_tracking, command_tracking_arrays,
+                                      tracks_commands)
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import describe_footfalls
@@ -80,14 +79,8 @@ def protocol_rollout_over_robots(run_id: str, checkpoint: str | None, robots: in
             reset |= dones.numpy().astype(bool)
             state = robot_state(env, obs)
             cmd[t], vel[t] = state["cmd"][:, :2], state["base_vel"][:, :2]
-    meta = RL.LogMeta(configuration=cfg.run.config, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
     time = np.arange(eval_steps) * env.dt
-    per_robot = []
-    for i in range(robots):
-        frame = pd.DataFrame({"time": time, **{c: cmd[:, i, k] for k, c in enumerate(RL.COMMAND_COLUMNS[:2])},
-                              **{c: vel[:, i, k] for k, c in enumerate(RL.BASE_VELOCITY_COLUMNS[:2])}})
-        per_robot.append(command_tracking(RL.RobotLog(meta, frame)))
-    return per_robot, draws, reset
+    return [command_tracking_arrays(time, cmd[:, i], vel[:, i]) for i in range(robots)], draws, reset
 
 
 def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:

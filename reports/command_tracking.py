@@ -24,9 +24,14 @@ def command_tracking(log: RobotLog, settle_s: float = SETTLE_S) -> list[dict[str
     frame = log.frame
     if not set(BASE_VELOCITY_COLUMNS[:2]) <= set(frame.columns):
         raise UserInputError("the log has no base velocity columns (base_vx, base_vy); speed tracking needs them")
-    cmd = frame[list(COMMAND_COLUMNS[:2])].to_numpy()
-    v = frame[list(BASE_VELOCITY_COLUMNS[:2])].to_numpy()
-    t = frame["time"].to_numpy()
+    return command_tracking_arrays(frame["time"].to_numpy(), frame[list(COMMAND_COLUMNS[:2])].to_numpy(),
+                                   frame[list(BASE_VELOCITY_COLUMNS[:2])].to_numpy(), settle_s)
+
+
+def command_tracking_arrays(t: np.ndarray, cmd: np.ndarray, v: np.ndarray,
+                            settle_s: float = SETTLE_S) -> list[dict[str, float]]:
+    """``command_tracking`` of arrays: time t (T,) [s], planar command cmd (T, 2) and base-frame velocity
+    v (T, 2) [m/s]."""
     changed = np.r_[True, (np.diff(cmd, axis=0) != 0).any(1)]
     segment_start = t[np.maximum.accumulate(np.where(changed, np.arange(len(t)), 0))]
     settled = t - segment_start >= settle_s - 1e-9

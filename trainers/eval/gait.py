@@ -98,10 +98,13 @@ class GaitMeter:
     transition_steps: np.ndarray = field(default_factory=lambda: np.zeros(4))
     transition_slip_sum: np.ndarray = field(default_factory=lambda: np.zeros(4))
     _prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # last step's (contact, slip, touchdown)
-    # per robot: steps, sum of c_i, sum of c_i c_j (the footfall pattern's correlations)
-    robot_steps: np.ndarray | None = None
-    robot_contact_sum: np.ndarray | None = None
-    robot_pair_sum: np.ndarray | None = None
+    # per robot over the ``steps`` updates: sum of c_i (num_envs, 4), sum of c_i c_j (num_envs, 4, 4)
+    robot_contact_sum: np.ndarray = field(init=False)
+    robot_pair_sum: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.robot_contact_sum = np.zeros((self.num_envs, 4))
+        self.robot_pair_sum = np.zeros((self.num_envs, 4, 4))
 
     def update(self, env, terminated: np.ndarray, reset: np.ndarray | None = None) -> None:
         """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations; ``reset`` (N,):
@@ -120,11 +123,7 @@ class GaitMeter:
         self.stance_slip_sum += np.where(contact, slip, 0.0).sum(0)
         self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
         self.falls += int(terminated.sum())
-        if self.robot_steps is None:
-            n = contact.shape[0]
-            self.robot_steps, self.robot_contact_sum, self.robot_pair_sum = np.zeros(n), np.zeros((n, 4)), np.zeros((n, 4, 4))
         c = contact.astype(float)
-        self.robot_steps += 1
         self.robot_contact_sum += c
         self.robot_pair_sum += c[:, :, None] * c[:, None, :]
         fresh = np.zeros(contact.shape[0], bool) if reset is None else np.asarray(reset, bool)
@@ -160,7 +159,7 @@ class GaitMeter:
         out["mid_stance_slip_m_s"] = float((self.stance_slip_sum.sum() - self.transition_slip_sum.sum()) / max(mid, 1))
         out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
         out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
-        if self.robot_steps is not None:
-            for group, value in pair_correlations(self.robot_steps, self.robot_contact_sum, self.robot_pair_sum).items():
-                out[f"{group}_contact_corr"] = value
+        steps = np.full(self.num_envs, self.steps)
+        for group, value in pair_correlations(steps, self.robot_contact_sum, self.robot_pair_sum).items():
+            out[f"{group}_contact_corr"] = value
         return out
