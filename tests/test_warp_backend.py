@@ -130,3 +130,13 @@ def test_smoke_training_on_warp(config, tmp_path):
                            "--set", "env.backend=warp"], capture_output=True, text=True, env=env, timeout=1200)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "it     3/3" in proc.stdout and "finished run" in proc.stdout
+
+
+def test_bench_env_measures_the_warp_backend():
+    from lab.bench import bench_env
+
+    out = bench_env(num_envs=8, seconds=1.0, backend="warp", device="cpu", progress=False, warmup_steps=2)
+    assert (out["backend"], out["device"], out["shards"]) == ("warp", "cpu", 1)
+    # full env steps and the raw replay of their recorded torques were both timed, with no blow-up
+    assert out["measured_env_steps"] >= 8 * 10 and out["env_steps_per_s"] > 0 and out["raw_physics_env_steps_per_s"] > 0
+    assert out["nan_resets"] == 0
