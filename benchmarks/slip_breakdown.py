@@ -18,6 +18,7 @@ import torch
 from lab.policies import load_policy
 from trainers.env.rewards import contact_point_slip
 from trainers.errors import UserInputError
+from trainers.host import to_host
 
 FORCE_BINS_N = ((0, 20), (20, 50), (50, 100), (100, np.inf))
 RESTITUTION_BINS = ((0.0, 0.1), (0.1, 0.2), (0.2, 0.3), (0.3, 0.41))
@@ -36,10 +37,10 @@ def rollout(run_id: str, envs: int, steps: int, seed: int, overrides: tuple[str,
             obs, _, _, _ = env.step(policy(obs))
             kin = env._kinematics()
             c = kin["foot_contact"]  # (N, 4)
-            out["slip"].append(contact_point_slip(kin["foot_vel"], kin["foot_angvel"], env.foot_radius)[c])
-            out["force"].append(np.linalg.norm(kin["foot_force"], axis=2)[c])
-            out["restitution"].append(np.broadcast_to(env.randomizer.restitution[:, None], c.shape)[c])
-            out["friction"].append(np.broadcast_to(env.randomizer.friction[:, None], c.shape)[c])
+            out["slip"].append(to_host(contact_point_slip(kin["foot_vel"], kin["foot_angvel"], env.foot_radius)[c]))
+            out["force"].append(to_host(torch.linalg.vector_norm(kin["foot_force"], dim=2)[c]))
+            out["restitution"].append(to_host(env.randomizer.restitution[:, None].expand(c.shape)[c]))
+            out["friction"].append(to_host(env.randomizer.friction[:, None].expand(c.shape)[c]))
     return {k: np.concatenate(v) for k, v in out.items()}
 
 

@@ -32,7 +32,7 @@ def probe(damping: float | None, com: float, noise: float, envs: int = 256, step
     cfg.robot.joint_damping = damping
     cfg.randomization.com_displacement = (-com, com)
     env = GO2Env(cfg)
-    com_x = env.randomizer.com_displacement[:, 0].copy()
+    com_x = env.randomizer.com_displacement[:, 0].numpy().copy()
     rng = np.random.default_rng(seed)
     ended = np.zeros(envs, dtype=bool)
     heights = []
@@ -40,7 +40,7 @@ def probe(damping: float | None, com: float, noise: float, envs: int = 256, step
         a = torch.from_numpy((noise * rng.standard_normal((envs, 12))).astype(np.float32))
         _, _, done, extras = env.step(a)
         ended |= (done & ~extras["time_outs"]).numpy()
-        heights.append(env.qpos[:, 2].copy())
+        heights.append(env.qpos[:, 2].numpy().copy())
     small, large = np.abs(com_x) < 0.05, np.abs(com_x) > 0.10
     return {"terminated": float(ended.mean()),
             "terminated_com_x_below_5cm": float(ended[small].mean()) if small.any() else None,

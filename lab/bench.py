@@ -149,12 +149,11 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
 
 def _accumulate_contact_figures(env: GO2Env, stats: dict) -> None:
     """Add the current step's feet in contact: their speed and their penetration below the terrain."""
-    sd = env.sensordata
-    contact = sd[:, env.index.foot_contact[:, 0]] > 0  # (N, 4)
-    speed = np.linalg.norm(sd[:, env.index.foot_vel], axis=2)
-    pos = sd[:, env.index.foot_pos]
-    radius = env.foot_radius
-    depth = np.clip(env.terrain.height_at(pos[..., :2]) - (pos[..., 2] - radius), 0.0, None)
+    sd, S = env.sensordata, env.index
+    contact = sd[:, S.foot_contact[:, 0]] > 0  # (N, 4)
+    speed = torch.linalg.vector_norm(sd[:, S.foot_vel], dim=2)
+    pos = sd[:, S.foot_pos]
+    depth = (env.terrain.height_at(pos[..., :2]) - (pos[..., 2] - env.foot_radius)).clamp(min=0.0)
     stats["speed"] += float(speed[contact].sum())
     stats["depth"] += float(depth[contact].sum())
     stats["n"] += int(contact.sum())

@@ -31,7 +31,7 @@ def _tracking_per_step(env, act, steps: int) -> float:
     with torch.no_grad():
         for _ in range(steps):
             obs, _, _, _ = env.step(act(obs))
-            total += float(np.mean(env.last_terms["tracking_lin_vel"]))
+            total += float(env.last_terms["tracking_lin_vel"].mean())
     return total / steps
 
 

@@ -21,7 +21,7 @@ def env_check(robot_xml: str | None = None, num_envs: int = 16, terrain: str = "
     for _ in range(steps):
         _, _, done, _ = env.step(zeros)
         dones += int(done.sum())
-        heights.append(float(np.mean(env.qpos[:, 2] - env.terrain.height_at(env.qpos[:, :2]))))
+        heights.append(float((env.qpos[:, 2] - env.terrain.height_at(env.qpos[:, :2])).mean()))
     model = env.model
     return {
         "robot_xml": env.scene.xml_path,

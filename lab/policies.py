@@ -13,7 +13,8 @@ from lab import tracking
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
 from lab.train import load_run_config
-from trainers.env.go2_env import GO2Env, quat_to_rotmat
+from trainers.env.go2_env import GO2Env, base_frame, quat_to_rotmat
+from trainers.host import to_host
 from trainers.errors import UserInputError
 from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
@@ -51,6 +52,6 @@ def robot_state(env: GO2Env, obs) -> dict[str, np.ndarray]:
     position targets q_des, the applied torque tau (mean over the step's substeps), the command
     (vx, vy, wz) and the base velocity in the base frame (R^T v). Some are views of the env's live
     arrays: copy them out before the next step (both callers store them into their own arrays)."""
-    return {"q": env.qpos[:, env.index.joint_qpos], "dq": env.qvel[:, env.index.joint_dof],
-            "q_des": env.q_des, "tau": obs["tau_applied"].numpy(), "cmd": env.commands.commands,
-            "base_vel": np.einsum("nji,nj->ni", quat_to_rotmat(env.qpos[:, 3:7]), env.qvel[:, :3])}
+    return {"q": to_host(env.qpos)[:, env.index.joint_qpos], "dq": to_host(env.qvel)[:, env.index.joint_dof],
+            "q_des": to_host(env.q_des), "tau": to_host(obs["tau_applied"]), "cmd": to_host(env.commands.commands),
+            "base_vel": to_host(base_frame(quat_to_rotmat(env.qpos[:, 3:7]), env.qvel[:, :3]))}

@@ -29,6 +29,7 @@ import torch
 
 from reports.robot_log import RobotLog, read
 from trainers.env.go2_env import quat_to_rotmat
+from trainers.host import to_host
 from trainers.env.rewards import PAPER_WEIGHTS
 from trainers.errors import UserInputError
 from trainers.names import REWARD_TERMS
@@ -63,6 +64,11 @@ class Trace:
     robot_xml: str | None = None  # the MJCF, for its visual meshes
 
 
+
+def _rotmat(quat: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix of one wxyz quaternion (a model constant: a geom's frame in its body)."""
+    return to_host(quat_to_rotmat(torch.as_tensor(quat)[None]))[0]
+
 def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tuple[list[Trace], mujoco.MjModel, object]:
     """Roll each run's policy out: ``envs`` robots per run, the paper's command protocol, the same seed."""
     from lab.policies import load_policy, robot_state
@@ -94,8 +100,8 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
                     rec[f][i] = state[f]
                 cmd[i], base_v[i] = state["cmd"], state["base_vel"]
                 for term in REWARD_TERMS:
-                    rewards[term][i] = env.last_terms[term] * PAPER_WEIGHTS[term] * env.dt
-                contacts[i] = env.sensordata[:, env.index.foot_contact[:, 0]] > 0
+                    rewards[term][i] = to_host(env.last_terms[term]) * PAPER_WEIGHTS[term] * env.dt
+                contacts[i] = to_host(env.sensordata)[:, env.index.foot_contact[:, 0]] > 0
         for e in range(k):
             offset = len(traces) * ROBOT_OFFSET_Y
             t = Trace(f"{cfg.run.config}_{run_id[:6]}" + (f"_{e}" if k > 1 else ""), env.dt,
@@ -158,7 +164,7 @@ def _log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel, root: str) -> 
             shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], centers=[pos], colors=[color], fill_mode="solid")
         elif gt == mujoco.mjtGeom.mjGEOM_CAPSULE:
             # MuJoCo capsules run along their local z; Rerun's along z too, from the start point
-            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[pos - quat_to_rotmat(model.geom_quat[g:g + 1])[0] @ [0, 0, size[1]]],
+            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[pos - _rotmat(model.geom_quat[g]) @ [0, 0, size[1]]],
                                   quaternions=[quat], colors=[color])
         elif gt == mujoco.mjtGeom.mjGEOM_CYLINDER:
             shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos], quaternions=[quat],
@@ -185,7 +191,7 @@ def _log_meshes(rec: rr.RecordingStream, xml: str | None, root: str) -> int:
         mid = m.geom_dataid[g]
         va, vn = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
         fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
-        verts = m.mesh_vert[va:va + vn] @ quat_to_rotmat(m.geom_quat[g:g + 1])[0].T + m.geom_pos[g]  # mesh -> body
+        verts = m.mesh_vert[va:va + vn] @ _rotmat(m.geom_quat[g]).T + m.geom_pos[g]  # mesh -> body
         name = m.geom(g).name or f"mesh{g}"
         rec.log(f"{root}/{m.body(m.geom_bodyid[g]).name}/visual/{name}",
                 rr.Mesh3D(vertex_positions=verts, triangle_indices=m.mesh_face[fa:fa + fn],

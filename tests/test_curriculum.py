@@ -77,9 +77,9 @@ def test_randomization_at_scale_zero_is_nominal_and_at_half_within_half_the_rang
     np.testing.assert_array_equal(r.friction, 0.8)  # the MJCF's foot friction
     e.begin_iteration(15)
     e.reset_ids(np.arange(12))
-    assert np.abs(r.com_displacement).max() <= 0.075 and np.abs(r.com_displacement).max() > 0.03
+    assert r.com_displacement.abs().max() <= 0.075 and r.com_displacement.abs().max() > 0.03
     assert r.friction.min() >= 0.8 - 0.375 and r.friction.max() <= 0.8 + 1.85
-    assert np.abs(r.motor_strength - 1.0).max() <= 0.05
+    assert (r.motor_strength - 1.0).abs().max() <= 0.05
 
 
 def test_assistive_pd_adds_exactly_kp_a_e_minus_kd_a_dq():
@@ -115,7 +115,7 @@ def test_command_ranges_scale_and_standing_share():
     gen = CommandGenerator(cfg.commands, 4000, 0.02, np.random.default_rng(0))
     gen.scale = 0.5
     gen.reset(np.arange(4000))
-    cmd = gen.commands
+    cmd = gen.commands.numpy()
     standing = (cmd == 0).all(1)
     assert abs(standing.mean() - 0.25) < 0.03  # 4000 draws: 3 sigma ~ 0.02
     assert np.abs(cmd[:, 0]).max() <= 0.5 and np.abs(cmd[:, 0]).max() > 0.45  # vx in +-1 x 0.5

@@ -62,10 +62,10 @@ def test_noise_within_the_table_bounds(env):
 
 def test_projected_gravity_and_body_velocity_frames():
     yaw90 = np.array([[np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]])  # +90 deg about z
-    R = quat_to_rotmat(yaw90)[0]
+    R = quat_to_rotmat(torch.as_tensor(yaw90))[0].numpy()
     np.testing.assert_allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-12)
     pitch = np.array([[np.cos(0.25), 0, np.sin(0.25), 0]])  # 0.5 rad nose down about +y
-    g = -quat_to_rotmat(pitch)[0][2, :]  # R^T (0, 0, -1)
+    g = -quat_to_rotmat(torch.as_tensor(pitch))[0][2, :].numpy()  # R^T (0, 0, -1)
     np.testing.assert_allclose(g, [np.sin(0.5), 0, -np.cos(0.5)], atol=1e-12)
 
 
@@ -81,10 +81,10 @@ def test_randomization_draws_inside_ranges_and_reach_the_model():
     model_k = e.sim.batches[0].get_model(k)
     foot = e.index.foot_geoms[0]
     # the default combine is PhysX's average with legged_gym's ground (mu 1, e 0)
-    assert model_k.geom_friction[foot, 0] == pytest.approx((r.friction[k] + 1.0) / 2)
+    assert model_k.geom_friction[foot, 0] == pytest.approx((float(r.friction[k]) + 1.0) / 2)
     np.testing.assert_allclose(model_k.body_ipos[e.index.base_body],
-                               e.model.body_ipos[e.index.base_body] + r.com_displacement[k])
-    assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(r.restitution[k] / 2, 0.005))
+                               e.model.body_ipos[e.index.base_body] + r.com_displacement[k].numpy())
+    assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(float(r.restitution[k]) / 2, 0.005))
 
 
 def test_foot_material_combine_rules_reach_the_model():
@@ -128,7 +128,7 @@ def _rollout(seed, steps=30, n=6):
     out = []
     for _ in range(steps):
         obs, rew, done, _ = e.step(torch.from_numpy(rng.normal(0, 0.5, (n, 12)).astype(np.float32)))
-        out.append((e.qpos.copy(), obs["policy"].numpy().copy(), rew.numpy().copy()))
+        out.append((e.qpos.numpy().copy(), obs["policy"].numpy().copy(), rew.numpy().copy()))
     return out
 
 
@@ -171,12 +171,12 @@ def test_first_observation_sees_the_feet_where_they_are(shards):
     cfg = EnvConfig(num_envs=4, seed=0, shards=shards, nthread=2)
     cfg.terrain.kind = "flat"
     e = GO2Env(cfg)
-    first = e.sensordata.copy()
+    first = e.sensordata.numpy().copy()
     e.sim.forward()
     np.testing.assert_array_equal(e.sim.pull("sensordata", np.empty_like(first)), first)
     # standing start: each foot centre one foot radius plus 0-8 cm above the flat ground (2 cm drop, q0 noise)
     foot_z = first[:, e.index.foot_pos][..., 2]
-    assert (foot_z > e.foot_radius).all() and (foot_z < 0.1).all()
+    assert (foot_z > e.foot_radius.numpy()).all() and (foot_z < 0.1).all()
 
 
 def test_reset_touches_only_its_envs():
@@ -237,7 +237,7 @@ def test_episode_sums_are_weighted_by_dt_and_reported_at_time_out():
 
 def test_contact_termination_and_flip():
     e = _quiet_env(2)
-    qpos = e.qpos.copy()
+    qpos = e.qpos.numpy().copy()
     qpos[1, 3:7] = [0, 1, 0, 0]  # upside down, 1 m up
     qpos[1, 2] = 1.0
     e.sim.push("qpos", np.array([1]), qpos[1:2])
@@ -249,8 +249,8 @@ def test_contact_termination_and_flip():
 
 def test_torques_respect_limits_and_strength(env):
     env.step(torch.full((8, 12), 100.0))  # far targets: saturate
-    assert (np.abs(env.tau) <= env.index.torque_limit + 1e-9).all()
-    assert np.abs(env.tau).max() > 0.9 * env.index.torque_limit.min()
+    assert (np.abs(env.tau.numpy()) <= env.index.torque_limit + 1e-9).all()
+    assert np.abs(env.tau.numpy()).max() > 0.9 * env.index.torque_limit.min()
 
 
 def test_episode_length_buffer_can_be_randomized_by_the_runner():
@@ -272,14 +272,14 @@ def test_penalty_curriculum_scales_only_penalties_in_the_reward():
     w = np.array([PAPER_WEIGHTS[t] * 0.02 for t in REWARD_TERMS])
     for step in range(1, 7):  # one step per "iteration" here: p = min(1, it / 4)
         e.begin_iteration(step)
-        before = e.episode_sums.copy()
+        before = e.episode_sums.numpy().copy()
         _, rew, _, extras = e.step(torch.zeros(4, 12))
         terms = np.stack([e.last_terms[t] for t in REWARD_TERMS], 1) * w
         scale = min(1.0, step / 4)
         assert extras["log"]["curriculum/penalty_scale"] == pytest.approx(scale)
         expected = terms[:, w > 0].sum(1) + scale * terms[:, w < 0].sum(1)
         np.testing.assert_allclose(rew.numpy(), expected, rtol=1e-5, atol=1e-7)
-        np.testing.assert_allclose((e.episode_sums - before)[:, :16], terms, rtol=1e-9)  # logged with full weights
+        np.testing.assert_allclose((e.episode_sums.numpy() - before)[:, :16], terms, rtol=1e-9)  # logged with full weights
 
 
 def test_an_error_in_one_shard_raises_instead_of_hanging_the_other():

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 import pytest
+import torch
 
 from trainers.eval.gait import GaitMeter, contact_point_slip
 
@@ -28,12 +29,12 @@ def test_sliding_ball_ends_rolling_at_five_sevenths_with_zero_contact_point_slip
     d.qvel[0] = 1.0
     mujoco.mj_forward(m, d)
     v, w = d.sensordata[:3], d.sensordata[3:]
-    assert contact_point_slip(v, w, 0.022) == pytest.approx(1.0, abs=1e-6)  # no spin yet: slips at v0
+    assert float(contact_point_slip(torch.as_tensor(v), torch.as_tensor(w), 0.022)) == pytest.approx(1.0, abs=1e-6)  # no spin yet: slips at v0
     for _ in range(1000):
         mujoco.mj_step(m, d)
     v, w = d.sensordata[:3], d.sensordata[3:]
     assert np.linalg.norm(v[:2]) == pytest.approx(5 / 7, abs=0.01)  # the centre still moves...
-    assert contact_point_slip(v, w, 0.022) < 0.01  # ...the touching point does not
+    assert float(contact_point_slip(torch.as_tensor(v), torch.as_tensor(w), 0.022)) < 0.01  # ...the touching point does not
 
 
 def _fake_env(contact, vel, angvel, z):

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from trainers.env import rewards as R
 from trainers.names import ENV_TERMS, REWARD_TERMS
@@ -21,8 +22,8 @@ def state(**over) -> R.StepState:
         q_des_prev2=np.zeros((n, 12)), foot_contact=np.zeros((n, 4), bool), foot_vel=np.zeros((n, 4, 3)),
         collision_contacts=np.zeros((n, 12)), soft_q_lower=np.full(12, -1.0), soft_q_upper=np.full(12, 1.0),
         dt=0.02)
-    base.update(over)
-    return R.StepState(**base)
+    base.update(over)  # the terms are torch (the env's tensors): hand-made numpy states go in as tensors
+    return R.StepState(**{k: torch.as_tensor(v) if isinstance(v, np.ndarray) else v for k, v in base.items()})
 
 
 def test_weight_table_is_the_papers():
@@ -118,10 +119,10 @@ def test_feet_air_time_pays_touchdowns_after_the_target_only_while_commanded_to_
 def test_air_time_bookkeeping_over_a_hand_made_step_sequence():
     # one foot, dt 0.1: stance, 3 steps in the air, a one-step flicker of contact loss, stance again
     contacts = [True, False, False, False, True, False, True, True]
-    air, prev = np.zeros((1, 4)), np.zeros((1, 4), bool)
+    air, prev = torch.zeros((1, 4), dtype=torch.float64), torch.zeros((1, 4), dtype=torch.bool)
     counted, firsts = [], []
     for c in contacts:
-        now = np.zeros((1, 4), bool)
+        now = torch.zeros((1, 4), dtype=torch.bool)
         now[0, 0] = c
         a, first, air = R.air_time_step(air, now, prev, 0.1)
         prev = now

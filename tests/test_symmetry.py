@@ -126,7 +126,7 @@ def _mirrored_pair_env(xml: str) -> GO2Env:
     cfg.randomization.enabled = cfg.noise.enabled = False
     env = GO2Env(cfg)
     idx = env.index
-    qpos, qvel = env.qpos[[0]].copy(), env.qvel[[0]].copy()
+    qpos, qvel = env.qpos[[0]].numpy().copy(), env.qvel[[0]].numpy().copy()
     qvel[0, :6] = (0.4, 0.3, -0.1, 0.5, -0.3, 0.7)  # a moving, turning base, so every mirror sign matters
     qvel[0, idx.joint_dof] = np.linspace(-1.0, 1.0, 12)
     mq, mv = S.mirror_mujoco_state(qpos, qvel, idx.joint_qpos, idx.joint_dof)
@@ -134,10 +134,10 @@ def _mirrored_pair_env(xml: str) -> GO2Env:
     env.sim.push("qpos", np.arange(2), both_q)
     env.sim.push("qvel", np.arange(2), both_v)
     env.sim.forward(np.arange(2))
-    env.qpos[:], env.qvel[:] = both_q, both_v
-    env.sim.pull("sensordata", env.sensordata)
-    env.commands.commands[0] = (0.5, 0.2, 0.6)
-    env.commands.commands[1] = (0.5, -0.2, -0.6)
+    env.qpos[:], env.qvel[:] = torch.as_tensor(both_q), torch.as_tensor(both_v)
+    env._pull("sensordata")
+    env.commands.commands[0] = torch.tensor((0.5, 0.2, 0.6))
+    env.commands.commands[1] = torch.tensor((0.5, -0.2, -0.6))
     env._obs = env._compute_observations()
     return env
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+import torch
 
 from trainers.env.commands import CommandGenerator
 from trainers.env.config import CommandConfig
@@ -35,7 +36,7 @@ def test_sampler_matches_mujoco_heightfield(rough):
         gid = np.array([-1], dtype=np.int32)
         dist = mujoco.mj_ray(m, d, np.array([p[0], p[1], 10.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
         assert gid[0] == terrain_geom
-        errs.append(10.0 - dist - rough.height_at(p))
+        errs.append(10.0 - dist - float(rough.height_at(torch.as_tensor(p))))
     # MuJoCo triangulates each cell, the sampler is bilinear: equal at samples, close between them
     assert np.median(np.abs(errs)) < 0.01 and np.max(np.abs(errs)) < 0.06
 
@@ -62,28 +63,28 @@ def test_tiles_by_type_and_difficulty(rough):
 
 def test_flat_terrain_is_a_plane():
     flat = Terrain.generate(TerrainConfig(kind="flat"))
-    assert flat.heights is None and flat.height_at(np.zeros((3, 2))).tolist() == [0, 0, 0]
+    assert flat.heights is None and flat.height_at(torch.zeros((3, 2))).tolist() == [0, 0, 0]
     with pytest.raises(ValueError, match="terrain.kind"):
         Terrain.generate(TerrainConfig(kind="bumpy"))
 
 
 def test_curriculum_promotes_far_walkers_and_demotes_short_ones(rough):
     cur = TerrainCurriculum(rough, 4, np.random.default_rng(0))
-    cur.level[:] = [1, 1, 1, 3]
-    ids = np.arange(4)
+    cur.level[:] = torch.tensor([1, 1, 1, 3])
+    ids = torch.arange(4)
     # tile 4 m: > 2 m walked -> up; < half of commanded -> down; in between -> stay; top level -> random
-    cur.update(ids, walked=np.array([2.5, 0.5, 1.5, 3.0]), commanded=np.array([4.0, 4.0, 2.0, 4.0]))
+    cur.update(ids, walked=torch.tensor([2.5, 0.5, 1.5, 3.0]), commanded=torch.tensor([4.0, 4.0, 2.0, 4.0]))
     assert cur.level[:3].tolist() == [2, 0, 1]
     assert 0 <= cur.level[3] <= 3
-    np.testing.assert_allclose(cur.origins(np.array([0]))[0, :2], rough.tile_origins[2, cur.column[0], :2])
+    np.testing.assert_allclose(cur.origins(torch.tensor([0]))[0, :2], rough.tile_origins[2, int(cur.column[0]), :2])
 
 
 def test_paper_protocol_commands():
     gen = CommandGenerator(CommandConfig(mode="protocol"), 2, 0.02, np.random.default_rng(0))
-    gen.reset(np.arange(2))
+    gen.reset(torch.arange(2))
     seen = []
     for _ in range(750):  # 15 s
-        seen.append(gen.commands[0, 0])
+        seen.append(float(gen.commands[0, 0]))
         gen.step()
     seen = np.array(seen)
     assert seen[0] == 0.6 and seen[249] == 0.6 and seen[250] == -0.6 and seen[499] == -0.6 and seen[500] == 0.6
@@ -93,17 +94,17 @@ def test_paper_protocol_commands():
 def test_random_commands_in_ranges_and_resampled_on_timer():
     cfg = CommandConfig(resample_s=1.0)
     gen = CommandGenerator(cfg, 500, 0.02, np.random.default_rng(1))
-    gen.reset(np.arange(500))
-    c = gen.commands
+    gen.reset(torch.arange(500))
+    c = gen.commands.numpy()
     assert (np.abs(c) <= 1.0).all()
     small = np.linalg.norm(c[:, :2], axis=1) < 0.2
     assert (c[small, :2] == 0).all() and (~small).sum() > 400
     before = c.copy()
     for _ in range(49):
         gen.step()
-    assert np.array_equal(gen.commands, before)
+    assert np.array_equal(gen.commands.numpy(), before)
     gen.step()  # t = 1 s: resampled
-    assert not np.array_equal(gen.commands, before)
+    assert not np.array_equal(gen.commands.numpy(), before)
 
 
 def test_the_paper_profile_uses_the_papers_slopes_only_and_legged_gym_stays_an_option():

@@ -87,14 +87,14 @@ def test_the_env_on_warp_has_the_batch_envs_layout_rewards_resets_and_terminatio
     a, w = (_env(b, episode_length_s=0.5) for b in ("batch", "warp"))
     obs_a, obs_w = a.get_observations(), w.get_observations()
     assert {k: (v.shape, v.dtype) for k, v in obs_a.items()} == {k: (v.shape, v.dtype) for k, v in obs_w.items()}
-    dt_w = np.abs([a.weights[t] * a.dt for t in ENV_TERMS])
+    dt_w = torch.tensor([abs(a.weights[t] * a.dt) for t in ENV_TERMS], dtype=torch.float64)
     jq = a.index.joint_qpos
     worst_q = worst_term = after_reset_q = 0.0
     flipped = False
     for t, act in enumerate(_actions(100)):
         if t == 12:
             for e in (a, w):
-                q = e.qpos[3].copy()
+                q = e.qpos[3].numpy().copy()
                 q[3:7] = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: gravity along the base's +z
                 e.sim.push("qpos", np.array([3]), q[None])
         _, _, done_a, ex_a = a.step(torch.from_numpy(act))
@@ -103,11 +103,11 @@ def test_the_env_on_warp_has_the_batch_envs_layout_rewards_resets_and_terminatio
         if t == 12:
             flipped = bool(done_a[3]) and not bool(ex_a["time_outs"][3])
         if done_a.all():  # every env was just reset: both start again from the same draws and pose
-            after_reset_q = max(after_reset_q, float(np.abs(a.qpos - w.qpos).max()))
-        np.testing.assert_array_equal(a._ep_len, w._ep_len)
+            after_reset_q = max(after_reset_q, float((a.qpos - w.qpos).abs().max()))
+        assert torch.equal(a._ep_len, w._ep_len)
         if t < 10:  # the first episode's first 10 steps, before touchdown
-            worst_q = max(worst_q, float(np.abs(a.qpos[:, jq] - w.qpos[:, jq]).max()))
-            terms = np.stack([np.abs(a.last_terms[k] - w.last_terms[k]) for k in ENV_TERMS], 1) * dt_w
+            worst_q = max(worst_q, float((a.qpos[:, jq] - w.qpos[:, jq]).abs().max()))
+            terms = torch.stack([(a.last_terms[k] - w.last_terms[k]).abs() for k in ENV_TERMS], 1) * dt_w
             worst_term = max(worst_term, float(terms.max()))
     assert flipped
     assert after_reset_q <= 1e-6  # float32 storage of the same start

@@ -3,43 +3,48 @@
 from __future__ import annotations
 
 import numpy as np
+import torch
+from torch import Tensor
 
 from trainers.env.config import CommandConfig
 from trainers.errors import UserInputError
 
 
 class CommandGenerator:
-    """Per-env commands (N, 3), resampled on a timer (``ranges``) or following a schedule (``protocol``)."""
+    """Per-env commands (N, 3) on ``device``, resampled on a timer (``ranges``) or following a schedule
+    (``protocol``). Random draws come from the env's numpy generator (the same stream on every device)."""
 
-    def __init__(self, cfg: CommandConfig, num_envs: int, dt: float, rng: np.random.Generator):
-        self.cfg, self.dt, self.rng = cfg, dt, rng
-        self.commands = np.zeros((num_envs, 3))
+    def __init__(self, cfg: CommandConfig, num_envs: int, dt: float, rng: np.random.Generator,
+                 device: str | torch.device = "cpu"):
+        self.cfg, self.dt, self.rng, self.device = cfg, dt, rng, device
+        self.commands = torch.zeros((num_envs, 3), dtype=torch.float64, device=device)
         self.scale = 1.0  # command curriculum: the ranges' share used by later draws (trainers/env/curriculum.py)
-        self.steps = np.zeros(num_envs, dtype=np.int64)  # policy steps since the env's episode start
+        self.steps = torch.zeros(num_envs, dtype=torch.int64, device=device)  # policy steps since the episode start
         if cfg.mode == "protocol":
             durations = np.array([seg[0] for seg in cfg.protocol])
             if (durations <= 0).any():
                 raise UserInputError("commands.protocol durations must be > 0")
-            self._ends = np.cumsum(durations)
-            self._values = np.array([seg[1:] for seg in cfg.protocol], dtype=float)
+            # segment ends in whole policy steps, so 5 s at 50 Hz is exactly step 250
+            ends = np.round(np.cumsum(durations) / dt).astype(np.int64)
+            self._ends = torch.as_tensor(ends, device=device)
+            self._values = torch.as_tensor(np.array([seg[1:] for seg in cfg.protocol], dtype=float), device=device)
 
-    def _draw(self, n: int) -> np.ndarray:
+    def _draw(self, n: int) -> Tensor:
         c, s = self.cfg, self.scale
-        cmd = np.stack([self.rng.uniform(*c.lin_vel_x, n), self.rng.uniform(*c.lin_vel_y, n),
-                        self.rng.uniform(*c.ang_vel_yaw, n)], axis=1) * s
-        small = np.linalg.norm(cmd[:, :2], axis=1) < c.small_to_zero
+        draw = np.stack([self.rng.uniform(*c.lin_vel_x, n), self.rng.uniform(*c.lin_vel_y, n),
+                         self.rng.uniform(*c.ang_vel_yaw, n)], axis=1)
+        cmd = torch.as_tensor(draw, device=self.device) * s
+        small = torch.linalg.vector_norm(cmd[:, :2], dim=1) < c.small_to_zero
         cmd[small, :2] = 0.0
         if c.standing_fraction > 0:
-            cmd[self.rng.uniform(size=n) < c.standing_fraction] = 0.0
+            cmd[torch.as_tensor(self.rng.uniform(size=n) < c.standing_fraction, device=self.device)] = 0.0
         return cmd
 
-    def _protocol(self, steps: np.ndarray) -> np.ndarray:
-        # segment boundaries in whole policy steps, so 5 s at 50 Hz is exactly step 250
-        ends = np.round(self._ends / self.dt).astype(np.int64)
-        phase = np.mod(steps, ends[-1])
-        return self._values[np.searchsorted(ends, phase, side="right")]
+    def _protocol(self, steps: Tensor) -> Tensor:
+        phase = steps % self._ends[-1]
+        return self._values[torch.searchsorted(self._ends, phase, right=True)]
 
-    def reset(self, ids: np.ndarray) -> None:
+    def reset(self, ids: Tensor) -> None:
         """Start the command sequence of envs ``ids`` afresh."""
         self.steps[ids] = 0
         self.commands[ids] = self._protocol(self.steps[ids]) if self.cfg.mode == "protocol" else self._draw(len(ids))
@@ -51,6 +56,6 @@ class CommandGenerator:
             self.commands[:] = self._protocol(self.steps)
             return
         period = max(1, round(self.cfg.resample_s / self.dt))
-        due = np.where(self.steps % period == 0)[0]
+        due = torch.nonzero(self.steps % period == 0).squeeze(1)
         if len(due):
             self.commands[due] = self._draw(len(due))

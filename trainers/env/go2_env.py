@@ -7,7 +7,12 @@ clipped to the motor limits. After the substeps:
 non-finite states are found and reset (counted in extras), rewards and terminations are computed,
 finished envs are reset (each alone: others are untouched), observations are built.
 
-State lives in numpy (views of the Batch's rows); only observations, rewards and dones become torch.
+The env's math (kinematics, rewards, terminations, resets, observations, curricula) is torch on the env's
+``device``, in float64 (issue 14: one copy of the math for either physics backend). The physics backend
+fills host numpy buffers (``pull``); the state tensors are ``torch.as_tensor`` of them: the same memory on
+the CPU, a copy on another device. The actuator model and the substep loop run on the host, on numpy views
+of the batch's own memory (``_substeps``). Random draws come from one numpy generator (``cfg.seed``), so a
+seed gives the same streams whatever the device or backend.
 Contact and foot sensors are MuJoCo's derived fields, which lag the state by one substep (5 ms).
 """
 
@@ -19,6 +24,7 @@ import threading
 import mujoco
 import numpy as np
 import torch
+from torch import Tensor
 
 from trainers.actuator.net import ActuatorNetRuntime, load_net
 from trainers.actuator.pd import PDActuator
@@ -61,14 +67,19 @@ def _as_index(idx: np.ndarray):
     return idx
 
 
-def quat_to_rotmat(q: np.ndarray) -> np.ndarray:
+def quat_to_rotmat(q: Tensor) -> Tensor:
     """(N, 4) wxyz unit quaternions -> (N, 3, 3) rotation matrices (body -> world)."""
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    return torch.stack([
+        torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        torch.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        torch.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
     ], 1)
+
+
+def base_frame(R: Tensor, v_world: Tensor) -> Tensor:
+    """R^T v: (N, 3) world-frame vectors in the body frames of rotations R (N, 3, 3)."""
+    return (R * v_world[:, None, :].transpose(1, 2)).sum(1)
 
 
 def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
@@ -101,7 +112,8 @@ class GO2Env(VecEnv):
 
     def __init__(self, cfg: EnvConfig, device: str = "cpu"):
         cfg.validate()
-        self.cfg, self.device = cfg, device
+        self.cfg, self.device = cfg, torch.device(device)
+        dev, f64 = self.device, dict(dtype=torch.float64, device=self.device)
         self.num_envs, self.num_actions = cfg.num_envs, 12
         self.dt = cfg.dt
         self.max_episode_length = int(round(cfg.episode_length_s / self.dt))
@@ -116,93 +128,111 @@ class GO2Env(VecEnv):
         self._net_done = [threading.Event() for _ in range(self.sim.nshard)]
         self.nthread = self.sim.nthread
         n = self.num_envs
-        # full (N, ...) copies of the state the env reads, refreshed from the shards after physics
-        self.qpos, self.qvel = np.zeros((n, self.model.nq)), np.zeros((n, self.model.nv))
-        self.sensordata = np.zeros((n, self.model.nsensordata))
+        # host (N, ...) buffers the physics backend fills after each step (``_pull``), and the env's tensors of them
+        self._host = {"qpos": np.zeros((n, self.model.nq)), "qvel": np.zeros((n, self.model.nv)),
+                      "sensordata": np.zeros((n, self.model.nsensordata)), "tau": np.zeros((n, 12))}
+        self.qpos = self.qvel = self.sensordata = self.tau = None  # set by _pull / step
+        for name in ("qpos", "qvel", "sensordata", "tau"):
+            self._pull(name, physics=False)
         self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
+        self._sensor = {name: torch.as_tensor(getattr(idx, name), device=dev)  # sensordata addresses
+                        for name in ("foot_pos", "foot_vel", "foot_angvel", "foot_contact", "base_contact",
+                                     "thigh_contact", "collision_contact")}
         self.actuators = [make_actuator(cfg, s.stop - s.start, idx.torque_limit) for s in self.sim.slices]
         self.randomizer = DomainRandomizer(cfg.randomization, self.sim, idx, self.num_envs, self.rng,
-                                           cfg.sim.timestep)
-        self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng)
-        self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng)
+                                           cfg.sim.timestep, dev)
+        self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng, dev)
+        self.curriculum = TerrainCurriculum(self.terrain, self.num_envs, self.rng, dev)
         self.weights = resolve_weights(cfg.rewards.weights)
-        self._w_dt = np.array([self.weights[t] * self.dt for t in ENV_TERMS])
+        self._w_dt = torch.tensor([self.weights[t] * self.dt for t in ENV_TERMS], **f64)
         self._is_penalty = self._w_dt < 0
         self.penalty_scale = 1.0  # penalty curriculum: factor on the penalties' weights in the reward
         lo, hi = idx.joint_range[:, 0], idx.joint_range[:, 1]
         mid, half = (lo + hi) / 2, (hi - lo) / 2 * cfg.rewards.soft_dof_pos_limit
-        self.soft_q_lower, self.soft_q_upper = mid - half, mid + half
+        self.soft_q_lower, self.soft_q_upper = torch.as_tensor(mid - half, **f64), torch.as_tensor(mid + half, **f64)
         g = cfg.terrain.foot_height_grid
-        self._grid = np.array([(dx, dy) for dx in g for dy in g])  # (9, 2)
+        self._grid = torch.tensor([(dx, dy) for dx in g for dy in g], **f64)  # (9, 2)
         nz, sc = cfg.noise, cfg.obs_scales
-        self._noise_levels = np.concatenate([np.full(12, nz.dof_pos * sc.dof_pos), np.full(12, nz.dof_vel * sc.dof_vel),
-                                             np.full(3, nz.gravity)])
-        self.default_q = self.scene.default_q
-        self.actions = np.zeros((n, 12))
-        self.actions_prev = np.zeros((n, 12))
-        self.q_des = np.tile(self.default_q, (n, 1))
-        self.q_des_prev = self.q_des.copy()
-        self.q_des_prev2 = self.q_des.copy()
-        self.dq_prev = np.zeros((n, 12))
-        self.tau = np.zeros((n, 12))  # mean applied torque of the last policy step
-        self.episode_sums = np.zeros((n, len(ENV_TERMS)))
-        self.foot_air_time = np.zeros((n, 4))  # s since each foot's last contact
-        self.foot_radius = self.model.geom_size[idx.foot_geoms, 0].copy()  # (4,) m, the foot spheres
-        self.foot_contact_prev = np.zeros((n, 4), dtype=bool)
-        self._ep_len = np.zeros(n, dtype=np.int64)
-        self.spawn_xy = np.zeros((n, 2))
-        self.commanded_distance = np.zeros(n)
+        self._noise_levels = torch.as_tensor(np.concatenate([np.full(12, nz.dof_pos * sc.dof_pos),
+                                                             np.full(12, nz.dof_vel * sc.dof_vel),
+                                                             np.full(3, nz.gravity)]), **f64)
+        self.default_q = torch.as_tensor(self.scene.default_q, **f64)
+        self._qpos0 = torch.as_tensor(self.model.qpos0, **f64)
+        self.actions = torch.zeros((n, 12), **f64)
+        self.actions_prev = torch.zeros((n, 12), **f64)
+        self.q_des = self.default_q.repeat(n, 1)
+        self.q_des_prev = self.q_des.clone()
+        self.q_des_prev2 = self.q_des.clone()
+        self.dq_prev = torch.zeros((n, 12), **f64)
+        self.episode_sums = torch.zeros((n, len(ENV_TERMS)), **f64)
+        self.foot_air_time = torch.zeros((n, 4), **f64)  # s since each foot's last contact
+        self.foot_radius = torch.as_tensor(self.model.geom_size[idx.foot_geoms, 0], **f64)  # (4,) m, the foot spheres
+        self.foot_contact_prev = torch.zeros((n, 4), dtype=torch.bool, device=dev)
+        self._ep_len = torch.zeros(n, dtype=torch.int64, device=dev)
+        self.spawn_xy = torch.zeros((n, 2), **f64)
+        self.commanded_distance = torch.zeros(n, **f64)
         self.nan_reset_total = 0
         self.curriculum_state = CurriculumState()  # iteration None: the end state (no assist, full ranges)
         self.assist_kp = self.assist_kd = 0.0
         self._track_term = REWARD_TERMS.index("tracking_lin_vel")
         self._track_sum = self._track_steps = 0.0  # tracking_lin_vel sums / steps of episodes ended this iteration
-        self.last_terms: dict[str, np.ndarray] = {}
+        self.last_terms: dict[str, Tensor] = {}
         self.extras: dict = {"log": {}}
         self._reset_envs(np.arange(n))
         self._obs = self._compute_observations()
 
     # ----------------------------------------------------------------------------------------- reset
+    def _pull(self, name: str, physics: bool = True) -> None:
+        """Refresh the env's tensor ``name`` from its host buffer, first filled from the physics (``physics``)."""
+        if physics:
+            self.sim.pull(name, self._host[name])
+        setattr(self, name, torch.as_tensor(self._host[name], device=self.device))
+
+    def _host_rows(self, ids: np.ndarray) -> Tensor:
+        return torch.as_tensor(ids, dtype=torch.int64, device=self.device)
+
     def _reset_envs(self, ids: np.ndarray) -> None:
-        """Reset envs ``ids`` to a standing start with new randomization and commands."""
+        """Reset envs ``ids`` (host indices) to a standing start with new randomization and commands."""
         if len(ids) == 0:
             return
         self.randomizer.draw(ids)
         self.sim.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        k = len(ids)
-        origin = self.curriculum.origins(ids)
-        xy = origin[:, :2] + (self.rng.uniform(-1.0, 1.0, (k, 2)) if self.curriculum.enabled else 0.0)
-        yaw = self.rng.uniform(-np.pi, np.pi, k)
-        qpos = np.tile(self.model.qpos0, (k, 1))
+        k, rows, dev = len(ids), self._host_rows(ids), self.device
+        origin = self.curriculum.origins(rows)
+        xy = origin[:, :2]
+        if self.curriculum.enabled:
+            xy = xy + torch.as_tensor(self.rng.uniform(-1.0, 1.0, (k, 2)), device=dev)
+        yaw = torch.as_tensor(self.rng.uniform(-np.pi, np.pi, k), device=dev)
+        qpos = self._qpos0.repeat(k, 1)
         qpos[:, :2] = xy
-        ground = self.terrain.height_at(xy) if self.curriculum.enabled else np.zeros(k)
-        qpos[:, 2] = np.maximum(ground, origin[:, 2]) + self.scene.stand_height + 0.02
-        qpos[:, 3], qpos[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
-        q0 = self.default_q + self.rng.uniform(-0.1, 0.1, (k, 12))
-        qpos[:, self.index.joint_qpos] = q0
-        self.qpos[ids] = qpos
-        self.qvel[ids] = 0.0
-        self.sim.push("qpos", ids, qpos)
+        ground = self.terrain.height_at(xy) if self.curriculum.enabled else torch.zeros_like(yaw)
+        qpos[:, 2] = torch.maximum(ground, origin[:, 2]) + self.scene.stand_height + 0.02
+        qpos[:, 3], qpos[:, 6] = torch.cos(yaw / 2), torch.sin(yaw / 2)
+        q0 = self.default_q + torch.as_tensor(self.rng.uniform(-0.1, 0.1, (k, 12)), device=dev)
+        qpos[:, self._jq] = q0
+        self.qpos[rows] = qpos
+        self.qvel[rows] = 0.0
+        self.sim.push("qpos", ids, qpos.cpu().numpy())
         self.sim.push("qvel", ids, np.zeros((k, self.model.nv)))
         self.sim.forward(ids)
-        self.sim.pull("sensordata", self.sensordata)
-        e0 = self.default_q - q0 + self.randomizer.motor_offset[ids]
+        self._pull("sensordata")
+        e0 = (self.default_q - q0 + self.randomizer.motor_offset[rows]).cpu().numpy()
         for s, local, sel in self.sim.split(ids):
             self.actuators[s].reset(local, e0[sel], np.zeros((len(sel), 12)))
-        self.actions[ids] = 0.0
-        self.actions_prev[ids] = 0.0
-        self.q_des[ids] = self.default_q
-        self.q_des_prev[ids] = self.default_q
-        self.q_des_prev2[ids] = self.default_q
-        self.dq_prev[ids] = 0.0
-        self.tau[ids] = 0.0
-        self.episode_sums[ids] = 0.0
-        self.foot_air_time[ids] = 0.0
-        self.foot_contact_prev[ids] = False
-        self._ep_len[ids] = 0
-        self.spawn_xy[ids] = xy
-        self.commanded_distance[ids] = 0.0
-        self.commands.reset(ids)
+        self.actions[rows] = 0.0
+        self.actions_prev[rows] = 0.0
+        self.q_des[rows] = self.default_q
+        self.q_des_prev[rows] = self.default_q
+        self.q_des_prev2[rows] = self.default_q
+        self.dq_prev[rows] = 0.0
+        self.tau[rows] = 0.0
+        self.episode_sums[rows] = 0.0
+        self.foot_air_time[rows] = 0.0
+        self.foot_contact_prev[rows] = False
+        self._ep_len[rows] = 0
+        self.spawn_xy[rows] = xy
+        self.commanded_distance[rows] = 0.0
+        self.commands.reset(rows)
 
     def reset(self) -> tuple[TensorDict, dict]:
         """Reset every env."""
@@ -217,31 +247,32 @@ class GO2Env(VecEnv):
 
     # ------------------------------------------------------------------------------------------ step
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        a = np.clip(actions.detach().cpu().numpy().astype(np.float64), -self.cfg.robot.clip_actions,
-                    self.cfg.robot.clip_actions)
-        self.actions_prev[:] = self.actions
-        self.actions[:] = a
-        self.q_des_prev2[:] = self.q_des_prev
-        self.q_des_prev[:] = self.q_des
-        self.q_des[:] = self.default_q + self.cfg.robot.action_scale * a
-        self.dq_prev[:] = self.qvel[:, self._jd]
-        self._target = self.q_des + self.randomizer.motor_offset
-        self.tau[:] = 0.0
+        clip = self.cfg.robot.clip_actions
+        a = actions.detach().to(self.device, torch.float64).clamp(-clip, clip)
+        self.actions_prev.copy_(self.actions)
+        self.actions.copy_(a)
+        self.q_des_prev2.copy_(self.q_des_prev)
+        self.q_des_prev.copy_(self.q_des)
+        self.q_des.copy_(self.default_q + self.cfg.robot.action_scale * a)
+        self.dq_prev.copy_(self.qvel[:, self._jd])
+        # the substep loop's inputs on the host (views on the CPU)
+        self._target = (self.q_des + self.randomizer.motor_offset).cpu().numpy()
+        self._strength = self.randomizer.motor_strength.cpu().numpy()
+        self._host["tau"][:] = 0.0
         for ev in self._net_done:
             ev.clear()
         self.sim.parallel(self._substeps)
-        self.tau /= self.cfg.decimation
-        self.sim.pull("qpos", self.qpos)
-        self.sim.pull("qvel", self.qvel)
-        self.sim.pull("sensordata", self.sensordata)
+        self._host["tau"] /= self.cfg.decimation
+        for name in ("tau", "qpos", "qvel", "sensordata"):
+            self._pull(name, physics=name != "tau")
         return self._post_physics()
 
     def _substeps(self, k: int) -> None:
         """The decimation loop of shard k (runs on that shard's thread): actuator model + physics."""
         rows, batch, actuator = self.sim.slices[k], self.sim.batches[k], self.actuators[k]
         qpos, qvel, ctrl = self.sim.views("qpos")[k], self.sim.views("qvel")[k], self.sim.views("ctrl")[k]
-        target, strength = self._target[rows], self.randomizer.motor_strength[rows]
-        limit, tau_sum = self.index.torque_limit, self.tau[rows]
+        target, strength = self._target[rows], self._strength[rows]
+        limit, tau_sum = self.index.torque_limit, self._host["tau"][rows]
         kp_a, kd_a = self.assist_kp, self.assist_kd
         if k > 0:  # stagger: start after shard k-1's first actuator call, so nets overlap physics, not each other
             self._net_done[k - 1].wait()
@@ -261,23 +292,23 @@ class GO2Env(VecEnv):
             self._net_done[k].set()  # an error here must not leave shard k+1 waiting forever
 
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        idx, sd = self.index, self.sensordata
-        tau_applied = self.tau.copy()  # before resets zero it: the label of this step's transition
-        finite = np.isfinite(self.qpos).all(1) & np.isfinite(self.qvel).all(1) & np.isfinite(sd).all(1)
-        bad = ~finite | self.sim.unstable()  # NaN/inf left in the state, or MuJoCo's own reset of a bad state
-        if bad.any():  # a physics blow-up: park the state so no NaN reaches the batch's numbers
-            b = np.where(bad)[0]
-            self.qpos[b] = self.model.qpos0
-            self.qvel[b] = 0.0
-            sd[b] = 0.0
-            tau_applied[b] = 0.0
+        sd, S, dt = self.sensordata, self._sensor, self.dt
+        tau_applied = self.tau.clone()  # before resets zero it: the label of this step's transition
+        finite = torch.isfinite(self.qpos).all(1) & torch.isfinite(self.qvel).all(1) & torch.isfinite(sd).all(1)
+        bad = ~finite | torch.as_tensor(self.sim.unstable(), device=self.device)  # NaN/inf, or MuJoCo's own reset
+        n_bad = int(bad.sum())
+        if n_bad:  # a physics blow-up: park the state so no NaN reaches the batch's numbers
+            self.qpos[bad] = self._qpos0
+            self.qvel[bad] = 0.0
+            sd[bad] = 0.0
+            tau_applied[bad] = 0.0
         self._ep_len += 1
-        self.commanded_distance += np.linalg.norm(self.commands.commands[:, :2], axis=1) * self.dt
+        self.commanded_distance += torch.linalg.vector_norm(self.commands.commands[:, :2], dim=1) * dt
         self.commands.step()
         kin = self._kinematics()
         air_time, first_contact, self.foot_air_time = air_time_step(self.foot_air_time, kin["foot_contact"],
-                                                                    self.foot_contact_prev, self.dt)
-        self.foot_contact_prev = kin["foot_contact"].copy()
+                                                                    self.foot_contact_prev, dt)
+        self.foot_contact_prev = kin["foot_contact"].clone()
         state = StepState(
             lin_vel_b=kin["lin_vel_b"], ang_vel_b=kin["ang_vel_b"], projected_gravity=kin["g"],
             base_height=kin["base_height"], commands=self.commands.commands, q=kin["q"], dq=kin["dq"],
@@ -285,120 +316,123 @@ class GO2Env(VecEnv):
             q_des=self.q_des, q_des_prev=self.q_des_prev, q_des_prev2=self.q_des_prev2,
             foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
             collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
-            soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact,
+            soft_q_upper=self.soft_q_upper, dt=dt, foot_air_time=air_time, foot_first_contact=first_contact,
             foot_angvel=kin["foot_angvel"], foot_radius=self.foot_radius,
             foot_clearance=kin["foot_pos"][..., 2] - self.foot_radius - kin["foot_ground"])
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
                               rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target,
                               rc.clearance_target)
-        term_matrix = np.stack([terms[t] for t in ENV_TERMS], 1)  # (N, 16 + shaping)
+        term_matrix = torch.stack([terms[t] for t in ENV_TERMS], 1)  # (N, 16 + shaping)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
         self.episode_sums += weighted  # logged with the full weights, whatever the curriculum scale
         scale = self.penalty_scale
-        unclipped = (weighted * np.where(self._is_penalty, scale, 1.0)).sum(1) if scale < 1.0 else weighted.sum(1)
-        reward = np.clip(unclipped, 0.0, None) if rc.clip_total_at_zero else unclipped
+        if scale < 1.0:  # penalties x p in the reward (the penalty curriculum)
+            unclipped = (weighted * torch.where(self._is_penalty, self._w_dt.new_tensor(scale), 1.0)).sum(1)
+        else:
+            unclipped = weighted.sum(1)
+        reward = unclipped.clamp(min=0.0) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
-        contact = np.linalg.norm(sd[:, idx.base_contact], axis=1) > rc.contact_force_threshold
+        threshold = rc.contact_force_threshold
+        contact = torch.linalg.vector_norm(sd[:, S["base_contact"]], dim=1) > threshold
         if self.cfg.terminate_on == "base_thighs":
-            contact |= (np.linalg.norm(sd[:, idx.thigh_contact], axis=2) > rc.contact_force_threshold).any(1)
+            contact |= (torch.linalg.vector_norm(sd[:, S["thigh_contact"]], dim=2) > threshold).any(1)
         flipped = kin["g"][:, 2] > 0.0
         time_out = self._ep_len >= self.max_episode_length
         terminated = (contact | flipped | bad) & ~time_out
         done = terminated | time_out | bad
-        log = {NAN_RESETS: float(bad.sum())}
+        log = {NAN_RESETS: float(n_bad)}
         if rc.clip_total_at_zero:
-            log[CLIPPED_FRACTION] = float((unclipped < 0).mean())
-        self.nan_reset_total += int(bad.sum())
-        done_ids = np.where(done)[0]
-        if len(done_ids):
+            log[CLIPPED_FRACTION] = float((unclipped < 0).double().mean())
+        self.nan_reset_total += n_bad
+        done_rows = torch.nonzero(done).squeeze(1)
+        if len(done_rows):
             for j, term in enumerate(ENV_TERMS):
                 if j < len(REWARD_TERMS) or self._w_dt[j] != 0:  # a shaping term is logged when it is on
-                    log[episode_sum_key(term)] = torch.from_numpy(self.episode_sums[done_ids, j].copy())
-            log[EPISODE_LENGTH] = torch.from_numpy(self._ep_len[done_ids] * self.dt)
-            self._track_sum += float(self.episode_sums[done_ids, self._track_term].sum())
-            self._track_steps += float(self._ep_len[done_ids].sum())
+                    log[episode_sum_key(term)] = self.episode_sums[done_rows, j]
+            ep_len = self._ep_len[done_rows]
+            log[EPISODE_LENGTH] = ep_len.double() * dt
+            self._track_sum += float(self.episode_sums[done_rows, self._track_term].sum())
+            self._track_steps += float(ep_len.sum())
             for reason, mask in (("time_out", time_out), ("contact", contact & ~time_out & ~bad),
                                  ("flipped", flipped & ~contact & ~time_out & ~bad), ("nan", bad)):
-                log[TERMINATIONS_PREFIX + reason] = float(mask[done_ids].mean())
-            walked = np.linalg.norm(self.qpos[done_ids, :2] - self.spawn_xy[done_ids], axis=1)
-            self.curriculum.update(done_ids, walked, self.commanded_distance[done_ids])
-            self._reset_envs(done_ids)
-            fresh = self._kinematics(done_ids)
+                log[TERMINATIONS_PREFIX + reason] = float(mask[done_rows].double().mean())
+            walked = torch.linalg.vector_norm(self.qpos[done_rows, :2] - self.spawn_xy[done_rows], dim=1)
+            self.curriculum.update(done_rows, walked, self.commanded_distance[done_rows])
+            self._reset_envs(done_rows.cpu().numpy())
+            fresh = self._kinematics(done_rows)
             for key, value in fresh.items():
-                kin[key][done_ids] = value
-        log[TERRAIN_LEVEL] = float(self.curriculum.level.mean())
+                kin[key][done_rows] = value
+        log[TERRAIN_LEVEL] = float(self.curriculum.level.double().mean())
         log[PENALTY_SCALE] = scale
         log[ASSIST_KP], log[ASSIST_KD] = self.assist_kp, self.assist_kd
         log[DR_SCALE], log[COMMAND_SCALE] = self.randomizer.scale, self.commands.scale
         self._obs = self._compute_observations(kin, tau_applied)
-        self.extras = {"time_outs": torch.from_numpy(time_out & ~bad), "log": log}
+        self.extras = {"time_outs": time_out & ~bad, "log": log}
         if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
-            self.extras[UNCLIPPED_REWARD] = torch.from_numpy(unclipped.astype(np.float32))
-        return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done),
-                self.extras)
+            self.extras[UNCLIPPED_REWARD] = unclipped.float()
+        return self._obs, reward.float(), done, self.extras
 
     # ---------------------------------------------------------------------------------- observations
-    def _kinematics(self, rows=slice(None)) -> dict[str, np.ndarray]:
+    def _kinematics(self, rows=slice(None)) -> dict[str, Tensor]:
         """Base, joint and foot quantities of envs ``rows`` (all by default), from state and sensors."""
-        idx, sd, qpos, qvel = self.index, self.sensordata[rows], self.qpos[rows], self.qvel[rows]
+        S, sd, qpos, qvel = self._sensor, self.sensordata[rows], self.qpos[rows], self.qvel[rows]
         R = quat_to_rotmat(qpos[:, 3:7])
-        lin_vel_b = (R * qvel[:, None, 0:3].transpose(0, 2, 1)).sum(1)  # R^T v_world
-        g = -R[:, 2, :]  # R^T (0, 0, -1)
-        foot_pos = sd[:, idx.foot_pos]  # (N, 4, 3)
+        foot_pos = sd[:, S["foot_pos"]]  # (N, 4, 3)
         foot_ground = self.terrain.height_at(foot_pos[..., :2])  # (N, 4)
-        foot_contact_data = sd[:, idx.foot_contact]  # (N, 4, 4): found, force xyz
+        foot_contact_data = sd[:, S["foot_contact"]]  # (N, 4, 4): found, force xyz
         return {
-            "lin_vel_b": lin_vel_b, "ang_vel_b": qvel[:, 3:6].copy(), "g": g,
+            "lin_vel_b": base_frame(R, qvel[:, 0:3]), "ang_vel_b": qvel[:, 3:6].clone(),
+            "g": -R[:, 2, :],  # R^T (0, 0, -1)
             "base_height": qpos[:, 2] - foot_ground.mean(1),
-            "q": qpos[:, self._jq].copy(), "dq": qvel[:, self._jd].copy(),
-            "foot_pos": foot_pos, "foot_vel": sd[:, idx.foot_vel], "foot_angvel": sd[:, idx.foot_angvel],
+            "q": qpos[:, self._jq].clone(), "dq": qvel[:, self._jd].clone(),
+            "foot_pos": foot_pos, "foot_vel": sd[:, S["foot_vel"]], "foot_angvel": sd[:, S["foot_angvel"]],
             "foot_ground": foot_ground,
             "foot_contact": foot_contact_data[..., 0] > 0,
             "foot_force": -foot_contact_data[..., 1:4],  # ground reaction on the foot, world frame
-            "collision_force": np.linalg.norm(sd[:, idx.collision_contact], axis=2),
+            "collision_force": torch.linalg.vector_norm(sd[:, S["collision_contact"]], dim=2),
         }
 
-    def _compute_observations(self, kin: dict[str, np.ndarray] | None = None,
-                              tau_applied: np.ndarray | None = None) -> TensorDict:
-        """Fresh float32 arrays every step (rsl-rl keeps references to earlier observations)."""
+    def _compute_observations(self, kin: dict[str, Tensor] | None = None,
+                              tau_applied: Tensor | None = None) -> TensorDict:
+        """Fresh float32 tensors every step (rsl-rl keeps references to earlier observations)."""
         kin = self._kinematics() if kin is None else kin
         tau_applied = self.tau if tau_applied is None else tau_applied
         s, n, r = self.cfg.obs_scales, self.num_envs, self.randomizer
         P = obs_layout.PRIVILEGED_SLICES
         cmd = self.commands.commands
-        critic = np.empty((n, obs_layout.NUM_CRITIC_OBS), dtype=np.float32)
+        critic = torch.empty((n, obs_layout.NUM_CRITIC_OBS), dtype=torch.float32, device=self.device)
         clean, priv = critic[:, :obs_layout.NUM_POLICY_OBS], critic[:, obs_layout.NUM_POLICY_OBS:]
-        np.multiply(kin["q"] - self.default_q, s.dof_pos, out=clean[:, 0:12], casting="unsafe")
-        np.multiply(kin["dq"], s.dof_vel, out=clean[:, 12:24], casting="unsafe")
+        clean[:, 0:12] = (kin["q"] - self.default_q) * s.dof_pos  # float64 math, stored as float32
+        clean[:, 12:24] = kin["dq"] * s.dof_vel
         clean[:, 24:27] = kin["g"]
         clean[:, 27:39] = self.actions
         clean[:, 39:41] = cmd[:, :2] * s.lin_vel
         clean[:, 41] = cmd[:, 2] * s.ang_vel
-        noisy = clean.copy()
+        noisy = clean.clone()
         if self.cfg.noise.enabled:  # uniform in [-level, level] per dimension (observations.py)
-            noisy[:, :27] += (self.rng.uniform(-1.0, 1.0, (n, 27)) * self._noise_levels).astype(np.float32)
+            u = torch.as_tensor(self.rng.uniform(-1.0, 1.0, (n, 27)), device=self.device)
+            noisy[:, :27] += (u * self._noise_levels).float()
         mg = self.index.mass * GRAVITY
         foot_z = kin["foot_pos"][:, :, 2]
         if self.terrain.heights is None:  # plane at z = 0: every grid sample has the foot's own height
-            heights = np.broadcast_to(np.clip(foot_z, -1.0, 1.0)[:, :, None], (n, 4, 9))
+            heights = foot_z.clamp(-1.0, 1.0)[:, :, None].expand(n, 4, 9)
         else:
             foot_xy = kin["foot_pos"][:, :, None, :2] + self._grid[None, None]  # (N, 4, 9, 2)
-            heights = np.clip(foot_z[:, :, None] - self.terrain.height_at(foot_xy), -1.0, 1.0)
+            heights = (foot_z[:, :, None] - self.terrain.height_at(foot_xy)).clamp(-1.0, 1.0)
         priv[:, P["base_lin_vel"]] = kin["lin_vel_b"] * s.lin_vel
         priv[:, P["base_ang_vel"]] = kin["ang_vel_b"] * s.ang_vel
         priv[:, P["com_displacement"]] = r.com_displacement
         priv[:, P["foot_contact"]] = kin["foot_contact"]
         priv[:, P["foot_contact_force"]] = kin["foot_force"].reshape(n, 12) / mg
-        priv[:, P["foot_contact_force_norm"]] = np.linalg.norm(kin["foot_force"], axis=2) / mg
+        priv[:, P["foot_contact_force_norm"]] = torch.linalg.vector_norm(kin["foot_force"], dim=2) / mg
         priv[:, P["friction"]] = r.friction[:, None]
         priv[:, P["restitution"]] = r.restitution[:, None]
         priv[:, P["foot_terrain_height"]] = heights.reshape(n, 36)
         priv[:, P["motor_strength"]] = r.motor_strength
-        return TensorDict({"policy": torch.from_numpy(noisy), "privileged": torch.from_numpy(priv.copy()),
-                           "critic": torch.from_numpy(critic),
-                           "tau_applied": torch.from_numpy(tau_applied.astype(np.float32))}, batch_size=[n])
+        return TensorDict({"policy": noisy, "privileged": priv.clone(memory_format=torch.contiguous_format),
+                           "critic": critic, "tau_applied": tau_applied.float()}, batch_size=[n])
 
     # ------------------------------------------------------------------------------------ curricula
     def begin_iteration(self, iteration: int) -> None:
@@ -445,12 +479,12 @@ class GO2Env(VecEnv):
 
     @property
     def episode_length_buf(self) -> torch.Tensor:
-        """Policy steps since each env's reset (a view: rsl-rl may randomize it to desync time-outs)."""
-        return torch.from_numpy(self._ep_len)
+        """Policy steps since each env's reset (the env's own tensor: rsl-rl may randomize it to desync time-outs)."""
+        return self._ep_len
 
     @episode_length_buf.setter
     def episode_length_buf(self, value: torch.Tensor) -> None:
-        self._ep_len[:] = torch.as_tensor(value).cpu().numpy()
+        self._ep_len.copy_(torch.as_tensor(value))
 
     def get_observations(self) -> TensorDict:
         return self._obs

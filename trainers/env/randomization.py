@@ -28,6 +28,8 @@ import functools
 
 import mujoco
 import numpy as np
+import torch
+from torch import Tensor
 
 from trainers.env.config import RandomizationConfig
 from trainers.env.curriculum import scaled_range
@@ -77,23 +79,23 @@ def restitution_to_dampratio(e: np.ndarray, timestep: float) -> np.ndarray:
 
 
 class DomainRandomizer:
-    """Per-env draws and their application to the batch."""
+    """Per-env draws (tensors on ``device``, read by the env's math) and their application to the batch's
+    model arrays (host numpy, the physics backend's). Draws come from the env's numpy generator."""
 
     def __init__(self, cfg: RandomizationConfig, sim: ShardedBatch, index: RobotIndex,
-                 num_envs: int, rng: np.random.Generator, timestep: float):
+                 num_envs: int, rng: np.random.Generator, timestep: float, device: str | torch.device = "cpu"):
         self.cfg, self.index, self.rng, self.timestep = cfg, index, rng, timestep
-        self.com_displacement = np.zeros((num_envs, 3))
-        self.motor_strength = np.ones((num_envs, 12))
-        self.motor_offset = np.zeros((num_envs, 12))
-        self.friction = np.zeros(num_envs)
-        self.restitution = np.zeros(num_envs)
+        f64 = dict(dtype=torch.float64, device=device)
+        self.com_displacement = torch.zeros((num_envs, 3), **f64)
+        self.motor_strength = torch.ones((num_envs, 12), **f64)
+        self.motor_offset = torch.zeros((num_envs, 12), **f64)
         self.sim = sim
         self._ipos = sim.expand("body_ipos")  # per shard (n_k, nbody, 3)
         self._friction = sim.expand("geom_friction")
         self._solref = sim.expand("geom_solref")
         self._ipos0 = self._ipos[0][0, index.base_body].copy()
-        self.friction[:] = self._friction[0][0, index.foot_geoms[0], 0]
-        self.restitution[:] = 0.0
+        self.friction = torch.full((num_envs,), float(self._friction[0][0, index.foot_geoms[0], 0]), **f64)
+        self.restitution = torch.zeros(num_envs, **f64)
         self.nominal = {"com_displacement": 0.0, "motor_strength": 1.0, "motor_offset": 0.0,
                         "friction": float(self.friction[0]), "restitution": 0.0}
         self.scale = 1.0  # share of each range's extent about its nominal value used by draw()
@@ -103,26 +105,28 @@ class DomainRandomizer:
         return scaled_range(getattr(self.cfg, name), self.nominal[name], self.scale)
 
     def draw(self, ids: np.ndarray) -> None:
-        """New parameters for envs ``ids``, written into the batch's model."""
+        """New parameters for envs ``ids`` (host indices), written into the batch's model."""
         if not self.cfg.enabled or len(ids) == 0:
             return
         n, rng, r = len(ids), self.rng, self.range
-        self.com_displacement[ids] = rng.uniform(*r("com_displacement"), size=(n, 3))
-        self.motor_strength[ids] = rng.uniform(*r("motor_strength"), size=(n, 12))
-        self.motor_offset[ids] = rng.uniform(*r("motor_offset"), size=(n, 12))
-        self.friction[ids] = rng.uniform(*r("friction"), size=n)
-        self.restitution[ids] = rng.uniform(*r("restitution"), size=n)
+        draws = {"com_displacement": rng.uniform(*r("com_displacement"), size=(n, 3)),
+                 "motor_strength": rng.uniform(*r("motor_strength"), size=(n, 12)),
+                 "motor_offset": rng.uniform(*r("motor_offset"), size=(n, 12)),
+                 "friction": rng.uniform(*r("friction"), size=n),
+                 "restitution": rng.uniform(*r("restitution"), size=n)}
+        rows = torch.as_tensor(ids, device=self.friction.device)
+        for name, value in draws.items():
+            getattr(self, name)[rows] = torch.as_tensor(value, device=rows.device)
+        mu, e = (x.cpu().numpy() for x in self.contact_coefficients(rows))
         feet, base = self.index.foot_geoms, self.index.base_body
         for k, local, sel in self.sim.split(ids):
-            g = ids[sel]
-            self._ipos[k][local, base] = self._ipos0 + self.com_displacement[g]
-            mu, e = self.contact_coefficients(g)
-            self._friction[k][np.ix_(local, feet, [0])] = mu[:, None, None]
+            self._ipos[k][local, base] = self._ipos0 + draws["com_displacement"][sel]
+            self._friction[k][np.ix_(local, feet, [0])] = mu[sel, None, None]
             self._solref[k][np.ix_(local, feet, [0])] = SOLREF_TIMECONST
-            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(e, self.timestep)[:, None, None]
+            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(e[sel], self.timestep)[:, None, None]
         self.sim.model_changed()
 
-    def contact_coefficients(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def contact_coefficients(self, ids) -> tuple[Tensor, Tensor]:
         """(friction, restitution) of envs ``ids``' foot-ground contacts from their foot materials (module doc)."""
         c = self.cfg
         if c.material_combine == "average":  # PhysX eAVERAGE: (a + b) / 2

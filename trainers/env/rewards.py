@@ -6,13 +6,17 @@ weights w_i (``PAPER_WEIGHTS``, one table) and dt the policy period (0.02 s). Th
 
 Torque tau is the torque applied over the policy step: the mean of the actuator's output over the
 ``decimation`` substeps (the same tau_a the ID head learns to predict).
+
+Every term is torch on the env's device (one copy of the math for either physics backend, issue 14); the
+env keeps its state in float64 tensors, so the terms are float64.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+import torch
+from torch import Tensor
 
 from trainers.errors import UserInputError
 from trainers.names import ENV_TERMS, REWARD_TERMS, SHAPING_TERMS
@@ -46,137 +50,137 @@ assert tuple(SHAPING_WEIGHTS) == SHAPING_TERMS
 class StepState:
     """Everything the reward terms read, for one policy step. Shapes: N envs, 12 joints, 4 feet."""
 
-    lin_vel_b: np.ndarray  # (N, 3) base linear velocity, base frame [m/s]
-    ang_vel_b: np.ndarray  # (N, 3) base angular velocity, base frame [rad/s]
-    projected_gravity: np.ndarray  # (N, 3) unit gravity in the base frame
-    base_height: np.ndarray  # (N,) base z above the mean terrain height under the feet [m]
-    commands: np.ndarray  # (N, 3) vx, vy [m/s], wz [rad/s]
-    q: np.ndarray  # (N, 12) rad
-    dq: np.ndarray  # (N, 12) rad/s
-    dq_prev: np.ndarray  # (N, 12) rad/s, one policy step earlier
-    tau: np.ndarray  # (N, 12) N m, mean applied torque over the policy step
-    actions: np.ndarray  # (N, 12) a_t
-    actions_prev: np.ndarray  # (N, 12) a_{t-1}
-    q_des: np.ndarray  # (N, 12) position targets q^d_t
-    q_des_prev: np.ndarray  # (N, 12) q^d_{t-1}
-    q_des_prev2: np.ndarray  # (N, 12) q^d_{t-2}
-    foot_contact: np.ndarray  # (N, 4) bool
-    foot_vel: np.ndarray  # (N, 4, 3) world frame [m/s]
-    collision_contacts: np.ndarray  # (N, B) contact force magnitude on penalized bodies [N]
-    soft_q_lower: np.ndarray  # (12,) rad
-    soft_q_upper: np.ndarray  # (12,) rad
+    lin_vel_b: Tensor  # (N, 3) base linear velocity, base frame [m/s]
+    ang_vel_b: Tensor  # (N, 3) base angular velocity, base frame [rad/s]
+    projected_gravity: Tensor  # (N, 3) unit gravity in the base frame
+    base_height: Tensor  # (N,) base z above the mean terrain height under the feet [m]
+    commands: Tensor  # (N, 3) vx, vy [m/s], wz [rad/s]
+    q: Tensor  # (N, 12) rad
+    dq: Tensor  # (N, 12) rad/s
+    dq_prev: Tensor  # (N, 12) rad/s, one policy step earlier
+    tau: Tensor  # (N, 12) N m, mean applied torque over the policy step
+    actions: Tensor  # (N, 12) a_t
+    actions_prev: Tensor  # (N, 12) a_{t-1}
+    q_des: Tensor  # (N, 12) position targets q^d_t
+    q_des_prev: Tensor  # (N, 12) q^d_{t-1}
+    q_des_prev2: Tensor  # (N, 12) q^d_{t-2}
+    foot_contact: Tensor  # (N, 4) bool
+    foot_vel: Tensor  # (N, 4, 3) world frame [m/s]
+    collision_contacts: Tensor  # (N, B) contact force magnitude on penalized bodies [N]
+    soft_q_lower: Tensor  # (12,) rad
+    soft_q_upper: Tensor  # (12,) rad
     dt: float  # policy period [s]
-    foot_air_time: np.ndarray | None = None  # (N, 4) time since each foot last touched, counted to this step [s]
-    foot_first_contact: np.ndarray | None = None  # (N, 4) bool: the foot touches down at this step
-    foot_angvel: np.ndarray | None = None  # (N, 4, 3) angular velocity of each foot (its calf), world frame [rad/s]
-    foot_radius: np.ndarray | None = None  # (4,) foot sphere radius [m]
-    foot_clearance: np.ndarray | None = None  # (N, 4) foot sphere bottom above the terrain under it [m]
+    foot_air_time: Tensor | None = None  # (N, 4) time since each foot last touched, counted to this step [s]
+    foot_first_contact: Tensor | None = None  # (N, 4) bool: the foot touches down at this step
+    foot_angvel: Tensor | None = None  # (N, 4, 3) angular velocity of each foot (its calf), world frame [rad/s]
+    foot_radius: Tensor | None = None  # (4,) foot sphere radius [m]
+    foot_clearance: Tensor | None = None  # (N, 4) foot sphere bottom above the terrain under it [m]
 
 
-def tracking_lin_vel(s: StepState, sigma: float) -> np.ndarray:
+def tracking_lin_vel(s: StepState, sigma: float) -> Tensor:
     """Projected forward speed: 1 at or above the commanded speed, exp(-(v_pr - |v_cmd|)^2 / sigma) below.
 
     v_pr = v_xy . v_cmd / |v_cmd|. For a zero command (|v_cmd| < 1e-3) the target is standing still:
     exp(-|v_xy|^2 / sigma).
     """
     cmd = s.commands[:, :2]
-    speed = np.linalg.norm(cmd, axis=1)
+    speed = torch.linalg.vector_norm(cmd, dim=1)
     v_xy = s.lin_vel_b[:, :2]
     moving = speed > 1e-3
-    direction = cmd / np.where(moving, speed, 1.0)[:, None]
+    direction = cmd / torch.where(moving, speed, 1.0)[:, None]
     v_pr = (v_xy * direction).sum(1)
-    r_moving = np.where(v_pr >= speed, 1.0, np.exp(-((v_pr - speed) ** 2) / sigma))
-    r_still = np.exp(-(v_xy ** 2).sum(1) / sigma)
-    return np.where(moving, r_moving, r_still)
+    r_moving = torch.where(v_pr >= speed, 1.0, torch.exp(-((v_pr - speed) ** 2) / sigma))
+    r_still = torch.exp(-(v_xy ** 2).sum(1) / sigma)
+    return torch.where(moving, r_moving, r_still)
 
 
-def tracking_lin_vel_two_sided(s: StepState, sigma: float) -> np.ndarray:
+def tracking_lin_vel_two_sided(s: StepState, sigma: float) -> Tensor:
     """exp(-||v_cmd - v_xy||^2 / sigma) (legged_gym): penalises overspeed and lateral drift as well."""
-    return np.exp(-((s.commands[:, :2] - s.lin_vel_b[:, :2]) ** 2).sum(1) / sigma)
+    return torch.exp(-((s.commands[:, :2] - s.lin_vel_b[:, :2]) ** 2).sum(1) / sigma)
 
 
 LIN_VEL_FORMS = {"saturating": tracking_lin_vel, "two_sided": tracking_lin_vel_two_sided}
 
 
-def tracking_ang_vel(s: StepState, sigma: float) -> np.ndarray:
+def tracking_ang_vel(s: StepState, sigma: float) -> Tensor:
     """exp(-(w_cmd - w_z)^2 / sigma)."""
-    return np.exp(-((s.commands[:, 2] - s.ang_vel_b[:, 2]) ** 2) / sigma)
+    return torch.exp(-((s.commands[:, 2] - s.ang_vel_b[:, 2]) ** 2) / sigma)
 
 
-def orientation_l2(s: StepState) -> np.ndarray:
+def orientation_l2(s: StepState) -> Tensor:
     """||g_xy||^2 of the projected gravity."""
     return (s.projected_gravity[:, :2] ** 2).sum(1)
 
 
-def lin_vel_z_l2(s: StepState) -> np.ndarray:
+def lin_vel_z_l2(s: StepState) -> Tensor:
     """v_z^2."""
     return s.lin_vel_b[:, 2] ** 2
 
 
-def ang_vel_xy_l2(s: StepState) -> np.ndarray:
+def ang_vel_xy_l2(s: StepState) -> Tensor:
     """||w_xy||^2."""
     return (s.ang_vel_b[:, :2] ** 2).sum(1)
 
 
-def base_height_l2(s: StepState, target: float) -> np.ndarray:
+def base_height_l2(s: StepState, target: float) -> Tensor:
     """(h - h_target)^2."""
     return (s.base_height - target) ** 2
 
 
-def collision_count(s: StepState, threshold: float) -> np.ndarray:
+def collision_count(s: StepState, threshold: float) -> Tensor:
     """Number of penalized bodies (thighs, calves without feet) with contact force > threshold."""
-    return (s.collision_contacts > threshold).sum(1).astype(float)
+    return (s.collision_contacts > threshold).sum(1).to(s.tau.dtype)
 
 
-def feet_slip_l2(s: StepState) -> np.ndarray:
+def feet_slip_l2(s: StepState) -> Tensor:
     """sum over feet of c_i ||v_f,i||^2 (c_i: foot i in contact)."""
     return (s.foot_contact * (s.foot_vel ** 2).sum(2)).sum(1)
 
 
-def torques_l2(s: StepState) -> np.ndarray:
+def torques_l2(s: StepState) -> Tensor:
     """||tau||^2."""
     return (s.tau ** 2).sum(1)
 
 
-def dof_pos_limits_l1(s: StepState) -> np.ndarray:
+def dof_pos_limits_l1(s: StepState) -> Tensor:
     """sum over joints of the distance outside the soft joint range [rad]."""
-    below = np.clip(s.soft_q_lower - s.q, 0.0, None)
-    above = np.clip(s.q - s.soft_q_upper, 0.0, None)
+    below = (s.soft_q_lower - s.q).clamp(min=0.0)
+    above = (s.q - s.soft_q_upper).clamp(min=0.0)
     return (below + above).sum(1)
 
 
-def dof_vel_l2(s: StepState) -> np.ndarray:
+def dof_vel_l2(s: StepState) -> Tensor:
     """||dq||^2."""
     return (s.dq ** 2).sum(1)
 
 
-def dof_acc_l2(s: StepState) -> np.ndarray:
+def dof_acc_l2(s: StepState) -> Tensor:
     """||(dq_{t-1} - dq_t) / dt||^2."""
     return (((s.dq_prev - s.dq) / s.dt) ** 2).sum(1)
 
 
-def power_l1(s: StepState) -> np.ndarray:
+def power_l1(s: StepState) -> Tensor:
     """sum over joints of |tau_i dq_i| [W]."""
-    return np.abs(s.tau * s.dq).sum(1)
+    return (s.tau * s.dq).abs().sum(1)
 
 
-def action_rate_l2(s: StepState) -> np.ndarray:
+def action_rate_l2(s: StepState) -> Tensor:
     """||a_{t-1} - a_t||^2."""
     return ((s.actions_prev - s.actions) ** 2).sum(1)
 
 
-def smoothness_1_l2(s: StepState) -> np.ndarray:
+def smoothness_1_l2(s: StepState) -> Tensor:
     """||q^d_t - q^d_{t-1}||^2."""
     return ((s.q_des - s.q_des_prev) ** 2).sum(1)
 
 
-def smoothness_2_l2(s: StepState) -> np.ndarray:
+def smoothness_2_l2(s: StepState) -> Tensor:
     """||q^d_t - 2 q^d_{t-1} + q^d_{t-2}||^2."""
     return ((s.q_des - 2 * s.q_des_prev + s.q_des_prev2) ** 2).sum(1)
 
 
-def air_time_step(air_time: np.ndarray, contact: np.ndarray, contact_prev: np.ndarray,
-                  dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def air_time_step(air_time: Tensor, contact: Tensor, contact_prev: Tensor,
+                  dt: float) -> tuple[Tensor, Tensor, Tensor]:
     """One policy step of legged_gym's foot air-time bookkeeping, all (N, 4).
 
     A foot counts as touching when in contact now or at the last step (the contact flickers); it touches
@@ -188,41 +192,41 @@ def air_time_step(air_time: np.ndarray, contact: np.ndarray, contact_prev: np.nd
     return counted, first, counted * ~touching
 
 
-def feet_air_time(s: StepState, target: float) -> np.ndarray:
+def feet_air_time(s: StepState, target: float) -> Tensor:
     """sum over feet of (t_air - target) at touchdown, when ||v_cmd,xy|| > 0.1 (legged_gym's stepping term)."""
     if s.foot_air_time is None:
-        return np.zeros(len(s.commands))
-    moving = np.linalg.norm(s.commands[:, :2], axis=1) > 0.1
+        return torch.zeros_like(s.commands[:, 0])
+    moving = torch.linalg.vector_norm(s.commands[:, :2], dim=1) > 0.1
     return ((s.foot_air_time - target) * s.foot_first_contact).sum(1) * moving
 
 
-def contact_point_slip(v: np.ndarray, w: np.ndarray, radius: np.ndarray) -> np.ndarray:
+def contact_point_slip(v: Tensor, w: Tensor, radius: Tensor) -> Tensor:
     """Horizontal speed (...) of a sphere's lowest point from its centre velocity v (..., 3), angular
     velocity w (..., 3) and radius (...): |(v + w x (-r z))_xy| = |(v_x - r w_y, v_y + r w_x)|."""
-    return np.hypot(v[..., 0] - radius * w[..., 1], v[..., 1] + radius * w[..., 0])
+    return torch.hypot(v[..., 0] - radius * w[..., 1], v[..., 1] + radius * w[..., 0])
 
 
-def feet_contact_slip(s: StepState) -> np.ndarray:
+def feet_contact_slip(s: StepState) -> Tensor:
     """sum over feet in contact of the contact point's horizontal speed squared, ||v_p,xy||^2 (what
     `lab walk-check` reports as slip; the paper's feet_slip term reads the foot centre's 3-D speed)."""
     if s.foot_angvel is None:
-        return np.zeros(len(s.commands))
+        return torch.zeros_like(s.commands[:, 0])
     slip = contact_point_slip(s.foot_vel, s.foot_angvel, s.foot_radius)
     return (s.foot_contact * slip ** 2).sum(1)
 
 
-def feet_clearance_speed(s: StepState, target: float) -> np.ndarray:
+def feet_clearance_speed(s: StepState, target: float) -> Tensor:
     """sum over feet of |h* - h| ||v_xy||: a foot moving sideways pays for every metre it is off the
     swing height h* (feet must lift before they travel and stop before they land; Playground's clearance)."""
     if s.foot_clearance is None:
-        return np.zeros(len(s.commands))
-    speed = np.linalg.norm(s.foot_vel[..., :2], axis=2)  # (N, 4) foot centre's horizontal speed
-    return (np.abs(target - s.foot_clearance) * speed).sum(1)
+        return torch.zeros_like(s.commands[:, 0])
+    speed = torch.linalg.vector_norm(s.foot_vel[..., :2], dim=2)  # (N, 4) foot centre's horizontal speed
+    return ((target - s.foot_clearance).abs() * speed).sum(1)
 
 
 def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
                   force_threshold: float, lin_vel_form: str = "saturating",
-                  air_time_target: float = 0.5, clearance_target: float = 0.08) -> dict[str, np.ndarray]:
+                  air_time_target: float = 0.5, clearance_target: float = 0.08) -> dict[str, Tensor]:
     """Every term's raw value r_i (N,), keyed by ``ENV_TERMS`` (the paper's 16, then the shaping terms);
     ``lin_vel_form`` picks the linear-velocity term (``LIN_VEL_FORMS``)."""
     return {

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+import torch
+from torch import Tensor
 
 from trainers.errors import UserInputError
 from trainers.robot.model import ROBOT_GROUP_CONTYPE, TERRAIN_CONTYPE
@@ -100,6 +102,7 @@ class Terrain:
     origin_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))  # world xy of heights[0, 0]
     tile_origins: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 3)))  # (levels, columns, 3)
     tile_types: list[str] = field(default_factory=lambda: ["flat"])
+    _tables: dict = field(default_factory=dict, repr=False, compare=False)  # device -> heights as a tensor
 
     @classmethod
     def generate(cls, cfg: TerrainConfig) -> "Terrain":
@@ -142,46 +145,55 @@ class Terrain:
         spec.worldbody.add_geom(name="terrain", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="terrain",
                                 pos=[self.origin_xy[0] + rx, self.origin_xy[1] + ry, lo], **common)
 
-    def height_at(self, xy: np.ndarray) -> np.ndarray:
+    def height_at(self, xy: Tensor) -> Tensor:
         """Terrain height [m] at world points xy (..., 2), bilinear; 0 on the plane or off the grid."""
         if self.heights is None:
-            return np.zeros(xy.shape[:-1])
+            return xy.new_zeros(xy.shape[:-1])
+        H = self._height_table(xy.device)
         s = self.cfg.horizontal_scale
-        ny, nx = self.heights.shape
-        fx = np.clip((xy[..., 0] - self.origin_xy[0]) / s, 0, nx - 1.000001)
-        fy = np.clip((xy[..., 1] - self.origin_xy[1]) / s, 0, ny - 1.000001)
-        ix, iy = fx.astype(np.int64), fy.astype(np.int64)
+        ny, nx = H.shape
+        fx = ((xy[..., 0] - float(self.origin_xy[0])) / s).clamp(0, nx - 1.000001)
+        fy = ((xy[..., 1] - float(self.origin_xy[1])) / s).clamp(0, ny - 1.000001)
+        ix, iy = fx.long(), fy.long()  # fx, fy >= 0: truncation is the floor
         tx, ty = fx - ix, fy - iy
-        H = self.heights
         return ((1 - tx) * (1 - ty) * H[iy, ix] + tx * (1 - ty) * H[iy, ix + 1]
                 + (1 - tx) * ty * H[iy + 1, ix] + tx * ty * H[iy + 1, ix + 1])
 
+    def _height_table(self, device: torch.device) -> Tensor:
+        """The height grid as a float64 tensor on ``device`` (made once per device)."""
+        if device not in self._tables:
+            self._tables[device] = torch.as_tensor(self.heights, dtype=torch.float64, device=device)
+        return self._tables[device]
+
 
 class TerrainCurriculum:
-    """Per-env terrain level and column; spawn origins; promotion and demotion at reset."""
+    """Per-env terrain level and column (tensors on ``device``); spawn origins; promotion and demotion at reset."""
 
-    def __init__(self, terrain: Terrain, num_envs: int, rng: np.random.Generator):
+    def __init__(self, terrain: Terrain, num_envs: int, rng: np.random.Generator, device: str | torch.device = "cpu"):
         self.terrain = terrain
         cfg = terrain.cfg
         self.enabled = terrain.heights is not None
         levels, columns = terrain.tile_origins.shape[:2]
         max_init = min(cfg.max_init_level, levels - 1) if cfg.curriculum else levels - 1
-        self.level = rng.integers(0, max_init + 1, size=num_envs) if self.enabled else np.zeros(num_envs, int)
-        self.column = (np.arange(num_envs) % columns) if self.enabled else np.zeros(num_envs, int)
+        level = rng.integers(0, max_init + 1, size=num_envs) if self.enabled else np.zeros(num_envs, int)
+        self.level = torch.as_tensor(level, dtype=torch.int64, device=device)
+        self.column = (torch.arange(num_envs, device=device) % columns) if self.enabled else torch.zeros_like(self.level)
+        self._origins = torch.as_tensor(terrain.tile_origins, dtype=torch.float64, device=device)
         self.rng = rng
 
-    def origins(self, ids: np.ndarray) -> np.ndarray:
+    def origins(self, ids: Tensor) -> Tensor:
         """Spawn origins (len(ids), 3) of the given envs."""
-        return self.terrain.tile_origins[self.level[ids], self.column[ids]]
+        return self._origins[self.level[ids], self.column[ids]]
 
-    def update(self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray) -> None:
+    def update(self, ids: Tensor, walked: Tensor, commanded: Tensor) -> None:
         """Promote/demote envs ``ids`` given distance walked and distance commanded [m] this episode."""
         if not (self.enabled and self.terrain.cfg.curriculum) or len(ids) == 0:
             return
         levels = self.terrain.tile_origins.shape[0]
         up = walked > self.terrain.cfg.tile_size / 2
         down = (walked < 0.5 * commanded) & ~up
-        lvl = self.level[ids] + up.astype(int) - down.astype(int)
+        lvl = self.level[ids] + up.long() - down.long()
         top = lvl >= levels
-        lvl[top] = self.rng.integers(0, levels, size=int(top.sum()))
-        self.level[ids] = np.clip(lvl, 0, levels - 1)
+        redraw = self.rng.integers(0, levels, size=int(top.sum()))  # past the hardest row: a random level
+        lvl[top] = torch.as_tensor(redraw, device=lvl.device)
+        self.level[ids] = lvl.clamp(0, levels - 1)

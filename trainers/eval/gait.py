@@ -30,8 +30,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import torch
 
 from trainers.env.rewards import contact_point_slip
+from trainers.host import to_host
 from trainers.robot import constants as C
 
 TROT_MAX_STANCE_SLIP = 0.15  # m/s, contact-point speed of a foot in contact
@@ -109,14 +111,14 @@ class GaitMeter:
     def update(self, env, terminated: np.ndarray, reset: np.ndarray | None = None) -> None:
         """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations; ``reset`` (N,):
         the envs this step ended (terminations and time-outs), whose state is now a new episode's."""
-        sd, idx = env.sensordata, env.index
+        sd, idx = to_host(env.sensordata), env.index
         contact = sd[:, idx.foot_contact[:, 0]] > 0  # (N, 4)
         pos = sd[:, idx.foot_pos]
         v, w = sd[:, idx.foot_vel], sd[:, idx.foot_angvel]  # (N, 4, 3) world frame
         speed = np.linalg.norm(v[..., :2], axis=2)
-        radius = env.foot_radius
-        slip = contact_point_slip(v, w, radius)
-        clearance = pos[..., 2] - radius - env.terrain.height_at(pos[..., :2])
+        radius = to_host(env.foot_radius)
+        slip = to_host(contact_point_slip(*(torch.as_tensor(x) for x in (v, w, radius))))
+        clearance = pos[..., 2] - radius - to_host(env.terrain.height_at(torch.as_tensor(pos[..., :2])))
         self.steps += 1
         self.contact_steps += contact.sum(0)
         self.stance_speed_sum += np.where(contact, speed, 0.0).sum(0)
