@@ -63,9 +63,9 @@ def test_runtime_equals_the_net_and_keeps_history(n):
     rng = np.random.default_rng(0)
     es = [rng.normal(0, 0.2, (n, 12)) for _ in range(5)]
     dqs = [rng.normal(0, 3.0, (n, 12)) for _ in range(5)]
-    rt.reset(np.arange(n), es[0], dqs[0])
+    rt.reset(np.arange(n), torch.from_numpy(es[0]), torch.from_numpy(dqs[0]))
     for k in range(1, 5):
-        tau = rt.torque(es[k], dqs[k]).copy()
+        tau = rt.torque(torch.from_numpy(es[k]), torch.from_numpy(dqs[k])).numpy().copy()
         lags = [max(k - lag, 0) for lag in range(3)]
         x = np.concatenate([np.stack([es[i] for i in lags], -1), np.stack([dqs[i] for i in lags], -1)], -1)
         ref = np.zeros((n, 12))

@@ -101,17 +101,17 @@ def load_net(path: str | None = None) -> ActuatorNetFile:
     return ActuatorNetFile(net, blob["meta"])
 
 
-def by_type(a: np.ndarray) -> np.ndarray:
-    """View (3 types, N, 4 legs) of a (N, 12) array in the project's joint order (leg-major, then
+def by_type(a: torch.Tensor) -> torch.Tensor:
+    """View (3 types, N, 4 legs) of a contiguous (N, 12) tensor in the project's joint order (leg-major, then
     hip, thigh, calf): a.reshape(N, 4, 3) with the type axis moved first. No copy."""
-    return a.reshape(a.shape[0], len(C.LEGS), N_TYPES).transpose(2, 0, 1)
+    return a.reshape(a.shape[0], len(C.LEGS), N_TYPES).permute(2, 0, 1)
 
 
-assert (by_type(np.arange(12)[None])[:, 0].ravel() == TYPE_ORDER).all()  # the view groups joints like TYPE_ORDER
+assert (by_type(torch.arange(12)[None])[:, 0].ravel().numpy() == TYPE_ORDER).all()  # groups joints like TYPE_ORDER
 
 
 class ActuatorNetRuntime:
-    """Batched evaluation for (num_envs, 12) joints, keeping the e/dq history of the last substeps.
+    """Batched evaluation for (num_envs, 12) joints on ``device``, keeping the e/dq history of the last substeps.
 
     The net's input buffer x (3 types, N envs x 4 legs, 6) is itself the history, used as a ring:
     at phase p, column p holds e_t, column (p + 1) % 3 holds e_{t-1} ... (likewise dq in columns 3-5).
@@ -124,18 +124,19 @@ class ActuatorNetRuntime:
 
     CHUNK = 1024  # rows per type per chunk
 
-    def __init__(self, num_envs: int, net: ActuatorNet):
+    def __init__(self, num_envs: int, net: ActuatorNet, device: str | torch.device = "cpu"):
         self.net = net
         rows = 4 * num_envs
-        self._x = torch.zeros(N_TYPES, rows, 2 * HISTORY)
-        x4 = self._x.numpy().reshape(N_TYPES, num_envs, 4, 2 * HISTORY)
+        self._x = torch.zeros(N_TYPES, rows, 2 * HISTORY, device=device)
+        x4 = self._x.view(N_TYPES, num_envs, 4, 2 * HISTORY)
         self._e_cols = [x4[..., c] for c in range(HISTORY)]  # (3, N, 4) views of ring column c
         self._dq_cols = [x4[..., HISTORY + c] for c in range(HISTORY)]
-        w = [p.detach().clone() for p in net.weights]
-        b = [p.detach().clone() for p in net.biases]
-        w[0] = w[0] / net.in_scale.detach().transpose(1, 2)  # (x / s) W = x (W / s^T)
-        w[-1] = w[-1] * net.out_scale.detach()
-        b[-1] = b[-1] * net.out_scale.detach()
+        w = [p.detach().to(device).clone() for p in net.weights]
+        b = [p.detach().to(device).clone() for p in net.biases]
+        in_scale, out_scale = net.in_scale.detach().to(device), net.out_scale.detach().to(device)
+        w[0] = w[0] / in_scale.transpose(1, 2)  # (x / s) W = x (W / s^T)
+        w[-1] = w[-1] * out_scale
+        b[-1] = b[-1] * out_scale
         self._w_rest, self._b = w[1:], b
         self._w0 = []  # per phase p: row for ring column c is the weight of lag (p - c) % 3
         for p in range(HISTORY):
@@ -145,27 +146,27 @@ class ActuatorNetRuntime:
         self._phase = 0
         chunk = min(self.CHUNK, rows)
         width = HIDDEN[0]
-        pp = [torch.empty(N_TYPES, chunk, width) for _ in range(2)]
-        tmp = torch.empty(N_TYPES, chunk, width)
-        self._out = torch.empty(N_TYPES, rows, 1)
-        self._out_by_type = self._out.numpy().reshape(N_TYPES, num_envs, 4)
+        pp = [torch.empty(N_TYPES, chunk, width, device=device) for _ in range(2)]
+        tmp = torch.empty(N_TYPES, chunk, width, device=device)
+        self._out = torch.empty(N_TYPES, rows, 1, device=device)
+        self._out_by_type = self._out.view(N_TYPES, num_envs, 4)
         self._chunks = []  # per chunk: input rows, two ping-pong activations, softsign scratch, output rows
         for c in range(0, rows, chunk):
             n = min(chunk, rows - c)
             self._chunks.append((self._x[:, c:c + n], pp[0][:, :n], pp[1][:, :n], tmp[:, :n], self._out[:, c:c + n]))
-        self._tau = np.empty((num_envs, 12))
+        self._tau = torch.empty((num_envs, 12), dtype=torch.float64, device=device)
         self._tau_by_type = by_type(self._tau)
-        clip = net.in_clip.detach().numpy()[:, 0]  # (3, 6): e clip in [0], dq clip in [HISTORY]
-        self._e_clip = np.ascontiguousarray(clip[:, 0]).reshape(N_TYPES, 1, 1)
-        self._dq_clip = np.ascontiguousarray(clip[:, HISTORY]).reshape(N_TYPES, 1, 1)
+        clip = net.in_clip.detach().to(device)[:, 0]  # (3, 6): e clip in [0], dq clip in [HISTORY]
+        self._e_clip = clip[:, 0].reshape(N_TYPES, 1, 1).double()
+        self._dq_clip = clip[:, HISTORY].reshape(N_TYPES, 1, 1).double()
 
-    def reset(self, ids: np.ndarray, e: np.ndarray, dq: np.ndarray) -> None:
+    def reset(self, ids, e: torch.Tensor, dq: torch.Tensor) -> None:
         """Fill the history of envs ``ids`` with the current e and dq (len(ids), 12)."""
-        e_g = np.clip(by_type(e), -self._e_clip, self._e_clip)
-        dq_g = np.clip(by_type(dq), -self._dq_clip, self._dq_clip)
+        e_g = by_type(e.contiguous()).clamp(-self._e_clip, self._e_clip)
+        dq_g = by_type(dq.contiguous()).clamp(-self._dq_clip, self._dq_clip)
         for c in range(HISTORY):
-            self._e_cols[c][:, ids] = e_g
-            self._dq_cols[c][:, ids] = dq_g
+            self._e_cols[c][:, ids] = e_g.float()
+            self._dq_cols[c][:, ids] = dq_g.float()
 
     @torch.no_grad()
     def _forward(self, w0: torch.Tensor) -> torch.Tensor:
@@ -190,12 +191,13 @@ class ActuatorNetRuntime:
         h.div_(tmp)
 
     @torch.no_grad()
-    def torque(self, e: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Torque (num_envs, 12) [N m] for this substep's e = q_des - q and dq (the array is reused)."""
+    def torque(self, e: torch.Tensor, dq: torch.Tensor) -> torch.Tensor:
+        """Torque (num_envs, 12) [N m] for this substep's e = q_des - q and dq, contiguous float64 (the tensor
+        is reused)."""
         p = self._phase = (self._phase + 1) % HISTORY
-        e_g, dq_g = self._e_cols[p], self._dq_cols[p]
-        np.clip(by_type(e), -self._e_clip, self._e_clip, out=e_g)
-        np.clip(by_type(dq), -self._dq_clip, self._dq_clip, out=dq_g)
+        # clamp in float64, stored in the float32 ring column
+        self._e_cols[p].copy_(by_type(e).clamp(-self._e_clip, self._e_clip))
+        self._dq_cols[p].copy_(by_type(dq).clamp(-self._dq_clip, self._dq_clip))
         self._forward(self._w0[p])
-        self._tau_by_type[...] = self._out_by_type
+        self._tau_by_type.copy_(self._out_by_type)
         return self._tau

@@ -10,9 +10,9 @@ finished envs are reset (each alone: others are untouched), observations are bui
 The env's math (kinematics, rewards, terminations, resets, observations, curricula) is torch on the env's
 ``device``, in float64 (issue 14: one copy of the math for either physics backend). The physics backend
 fills host numpy buffers (``pull``); the state tensors are ``torch.as_tensor`` of them: the same memory on
-the CPU, a copy on another device. The actuator model and the substep loop run on the host, on numpy views
-of the batch's own memory (``_substeps``). Random draws come from one numpy generator (``cfg.seed``), so a
-seed gives the same streams whatever the device or backend.
+the CPU, a copy on another device. The substep loop (actuator model, clipping, ctrl) is torch too, on
+tensors of the backend's own per-shard arrays (``_substeps``). Random draws come from one numpy generator
+(``cfg.seed``), so a seed gives the same streams whatever the device or backend.
 Contact and foot sensors are MuJoCo's derived fields, which lag the state by one substep (5 ms).
 """
 
@@ -38,6 +38,8 @@ from trainers.env.rewards import StepState, air_time_step, compute_terms, resolv
 from trainers.env.scene import compile_scene
 from trainers.env.sharded_batch import ShardedBatch
 from trainers.env.terrain import Terrain, TerrainCurriculum
+from trainers.errors import UserInputError
+from trainers.host import to_host
 from trainers.names import (
     ASSIST_KD,
     ASSIST_KP,
@@ -82,15 +84,29 @@ def base_frame(R: Tensor, v_world: Tensor) -> Tensor:
     return (R * v_world[:, None, :].transpose(1, 2)).sum(1)
 
 
+class HostActuator:
+    """A numpy actuator model (the reference plant, which also writes actuator logs) behind the substep
+    loop's tensors: e, dq in and the torque out cross to the host (views on the CPU)."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def reset(self, ids, e: Tensor, dq: Tensor) -> None:
+        self.model.reset(ids, to_host(e), to_host(dq))
+
+    def torque(self, e: Tensor, dq: Tensor) -> Tensor:
+        return torch.as_tensor(self.model.torque(to_host(e), to_host(dq)), device=e.device)
+
+
 def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
-    """The actuator model named by ``cfg.robot.actuator``."""
+    """The actuator model named by ``cfg.robot.actuator``: torque(e, dq) and reset(ids, e, dq) on tensors."""
     kind = cfg.robot.actuator
     if kind == "net":
         return ActuatorNetRuntime(num_envs, load_net(cfg.robot.actuator_net).net)
     if kind == "pd":
         return PDActuator(cfg.robot.kp, cfg.robot.kd)
     vmax = np.array([C.VELOCITY_LIMIT[n] for n in C.JOINT_NAMES])
-    return ReferencePlant(num_envs, torque_limit, vmax, seed=cfg.seed)
+    return HostActuator(ReferencePlant(num_envs, torque_limit, vmax, seed=cfg.seed))
 
 
 def make_physics(model: mujoco.MjModel, cfg: EnvConfig):
@@ -113,6 +129,9 @@ class GO2Env(VecEnv):
     def __init__(self, cfg: EnvConfig, device: str = "cpu"):
         cfg.validate()
         self.cfg, self.device = cfg, torch.device(device)
+        if self.device.type != "cpu":
+            raise UserInputError(f"GO2Env device {device!r}: the env runs on the CPU for now (both physics backends "
+                                 "hand it host arrays; a device-resident warp path is issue 14's next step)")
         dev, f64 = self.device, dict(dtype=torch.float64, device=self.device)
         self.num_envs, self.num_actions = cfg.num_envs, 12
         self.dt = cfg.dt
@@ -130,10 +149,14 @@ class GO2Env(VecEnv):
         n = self.num_envs
         # host (N, ...) buffers the physics backend fills after each step (``_pull``), and the env's tensors of them
         self._host = {"qpos": np.zeros((n, self.model.nq)), "qvel": np.zeros((n, self.model.nv)),
-                      "sensordata": np.zeros((n, self.model.nsensordata)), "tau": np.zeros((n, 12))}
-        self.qpos = self.qvel = self.sensordata = self.tau = None  # set by _pull / step
-        for name in ("qpos", "qvel", "sensordata", "tau"):
+                      "sensordata": np.zeros((n, self.model.nsensordata))}
+        self.qpos = self.qvel = self.sensordata = None  # set by _pull
+        for name in ("qpos", "qvel", "sensordata"):
             self._pull(name, physics=False)
+        # per shard, the state its decimation loop reads and writes: tensors of the backend's own arrays
+        self._shard_state = [{name: torch.as_tensor(self.sim.views(name)[k]) for name in ("qpos", "qvel", "ctrl")}
+                             for k in range(self.sim.nshard)]
+        self._torque_limit = torch.as_tensor(idx.torque_limit, dtype=torch.float64)
         self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
         self._sensor = {name: torch.as_tensor(getattr(idx, name), device=dev)  # sensordata addresses
                         for name in ("foot_pos", "foot_vel", "foot_angvel", "foot_contact", "base_contact",
@@ -164,6 +187,7 @@ class GO2Env(VecEnv):
         self.q_des_prev = self.q_des.clone()
         self.q_des_prev2 = self.q_des.clone()
         self.dq_prev = torch.zeros((n, 12), **f64)
+        self.tau = torch.zeros((n, 12), **f64)  # mean applied torque of the last policy step
         self.episode_sums = torch.zeros((n, len(ENV_TERMS)), **f64)
         self.foot_air_time = torch.zeros((n, 4), **f64)  # s since each foot's last contact
         self.foot_radius = torch.as_tensor(self.model.geom_size[idx.foot_geoms, 0], **f64)  # (4,) m, the foot spheres
@@ -216,9 +240,9 @@ class GO2Env(VecEnv):
         self.sim.push("qvel", ids, np.zeros((k, self.model.nv)))
         self.sim.forward(ids)
         self._pull("sensordata")
-        e0 = (self.default_q - q0 + self.randomizer.motor_offset[rows]).cpu().numpy()
+        e0 = self.default_q - q0 + self.randomizer.motor_offset[rows]
         for s, local, sel in self.sim.split(ids):
-            self.actuators[s].reset(local, e0[sel], np.zeros((len(sel), 12)))
+            self.actuators[s].reset(local, e0[sel], torch.zeros_like(e0[sel]))
         self.actions[rows] = 0.0
         self.actions_prev[rows] = 0.0
         self.q_des[rows] = self.default_q
@@ -255,24 +279,22 @@ class GO2Env(VecEnv):
         self.q_des_prev.copy_(self.q_des)
         self.q_des.copy_(self.default_q + self.cfg.robot.action_scale * a)
         self.dq_prev.copy_(self.qvel[:, self._jd])
-        # the substep loop's inputs on the host (views on the CPU)
-        self._target = (self.q_des + self.randomizer.motor_offset).cpu().numpy()
-        self._strength = self.randomizer.motor_strength.cpu().numpy()
-        self._host["tau"][:] = 0.0
+        self._target = self.q_des + self.randomizer.motor_offset  # the actuator sees q_des + offset - q
+        self.tau.zero_()
         for ev in self._net_done:
             ev.clear()
         self.sim.parallel(self._substeps)
-        self._host["tau"] /= self.cfg.decimation
-        for name in ("tau", "qpos", "qvel", "sensordata"):
-            self._pull(name, physics=name != "tau")
+        self.tau /= self.cfg.decimation
+        for name in ("qpos", "qvel", "sensordata"):
+            self._pull(name)
         return self._post_physics()
 
     def _substeps(self, k: int) -> None:
         """The decimation loop of shard k (runs on that shard's thread): actuator model + physics."""
         rows, batch, actuator = self.sim.slices[k], self.sim.batches[k], self.actuators[k]
-        qpos, qvel, ctrl = self.sim.views("qpos")[k], self.sim.views("qvel")[k], self.sim.views("ctrl")[k]
-        target, strength = self._target[rows], self._strength[rows]
-        limit, tau_sum = self.index.torque_limit, self._host["tau"][rows]
+        qpos, qvel, ctrl = (self._shard_state[k][name] for name in ("qpos", "qvel", "ctrl"))
+        target, strength = self._target[rows], self.randomizer.motor_strength[rows]
+        limit, tau_sum = self._torque_limit, self.tau[rows]
         kp_a, kd_a = self.assist_kp, self.assist_kd
         if k > 0:  # stagger: start after shard k-1's first actuator call, so nets overlap physics, not each other
             self._net_done[k - 1].wait()
@@ -282,10 +304,10 @@ class GO2Env(VecEnv):
                 tau = strength * actuator.torque(e, dq)
                 if kp_a or kd_a:  # stiffness warm start: tau += kp_a (q_des - q) - kd_a dq
                     tau += kp_a * e - kd_a * dq
-                np.clip(tau, -limit, limit, out=tau)
+                tau.clamp_(-limit, limit)
                 if i == 0:
                     self._net_done[k].set()
-                ctrl[:] = tau
+                ctrl.copy_(tau)
                 tau_sum += tau
                 batch.step()
         finally:
