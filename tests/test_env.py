@@ -305,3 +305,25 @@ def test_an_error_in_one_shard_raises_instead_of_hanging_the_other():
     t.join(30)
     assert not t.is_alive(), "env.step hung"
     assert errors == ["actuator failed"]
+
+
+def test_reference_plant_in_the_env_acts_on_the_reset_error_first():
+    # plant (trainers/actuator/plant.py): latency, so the first substep's command is kp e0 - kd dq0 from the reset
+    # (e0 = q_des - q0, dq0 = 0), which is also where the torque lag starts: tau = kp e0 + ripple N(0, 0.1 N m);
+    # one substep per policy step makes env.tau that first torque (no randomization: strength 1, offset 0)
+    cfg = EnvConfig(num_envs=4, seed=0, decimation=1)
+    cfg.robot.actuator, cfg.randomization.enabled = "plant", False
+    e = GO2Env(cfg)
+    q0 = e.qpos[:, e.index.joint_qpos].numpy().copy()
+    e.step(torch.zeros(4, 12))  # q_des = the default pose
+    expected = C.PD_STIFFNESS * (e.default_q.numpy() - q0)
+    ripple = e.tau.numpy() - expected
+    assert np.abs(expected).max() > 1.0  # the start pose is off the default by up to 0.1 rad: up to 2 N m
+    assert np.abs(ripple).max() < 0.5 and ripple.std() == pytest.approx(0.1, abs=0.03)  # 48 draws of N(0, 0.1)
+
+
+def test_the_env_refuses_a_device_it_cannot_run_on():
+    from trainers.errors import UserInputError
+
+    with pytest.raises(UserInputError, match="runs on the CPU for now"):
+        GO2Env(EnvConfig(num_envs=2, seed=0), device="cuda")
