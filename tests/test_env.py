@@ -327,3 +327,14 @@ def test_the_env_refuses_a_device_it_cannot_run_on():
 
     with pytest.raises(UserInputError, match="runs on the CPU for now"):
         GO2Env(EnvConfig(num_envs=2, seed=0), device="cuda")
+
+
+def test_the_env_steps_on_after_a_rollout_under_inference_mode():
+    # an eval rollout steps the env under torch.inference_mode(); the env's state must stay normal tensors,
+    # or the next in-place update outside it (a reset, a training step) raises
+    e = make_env(2, randomization__enabled=False)
+    with torch.inference_mode():
+        e.step(torch.zeros(2, 12))
+    e.reset_ids([0])  # writes rows of the state the rollout's step left behind
+    obs, _, _, _ = e.step(torch.zeros(2, 12))
+    assert not e.qpos.is_inference() and not obs["policy"].is_inference()

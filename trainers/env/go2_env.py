@@ -18,6 +18,7 @@ Contact and foot sensors are MuJoCo's derived fields, which lag the state by one
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 
@@ -109,6 +110,19 @@ def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
     return HostActuator(ReferencePlant(num_envs, torque_limit, vmax, seed=cfg.seed))
 
 
+def env_math(fn):
+    """Run an env entry point with autograd off and outside inference mode: the env updates its state tensors
+    in place across calls, and tensors made under a caller's ``torch.inference_mode()`` (an eval rollout) would
+    be inference tensors that a later in-place update outside it rejects."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with torch.inference_mode(False), torch.no_grad():
+            return fn(*args, **kwargs)
+
+    return wrapper
+
+
 def make_physics(model: mujoco.MjModel, cfg: EnvConfig):
     """The physics backend named by ``cfg.backend``: batch (ShardedBatch) or warp (WarpBatch), same interface."""
     if cfg.backend == "warp":
@@ -126,6 +140,7 @@ class GO2Env(VecEnv):
     label and the dynamics reward's tau_a, never a network input.
     """
 
+    @env_math
     def __init__(self, cfg: EnvConfig, device: str = "cpu"):
         cfg.validate()
         self.cfg, self.device = cfg, torch.device(device)
@@ -258,18 +273,21 @@ class GO2Env(VecEnv):
         self.commanded_distance[rows] = 0.0
         self.commands.reset(rows)
 
+    @env_math
     def reset(self) -> tuple[TensorDict, dict]:
         """Reset every env."""
         self._reset_envs(np.arange(self.num_envs))
         self._obs = self._compute_observations()
         return self._obs, {}
 
+    @env_math
     def reset_ids(self, ids) -> None:
         """Reset only envs ``ids`` (others are untouched)."""
         self._reset_envs(np.asarray(ids, dtype=np.int64))
         self._obs = self._compute_observations()
 
     # ------------------------------------------------------------------------------------------ step
+    @env_math
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         clip = self.cfg.robot.clip_actions
         a = actions.detach().to(self.device, torch.float64).clamp(-clip, clip)
@@ -457,6 +475,7 @@ class GO2Env(VecEnv):
                            "critic": critic, "tau_applied": tau_applied.float()}, batch_size=[n])
 
     # ------------------------------------------------------------------------------------ curricula
+    @env_math
     def begin_iteration(self, iteration: int) -> None:
         """Set the curricula (``env.curriculum``) for training iteration ``iteration``; the runner calls it
         before each iteration's rollout. The command scale moves on the tracking fraction of the episodes
@@ -486,6 +505,7 @@ class GO2Env(VecEnv):
         self.randomizer.scale = dr_scale(c, st.iteration)
         self.commands.scale = st.command_scale
 
+    @env_math
     def finish_curriculum(self) -> None:
         """Back to the end state (no assistance, full ranges and commands) and reset every env: how a
         trained policy is evaluated (the end-of-run gait summary)."""
@@ -493,6 +513,7 @@ class GO2Env(VecEnv):
         self._apply_curriculum()
         self.reset()
 
+    @env_math
     def load_curriculum(self, state: dict) -> None:
         """Continue the curricula from a checkpoint's ``CurriculumState.to_dict()`` (``--resume``)."""
         self.curriculum_state = CurriculumState.from_dict(state)
@@ -505,6 +526,7 @@ class GO2Env(VecEnv):
         return self._ep_len
 
     @episode_length_buf.setter
+    @env_math
     def episode_length_buf(self, value: torch.Tensor) -> None:
         self._ep_len.copy_(torch.as_tensor(value))
 
