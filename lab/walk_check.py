@@ -27,6 +27,7 @@ from reports.command_tracking import (MAX_LATERAL, MAX_SPEED_ERROR, command_trac
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import describe_footfalls
+from trainers.host import to_host
 from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
 
@@ -69,7 +70,7 @@ def protocol_rollout_over_robots(run_id: str, checkpoint: str | None, robots: in
     ``reset`` (robots,) bool: the robot was reset (fell) during the rollout, so its later draws differ)."""
     env, policy, cfg, _ = load_policy(run_id, robots, (f"env.seed={seed + 2}", *PROTOCOL), checkpoint)
     r = env.randomizer
-    draws = {name: getattr(r, name).copy() for name in DRAWS}
+    draws = {name: to_host(getattr(r, name)).copy() for name in DRAWS}
     cmd, vel = np.empty((eval_steps, robots, 2)), np.empty((eval_steps, robots, 2))
     reset = np.zeros(robots, dtype=bool)
     obs = env.get_observations()
