@@ -165,9 +165,8 @@ class GO2Env(VecEnv):
         # host (N, ...) buffers the physics backend fills after each step (``_pull``), and the env's tensors of them
         self._host = {"qpos": np.zeros((n, self.model.nq)), "qvel": np.zeros((n, self.model.nv)),
                       "sensordata": np.zeros((n, self.model.nsensordata))}
-        self.qpos = self.qvel = self.sensordata = None  # set by _pull
-        for name in ("qpos", "qvel", "sensordata"):
-            self._pull(name, physics=False)
+        self.qpos, self.qvel, self.sensordata = (torch.as_tensor(self._host[name], device=dev)
+                                                 for name in ("qpos", "qvel", "sensordata"))
         # per shard, the state its decimation loop reads and writes: tensors of the backend's own arrays
         self._shard_state = [{name: torch.as_tensor(self.sim.views(name)[k]) for name in ("qpos", "qvel", "ctrl")}
                              for k in range(self.sim.nshard)]
@@ -221,14 +220,10 @@ class GO2Env(VecEnv):
         self._obs = self._compute_observations()
 
     # ----------------------------------------------------------------------------------------- reset
-    def _pull(self, name: str, physics: bool = True) -> None:
-        """Refresh the env's tensor ``name`` from its host buffer, first filled from the physics (``physics``)."""
-        if physics:
-            self.sim.pull(name, self._host[name])
+    def _pull(self, name: str) -> None:
+        """Fill the host buffer of state field ``name`` from the physics and refresh the env's tensor of it."""
+        self.sim.pull(name, self._host[name])
         setattr(self, name, torch.as_tensor(self._host[name], device=self.device))
-
-    def _host_rows(self, ids: np.ndarray) -> Tensor:
-        return torch.as_tensor(ids, dtype=torch.int64, device=self.device)
 
     def _reset_envs(self, ids: np.ndarray) -> None:
         """Reset envs ``ids`` (host indices) to a standing start with new randomization and commands."""
@@ -236,7 +231,8 @@ class GO2Env(VecEnv):
             return
         self.randomizer.draw(ids)
         self.sim.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        k, rows, dev = len(ids), self._host_rows(ids), self.device
+        k, dev = len(ids), self.device
+        rows = torch.as_tensor(ids, dtype=torch.int64, device=dev)
         origin = self.curriculum.origins(rows)
         xy = origin[:, :2]
         if self.curriculum.enabled:
