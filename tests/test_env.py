@@ -338,3 +338,28 @@ def test_the_env_steps_on_after_a_rollout_under_inference_mode():
     e.reset_ids([0])  # writes rows of the state the rollout's step left behind
     obs, _, _, _ = e.step(torch.zeros(2, 12))
     assert not e.qpos.is_inference() and not obs["policy"].is_inference()
+
+
+def _env_trajectory_module():
+    import importlib.util
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "env_trajectory.py")
+    spec = importlib.util.spec_from_file_location("env_trajectory", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_env_trajectory_finds_the_same_env_and_a_changed_one(tmp_path, capsys):
+    et = _env_trajectory_module()
+    a, b = et.record("standing", steps=10), et.record("standing", steps=10)
+    assert a["qpos"].shape == (10, 8, 19) and a["terms"].shape[2] == len(et.ENV_TERMS)
+    assert et.compare(a, b)[1]  # one seed, one env: bit for bit
+    b["qpos"][7, 3, 0] += 1e-6  # one coordinate of one robot at step 7
+    lines, same = et.compare(a, b)
+    qpos_line = lines[list(a).index("qpos")]
+    assert not same and "max |diff| 1.000e-06" in qpos_line and "first step over 1e-9: 7" in qpos_line
+    np.savez(tmp_path / "a.npz", **a)
+    assert et.main(["compare", str(tmp_path / "a.npz"), str(tmp_path / "missing.npz")]) == 2
+    assert "cannot read a recording" in capsys.readouterr().err
