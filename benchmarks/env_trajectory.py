@@ -1,14 +1,15 @@
 """Record the env's trajectory under fixed actions, or compare two recordings: is a refactor of the env's math
 the same env? (Issue 14's torch port was checked this way against the numpy env it replaced.)
 
-    python benchmarks/env_trajectory.py record OUT.npz [--variant rough|flat_protocol|standing]
+    python benchmarks/env_trajectory.py record OUT.npz [--variant rough|flat_protocol|standing] [--backend batch|warp]
     python benchmarks/env_trajectory.py compare A.npz B.npz
 
 A recording: 8 robots x 120 policy steps of N(0, 0.7) actions (seeded), 0.7-s episodes (24 resets), with the
 curricula mid-way (iteration 150 of assistance, randomization and penalty ramps over 100-200), the total clipped
 at zero and every shaping term on. Variants: ``rough`` (rough terrain, random commands, the actuator net),
 ``flat_protocol`` (flat, the paper's protocol commands), ``standing`` (rough, 30% standing commands resampled
-every 0.3 s, PD actuator, base-only terminations). ``compare`` prints, per recorded array, the largest
+every 0.3 s, PD actuator, base-only terminations). ``--backend warp`` records on MuJoCo Warp (warp's CPU device,
+the GPU extra; ~1-2 min, plus warp's kernel compile into an empty ``WARP_CACHE_PATH``). ``compare`` prints, per recorded array, the largest
 difference and the first step where it exceeds 1e-9, and exits 1 if the state (qpos) or the dones differ.
 """
 
@@ -29,9 +30,9 @@ VARIANTS = ("rough", "flat_protocol", "standing")
 GROUPS = ("policy", "privileged", "critic", "tau_applied")
 
 
-def variant_config(variant: str) -> EnvConfig:
+def variant_config(variant: str, backend: str = "batch") -> EnvConfig:
     """The env of one recording variant (module doc)."""
-    cfg = EnvConfig(num_envs=8, seed=3, episode_length_s=0.7)
+    cfg = EnvConfig(num_envs=8, seed=3, episode_length_s=0.7, backend=backend)
     cfg.terrain.kind = "flat" if variant == "flat_protocol" else "rough"
     if variant == "flat_protocol":
         cfg.commands.mode = "protocol"
@@ -47,9 +48,9 @@ def variant_config(variant: str) -> EnvConfig:
     return cfg
 
 
-def record(variant: str, steps: int = 120) -> dict[str, np.ndarray]:
+def record(variant: str, steps: int = 120, backend: str = "batch") -> dict[str, np.ndarray]:
     """Every observation group, reward, unclipped reward, done, time-out, qpos and term, (steps, 8, ...)."""
-    env = GO2Env(variant_config(variant))
+    env = GO2Env(variant_config(variant, backend))
     env.begin_iteration(150)
     actions = np.random.default_rng(1).normal(0.0, 0.7, (steps, env.num_envs, 12)).astype(np.float32)
     rec: dict[str, list] = {k: [] for k in (*GROUPS, "reward", "unclipped", "done", "time_out", "qpos", "terms")}
@@ -84,14 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("record")
     r.add_argument("out")
     r.add_argument("--variant", choices=VARIANTS, default="rough")
+    r.add_argument("--backend", choices=("batch", "warp"), default="batch")
     c = sub.add_parser("compare")
     c.add_argument("a")
     c.add_argument("b")
     args = p.parse_args(argv)
     if args.cmd == "record":
-        rec = record(args.variant)
+        rec = record(args.variant, backend=args.backend)
         np.savez_compressed(args.out, **rec)
-        print(f"{args.out}: {args.variant}, {rec['done'].sum()} dones over {rec['done'].shape[0]} steps")
+        print(f"{args.out}: {args.variant} on {args.backend}, {rec['done'].sum()} dones over {rec['done'].shape[0]} steps")
         return 0
     try:
         a, b = dict(np.load(args.a)), dict(np.load(args.b))

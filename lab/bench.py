@@ -35,7 +35,7 @@ class _RecordingBatch:
 
     def step(self, *args, **kwargs):
         if self.record is not None:
-            self.record.append(self._ctrl.copy())
+            self.record.append(self._ctrl.clone())
         return self._batch.step(*args, **kwargs)
 
     def __getattr__(self, name):
@@ -73,13 +73,12 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
     sim.batches = recorders
 
     def snapshot():
-        return {name: [v.copy() for v in vs] for name, vs in views.items()}
+        return {name: [v.clone() for v in vs] for name, vs in views.items()}
 
     def restore(state):
         for name, vs in views.items():
             for v, saved in zip(vs, state[name]):
                 v[...] = saved
-        sim.upload(STATE_FIELDS)
         for b in batches:
             b.forward()
 

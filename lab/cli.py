@@ -240,9 +240,12 @@ def _train(args: argparse.Namespace) -> int:
     from lab.train import train
     from trainers.ppo.idh_ppo import TrainingDivergedError
 
-    if args.resume and (args.set or args.robot_xml):
-        raise UserInputError("--resume continues a run with its recorded config; drop --set/--robot-xml")
-    cfg = None if args.resume else resolve(args.config, args.profile, args.seed, args.set or [], args.robot_xml)
+    if args.resume and (args.set or args.robot_xml or args.device):
+        raise UserInputError("--resume continues a run with its recorded config; drop --set/--robot-xml/--device")
+    overrides = list(args.set or [])
+    if args.device:  # the whole run: policy and PPO, and the physics when env.backend=warp
+        overrides += [f"run.device={args.device}", f"env.warp.device={args.device}"]
+    cfg = None if args.resume else resolve(args.config, args.profile, args.seed, overrides, args.robot_xml)
     try:
         run_id = train(cfg, resume=args.resume)
     except TrainingDivergedError as exc:
@@ -428,6 +431,8 @@ def _args_config(p: argparse.ArgumentParser) -> None:
 def _args_train(p: argparse.ArgumentParser) -> None:
     _args_config(p)
     p.add_argument("--resume", metavar="RUN_ID", default=None, help="continue a killed run from its last checkpoint")
+    p.add_argument("--device", default=None, help="cpu or cuda[:N] for the whole run: policy and PPO (run.device), "
+                   "and the physics with --set env.backend=warp (env.warp.device); default cpu")
 
 
 def _args_runs(p: argparse.ArgumentParser) -> None:

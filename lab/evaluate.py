@@ -16,6 +16,7 @@ import torch
 
 from lab.policies import load_policy, robot_state
 from reports import robot_log as RL
+from trainers.host import to_host
 
 PROTOCOL = ("env.commands.mode=protocol", "env.episode_length_s=1e9")
 
@@ -50,12 +51,12 @@ def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress:
     env = GO2Env(cfg.env)
     sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
     T = int(meta["history_length"])
-    hist = np.repeat(env.get_observations()["policy"].numpy()[:, None], T, axis=1)
+    hist = np.repeat(to_host(env.get_observations()["policy"])[:, None], T, axis=1)
 
     def act(obs):
         nonlocal hist
         hist = np.roll(hist, -1, axis=1)
-        hist[:, -1] = obs["policy"].numpy()
+        hist[:, -1] = to_host(obs["policy"])
         return torch.from_numpy(sess.run(None, {"obs_history": hist.astype(np.float32)})[0])
 
     return _rollout_log(env, act, steps, meta["configuration"], meta["student_run"], progress, history=lambda: hist)
@@ -73,7 +74,7 @@ def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress
         for t in range(steps):
             obs, _, done, extras = env.step(act(obs))
             if history is not None and bool(done[0]):  # a fall: the history restarts from the new stance
-                history()[:] = obs["policy"].numpy()[:, None]
+                history()[:] = to_host(obs["policy"])[:, None]
             state = robot_state(env, obs)
             for f in RL.JOINT_FIELDS:
                 rows[f][t] = state[f][0]

@@ -92,9 +92,9 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
             for i in range(steps):
                 actions = policy(obs)
                 if head:
-                    rec["tau_pred"][i] = actor.torque_prediction.numpy()
+                    rec["tau_pred"][i] = to_host(actor.torque_prediction)
                 obs, _, _, _ = env.step(actions)
-                xpos[i], xquat[i] = env.sim.views("xpos")[0], env.sim.views("xquat")[0]
+                xpos[i], xquat[i] = to_host(env.sim.views("xpos")[0]), to_host(env.sim.views("xquat")[0])
                 state = robot_state(env, obs)
                 for f in ("q", "dq", "q_des", "tau"):
                     rec[f][i] = state[f]

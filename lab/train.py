@@ -35,6 +35,7 @@ from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import GaitMeter, describe_footfalls
+from trainers.host import to_host
 from trainers.names import (
     ASSIST_KP,
     CLIPPED_FRACTION,
@@ -236,8 +237,8 @@ def measure_gait(policy, env: GO2Env, steps: int) -> dict[str, float]:
     with torch.inference_mode():
         for _ in range(steps):
             obs, _, dones, extras = env.step(policy(obs))
-            terminated = (dones & ~extras["time_outs"]).numpy()
-            meter.update(env, terminated, dones.numpy().astype(bool))
+            terminated = to_host(dones & ~extras["time_outs"])
+            meter.update(env, terminated, to_host(dones).astype(bool))
     return meter.summary(env.dt)
 
 
@@ -305,7 +306,7 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
     env = GO2Env(cfg.env)
     writer = {"class_name": "lab.tracking:MlflowLogWriter", "run_id": run_id, "skip_through": skip}
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints its model summaries
-        runner = IDHRunner(env, to_rsl_rl(cfg, logger=writer), log_dir=local)
+        runner = IDHRunner(env, to_rsl_rl(cfg, logger=writer), log_dir=local, device=cfg.run.device)
     start = runner.resume_from(checkpoint) if checkpoint else 0
     remaining = cfg.run.iterations - start
     if console:

@@ -77,7 +77,7 @@ def protocol_rollout_over_robots(run_id: str, checkpoint: str | None, robots: in
     with torch.inference_mode():
         for t in range(eval_steps):
             obs, _, dones, _ = env.step(policy(obs))
-            reset |= dones.numpy().astype(bool)
+            reset |= to_host(dones).astype(bool)
             state = robot_state(env, obs)
             cmd[t], vel[t] = state["cmd"][:, :2], state["base_vel"][:, :2]
     time = np.arange(eval_steps) * env.dt

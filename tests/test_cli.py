@@ -74,3 +74,28 @@ def test_bad_actuator_input_is_one_line(args, needle):
     proc = lab(*args)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and needle in proc.stderr and proc.stderr.startswith("error: ")
+
+
+NO_CUDA = pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has a CUDA device")
+
+
+@pytest.mark.parametrize("args, needle", [
+    pytest.param(("--device", "cuda"), "run.device=cuda: this torch sees no CUDA device", marks=NO_CUDA),
+    pytest.param(("--set", "env.backend=warp", "--set", "env.warp.device=cuda:1"),
+                 "env.warp.device=cuda:1: this torch sees no CUDA device", marks=NO_CUDA),
+    (("--device", "mps"), "run.device 'mps': only cpu and cuda[:N] are supported"),
+    (("--device", "gpu0"), "run.device 'gpu0' is not a device name; use cpu, cuda or cuda:N"),
+])
+def test_a_device_the_machine_lacks_is_one_line_before_any_run(args, needle, tmp_path):
+    # refused while resolving the config: no MLflow store or run folder is made
+    env = {**__import__("os").environ, "IDH_DATA_DIR": str(tmp_path / "data")}
+    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--config", "baseline", "--profile", "smoke",
+                           *args], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and needle in proc.stderr and proc.stderr.startswith("error: ")
+    assert not (tmp_path / "data").exists()
+
+
+def test_resume_refuses_a_new_device():
+    proc = lab("train", "--resume", "abc", "--device", "cpu")
+    assert proc.returncode == 2 and "drop --set/--robot-xml/--device" in proc.stderr

@@ -173,7 +173,7 @@ def test_first_observation_sees_the_feet_where_they_are(shards):
     e = GO2Env(cfg)
     first = e.sensordata.numpy().copy()
     e.sim.forward()
-    np.testing.assert_array_equal(e.sim.pull("sensordata", np.empty_like(first)), first)
+    np.testing.assert_array_equal(e.sim.pull("sensordata", torch.empty_like(e.sensordata)).numpy(), first)
     # standing start: each foot centre one foot radius plus 0-8 cm above the flat ground (2 cm drop, q0 noise)
     foot_z = first[:, e.index.foot_pos][..., 2]
     assert (foot_z > e.foot_radius.numpy()).all() and (foot_z < 0.1).all()
@@ -240,7 +240,7 @@ def test_contact_termination_and_flip():
     qpos = e.qpos.numpy().copy()
     qpos[1, 3:7] = [0, 1, 0, 0]  # upside down, 1 m up
     qpos[1, 2] = 1.0
-    e.sim.push("qpos", np.array([1]), qpos[1:2])
+    e.sim.push("qpos", np.array([1]), torch.as_tensor(qpos[1:2]))
     e.sim.forward(np.array([1]))
     _, _, done, extras = e.step(torch.zeros(2, 12))
     assert done.tolist() == [False, True] and not extras["time_outs"][1]
@@ -325,7 +325,7 @@ def test_reference_plant_in_the_env_acts_on_the_reset_error_first():
 def test_the_env_refuses_a_device_it_cannot_run_on():
     from trainers.errors import UserInputError
 
-    with pytest.raises(UserInputError, match="runs on the CPU for now"):
+    with pytest.raises(UserInputError, match="env.backend=batch keeps the physics state on cpu.*env.warp.device=cuda"):
         GO2Env(EnvConfig(num_envs=2, seed=0), device="cuda")
 
 

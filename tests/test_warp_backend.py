@@ -51,13 +51,12 @@ class _Lockstep:
     def step(self) -> None:
         for name in STATE:
             self.w.views(name)[0][:] = self.a.views(name)[0]
-        self.w.upload(STATE)
         self.inner.step()
         self.w.step()
-        self.q = max(self.q, float(np.abs(self.a.views("qpos")[0] - self.w.views("qpos")[0]).max()))
-        self.dq = max(self.dq, float(np.abs(self.a.views("qvel")[0] - self.w.views("qvel")[0]).max()))
-        sd = self.w.pull("sensordata", np.empty_like(self.a.views("sensordata")[0]))
-        self.sensors = np.maximum(self.sensors, np.abs(self.a.views("sensordata")[0] - sd).max(0))
+        self.q = max(self.q, float((self.a.views("qpos")[0] - self.w.views("qpos")[0]).abs().max()))
+        self.dq = max(self.dq, float((self.a.views("qvel")[0] - self.w.views("qvel")[0]).abs().max()))
+        sd = self.w.pull("sensordata", torch.empty_like(self.a.views("sensordata")[0]))
+        self.sensors = np.maximum(self.sensors, (self.a.views("sensordata")[0] - sd).abs().max(0).values.numpy())
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
@@ -96,7 +95,7 @@ def test_the_env_on_warp_has_the_batch_envs_layout_rewards_resets_and_terminatio
             for e in (a, w):
                 q = e.qpos[3].numpy().copy()
                 q[3:7] = (0.0, 1.0, 0.0, 0.0)  # 180 degrees about x: gravity along the base's +z
-                e.sim.push("qpos", np.array([3]), q[None])
+                e.sim.push("qpos", np.array([3]), torch.as_tensor(q[None]))
         _, _, done_a, ex_a = a.step(torch.from_numpy(act))
         _, _, done_w, _ = w.step(torch.from_numpy(act))
         assert torch.equal(done_a, done_w), f"reset / termination decisions differ at policy step {t + 1}"
@@ -140,3 +139,24 @@ def test_bench_env_measures_the_warp_backend():
     # full env steps and the raw replay of their recorded torques were both timed, with no blow-up
     assert out["measured_env_steps"] >= 8 * 10 and out["env_steps_per_s"] > 0 and out["raw_physics_env_steps_per_s"] > 0
     assert out["nan_resets"] == 0
+
+
+def test_the_env_steps_warp_arrays_in_place_and_randomizes_the_warp_model():
+    # device-resident state: the substep loop's qpos / qvel / ctrl are the warp Data's own memory, and the
+    # randomizer's draws land in the warp Model's per-world arrays (what mujoco_warp.step reads), not in a copy
+    cfg = EnvConfig(num_envs=4, seed=0, shards=1, backend="warp")
+    cfg.terrain.kind = "flat"
+    e = GO2Env(cfg)
+    d, m = e.sim.d, e.sim.m
+    assert e.device == torch.device("cpu") and e.qpos.dtype == torch.float64
+    for name in ("qpos", "qvel", "ctrl"):
+        assert e._shard_state[0][name].data_ptr() == getattr(d, name).ptr
+    mu, _ = e.randomizer.contact_coefficients(slice(None))
+    feet = e.index.foot_geoms
+    assert np.allclose(m.geom_friction.numpy()[:, feet, 0], mu.numpy()[:, None], rtol=0, atol=1e-6)
+    assert len(set(np.round(mu.numpy(), 4))) == 4  # four envs, four draws: per-world rows, not one shared row
+    com = m.body_ipos.numpy()[:, e.index.base_body] - e.model.body_ipos[e.index.base_body]
+    assert np.allclose(com, e.randomizer.com_displacement.numpy(), atol=1e-6)
+    e.step(torch.zeros(4, 12))
+    assert np.array_equal(e.qpos.numpy(), d.qpos.numpy().astype(np.float64))  # the env's copy of warp's state
+    assert np.array_equal(e._shard_state[0]["ctrl"].numpy(), d.ctrl.numpy())  # the last substep's torques

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import torch
+
 from lab.config.overrides import apply_override
 from lab.config.schema import TrainConfig
 from trainers.env.symmetry import GRID_SIDE
@@ -113,9 +115,27 @@ def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[st
     return cfg
 
 
+def check_device(name: str, key: str) -> None:
+    """One line when ``name`` (the value of config key ``key``) is not a torch device this machine has."""
+    try:
+        device = torch.device(name)
+    except (RuntimeError, TypeError):
+        raise UserInputError(f"{key} {name!r} is not a device name; use cpu, cuda or cuda:N") from None
+    if device.type not in ("cpu", "cuda"):
+        raise UserInputError(f"{key} {name!r}: only cpu and cuda[:N] are supported")
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise UserInputError(f"{key}={name}: this torch sees no CUDA device (no GPU here, or the CPU-only torch "
+                             f"of `make setup`); use cpu, or a CUDA build of torch on a GPU machine (README, GPU)")
+    if device.type == "cuda" and (device.index or 0) >= torch.cuda.device_count():
+        raise UserInputError(f"{key}={name}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+
+
 def validate(cfg: TrainConfig) -> None:
     """One-line errors for inconsistent settings."""
     cfg.env.validate()
+    check_device(cfg.run.device, "run.device")
+    if cfg.env.backend == "warp":  # the env's tensors are warp's arrays: torch must reach that device too
+        check_device(cfg.env.warp.device, "env.warp.device")
     check_coefficients(cfg.idh.alpha_dyn, cfg.idh.w_dyn)
     if cfg.idh.reward_reduce not in REWARD_REDUCTIONS:
         raise UserInputError(f"idh.reward_reduce must be one of {', '.join(REWARD_REDUCTIONS)}, got {cfg.idh.reward_reduce!r}")

@@ -73,6 +73,9 @@ class RunConfig:
     update_threads: int = 2  # torch threads during the PPO update
     gait_eval_steps: int = 250  # policy steps of the end-of-run gait summary
     stop_at_tracking: float = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
+    # torch device of the policy and PPO (rsl-rl's runner): cpu or cuda[:N]. The env's tensors live with its
+    # physics (env.backend=batch: the CPU; warp: env.warp.device); `lab train --device` sets both
+    device: str = "cpu"
 
 
 @dataclass

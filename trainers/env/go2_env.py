@@ -7,12 +7,13 @@ clipped to the motor limits. After the substeps:
 non-finite states are found and reset (counted in extras), rewards and terminations are computed,
 finished envs are reset (each alone: others are untouched), observations are built.
 
-The env's math (kinematics, rewards, terminations, resets, observations, curricula) is torch on the env's
-``device``, in float64 (issue 14: one copy of the math for either physics backend). The physics backend
-fills host numpy buffers (``pull``); the state tensors are ``torch.as_tensor`` of them: the same memory on
-the CPU, a copy on another device. The substep loop (actuator model, clipping, ctrl) is torch too, on
-tensors of the backend's own per-shard arrays (``_substeps``). Random draws come from one numpy generator
-(``cfg.seed``), so a seed gives the same streams whatever the device or backend.
+The env's math (kinematics, rewards, terminations, resets, observations, curricula) is torch in float64 on
+the physics backend's device (issue 14: one copy of the math for either backend): the CPU for ``batch``
+(MuJoCo C), warp's device for ``warp``. The backend hands the env torch tensors of its own memory; after the
+substeps the env copies qpos, qvel and sensordata into its own tensors (``_pull``: a copy on that device).
+The substep loop (actuator model, clipping, ctrl) runs on the backend's per-shard tensors themselves
+(``_substeps``). Random draws come from one numpy generator (``cfg.seed``) and move to the device, so a
+seed gives the same streams whatever the device or backend.
 Contact and foot sensors are MuJoCo's derived fields, which lag the state by one substep (5 ms).
 """
 
@@ -99,11 +100,12 @@ class HostActuator:
         return torch.as_tensor(self.model.torque(to_host(e), to_host(dq)), device=e.device)
 
 
-def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray):
-    """The actuator model named by ``cfg.robot.actuator``: torque(e, dq) and reset(ids, e, dq) on tensors."""
+def make_actuator(cfg: EnvConfig, num_envs: int, torque_limit: np.ndarray, device: torch.device):
+    """The actuator model named by ``cfg.robot.actuator``: torque(e, dq) and reset(ids, e, dq) on tensors of
+    ``device``."""
     kind = cfg.robot.actuator
     if kind == "net":
-        return ActuatorNetRuntime(num_envs, load_net(cfg.robot.actuator_net).net)
+        return ActuatorNetRuntime(num_envs, load_net(cfg.robot.actuator_net).net, device)
     if kind == "pd":
         return PDActuator(cfg.robot.kp, cfg.robot.kd)
     vmax = np.array([C.VELOCITY_LIMIT[n] for n in C.JOINT_NAMES])
@@ -121,6 +123,17 @@ def env_math(fn):
             return fn(*args, **kwargs)
 
     return wrapper
+
+
+def env_device(cfg: EnvConfig) -> torch.device:
+    """Where ``cfg``'s env keeps its tensors: its physics backend's device (batch: the CPU; warp: env.warp.device)."""
+    return _indexed(cfg.warp.device) if cfg.backend == "warp" else torch.device("cpu")
+
+
+def _indexed(device) -> torch.device:
+    """``device`` with its index spelled out (cuda -> cuda:0), as warp's devices name themselves."""
+    d = torch.device(device)
+    return torch.device(d.type, 0) if d.type == "cuda" and d.index is None else d
 
 
 def make_physics(model: mujoco.MjModel, cfg: EnvConfig):
@@ -141,13 +154,14 @@ class GO2Env(VecEnv):
     """
 
     @env_math
-    def __init__(self, cfg: EnvConfig, device: str = "cpu"):
+    def __init__(self, cfg: EnvConfig, device: str | None = None):
         cfg.validate()
-        self.cfg, self.device = cfg, torch.device(device)
-        if self.device.type != "cpu":
-            raise UserInputError(f"GO2Env device {device!r}: the env runs on the CPU for now (both physics backends "
-                                 "hand it host arrays; a device-resident warp path is issue 14's next step)")
-        dev, f64 = self.device, dict(dtype=torch.float64, device=self.device)
+        self.cfg = cfg
+        want = env_device(cfg)  # the backend's: the env's tensors live beside its physics state
+        if device is not None and _indexed(device) != want:
+            raise UserInputError(f"GO2Env device {device!r}: env.backend={cfg.backend} keeps the physics state on "
+                                 f"{want}, so the env's tensors live there too; leave the device out, or use "
+                                 f"env.backend=warp with env.warp.device={device} for a device-resident env")
         self.num_envs, self.num_actions = cfg.num_envs, 12
         self.dt = cfg.dt
         self.max_episode_length = int(round(cfg.episode_length_s / self.dt))
@@ -159,23 +173,23 @@ class GO2Env(VecEnv):
             self.model.dof_damping[idx.joint_dof] = cfg.robot.joint_damping
         self.index = idx
         self.sim = make_physics(self.model, cfg)
+        self.device = self.sim.device
+        dev, f64 = self.device, dict(dtype=torch.float64, device=self.device)
         self._net_done = [threading.Event() for _ in range(self.sim.nshard)]
         self.nthread = self.sim.nthread
         n = self.num_envs
-        # host (N, ...) buffers the physics backend fills after each step (``_pull``), and the env's tensors of them
-        self._host = {"qpos": np.zeros((n, self.model.nq)), "qvel": np.zeros((n, self.model.nv)),
-                      "sensordata": np.zeros((n, self.model.nsensordata))}
-        self.qpos, self.qvel, self.sensordata = (torch.as_tensor(self._host[name], device=dev)
-                                                 for name in ("qpos", "qvel", "sensordata"))
-        # per shard, the state its decimation loop reads and writes: tensors of the backend's own arrays
-        self._shard_state = [{name: torch.as_tensor(self.sim.views(name)[k]) for name in ("qpos", "qvel", "ctrl")}
+        # the env's (N, ...) state, copied from the physics backend after each step (``_pull``)
+        self.qpos, self.qvel = torch.zeros((n, self.model.nq), **f64), torch.zeros((n, self.model.nv), **f64)
+        self.sensordata = torch.zeros((n, self.model.nsensordata), **f64)
+        # per shard, the state its decimation loop reads and writes: the backend's own tensors
+        self._shard_state = [{name: self.sim.views(name)[k] for name in ("qpos", "qvel", "ctrl")}
                              for k in range(self.sim.nshard)]
-        self._torque_limit = torch.as_tensor(idx.torque_limit, dtype=torch.float64)
+        self._torque_limit = torch.as_tensor(idx.torque_limit, **f64)
         self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
         self._sensor = {name: torch.as_tensor(getattr(idx, name), device=dev)  # sensordata addresses
                         for name in ("foot_pos", "foot_vel", "foot_angvel", "foot_contact", "base_contact",
                                      "thigh_contact", "collision_contact")}
-        self.actuators = [make_actuator(cfg, s.stop - s.start, idx.torque_limit) for s in self.sim.slices]
+        self.actuators = [make_actuator(cfg, s.stop - s.start, idx.torque_limit, dev) for s in self.sim.slices]
         self.randomizer = DomainRandomizer(cfg.randomization, self.sim, idx, self.num_envs, self.rng,
                                            cfg.sim.timestep, dev)
         self.commands = CommandGenerator(cfg.commands, self.num_envs, self.dt, self.rng, dev)
@@ -221,9 +235,8 @@ class GO2Env(VecEnv):
 
     # ----------------------------------------------------------------------------------------- reset
     def _pull(self, name: str) -> None:
-        """Fill the host buffer of state field ``name`` from the physics and refresh the env's tensor of it."""
-        self.sim.pull(name, self._host[name])
-        setattr(self, name, torch.as_tensor(self._host[name], device=self.device))
+        """Copy state field ``name`` (qpos, qvel, sensordata) of every env from the physics into the env's tensor."""
+        self.sim.pull(name, getattr(self, name))
 
     def _reset_envs(self, ids: np.ndarray) -> None:
         """Reset envs ``ids`` (host indices) to a standing start with new randomization and commands."""
@@ -247,8 +260,8 @@ class GO2Env(VecEnv):
         qpos[:, self._jq] = q0
         self.qpos[rows] = qpos
         self.qvel[rows] = 0.0
-        self.sim.push("qpos", ids, qpos.cpu().numpy())
-        self.sim.push("qvel", ids, np.zeros((k, self.model.nv)))
+        self.sim.push("qpos", ids, qpos)
+        self.sim.push("qvel", ids, self.qvel[rows])
         self.sim.forward(ids)
         self._pull("sensordata")
         e0 = self.default_q - q0 + self.randomizer.motor_offset[rows]

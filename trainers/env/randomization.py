@@ -17,7 +17,8 @@
   follow the linear spring-damper formula e = exp(-zeta pi / sqrt(1 - zeta^2)) (it bounces higher, and
   depends on the timestep), so e(zeta) is measured once per timestep by dropping a foot-sized sphere
   (``restitution_curve``) and inverted by interpolation.
-Fields are written into the Batch's per-simulation model arrays; other envs are untouched.
+Fields are written into the physics backend's per-simulation model tensors (its own memory: MuJoCo C's on the
+CPU, warp's on its device); other envs are untouched.
 ``scale`` (the randomization curriculum, trainers/env/curriculum.py) shrinks every range about its
 nominal value (COM 0, strength 1, offset 0, the MJCF's foot friction, restitution 0) for later draws.
 """
@@ -79,8 +80,8 @@ def restitution_to_dampratio(e: np.ndarray, timestep: float) -> np.ndarray:
 
 
 class DomainRandomizer:
-    """Per-env draws (tensors on ``device``, read by the env's math) and their application to the batch's
-    model arrays (host numpy, the physics backend's). Draws come from the env's numpy generator."""
+    """Per-env draws (tensors on ``device``, read by the env's math) and their application to the physics
+    backend's per-simulation model tensors. Draws come from the env's numpy generator."""
 
     def __init__(self, cfg: RandomizationConfig, sim: ShardedBatch, index: RobotIndex,
                  num_envs: int, rng: np.random.Generator, timestep: float, device: str | torch.device = "cpu"):
@@ -93,7 +94,8 @@ class DomainRandomizer:
         self._ipos = sim.expand("body_ipos")  # per shard (n_k, nbody, 3)
         self._friction = sim.expand("geom_friction")
         self._solref = sim.expand("geom_solref")
-        self._ipos0 = self._ipos[0][0, index.base_body].copy()
+        self._ipos0 = self._ipos[0][0, index.base_body].clone()
+        self._feet = torch.as_tensor(index.foot_geoms, device=self._ipos[0].device)
         self.friction = torch.full((num_envs,), float(self._friction[0][0, index.foot_geoms[0], 0]), **f64)
         self.restitution = torch.zeros(num_envs, **f64)
         self.nominal = {"com_displacement": 0.0, "motor_strength": 1.0, "motor_offset": 0.0,
@@ -117,14 +119,18 @@ class DomainRandomizer:
         rows = torch.as_tensor(ids, device=self.friction.device)
         for name, value in draws.items():
             getattr(self, name)[rows] = torch.as_tensor(value, device=rows.device)
-        mu, e = (x.cpu().numpy() for x in self.contact_coefficients(rows))
-        feet, base = self.index.foot_geoms, self.index.base_body
+        mu, e = self.contact_coefficients(rows)
+        zeta = torch.as_tensor(restitution_to_dampratio(e.cpu().numpy(), self.timestep))  # per env, (n,)
+        feet, base = self._feet, self.index.base_body
         for k, local, sel in self.sim.split(ids):
-            self._ipos[k][local, base] = self._ipos0 + draws["com_displacement"][sel]
-            self._friction[k][np.ix_(local, feet, [0])] = mu[sel, None, None]
-            self._solref[k][np.ix_(local, feet, [0])] = SOLREF_TIMECONST
-            self._solref[k][np.ix_(local, feet, [1])] = restitution_to_dampratio(e[sel], self.timestep)[:, None, None]
-        self.sim.model_changed()
+            ipos, friction, solref = self._ipos[k], self._friction[k], self._solref[k]
+            at = torch.as_tensor(local, device=ipos.device)
+            pick = torch.as_tensor(sel)
+            ipos[at, base] = (self._ipos0 + self.com_displacement[rows[pick]].to(ipos.device)).to(ipos.dtype)
+            mesh = (at[:, None], feet[None, :])  # (len, 4): the feet of these envs
+            friction[mesh + (0,)] = mu[pick].to(friction)[:, None]
+            solref[mesh + (0,)] = SOLREF_TIMECONST
+            solref[mesh + (1,)] = zeta[pick].to(solref)[:, None]
 
     def contact_coefficients(self, ids) -> tuple[Tensor, Tensor]:
         """(friction, restitution) of envs ``ids``' foot-ground contacts from their foot materials (module doc)."""

@@ -10,18 +10,33 @@ is ~2-3% slower than one Batch. Every shard is a plain
 Batch, so the layout never changes the physics; only the actuator net's float32 matmuls round
 differently for other batch shapes (~1e-7 relative).
 
-The env keeps full (N, ...) numpy copies of the state it reads (``pull``) and writes rows back
-(``push``) when it resets envs.
+The backend interface the env sees (``WarpBatch`` has the same) is in torch tensors of the backend's own
+memory: ``views`` and ``expand`` are ``torch.as_tensor`` of the Batch's bound arrays (CPU, float64, no copy);
+the env copies the state it reads into its own (N, ...) tensors (``pull``) and writes rows back (``push``)
+when it resets envs. Env ids (``split``, ``reset``, ``forward``) are host integer arrays.
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 
 import mujoco
 import mujoco.batch
 import numpy as np
+import torch
+from torch import Tensor
+
+
+def _tensor_of(array: np.ndarray) -> Tensor:
+    """A CPU tensor of ``array``'s memory. The output fields a Batch fills after each step (sensordata, xpos,
+    xquat) are read-only numpy arrays, on which torch warns that writes are undefined: they are only read."""
+    if array.flags.writeable:
+        return torch.as_tensor(array)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return torch.as_tensor(array)
 
 
 class ShardedBatch:
@@ -35,7 +50,8 @@ class ShardedBatch:
         self.batches = [mujoco.batch.Batch(model, nsim=s.stop - s.start, nthread=per_shard) for s in self.slices]
         self._shard_of = np.repeat(np.arange(nshard), [s.stop - s.start for s in self.slices])
         self._pool = ThreadPoolExecutor(nshard - 1, thread_name_prefix="mj-shard") if nshard > 1 else None
-        self._views: dict[str, list[np.ndarray]] = {}
+        self.device = torch.device("cpu")  # where views / expand live: MuJoCo C's memory
+        self._views: dict[str, list[Tensor]] = {}
         self._unstable_seen = np.zeros(nsim, dtype=np.int64)
         # Batch.bind of an output field (sensordata) makes a buffer that only later forward / step calls fill:
         # bound after the env's first reset + forward it read zeros (every foot at the origin) until the
@@ -60,21 +76,17 @@ class ShardedBatch:
     def nshard(self) -> int:
         return len(self.batches)
 
-    def views(self, name: str) -> list[np.ndarray]:
-        """Per-shard live views (or output copies) of an MjData field, bound once."""
+    def views(self, name: str) -> list[Tensor]:
+        """Per-shard tensors of an MjData field (the Batch's live arrays, or the output copies it fills after
+        each step / forward), bound once; writes to input fields (qpos, qvel, ctrl) reach the next step."""
         if name not in self._views:
-            self._views[name] = [b.bind(name) for b in self.batches]
+            self._views[name] = [_tensor_of(b.bind(name)) for b in self.batches]
         return self._views[name]
 
-    def expand(self, name: str) -> list[np.ndarray]:
-        """Per-shard per-simulation arrays of a model field (see ``Batch.expand``)."""
-        return [b.expand(name) for b in self.batches]
-
-    def upload(self, names) -> None:
-        """Views of ``names`` were written directly (they are the Batch's own memory: nothing to copy)."""
-
-    def model_changed(self) -> None:
-        """The arrays of ``expand`` were written (they are the Batch's own: nothing to copy)."""
+    def expand(self, name: str) -> list[Tensor]:
+        """Per-shard per-simulation tensors of a model field (``Batch.expand``'s arrays): writes reach the
+        next step."""
+        return [_tensor_of(b.expand(name)) for b in self.batches]
 
     def split(self, ids: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Group global env ids by shard: (shard, local ids, positions of those ids in ``ids``)."""
@@ -86,17 +98,17 @@ class ShardedBatch:
             out.append((int(k), ids[sel] - self.slices[k].start, sel))
         return out
 
-    def pull(self, name: str, out: np.ndarray) -> np.ndarray:
-        """Copy a field of every shard into ``out`` (nsim, ...)."""
+    def pull(self, name: str, out: Tensor) -> Tensor:
+        """Copy a field of every shard into ``out`` (nsim, ...), on its own device and dtype."""
         for s, v in zip(self.slices, self.views(name)):
             out[s] = v
         return out
 
-    def push(self, name: str, ids: np.ndarray, values: np.ndarray) -> None:
+    def push(self, name: str, ids: np.ndarray, values: Tensor) -> None:
         """Write rows ``values`` (len(ids), ...) of a state field for global env ids."""
         views = self.views(name)
         for k, local, sel in self.split(ids):
-            views[k][local] = values[sel]
+            views[k][torch.as_tensor(local)] = values[torch.as_tensor(sel, device=values.device)].to(views[k])
 
     def reset(self, ids: np.ndarray, stage: int = mujoco.mjtStage.mjSTAGE_NONE) -> None:
         for k, local, _ in self.split(ids):

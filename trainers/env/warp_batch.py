@@ -1,15 +1,12 @@
 """N simulations as one MuJoCo Warp ``Data`` of N worlds, behind ``ShardedBatch``'s interface (env.backend=warp).
 
-The env reads and writes numpy arrays (qpos, qvel, ctrl, sensordata and the randomized model fields); this
-class keeps one host array per field and moves it to or from warp's device where the env's use needs it:
-- every physics step (``shard.step()``): ctrl to the device, ``mujoco_warp.step``, qpos and qvel back;
-- sensordata back on ``pull`` (the env reads it once a policy step);
-- the randomized model fields (body_ipos, geom_friction, geom_solref: one row per world, warp's batched
-  model arrays) to the device on ``model_changed()``, which the randomizer calls after writing them.
-On warp's CPU device a warp array and its ``numpy()`` share memory, so every transfer is a no-op; on CUDA
-each is one copy of (N, field) float32 (ctrl, qpos and qvel 4 times a policy step). The env's own logic
-(actuator net, rewards, observations, resets) stays on the host: this is the physics half of issue 14,
-not yet its torch port.
+The state lives on warp's device and nowhere else: ``views`` and ``expand`` are torch tensors of the warp
+arrays themselves (``warp.to_torch``, no copy), so the env's substep loop writes ctrl into the Data the next
+``mujoco_warp.step`` reads, the randomizer writes the batched model fields (body_ipos, geom_friction,
+geom_solref: one row per world) into the Model, and ``pull`` copies qpos, qvel and sensordata into the env's
+tensors on the same device (float32 -> float64). On CUDA nothing crosses to the host in a policy step but the
+contact-capacity check (two integers) and the env's ids of resets; on warp's CPU device the arrays are host
+memory (how the tests run it).
 
 Differences from ``mujoco.batch.Batch`` the env has to know about:
 - ``forward(ids)``: mujoco_warp's forward runs every world; the sensordata of the other worlds is put back,
@@ -27,6 +24,8 @@ from collections.abc import Callable
 
 import mujoco
 import numpy as np
+import torch
+from torch import Tensor
 
 from trainers.errors import UserInputError
 
@@ -67,108 +66,78 @@ class WarpBatch:
         wp, mjw = import_warp()
         self._wp, self._mjw = wp, mjw
         try:
-            self.device = wp.get_device(device)
+            self.wp_device = wp.get_device(device)
         except (RuntimeError, ValueError) as exc:
             raise UserInputError(f"env.warp.device {device!r} is not a warp device here ({exc}); "
                                  f"use cpu, or cuda on a machine with a GPU") from None
+        self.device = torch.device(wp.device_to_torch(self.wp_device))  # where views / expand live, as torch names it
         self.nsim, self.nshard, self.nthread = nsim, 1, 1
         self.slices = [slice(0, nsim)]
         self.batches = [_Shard(self)]
         self.nconmax, self.njmax = nconmax, njmax
-        self._aliased = self.device.is_cpu  # host arrays are the device arrays
-        with wp.ScopedDevice(self.device):
+        with wp.ScopedDevice(self.wp_device):
             self.m = mjw.put_model(model, batch_sizes={f: nsim for f in BATCHED_MODEL_FIELDS})
             self.d = mjw.make_data(model, nworld=nsim, nconmax=nconmax, njmax=njmax)
-        self._host = {name: getattr(self.d, name).numpy() for name in STATE_FIELDS}
-        self._model_host = {name: getattr(self.m, name).numpy() for name in BATCHED_MODEL_FIELDS}
-
-    # -------------------------------------------------------------------------------- host <-> device
-    def _to_device(self, names, model: bool = False) -> None:
-        if self._aliased:
-            return
-        src, dst = (self._model_host, self.m) if model else (self._host, self.d)
-        for name in names:
-            getattr(dst, name).assign(src[name])
-
-    def _from_device(self, names) -> None:
-        if self._aliased:
-            return
-        for name in names:
-            self._host[name][:] = getattr(self.d, name).numpy()
+        self._views = {name: [wp.to_torch(getattr(self.d, name))] for name in STATE_FIELDS}
+        self._model = {name: [wp.to_torch(getattr(self.m, name))] for name in BATCHED_MODEL_FIELDS}
 
     # ---------------------------------------------------------------------------- ShardedBatch's API
     def unstable(self) -> np.ndarray:
         """(nsim,) bool, all False: mujoco_warp leaves a diverging world's NaNs for the env to find."""
         return np.zeros(self.nsim, dtype=bool)
 
-    def views(self, name: str) -> list[np.ndarray]:
-        """[the host array of a Data field (nsim, ...)]: ctrl written there reaches the device at the next step,
-        qpos / qvel are current after every step, sensordata after ``pull``; other fields (bench env's
-        qacc_warmstart, time) are current on warp's CPU device, and on CUDA as of this call and ``upload``."""
-        if name not in self._host:
-            self._host[name] = getattr(self.d, name).numpy()
-        return [self._host[name]]
+    def views(self, name: str) -> list[Tensor]:
+        """[the torch tensor of a Data field (nsim, ...)], the warp array's own memory: ctrl written there is
+        what the next step reads; qpos / qvel / sensordata (and any other field) are current after each step."""
+        if name not in self._views:
+            self._views[name] = [self._wp.to_torch(getattr(self.d, name))]
+        return self._views[name]
 
-    def upload(self, names) -> None:
-        """Host arrays of ``views`` fields ``names`` were written outside the env's own path: copy them to the
-        device (a no-op on warp's CPU device, where they are the device's memory)."""
-        self._to_device(names)
-
-    def expand(self, name: str) -> list[np.ndarray]:
-        """[the host array of a per-world model field (nsim, ...)]; written ones reach the device on
-        ``model_changed()``."""
-        if name not in self._model_host:
+    def expand(self, name: str) -> list[Tensor]:
+        """[the torch tensor of a per-world model field (nsim, ...)], the Model's own memory."""
+        if name not in self._model:
             raise KeyError(f"{name} is not a batched model field here ({', '.join(BATCHED_MODEL_FIELDS)})")
-        return [self._model_host[name]]
-
-    def model_changed(self) -> None:
-        """The arrays of ``expand`` were written: copy them to the device."""
-        self._to_device(BATCHED_MODEL_FIELDS, model=True)
+        return self._model[name]
 
     def split(self, ids: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
         ids = np.asarray(ids, dtype=np.int64)
         return [(0, ids, np.arange(len(ids)))] if len(ids) else []
 
-    def pull(self, name: str, out: np.ndarray) -> np.ndarray:
+    def pull(self, name: str, out: Tensor) -> Tensor:
+        """Copy field ``name`` of every world into ``out`` (nsim, ...), on its own device and dtype."""
         if name == "sensordata":
-            self._from_device(("sensordata",))
             self._check_capacity()
-        out[:] = self._host[name]
+        out.copy_(self.views(name)[0])
         return out
 
-    def push(self, name: str, ids: np.ndarray, values: np.ndarray) -> None:
-        self._host[name][ids] = values
-        self._to_device((name,))
+    def push(self, name: str, ids: np.ndarray, values: Tensor) -> None:
+        view = self.views(name)[0]
+        view[torch.as_tensor(ids, device=view.device)] = values.to(view)
 
     def reset(self, ids: np.ndarray, stage: int = mujoco.mjtStage.mjSTAGE_NONE) -> None:
         """mj_resetData of worlds ``ids`` (``stage`` is Batch's option; warp's reset has none)."""
-        mask = np.zeros(self.nsim, dtype=bool)
-        mask[ids] = True
-        with self._wp.ScopedDevice(self.device):
-            self._mjw.reset_data(self.m, self.d, reset=self._wp.array(mask, dtype=bool))
-        self._from_device(STATE_FIELDS)
+        mask = torch.zeros(self.nsim, dtype=torch.bool, device=self.device)
+        mask[torch.as_tensor(ids, device=self.device)] = True
+        with self._wp.ScopedDevice(self.wp_device):
+            self._mjw.reset_data(self.m, self.d, reset=self._wp.from_torch(mask, dtype=self._wp.bool))
 
     def forward(self, ids: np.ndarray | None = None) -> None:
         """mj_forward of worlds ``ids`` (all when None); the others' sensordata is kept (module doc)."""
+        sensordata = self.views("sensordata")[0]
         keep = None
         if ids is not None:
-            self._from_device(("sensordata",))
-            others = np.ones(self.nsim, dtype=bool)
-            others[ids] = False
-            keep = (others, self._host["sensordata"][others].copy())
-        with self._wp.ScopedDevice(self.device):
+            others = torch.ones(self.nsim, dtype=torch.bool, device=self.device)
+            others[torch.as_tensor(ids, device=self.device)] = False
+            keep = (others, sensordata[others].clone())
+        with self._wp.ScopedDevice(self.wp_device):
             self._mjw.forward(self.m, self.d)
-        self._from_device(("sensordata",))
         if keep is not None:
-            self._host["sensordata"][keep[0]] = keep[1]
-            self._to_device(("sensordata",))
+            sensordata[keep[0]] = keep[1]
 
     def step(self) -> None:
         """One physics step of every world."""
-        self._to_device(("ctrl",))
-        with self._wp.ScopedDevice(self.device):
+        with self._wp.ScopedDevice(self.wp_device):
             self._mjw.step(self.m, self.d)
-        self._from_device(("qpos", "qvel"))
 
     def parallel(self, fn: Callable[[int], None]) -> None:
         fn(0)
