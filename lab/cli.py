@@ -221,11 +221,9 @@ def _walk_check(args: argparse.Namespace) -> int:
         raise UserInputError("--every and --gait-envs must be >= 1, --protocol-robots >= 0 and --eval-steps >= 100 "
                              "(2 s at 50 Hz)")
     seeds = _int_list(args.seed, "--seed")
-    rows = walk_check_seeds(args.run, args.every, seeds, eval_steps=args.eval_steps, gait_envs=args.gait_envs,
-                            protocol_robots=args.protocol_robots)
     human = sys.stderr if args.json else sys.stdout  # with --json, stdout carries the JSON alone
-    for row in rows:
-        print(describe(row), file=human, flush=True)
+    rows = walk_check_seeds(args.run, args.every, seeds, lambda row: print(describe(row), file=human, flush=True),
+                            eval_steps=args.eval_steps, gait_envs=args.gait_envs, protocol_robots=args.protocol_robots)
     first = first_walking_at_every_seed(rows)
     at = f" at eval seeds {','.join(map(str, seeds))}" if len(seeds) > 1 else ""
     print(f"first walking checkpoint{at}: iteration {first['iteration']}, {first['minutes']} min, "

@@ -14,6 +14,7 @@ off the first checkpoint that walks.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -97,10 +98,10 @@ def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:
     return rows
 
 
-def walk_check(run_id: str, every: int = 1, **kwargs) -> list[dict]:
+def walk_check(run_id: str, every: int = 1, on_row: Callable[[dict], None] | None = None, **kwargs) -> list[dict]:
     """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last always; the first,
     saved before any update, only when ``every`` is 1), in order, each with its iteration, the training
-    wall time up to it [s] and its env steps."""
+    wall time up to it [s] and its env steps; ``on_row`` hears each row as soon as it is measured."""
     cfg, local = load_run_config(run_id)
     found = checkpoints(local)
     if not found:
@@ -117,16 +118,21 @@ def walk_check(run_id: str, every: int = 1, **kwargs) -> list[dict]:
         row = {"iteration": it + 1, "minutes": round(sum(v for k, v in wall.items() if k <= it) / 60, 2),
                "env_steps": (it + 1) * steps_per_it, **check_checkpoint(run_id, path, **kwargs)}
         out.append(row)
+        if on_row is not None:
+            on_row(row)
     return out
 
 
-def walk_check_seeds(run_id: str, every: int = 1, seeds: tuple[int, ...] = (0,), **kwargs) -> list[dict]:
+def walk_check_seeds(run_id: str, every: int = 1, seeds: tuple[int, ...] = (0,),
+                     on_row: Callable[[dict], None] | None = None, **kwargs) -> list[dict]:
     """``walk_check`` at each evaluation seed (new robots, randomization draws and noise per seed: one
     seed's verdict can flip at the criteria's margins). Rows per checkpoint in order, each with its
-    ``seed``; a checkpoint walks when it walks at every seed (``first_walking_at_every_seed``)."""
+    ``seed``; a checkpoint walks when it walks at every seed (``first_walking_at_every_seed``).
+    ``on_row`` hears each row (with its seed) as soon as it is measured: seed by seed, then by checkpoint."""
     out = []
     for seed in seeds:
-        out += [{**row, "seed": seed} for row in walk_check(run_id, every, seed=seed, **kwargs)]
+        heard = None if on_row is None else (lambda row, s=seed: on_row({**row, "seed": s}))
+        out += [{**row, "seed": seed} for row in walk_check(run_id, every, heard, seed=seed, **kwargs)]
     return sorted(out, key=lambda r: (r["iteration"], r["seed"]))
 
 

@@ -34,7 +34,10 @@ def test_every_checkpoint_in_order_with_time_and_verdict(smoke_teacher, monkeypa
 def test_several_eval_seeds_give_a_row_each_and_walk_only_together(smoke_teacher, monkeypatch):
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
-    rows = walk_check_seeds(run_id, every=2, seeds=(0, 1), eval_steps=300, gait_envs=2, gait_steps=20)
+    heard = []
+    rows = walk_check_seeds(run_id, every=2, seeds=(0, 1), on_row=heard.append, eval_steps=300, gait_envs=2,
+                            gait_steps=20)
+    assert heard == rows  # each row reported as it was measured (here seed order is checkpoint order too)
     # every 2nd of checkpoints 0, 1, 2 (iterations 1-3) is 2: the first, saved before any update, is skipped
     assert [(r["iteration"], r["seed"]) for r in rows] == [(3, 0), (3, 1)]
     assert rows[0]["gait"] != rows[1]["gait"]  # another seed: other robots, draws and noise
