@@ -18,6 +18,23 @@ torch.set_num_threads(1)
 import pytest  # noqa: E402
 
 
+def _load_benchmark(name: str):
+    """benchmarks/<name>.py as a module (the scripts are not a package)."""
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture()
+def benchmark_script():
+    """Loads a benchmark script by name: ``benchmark_script("env_trajectory")``."""
+    return _load_benchmark
+
+
 @pytest.fixture(scope="module")
 def smoke_teacher(tmp_path_factory):
     """A finished with_aux training at the smoke profile in its own data dir: (run_id, data dir)."""

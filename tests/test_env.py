@@ -340,19 +340,8 @@ def test_the_env_steps_on_after_a_rollout_under_inference_mode():
     assert not e.qpos.is_inference() and not obs["policy"].is_inference()
 
 
-def _env_trajectory_module():
-    import importlib.util
-    import os
-
-    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "env_trajectory.py")
-    spec = importlib.util.spec_from_file_location("env_trajectory", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_env_trajectory_finds_the_same_env_and_a_changed_one(tmp_path, capsys):
-    et = _env_trajectory_module()
+def test_env_trajectory_finds_the_same_env_and_a_changed_one(tmp_path, capsys, benchmark_script):
+    et = benchmark_script("env_trajectory")
     a, b = et.record("standing", steps=10), et.record("standing", steps=10)
     assert a["qpos"].shape == (10, 8, 19) and a["terms"].shape[2] == len(et.ENV_TERMS)
     assert et.compare(a, b)[1]  # one seed, one env: bit for bit

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import os
-
 import numpy as np
 import pytest
 
@@ -96,16 +93,8 @@ def test_protocol_over_robots_reads_each_robot_as_the_one_robot_check(smoke_teac
     assert "protocol over 3 robots: -0.6->" in describe({**row, "iteration": 3, "minutes": 0.1, "env_steps": 384})
 
 
-def _speed_breakdown_module():
-    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "speed_breakdown.py")
-    spec = importlib.util.spec_from_file_location("speed_breakdown", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_speed_breakdown_relates_each_draw_to_the_speed_error_by_hand():
-    sb = _speed_breakdown_module()
+def test_speed_breakdown_relates_each_draw_to_the_speed_error_by_hand(benchmark_script):
+    sb = benchmark_script("speed_breakdown")
     error = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
     rows = sb.breakdown(error, {"falling": np.array([6.0, 5, 4, 3, 2, 1]), "flat": np.ones(6)})
     falling, flat = rows
