@@ -147,7 +147,10 @@ def first_walking_at_every_seed(rows: list[dict]) -> dict | None:
 def describe(row: dict) -> str:
     """One line per checkpoint."""
     speed = ", ".join(f"{r['cmd_vx']:+.1f}->{r['base_vx']:+.2f}" for r in row["speed"])
-    vy = max((r["abs_vy"] for r in row["speed"]), default=float("nan"))
+    worst = max(row["speed"], key=lambda r: r["abs_vy"], default=None)  # the command with the most lateral speed
+    vy = f"|vy| {worst['abs_vy']:.2f}" if worst else "|vy| nan"
+    if worst and "drift_vy" in worst:  # rows measured before drift_vy existed lack it
+        vy += f" (drift {worst['drift_vy']:+.2f})"
     g = row["gait"]
     contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
     seed = f"seed {row['seed']}  " if "seed" in row else ""
@@ -157,7 +160,7 @@ def describe(row: dict) -> str:
             f"{r['cmd_vx']:+.1f}->{r['mean_vx']:+.2f} ({r['min_vx']:+.2f}..{r['max_vx']:+.2f}, "
             f"{r['share_tracking']:.0%} within)" for r in row["speed_robots"])
     return (f"it {row['iteration']:>4}  {seed}{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
-            f"|vy| {vy:.2f}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
+            f"{vy}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
             f"x {g['transition_share']:.0%}, mid-stance {g['mid_stance_slip_m_s']:.2f})  "
             f"falls {g['falls_per_env_minute']:.2f}/min  {describe_footfalls(g)}  walks: {'yes' if row['walks'] else 'no'}"
             f"{robots}")

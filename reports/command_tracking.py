@@ -2,7 +2,9 @@
 
 For every commanded planar velocity (cmd_vx, cmd_vy), over the steps at least ``settle_s`` after that
 command began (a command segment starts where the command changes):
-  base_vx = mean of the logged base-frame vx,  abs_vy = mean |base vy - cmd vy|,  error = base_vx - cmd_vx.
+  base_vx = mean of the logged base-frame vx,  abs_vy = mean |base vy - cmd vy|,  error = base_vx - cmd_vx,
+  drift_vy = mean (base vy - cmd vy)  (signed: abs_vy counts a trot's lateral sway as well, drift_vy only
+  the net sideways motion; information beside the criterion, not part of it).
 The walking criterion of the project (issue "Teachers that walk"): |error| <= 0.1 m/s for every command
 and abs_vy <= 0.1 m/s.
 """
@@ -20,7 +22,7 @@ MAX_LATERAL = 0.1  # m/s
 
 
 def command_tracking(log: RobotLog, settle_s: float = SETTLE_S) -> list[dict[str, float]]:
-    """One row per distinct planar command: cmd_vx, cmd_vy, base_vx, abs_vy, error, steps (module doc)."""
+    """One row per distinct planar command: cmd_vx, cmd_vy, base_vx, abs_vy, drift_vy, error, steps (module doc)."""
     frame = log.frame
     if not set(BASE_VELOCITY_COLUMNS[:2]) <= set(frame.columns):
         raise UserInputError("the log has no base velocity columns (base_vx, base_vy); speed tracking needs them")
@@ -40,7 +42,8 @@ def command_tracking_arrays(t: np.ndarray, cmd: np.ndarray, v: np.ndarray,
         sel = settled & (cmd == c).all(1)
         base_vx = float(v[sel, 0].mean())
         rows.append({"cmd_vx": float(c[0]), "cmd_vy": float(c[1]), "base_vx": base_vx,
-                     "abs_vy": float(np.abs(v[sel, 1] - c[1]).mean()), "error": base_vx - float(c[0]),
+                     "abs_vy": float(np.abs(v[sel, 1] - c[1]).mean()), "drift_vy": float((v[sel, 1] - c[1]).mean()),
+                     "error": base_vx - float(c[0]),
                      "steps": int(sel.sum())})
     return rows
 

@@ -10,7 +10,7 @@ from reports import robot_log as RL
 from reports.command_tracking import command_tracking, describe, tracks_commands
 
 
-def _log(vx_forward: float, vx_back: float, vy: float) -> RL.RobotLog:
+def _log(vx_forward: float, vx_back: float, vy) -> RL.RobotLog:
     """4 s at 50 Hz: +0.6 for 2 s, then -0.6 for 2 s; the base reaches its speed 0.5 s after each switch
     and is at 0 before (so the first second of each command must not count)."""
     t = np.arange(200) * 0.02
@@ -38,3 +38,13 @@ def test_speed_after_one_second_of_each_command():
 @pytest.mark.parametrize("forward, back, vy", [(0.75, -0.6, 0.0), (0.6, -0.45, 0.0), (0.6, -0.6, 0.15)])
 def test_too_fast_too_slow_or_drifting_does_not_track(forward, back, vy):
     assert not tracks_commands(command_tracking(_log(forward, back, vy)))
+
+
+def test_lateral_sway_counts_in_abs_vy_and_only_the_net_motion_in_drift():
+    # base vy alternating +0.15 / -0.07 m/s step by step: mean |vy| = (0.15 + 0.07) / 2 = 0.11 (over the 0.1
+    # limit), mean vy = (0.15 - 0.07) / 2 = +0.04 (the net sideways motion)
+    vy = np.where(np.arange(200) % 2 == 0, 0.15, -0.07)
+    rows = command_tracking(_log(0.6, -0.6, vy))
+    for r in rows:
+        assert r["abs_vy"] == pytest.approx(0.11) and r["drift_vy"] == pytest.approx(0.04)
+    assert not tracks_commands(rows)

@@ -90,7 +90,10 @@ def test_protocol_over_robots_reads_each_robot_as_the_one_robot_check(smoke_teac
         assert mine["mean_vx"] == mine["min_vx"] == mine["max_vx"] == pytest.approx(theirs["base_vx"], abs=1e-12)
     row = check_checkpoint(run_id, last, eval_steps=600, gait_envs=1, gait_steps=5, protocol_robots=3)
     assert [r["robots"] for r in row["speed_robots"]] == [3, 3]
-    assert "protocol over 3 robots: -0.6->" in describe({**row, "iteration": 3, "minutes": 0.1, "env_steps": 384})
+    line = describe({**row, "iteration": 3, "minutes": 0.1, "env_steps": 384})
+    assert "protocol over 3 robots: -0.6->" in line
+    worst = max(row["speed"], key=lambda r: r["abs_vy"])  # the line names the worst command's sway and drift
+    assert f"|vy| {worst['abs_vy']:.2f} (drift {worst['drift_vy']:+.2f})" in line
 
 
 def test_speed_breakdown_relates_each_draw_to_the_speed_error_by_hand(benchmark_script):
