@@ -45,10 +45,11 @@ def _cpu(cfg: TrainConfig) -> None:
     penalty (`feet_contact_slip`, weight -1, shaping outside the paper's table: BENCHMARKS.md v6). Ends at
     the paper's actuator, ranges and 16 weights. Empirical observation normalization of the actor's, the
     privileged encoder's and the critic's inputs (v13: tracking 0.92-0.94 against v12's 0.85-0.90, the first
-    clean trot). 301 iterations, 71 of them at the full ranges: the checkpoint at which every v13 run measured
-    walks at every evaluation seed (the last one saved, model_300; at 360 baseline seed 2 misses one seed by
-    |vy| 0.10: BENCHMARKS.md v13). (legged_gym's stepping term, `feet_air_time=1`, helped one seed's slip and
-    hurt another's: BENCHMARKS.md v4; it is an option, not the default.)"""
+    clean trot). 301 iterations, 71 of them at the full ranges, ending at the checkpoint v13 was measured at
+    (model_300): four of the five runs there walk at every evaluation seed, baseline seed 0 misses one by |vy|
+    0.0012 m/s (at 360, baseline seed 2 misses one by |vy| 0.10: BENCHMARKS.md v13). (legged_gym's stepping
+    term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
+    not the default.)"""
     _cpu_plain(cfg)
     cfg.run.iterations = 301
     cfg.policy.obs_normalization = True
