@@ -11,8 +11,8 @@ from reports.command_tracking import command_tracking, describe, tracks_commands
 
 
 def _log(vx_forward: float, vx_back: float, vy: float | np.ndarray) -> RL.RobotLog:
-    """4 s at 50 Hz (vy a constant or (200,) per step): +0.6 for 2 s, then -0.6 for 2 s; the base reaches its speed 0.5 s after each switch
-    and is at 0 before (so the first second of each command must not count)."""
+    """4 s at 50 Hz (vy a constant or (200,) per step): +0.6 for 2 s, then -0.6 for 2 s; the base reaches
+    its speed 0.5 s after each switch and is at 0 before (so the first second of each command must not count)."""
     t = np.arange(200) * 0.02
     cmd_vx = np.where(t < 2.0, 0.6, -0.6)
     since = np.where(t < 2.0, t, t - 2.0)
