@@ -148,9 +148,7 @@ def describe(row: dict) -> str:
     """One line per checkpoint."""
     speed = ", ".join(f"{r['cmd_vx']:+.1f}->{r['base_vx']:+.2f}" for r in row["speed"])
     worst = max(row["speed"], key=lambda r: r["abs_vy"], default=None)  # the command with the most lateral speed
-    vy = f"|vy| {worst['abs_vy']:.2f}" if worst else "|vy| nan"
-    if worst and "drift_vy" in worst:  # rows measured before drift_vy existed lack it
-        vy += f" (drift {worst['drift_vy']:+.2f})"
+    vy = f"|vy| {worst['abs_vy']:.2f} (drift {worst['drift_vy']:+.2f})" if worst else "|vy| nan"
     g = row["gait"]
     contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
     seed = f"seed {row['seed']}  " if "seed" in row else ""

@@ -40,11 +40,10 @@ def command_tracking_arrays(t: np.ndarray, cmd: np.ndarray, v: np.ndarray,
     rows = []
     for c in np.unique(cmd[settled], axis=0):
         sel = settled & (cmd == c).all(1)
-        base_vx = float(v[sel, 0].mean())
+        base_vx, lateral = float(v[sel, 0].mean()), v[sel, 1] - c[1]
         rows.append({"cmd_vx": float(c[0]), "cmd_vy": float(c[1]), "base_vx": base_vx,
-                     "abs_vy": float(np.abs(v[sel, 1] - c[1]).mean()), "drift_vy": float((v[sel, 1] - c[1]).mean()),
-                     "error": base_vx - float(c[0]),
-                     "steps": int(sel.sum())})
+                     "abs_vy": float(np.abs(lateral).mean()), "drift_vy": float(lateral.mean()),
+                     "error": base_vx - float(c[0]), "steps": int(sel.sum())})
     return rows
 
 
