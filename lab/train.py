@@ -46,6 +46,7 @@ from trainers.names import (
     EPISODE_LENGTH,
     GAIT_PREFIX,
     MEAN_REWARD,
+    NOISE_STD_CAP,
     PENALTY_SCALE,
     episode_sum_key,
 )
@@ -169,7 +170,7 @@ class _CompactConsole:
             parts.append(f"dyn share {m[DYNAMICS_REWARD_SHARE]:.2f}")
         curricula = [f"{label} {m[key]:.2f}" for key, label, end in
                      ((ASSIST_KP, "assist kp", 0.0), (DR_SCALE, "dr", 1.0), (PENALTY_SCALE, "pen", 1.0),
-                      (COMMAND_SCALE, "cmd", 1.0))
+                      (COMMAND_SCALE, "cmd", 1.0), (NOISE_STD_CAP, "std cap", None))
                      if key in m and m[key] != end]
         parts += curricula
         learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)

@@ -65,6 +65,7 @@ ASSIST_KP = "curriculum/assist_kp"  # kp_a of the stiffness warm start [N m/rad]
 ASSIST_KD = "curriculum/assist_kd"  # kd_a [N m s/rad]
 DR_SCALE = "curriculum/dr_scale"  # share of the randomization ranges (1 = the configured, paper's ranges)
 COMMAND_SCALE = "curriculum/command_scale"  # share of the command ranges drawn from
+NOISE_STD_CAP = "curriculum/noise_std_cap"  # upper bound on the policy's action std, while one applies
 CLIPPED_FRACTION = "reward/clipped_fraction"  # share of steps whose total reward was clipped to zero
 DYNAMICS_REWARD_SHARE = "dynamics/reward_share"  # |r_dyn episode sum| / sum of |episode sums| of all terms
 UNCLIPPED_REWARD = "reward_before_clip"  # extras key (not a metric): env total before its clip at zero

@@ -9,6 +9,7 @@ from lab.config.schema import TrainConfig
 from trainers.env.symmetry import GRID_SIDE
 from trainers.errors import UserInputError
 from trainers.ppo.dynamics import REWARD_REDUCTIONS, check_coefficients
+from trainers.ppo.noise_cap import check_noise_std_cap
 
 # The paper's configurations: baseline (no head), dynamics reward without / with the auxiliary loss.
 CONFIGURATIONS: dict[str, dict] = {
@@ -152,6 +153,9 @@ def validate(cfg: TrainConfig) -> None:
                              f"env.terrain.foot_height_grid (e.g. -0.1,0,0.1), got {grid}")
     if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
         raise UserInputError("run.iterations and run.save_interval must be >= 1")
+    problem = check_noise_std_cap(tuple(cfg.ppo.noise_std_cap), tuple(cfg.ppo.noise_std_cap_iterations))
+    if problem:
+        raise UserInputError(problem)
     if not 0.0 <= cfg.run.stop_at_tracking <= 1.0:
         raise UserInputError(f"run.stop_at_tracking must lie in [0, 1] (a tracking fraction; 0 = off), "
                              f"got {cfg.run.stop_at_tracking}")

@@ -44,6 +44,8 @@ def to_rsl_rl(cfg: TrainConfig, logger: dict | None = None) -> dict:
             "schedule": p.schedule,
             "desired_kl": p.desired_kl,
             "use_clipped_value_loss": p.use_clipped_value_loss,
+            "noise_std_cap": list(p.noise_std_cap),
+            "noise_std_cap_iterations": list(p.noise_std_cap_iterations),
             "alpha_dyn": cfg.idh.alpha_dyn,
             "w_dyn": cfg.idh.w_dyn,
             "reward_inside_clip": cfg.idh.reward_inside_clip,

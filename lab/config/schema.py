@@ -29,6 +29,11 @@ class PPOConfig:
     desired_kl: float = 0.01
     use_clipped_value_loss: bool = True
     init_noise_std: float = 1.0
+    # exploration-noise cap (trainers/ppo/noise_cap.py): the action std is clamped to at most c, with c =
+    # noise_std_cap[0] at iteration noise_std_cap_iterations[0], linearly to noise_std_cap[1] at [1]; no cap
+    # before [0] or with (0, 0)
+    noise_std_cap: tuple[float, float] = (0.0, 0.0)
+    noise_std_cap_iterations: tuple[int, int] = (0, 0)
     # left-right mirror augmentation (rsl-rl's symmetry_cfg, trainers/env/symmetry.py): every mini-batch
     # is doubled with its mirrored observations, actions and torque labels (Mittal et al., ICRA 2024)
     symmetry_augmentation: bool = False

@@ -15,6 +15,8 @@ Changes to rsl-rl's PPO, all here and small:
   pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
   alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
 The dynamics reward is logged as its own reward term, ``episode_sum/dynamics``, beside the 16 others.
+- ``begin_iteration``: the exploration-noise cap (``noise_cap.noise_std_cap``) for the coming iteration,
+  logged as ``curriculum/noise_std_cap`` while one is configured.
 """
 
 from __future__ import annotations
@@ -29,12 +31,14 @@ from trainers.names import (
     DYNAMICS_TERM,
     PENALTY_SCALE,
     ENV_TERMS,
+    NOISE_STD_CAP,
     TORQUE_ERROR_ROLLOUT,
     UNCLIPPED_REWARD,
     episode_sum_key,
 )
 from trainers.ppo.dynamics import check_coefficients, dynamics_reward
 from trainers.ppo.idh_actor import TORQUE_LABEL_GROUP
+from trainers.ppo.noise_cap import check_noise_std_cap, noise_std_cap, set_std_upper
 from trainers.rsl_adapter import PPO, TensorDict
 
 
@@ -45,8 +49,12 @@ class TrainingDivergedError(RuntimeError):
 class IDHPPO(PPO):
     def __init__(self, actor, critic, storage, alpha_dyn: float = 0.0, w_dyn: float = 0.0, dt: float = 0.02,
                  update_threads: int = 0, reward_inside_clip: bool = True, reward_dt: bool = True,
-                 reward_reduce: str = "sum", **ppo_kwargs) -> None:
+                 reward_reduce: str = "sum", noise_std_cap: tuple[float, float] = (0.0, 0.0),
+                 noise_std_cap_iterations: tuple[int, int] = (0, 0), **ppo_kwargs) -> None:
         check_coefficients(alpha_dyn, w_dyn)
+        problem = check_noise_std_cap(tuple(noise_std_cap), tuple(noise_std_cap_iterations))
+        if problem:
+            raise ValueError(problem)
         super().__init__(actor, critic, storage, **ppo_kwargs)
         self.alpha_dyn, self.w_dyn, self.dt = alpha_dyn, w_dyn, dt
         self.reward_dt, self.reward_reduce = dt if reward_dt else 1.0, reward_reduce
@@ -58,6 +66,16 @@ class IDHPPO(PPO):
         self._raw_actor.dynamics_loss_coef = alpha_dyn
         self._tau_pred: torch.Tensor | None = None
         self._dyn_episode = torch.zeros(storage.num_envs, device=self.device)
+        self.noise_std_cap = (tuple(noise_std_cap), tuple(noise_std_cap_iterations))
+        self._std_upper_free = self._raw_actor.distribution.std_range[1]  # rsl-rl's own bound: no cap
+        self.std_cap: float | None = None
+
+    def begin_iteration(self, iteration: int) -> None:
+        """Set the action std's cap for ``iteration`` (a no-op when no cap is configured)."""
+        if self.noise_std_cap[0] == (0.0, 0.0):
+            return
+        self.std_cap = noise_std_cap(*self.noise_std_cap, iteration)
+        set_std_upper(self._raw_actor.distribution, self._std_upper_free if self.std_cap is None else self.std_cap)
 
     def _params_finite(self) -> bool:
         return all(torch.isfinite(p).all() for m in (self._raw_actor, self._raw_critic) for p in m.parameters())
@@ -84,6 +102,8 @@ class IDHPPO(PPO):
         return actions
 
     def process_env_step(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
+        if self.std_cap is not None:
+            extras.setdefault("log", {})[NOISE_STD_CAP] = self.std_cap
         if self.has_head:
             tau_a = obs[TORQUE_LABEL_GROUP]  # applied during the step just taken
             labelled = self.transition.observations.copy()  # shallow: only the label tensor changes

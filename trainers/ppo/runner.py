@@ -1,6 +1,8 @@
 """rsl-rl's OnPolicyRunner with atomic checkpoints, resumption at the next iteration, and the env's
-curricula: before each iteration's rollout the env hears the iteration (``env.begin_iteration``), and a
-checkpoint stores where the curricula stand (``curriculum``) so a resumed run continues them."""
+curricula: before each iteration's rollout the env and the algorithm hear the iteration
+(``begin_iteration``: the env's curricula, the algorithm's noise cap), and a checkpoint stores where the
+curricula stand (``curriculum``) so a resumed run continues them (the noise cap is a function of the
+iteration alone)."""
 
 from __future__ import annotations
 
@@ -89,11 +91,18 @@ class IDHRunner(OnPolicyRunner):
         return self.current_learning_iteration
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
-        """rsl-rl's loop, with ``env.begin_iteration(it)`` before the rollout of every iteration ``it``
-        (the per-iteration log call is the hook: it runs once an iteration is complete)."""
-        begin = getattr(self.env, "begin_iteration", None)
-        if begin is None:
+        """rsl-rl's loop, with ``env.begin_iteration(it)`` and ``alg.begin_iteration(it)`` (the noise cap)
+        before the rollout of every iteration ``it`` (the per-iteration log call is the hook: it runs once
+        an iteration is complete)."""
+        hooks = [h for h in (getattr(self.env, "begin_iteration", None), getattr(self.alg, "begin_iteration", None))
+                 if h is not None]
+        if not hooks:
             return super().learn(num_learning_iterations, init_at_random_ep_len)
+
+        def begin(iteration: int) -> None:
+            for hook in hooks:
+                hook(iteration)
+
         begin(self.current_learning_iteration)
         log = self.logger.log
 
