@@ -53,7 +53,7 @@ def tracks_commands(rows: list[dict[str, float]]) -> bool:
 
 
 def describe(rows: list[dict[str, float]]) -> str:
-    """One line: 'cmd +0.60: vx +0.55 (err -0.05), |vy| 0.04; ...; tracks: yes'."""
-    parts = [f"cmd {r['cmd_vx']:+.2f}: vx {r['base_vx']:+.2f} (err {r['error']:+.2f}), |vy| {r['abs_vy']:.2f}"
-             for r in rows]
+    """One line: 'cmd +0.60: vx +0.55 (err -0.05), |vy| 0.04 (drift +0.01); ...; tracks: yes'."""
+    parts = [f"cmd {r['cmd_vx']:+.2f}: vx {r['base_vx']:+.2f} (err {r['error']:+.2f}), |vy| {r['abs_vy']:.2f} "
+             f"(drift {r['drift_vy']:+.2f})" for r in rows]
     return "; ".join(parts) + f"; tracks: {'yes' if tracks_commands(rows) else 'no'}"

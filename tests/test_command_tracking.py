@@ -33,6 +33,7 @@ def test_speed_after_one_second_of_each_command():
     assert by_cmd[0.6]["steps"] == 50 and by_cmd[-0.6]["steps"] == 50  # t - start >= 1 s of each 2-s segment
     assert by_cmd[0.6]["abs_vy"] == pytest.approx(0.05)
     assert tracks_commands(rows) and describe(rows).endswith("tracks: yes")
+    assert "cmd +0.60: vx +0.65 (err +0.05), |vy| 0.05 (drift +0.05)" in describe(rows)
 
 
 @pytest.mark.parametrize("forward, back, vy", [(0.75, -0.6, 0.0), (0.6, -0.45, 0.0), (0.6, -0.6, 0.15)])
