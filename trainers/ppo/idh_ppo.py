@@ -14,9 +14,9 @@ Changes to rsl-rl's PPO, all here and small:
 - ``update``: the actor adds L_dyn = alpha_dyn * ||tau_a - tau_p||^2 to PPO's loss through its backward
   pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
   alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
-The dynamics reward is logged as its own reward term, ``episode_sum/dynamics``, beside the 16 others.
 - ``begin_iteration``: the exploration-noise cap (``noise_cap.noise_std_cap``) for the coming iteration,
   logged as ``curriculum/noise_std_cap`` while one is configured.
+The dynamics reward is logged as its own reward term, ``episode_sum/dynamics``, beside the 16 others.
 """
 
 from __future__ import annotations
