@@ -66,16 +66,15 @@ class IDHPPO(PPO):
         self._raw_actor.dynamics_loss_coef = alpha_dyn
         self._tau_pred: torch.Tensor | None = None
         self._dyn_episode = torch.zeros(storage.num_envs, device=self.device)
-        self.noise_std_cap = (tuple(noise_std_cap), tuple(noise_std_cap_iterations))
-        self._std_upper_free = self._raw_actor.distribution.std_range[1]  # rsl-rl's own bound: no cap
-        self.std_cap: float | None = None
+        self._noise_schedule = (tuple(noise_std_cap), tuple(noise_std_cap_iterations))
+        self.std_cap: float | None = None  # the cap in force; None: rsl-rl's own bound
 
     def begin_iteration(self, iteration: int) -> None:
-        """Set the action std's cap for ``iteration`` (a no-op when no cap is configured)."""
-        if self.noise_std_cap[0] == (0.0, 0.0):
-            return
-        self.std_cap = noise_std_cap(*self.noise_std_cap, iteration)
-        set_std_upper(self._raw_actor.distribution, self._std_upper_free if self.std_cap is None else self.std_cap)
+        """Set the action std's cap for ``iteration``; before the cap's window (or with none configured) the
+        distribution keeps rsl-rl's bound (iterations only move forward, so no cap is ever lifted)."""
+        self.std_cap = noise_std_cap(*self._noise_schedule, iteration)
+        if self.std_cap is not None:
+            set_std_upper(self._raw_actor.distribution, self.std_cap)
 
     def _params_finite(self) -> bool:
         return all(torch.isfinite(p).all() for m in (self._raw_actor, self._raw_critic) for p in m.parameters())
