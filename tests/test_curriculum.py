@@ -147,6 +147,7 @@ def test_thigh_contact_ends_an_episode_only_under_base_thighs():
     ("env.curriculum.dr_scale_start", "1.5", "dr_scale_start"),
     ("env.curriculum.command_threshold", "2", "command_threshold"),
     ("env.rewards.lin_vel_form", "one_sided", "lin_vel_form"),
+    ("env.rewards.tracking_lateral_sigma", "0.1", "two-sided"),  # smoke keeps the paper's saturating form
     ("env.terminate_on", "thighs", "terminate_on"),
     ("env.commands.standing_fraction", "1.2", "standing_fraction"),
     ("idh.reward_reduce", "max", "reward_reduce"),
@@ -154,6 +155,13 @@ def test_thigh_contact_ends_an_episode_only_under_base_thighs():
 def test_bad_curriculum_and_reward_keys_are_one_line(key, value, needle):
     with pytest.raises(UserInputError, match=needle):
         resolve("with_aux", "smoke", 0, [f"{key}={value}"])
+
+
+def test_lateral_sigma_must_be_positive():
+    with pytest.raises(UserInputError, match="tracking_lateral_sigma must be > 0"):
+        resolve("baseline", "cpu", 0, ["env.rewards.tracking_lateral_sigma=0"])
+    assert resolve("baseline", "cpu", 0, ["env.rewards.tracking_lateral_sigma=0.1"]).env.rewards.tracking_lateral_sigma == 0.1
+    assert resolve("baseline", "cpu", 0).env.rewards.tracking_lateral_sigma is None
 
 
 def test_cpu_profile_ends_at_the_papers_actuator_and_ranges():

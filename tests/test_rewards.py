@@ -61,6 +61,18 @@ def test_two_sided_tracking_penalises_overspeed_and_drift():
     assert terms["tracking_lin_vel"][0] == pytest.approx(math.exp(-0.52))
 
 
+def test_two_sided_tracking_with_its_own_lateral_sigma():
+    cmd = np.array([[0.6, 0, 0], [0.6, 0.2, 0]])
+    v = np.array([[0.8, 0.3, 0], [0.6, 0.2, 0]])  # 0.2 fast, 0.3 sideways; exactly on command
+    r = R.tracking_lin_vel_two_sided(state(commands=cmd, lin_vel_b=v), sigma=0.25, sigma_y=0.1)
+    assert r[0] == pytest.approx(math.exp(-0.04 / 0.25 - 0.09 / 0.1))  # exp(-1.06) = 0.3465
+    assert r[1] == 1.0
+    terms = R.compute_terms(state(commands=cmd, lin_vel_b=v), 0.25, 0.25, 0.25, 0.1, "two_sided", sigma_vy=0.1)
+    assert terms["tracking_lin_vel"][0] == pytest.approx(math.exp(-1.06))
+    saturating = R.compute_terms(state(commands=cmd, lin_vel_b=v), 0.25, 0.25, 0.25, 0.1, "saturating")
+    assert saturating["tracking_lin_vel"][0] == 1.0  # v_pr 0.8 >= 0.6: the paper's form pays in full
+
+
 def test_tracking_ang_vel():
     s = state(commands=np.array([[0, 0, 1.0], [0, 0, 0]]), ang_vel_b=np.array([[0, 0, 0.5], [0, 0, 0]]))
     np.testing.assert_allclose(R.tracking_ang_vel(s, 0.25), [math.exp(-1.0), 1.0])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from trainers.env.rewards import resolve_weights
+from trainers.env.rewards import LIN_VEL_FORMS, resolve_weights
 from trainers.env.terrain import TerrainConfig
 from trainers.errors import UserInputError
 from trainers.robot import constants as C
@@ -54,6 +54,9 @@ class RewardConfig:
     # command) or "two_sided" (legged_gym's exp(-||v_cmd - v_xy||^2 / sigma), which also penalises overspeed
     # and lateral drift). See rewards.tracking_lin_vel.
     lin_vel_form: str = "saturating"
+    # the two-sided form's sigma for the lateral error e_y (None: tracking_sigma, legged_gym's); smaller
+    # penalises a trot's lateral sway and drift harder than the forward speed error
+    tracking_lateral_sigma: float | None = None
     weights: dict[str, float] = field(default_factory=dict)  # overrides of rewards.PAPER_WEIGHTS (before x dt)
     # feet_air_time (shaping, weight 0 unless set): touchdowns pay (t_air - target) [s]
     air_time_target: float = 0.5
@@ -186,9 +189,15 @@ class EnvConfig:
         if not self.rewards.clearance_target > 0:
             raise UserInputError(f"env.rewards.clearance_target must be > 0 m (the foot's swing clearance), "
                                  f"got {self.rewards.clearance_target}")
-        if self.rewards.lin_vel_form not in ("saturating", "two_sided"):
+        if self.rewards.lin_vel_form not in LIN_VEL_FORMS:
             raise UserInputError(f"env.rewards.lin_vel_form must be saturating or two_sided, "
                                  f"got {self.rewards.lin_vel_form!r}")
+        lateral = self.rewards.tracking_lateral_sigma
+        if lateral is not None and self.rewards.lin_vel_form != "two_sided":
+            raise UserInputError("env.rewards.tracking_lateral_sigma applies to the two-sided linear-velocity term "
+                                 "only; add --set env.rewards.lin_vel_form=two_sided or leave it unset")
+        if lateral is not None and not lateral > 0:
+            raise UserInputError(f"env.rewards.tracking_lateral_sigma must be > 0 (m/s)^2, got {lateral}")
         if not 0.0 <= self.commands.standing_fraction <= 1.0:
             raise UserInputError(f"env.commands.standing_fraction must lie in [0, 1], got {self.commands.standing_fraction}")
         self.curriculum_validate()

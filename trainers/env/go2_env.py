@@ -371,7 +371,7 @@ class GO2Env(VecEnv):
         rc = self.cfg.rewards
         terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
                               rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target,
-                              rc.clearance_target)
+                              rc.clearance_target, rc.tracking_lateral_sigma)
         term_matrix = torch.stack([terms[t] for t in ENV_TERMS], 1)  # (N, 16 + shaping)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt

@@ -94,12 +94,15 @@ def tracking_lin_vel(s: StepState, sigma: float) -> Tensor:
     return torch.where(moving, r_moving, r_still)
 
 
-def tracking_lin_vel_two_sided(s: StepState, sigma: float) -> Tensor:
-    """exp(-||v_cmd - v_xy||^2 / sigma) (legged_gym): penalises overspeed and lateral drift as well."""
-    return torch.exp(-((s.commands[:, :2] - s.lin_vel_b[:, :2]) ** 2).sum(1) / sigma)
+def tracking_lin_vel_two_sided(s: StepState, sigma: float, sigma_y: float | None = None) -> Tensor:
+    """exp(-e_x^2 / sigma - e_y^2 / sigma_y), e = v_cmd - v_xy in the base frame; sigma_y = sigma (None) is
+    legged_gym's exp(-||e||^2 / sigma): penalises overspeed and lateral drift and sway as well."""
+    err = s.commands[:, :2] - s.lin_vel_b[:, :2]
+    sigma_y = sigma if sigma_y is None else sigma_y
+    return torch.exp(-err[:, 0] ** 2 / sigma - err[:, 1] ** 2 / sigma_y)
 
 
-LIN_VEL_FORMS = {"saturating": tracking_lin_vel, "two_sided": tracking_lin_vel_two_sided}
+LIN_VEL_FORMS = ("saturating", "two_sided")  # RewardConfig.lin_vel_form
 
 
 def tracking_ang_vel(s: StepState, sigma: float) -> Tensor:
@@ -226,11 +229,17 @@ def feet_clearance_speed(s: StepState, target: float) -> Tensor:
 
 def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
                   force_threshold: float, lin_vel_form: str = "saturating",
-                  air_time_target: float = 0.5, clearance_target: float = 0.08) -> dict[str, Tensor]:
+                  air_time_target: float = 0.5, clearance_target: float = 0.08,
+                  sigma_vy: float | None = None) -> dict[str, Tensor]:
     """Every term's raw value r_i (N,), keyed by ``ENV_TERMS`` (the paper's 16, then the shaping terms);
-    ``lin_vel_form`` picks the linear-velocity term (``LIN_VEL_FORMS``)."""
+    ``lin_vel_form`` picks the linear-velocity term (``LIN_VEL_FORMS``), ``sigma_vy`` the two-sided form's
+    lateral sigma (None: sigma_v)."""
+    if lin_vel_form == "two_sided":
+        lin_vel = tracking_lin_vel_two_sided(s, sigma_v, sigma_vy)
+    else:
+        lin_vel = tracking_lin_vel(s, sigma_v)
     return {
-        "tracking_lin_vel": LIN_VEL_FORMS[lin_vel_form](s, sigma_v),
+        "tracking_lin_vel": lin_vel,
         "tracking_ang_vel": tracking_ang_vel(s, sigma_w),
         "orientation": orientation_l2(s),
         "lin_vel_z": lin_vel_z_l2(s),
