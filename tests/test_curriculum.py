@@ -160,8 +160,9 @@ def test_bad_curriculum_and_reward_keys_are_one_line(key, value, needle):
 def test_lateral_sigma_must_be_positive():
     with pytest.raises(UserInputError, match="tracking_lateral_sigma must be > 0"):
         resolve("baseline", "cpu", 0, ["env.rewards.tracking_lateral_sigma=0"])
-    assert resolve("baseline", "cpu", 0, ["env.rewards.tracking_lateral_sigma=0.1"]).env.rewards.tracking_lateral_sigma == 0.1
-    assert resolve("baseline", "cpu", 0).env.rewards.tracking_lateral_sigma is None
+    assert resolve("baseline", "cpu", 0).env.rewards.tracking_lateral_sigma == 0.1  # v15
+    assert resolve("baseline", "cpu", 0, ["env.rewards.tracking_lateral_sigma=none"]).env.rewards.tracking_lateral_sigma is None
+    assert resolve("baseline", "cpu_plain", 0).env.rewards.tracking_lateral_sigma is None
 
 
 def test_cpu_profile_ends_at_the_papers_actuator_and_ranges():

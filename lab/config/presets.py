@@ -48,7 +48,9 @@ def _cpu(cfg: TrainConfig) -> None:
     privileged encoder's and the critic's inputs (v13: tracking 0.92-0.94 against v12's 0.85-0.90, the first
     clean trot). 301 iterations, 71 of them at the full ranges, ending at the checkpoint v13 was measured at
     (model_300): four of the five runs there walk at every evaluation seed, baseline seed 0 misses one by |vy|
-    0.0012 m/s (at 360, baseline seed 2 misses one by |vy| 0.10: BENCHMARKS.md v13). (legged_gym's stepping
+    0.0012 m/s (at 360, baseline seed 2 misses one by |vy| 0.10: BENCHMARKS.md v13). v15: the two-sided
+    term's lateral sigma 0.1 instead of 0.25 (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)): the trot's lateral sway
+    costs 2.5x more; baseline seed 0's |vy| 0.10 -> 0.03-0.04 (BENCHMARKS.md v15). (legged_gym's stepping
     term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
     not the default.)"""
     _cpu_plain(cfg)
@@ -59,6 +61,7 @@ def _cpu(cfg: TrainConfig) -> None:
     cur.dr_scale_start, cur.dr_iterations = 0.0, (130, 230)
     cur.penalty_scale_start, cur.penalty_iterations = 0.0, (0, 100)
     cfg.env.rewards.lin_vel_form = "two_sided"
+    cfg.env.rewards.tracking_lateral_sigma = 0.1
     cfg.env.commands.lin_vel_y = (-0.5, 0.5)
     cfg.env.rewards.weights["feet_contact_slip"] = -1.0
 
