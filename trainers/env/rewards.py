@@ -98,7 +98,8 @@ def tracking_lin_vel_two_sided(s: StepState, sigma: float, sigma_y: float | None
     """exp(-e_x^2 / sigma - e_y^2 / sigma_y), e = v_cmd - v_xy in the base frame; sigma_y = sigma (None) is
     legged_gym's exp(-||e||^2 / sigma): penalises overspeed and lateral drift and sway as well."""
     err = s.commands[:, :2] - s.lin_vel_b[:, :2]
-    sigma_y = sigma if sigma_y is None else sigma_y
+    if sigma_y is None:  # legged_gym's form, computed as before v15 so that earlier runs repeat to the bit
+        return torch.exp(-(err ** 2).sum(1) / sigma)
     return torch.exp(-err[:, 0] ** 2 / sigma - err[:, 1] ** 2 / sigma_y)
 
 
