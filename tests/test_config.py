@@ -22,10 +22,9 @@ def test_paper_configurations_and_profiles():
     c = resolve("baseline", "cpu_pd")
     assert (c.env.robot.actuator, c.env.robot.kp, c.env.robot.kd, c.env.randomization.enabled) == ("pd", 40.0, 1.0, False)
     assert resolve("baseline", "cpu").env.randomization.enabled and resolve("baseline", "cpu").env.robot.actuator == "net"
-    cpu = resolve("with_aux", "cpu")  # v16 (BENCHMARKS.md): normalized inputs, 225 iterations of 3 PPO epochs
+    cpu = resolve("with_aux", "cpu")  # v13 (BENCHMARKS.md): normalized inputs, the last checkpoint is model_300
     assert (cpu.policy.obs_normalization, cpu.run.iterations, resolve("baseline", "cpu_plain").policy.obs_normalization) == \
-        (True, 225, False)
-    assert (cpu.ppo.num_learning_epochs, resolve("baseline", "cpu_plain").ppo.num_learning_epochs) == (3, 5)
+        (True, 301, False)
 
 
 def test_overrides_types_and_the_rsl_dict():

@@ -40,26 +40,26 @@ def _cpu_plain(cfg: TrainConfig) -> None:
 
 def _cpu(cfg: TrainConfig) -> None:
     """`cpu_plain` with the curricula that make the paper's actuator net learn on 2 cores (BENCHMARKS.md,
-    "Walking teachers"; this is v16): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over
-    iterations 60-110), randomization ranges from nominal to the paper's over iterations 110-175 (50 of the 225
-    iterations at the full ranges), penalties ramped in over iterations 0-90, the two-sided linear-velocity
-    term with a sharper lateral kernel (exp(-e_x^2 / 0.25 - e_y^2 / 0.1), v15), lateral commands +-0.5 m/s and a
-    contact-point slip penalty (`feet_contact_slip`, weight -1, shaping outside the paper's table:
-    BENCHMARKS.md v6). Ends at the paper's actuator, ranges and 16 weights. Empirical observation
-    normalization of the actor's, the privileged encoder's and the critic's inputs (v13: the first clean
-    trot). v16 is v15 (301 iterations, curricula over 0-100 / 70-130 / 130-230, 5 PPO epochs; 37-49 min on
-    the slow Zen 3 boxes) compressed by ~3/4 with 3 PPO epochs (the update is compute-bound: -23% an
-    iteration), to fit 30 minutes on those boxes (25.7 min at ~9.4 s a v15 iteration: BENCHMARKS.md v16).
-    (legged_gym's stepping term, `feet_air_time=1`, helped one seed's slip and hurt another's:
-    BENCHMARKS.md v4; it is an option, not the default.)"""
+    "Walking teachers"): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations 70-130),
+    randomization ranges from nominal to the paper's over iterations 130-230, penalties ramped in over
+    iterations 0-100, the two-sided linear-velocity term, lateral commands +-0.5 m/s and a contact-point slip
+    penalty (`feet_contact_slip`, weight -1, shaping outside the paper's table: BENCHMARKS.md v6). Ends at
+    the paper's actuator, ranges and 16 weights. Empirical observation normalization of the actor's, the
+    privileged encoder's and the critic's inputs (v13: tracking 0.92-0.94 against v12's 0.85-0.90, the first
+    clean trot). 301 iterations, 71 of them at the full ranges, ending at the checkpoint v13 was measured at
+    (model_300): four of the five runs there walk at every evaluation seed, baseline seed 0 misses one by |vy|
+    0.0012 m/s (at 360, baseline seed 2 misses one by |vy| 0.10: BENCHMARKS.md v13). v15: the two-sided
+    term's lateral sigma 0.1 instead of 0.25 (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)): the trot's lateral sway
+    costs 2.5x more; baseline seed 0's |vy| 0.10 -> 0.03-0.04 (BENCHMARKS.md v15). (legged_gym's stepping
+    term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
+    not the default.)"""
     _cpu_plain(cfg)
-    cfg.run.iterations = 225
-    cfg.ppo.num_learning_epochs = 3
+    cfg.run.iterations = 301
     cfg.policy.obs_normalization = True
     cur = cfg.env.curriculum
-    cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (60, 110)
-    cur.dr_scale_start, cur.dr_iterations = 0.0, (110, 175)
-    cur.penalty_scale_start, cur.penalty_iterations = 0.0, (0, 90)
+    cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (70, 130)
+    cur.dr_scale_start, cur.dr_iterations = 0.0, (130, 230)
+    cur.penalty_scale_start, cur.penalty_iterations = 0.0, (0, 100)
     cfg.env.rewards.lin_vel_form = "two_sided"
     cfg.env.rewards.tracking_lateral_sigma = 0.1
     cfg.env.commands.lin_vel_y = (-0.5, 0.5)
