@@ -25,9 +25,6 @@ def test_paper_configurations_and_profiles():
     cpu = resolve("with_aux", "cpu")  # v13 (BENCHMARKS.md): normalized inputs, the last checkpoint is model_300
     assert (cpu.policy.obs_normalization, cpu.run.iterations, resolve("baseline", "cpu_plain").policy.obs_normalization) == \
         (True, 301, False)
-    # v20: 768 envs x 24 steps = 18,432 samples an iteration, 4 mini-batches of 4,608; cpu_plain keeps 1024
-    assert (cpu.env.num_envs, cpu.env.num_envs * cpu.ppo.num_steps_per_env // cpu.ppo.num_mini_batches,
-            resolve("baseline", "cpu_plain").env.num_envs) == (768, 4608, 1024)
 
 
 def test_overrides_types_and_the_rsl_dict():

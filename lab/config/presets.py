@@ -52,12 +52,8 @@ def _cpu(cfg: TrainConfig) -> None:
     term's lateral sigma 0.1 instead of 0.25 (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)): the trot's lateral sway
     costs 2.5x more; baseline seed 0's |vy| 0.10 -> 0.03-0.04 (BENCHMARKS.md v15). (legged_gym's stepping
     term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
-    not the default.) v20: 768 envs instead of 1024 (three quarters of the samples an iteration, the same
-    301 iterations, 5 epochs and schedule): baseline seed 1, the seed that 512 envs (v18) and 3 epochs (v19)
-    fail, walks at every evaluation seed in 27.8 min where v15 would take ~35 (BENCHMARKS.md v20);
-    `--set env.num_envs=1024` is v15."""
+    not the default.)"""
     _cpu_plain(cfg)
-    cfg.env.num_envs = 768
     cfg.run.iterations = 301
     cfg.policy.obs_normalization = True
     cur = cfg.env.curriculum
