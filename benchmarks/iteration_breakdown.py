@@ -106,11 +106,12 @@ def breakdown(config: str, profile: str, overrides: list[str], iterations: int, 
     wall = (time.perf_counter() - start) / iterations
     per_it = {name: s / iterations for name, s in timers.seconds.items()}
     per_it["env math"] = per_it["env step"] - per_it["substeps wall"]
+    calls = {k: n / iterations for k, n in sorted(timers.calls.items())}
     ops = profile_update(runner.alg, top)  # an extra update on the last rollout: its operators, not its time
     return {"config": config, "profile": profile, "overrides": overrides, "num_envs": cfg.env.num_envs,
             "threads": {"collect": cfg.run.collect_threads, "update": cfg.run.update_threads},
             "iteration_s": round(wall, 3), "parts_s": {k: round(v, 3) for k, v in sorted(per_it.items())},
-            "calls_per_iteration": {k: n / iterations for k, n in sorted(timers.calls.items())},
+            "calls_per_iteration": calls,
             "update_top_ops": ops}
 
 

@@ -22,9 +22,10 @@ def test_paper_configurations_and_profiles():
     c = resolve("baseline", "cpu_pd")
     assert (c.env.robot.actuator, c.env.robot.kp, c.env.robot.kd, c.env.randomization.enabled) == ("pd", 40.0, 1.0, False)
     assert resolve("baseline", "cpu").env.randomization.enabled and resolve("baseline", "cpu").env.robot.actuator == "net"
-    cpu = resolve("with_aux", "cpu")  # v13 (BENCHMARKS.md): normalized inputs, the last checkpoint is model_300
+    cpu = resolve("with_aux", "cpu")  # v21 (BENCHMARKS.md): normalized inputs, 768 envs, the last checkpoint model_319
     assert (cpu.policy.obs_normalization, cpu.run.iterations, resolve("baseline", "cpu_plain").policy.obs_normalization) == \
-        (True, 301, False)
+        (True, 320, False)
+    assert (cpu.env.num_envs, resolve("baseline", "cpu_plain").env.num_envs) == (768, 1024)
 
 
 def test_overrides_types_and_the_rsl_dict():

@@ -52,9 +52,13 @@ def _cpu(cfg: TrainConfig) -> None:
     term's lateral sigma 0.1 instead of 0.25 (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)): the trot's lateral sway
     costs 2.5x more; baseline seed 0's |vy| 0.10 -> 0.03-0.04 (BENCHMARKS.md v15). (legged_gym's stepping
     term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
-    not the default.)"""
+    not the default.) v21: 768 envs and 320 iterations (90 at the full ranges) instead of 1024 and 301: three
+    quarters of v15's samples an iteration, 5.90 M env steps in all (v15: 7.40 M), 24-25 min a run on the
+    fifteenth session's Zen 3 box where v15 needs ~34; at 301 iterations (v20) with_aux seed 0 misses one
+    evaluation seed by 0.03 m/s backwards, at 320 it walks at all three (BENCHMARKS.md v20, v21)."""
     _cpu_plain(cfg)
-    cfg.run.iterations = 301
+    cfg.env.num_envs = 768
+    cfg.run.iterations = 320
     cfg.policy.obs_normalization = True
     cur = cfg.env.curriculum
     cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (70, 130)
