@@ -1,8 +1,8 @@
 """Exploration-noise cap: a curriculum on the policy's action std (PPOConfig.noise_std_cap).
 
-PPO learns the Gaussian policy's std (rsl-rl's ``GaussianDistribution``, started at ``init_noise_std``;
-in the `cpu` profile it falls from 1.0 to ~0.46 over 301 iterations, BENCHMARKS.md). A cap c clamps the std used for
-sampling and for the update's log-probabilities and KL: sigma = min(sigma_learned, c). No cap before
+PPO learns the Gaussian policy's std (rsl-rl's ``GaussianDistribution``, started at ``init_noise_std``; under
+v13 of the `cpu` profile it fell from 1.0 to ~0.46 over 301 iterations, BENCHMARKS.md). A cap c clamps the std
+used for sampling and for the update's log-probabilities and KL: sigma = min(sigma_learned, c). No cap before
 ``window[0]``; from there c goes linearly from ``cap[0]`` to ``cap[1]`` at ``window[1]`` and stays there.
 Evaluation uses the mean action, so the cap changes what training explores, never how a policy is run.
 """
