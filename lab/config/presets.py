@@ -53,7 +53,7 @@ def _cpu(cfg: TrainConfig) -> None:
     costs 2.5x more; baseline seed 0's |vy| 0.10 -> 0.03-0.04 (BENCHMARKS.md v15). (legged_gym's stepping
     term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
     not the default.) v21: 768 envs and 320 iterations (90 at the full ranges) instead of 1024 and 301: three
-    quarters of v15's samples an iteration, 5.90 M env steps in all (v15: 7.40 M), 24-25 min a run on the
+    quarters of v15's samples an iteration, 5.90 M env steps in all (v15: 7.40 M), 24-26 min a run on the
     fifteenth session's Zen 3 box where v15 needs ~34; at 301 iterations (v20) with_aux seed 0 misses one
     evaluation seed by 0.03 m/s backwards, at 320 it walks at all three (BENCHMARKS.md v20, v21)."""
     _cpu_plain(cfg)
