@@ -76,6 +76,7 @@ def instrument(env: GO2Env, alg, timers: Timers) -> None:
     env.sim.parallel = timers.wrap(env.sim.parallel, "substeps wall")
     env.step = timers.wrap(env.step, "env step")
     alg.act = timers.wrap(alg.act, "act")
+    alg.update = timers.wrap(alg.update, "update")
 
 
 def profile_update(alg, top: int) -> list[dict]:
@@ -99,14 +100,13 @@ def breakdown(config: str, profile: str, overrides: list[str], iterations: int, 
         runner.learn(1)  # warm-up: first-call allocations, the first reset
     timers = Timers()
     instrument(env, runner.alg, timers)
-    runner.alg.update = timers.wrap(runner.alg.update, "update")
     start = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):
         runner.learn(iterations)
     wall = (time.perf_counter() - start) / iterations
     per_it = {name: s / iterations for name, s in timers.seconds.items()}
     per_it["env math"] = per_it["env step"] - per_it["substeps wall"]
-    calls = {k: n / iterations for k, n in sorted(timers.calls.items())}
+    calls = {k: n / iterations for k, n in sorted(timers.calls.items())}  # before the profiled extra update
     ops = profile_update(runner.alg, top)  # an extra update on the last rollout: its operators, not its time
     return {"config": config, "profile": profile, "overrides": overrides, "num_envs": cfg.env.num_envs,
             "threads": {"collect": cfg.run.collect_threads, "update": cfg.run.update_threads},
