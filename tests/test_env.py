@@ -8,7 +8,7 @@ import torch
 
 from trainers.env import observations as L
 from trainers.env.config import EnvConfig
-from trainers.env.go2_env import GO2Env, quat_to_rotmat
+from trainers.env.go2_env import GO2Env, column_block_reader, quat_to_rotmat
 from trainers.env.randomization import measure_restitution, restitution_to_dampratio
 from trainers.env.rewards import PAPER_WEIGHTS
 from trainers.names import NAN_RESETS, REWARD_TERMS, episode_sum_key
@@ -216,6 +216,46 @@ def test_nan_state_resets_only_that_env():
     for _ in range(3):
         _, rew, done, _ = e.step(z)
     assert torch.isfinite(rew).all() and not done.any()
+
+
+def test_a_non_finite_sensor_resets_its_env_even_where_inf_and_minus_inf_meet():
+    # the finite check reads each row's sum: +inf and -inf in one row sum to NaN, which must still count
+    e = _quiet_env()
+    z = torch.zeros(6, 12)
+    e.step(z)
+    e.sim.parallel(e._substeps)
+    for name in ("qpos", "qvel", "sensordata"):
+        e._pull(name)
+    e.sensordata[2, 5], e.sensordata[2, 7] = np.inf, -np.inf
+    e.sensordata[4, 0] = -np.inf
+    _, rew, done, extras = e._post_physics()
+    assert done.tolist() == [False, False, True, False, True, False]
+    assert extras["log"][NAN_RESETS] == 2.0
+    assert torch.isfinite(rew).all()
+
+
+def test_sensor_blocks_read_the_compiled_models_addresses_as_views():
+    e = make_env(3)
+    sd = e.sensordata
+    for name, reader in e._sensor.items():
+        block = reader(sd)
+        np.testing.assert_array_equal(block, sd[:, torch.as_tensor(getattr(e.index, name))])
+        assert block.untyped_storage().data_ptr() == sd.untyped_storage().data_ptr(), \
+            f"{name} is a copy: the GO2 sensor layout is no longer regular"
+
+
+def test_column_block_reader_views_regular_blocks_and_gathers_the_rest():
+    x = torch.arange(40.0).reshape(2, 20)
+    regular = np.array([[3, 4, 5], [9, 10, 11], [15, 16, 17]])  # 3 sensors of 3 values, 6 apart
+    irregular = np.array([[3, 4, 5], [9, 10, 11], [14, 15, 16]])
+    for idx in (regular, irregular, np.array([2, 3, 4]), np.array([2, 4, 5]), np.array([[7, 8, 9, 10]])):
+        got = column_block_reader(idx, x.device)(x)
+        np.testing.assert_array_equal(got, x[:, torch.as_tensor(idx)])
+    view = column_block_reader(regular, x.device)(x)
+    assert view.untyped_storage().data_ptr() == x.untyped_storage().data_ptr()  # a view, not a copy
+    assert view[1, 2, 0] == 20 + 15
+    gathered = column_block_reader(irregular, x.device)(x)
+    assert gathered.untyped_storage().data_ptr() != x.untyped_storage().data_ptr()
 
 
 def test_episode_sums_are_weighted_by_dt_and_reported_at_time_out():

@@ -71,6 +71,31 @@ def _as_index(idx: np.ndarray):
     return idx
 
 
+def column_block_reader(idx: np.ndarray, device: torch.device):
+    """A function x -> x[:, idx] for column addresses ``idx`` of shape (k,) or (k, m), as a view where it can be.
+
+    (k,) contiguous addresses: a slice. (k, m) whose rows are m contiguous addresses a fixed stride apart (how
+    MuJoCo lays out k sensors of the same kind, e.g. the four feet's position, velocity and angular velocity
+    interleaved: stride 9, m 3): ``x.narrow(1, start, span).unfold(1, m, stride)``, a (N, k, m) view. Otherwise
+    the gather ``x[:, idx]``. A view reads the same numbers as the gather without the copy (an advanced-index
+    gather of (1024, 12) costs ~0.1 ms on the 2-core boxes; the view nothing)."""
+    idx = np.asarray(idx)
+    if idx.ndim == 1:
+        cols = _as_index(idx)
+        if isinstance(cols, slice):
+            return lambda x: x[:, cols]
+    elif idx.ndim == 2 and idx.size:
+        k, m = idx.shape
+        start = int(idx[0, 0])
+        stride = int(idx[1, 0] - idx[0, 0]) if k > 1 else m
+        regular = stride >= m and np.array_equal(idx, start + stride * np.arange(k)[:, None] + np.arange(m)[None, :])
+        if regular:
+            span = (k - 1) * stride + m
+            return lambda x: x.narrow(1, start, span).unfold(1, m, stride)
+    addresses = torch.as_tensor(idx, device=device)
+    return lambda x: x[:, addresses]
+
+
 def quat_to_rotmat(q: Tensor) -> Tensor:
     """(N, 4) wxyz unit quaternions -> (N, 3, 3) rotation matrices (body -> world)."""
     w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
@@ -186,7 +211,7 @@ class GO2Env(VecEnv):
                              for k in range(self.sim.nshard)]
         self._torque_limit = torch.as_tensor(idx.torque_limit, **f64)
         self._jq, self._jd = _as_index(idx.joint_qpos), _as_index(idx.joint_dof)
-        self._sensor = {name: torch.as_tensor(getattr(idx, name), device=dev)  # sensordata addresses
+        self._sensor = {name: column_block_reader(getattr(idx, name), dev)  # sd -> sd[:, addresses], a view
                         for name in ("foot_pos", "foot_vel", "foot_angvel", "foot_contact", "base_contact",
                                      "thigh_contact", "collision_contact")}
         self.actuators = [make_actuator(cfg, s.stop - s.start, idx.torque_limit, dev) for s in self.sim.slices]
@@ -343,7 +368,9 @@ class GO2Env(VecEnv):
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         sd, S, dt = self.sensordata, self._sensor, self.dt
         tau_applied = self.tau.clone()  # before resets zero it: the label of this step's transition
-        finite = torch.isfinite(self.qpos).all(1) & torch.isfinite(self.qvel).all(1) & torch.isfinite(sd).all(1)
+        # a row is finite iff its sum is: NaN and inf propagate through the sum (inf - inf is NaN); finite values
+        # would have to reach ~1e308 to overflow it, far past MuJoCo's own divergence reset (``unstable``)
+        finite = torch.isfinite(self.qpos.sum(1) + self.qvel.sum(1) + sd.sum(1))
         bad = ~finite | torch.as_tensor(self.sim.unstable(), device=self.device)  # NaN/inf, or MuJoCo's own reset
         n_bad = int(bad.sum())
         if n_bad:  # a physics blow-up: park the state so no NaN reaches the batch's numbers
@@ -384,9 +411,9 @@ class GO2Env(VecEnv):
         reward = unclipped.clamp(min=0.0) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
         threshold = rc.contact_force_threshold
-        contact = torch.linalg.vector_norm(sd[:, S["base_contact"]], dim=1) > threshold
+        contact = torch.linalg.vector_norm(S["base_contact"](sd), dim=1) > threshold
         if self.cfg.terminate_on == "base_thighs":
-            contact |= (torch.linalg.vector_norm(sd[:, S["thigh_contact"]], dim=2) > threshold).any(1)
+            contact |= (torch.linalg.vector_norm(S["thigh_contact"](sd), dim=2) > threshold).any(1)
         flipped = kin["g"][:, 2] > 0.0
         time_out = self._ep_len >= self.max_episode_length
         terminated = (contact | flipped | bad) & ~time_out
@@ -425,22 +452,24 @@ class GO2Env(VecEnv):
 
     # ---------------------------------------------------------------------------------- observations
     def _kinematics(self, rows=slice(None)) -> dict[str, Tensor]:
-        """Base, joint and foot quantities of envs ``rows`` (all by default), from state and sensors."""
+        """Base, joint and foot quantities of envs ``rows`` (all by default), from state and sensors. foot_pos,
+        foot_vel and foot_angvel are views of the sensordata they were read from (no copy): read them, do not
+        write them (the env's one write, resetting envs, puts back the values its re-read sensordata holds)."""
         S, sd, qpos, qvel = self._sensor, self.sensordata[rows], self.qpos[rows], self.qvel[rows]
         R = quat_to_rotmat(qpos[:, 3:7])
-        foot_pos = sd[:, S["foot_pos"]]  # (N, 4, 3)
+        foot_pos = S["foot_pos"](sd)  # (N, 4, 3)
         foot_ground = self.terrain.height_at(foot_pos[..., :2])  # (N, 4)
-        foot_contact_data = sd[:, S["foot_contact"]]  # (N, 4, 4): found, force xyz
+        foot_contact_data = S["foot_contact"](sd)  # (N, 4, 4): found, force xyz
         return {
             "lin_vel_b": base_frame(R, qvel[:, 0:3]), "ang_vel_b": qvel[:, 3:6].clone(),
             "g": -R[:, 2, :],  # R^T (0, 0, -1)
             "base_height": qpos[:, 2] - foot_ground.mean(1),
             "q": qpos[:, self._jq].clone(), "dq": qvel[:, self._jd].clone(),
-            "foot_pos": foot_pos, "foot_vel": sd[:, S["foot_vel"]], "foot_angvel": sd[:, S["foot_angvel"]],
+            "foot_pos": foot_pos, "foot_vel": S["foot_vel"](sd), "foot_angvel": S["foot_angvel"](sd),
             "foot_ground": foot_ground,
             "foot_contact": foot_contact_data[..., 0] > 0,
             "foot_force": -foot_contact_data[..., 1:4],  # ground reaction on the foot, world frame
-            "collision_force": torch.linalg.vector_norm(sd[:, S["collision_contact"]], dim=2),
+            "collision_force": torch.linalg.vector_norm(S["collision_contact"](sd), dim=2),
         }
 
     def _compute_observations(self, kin: dict[str, Tensor] | None = None,
