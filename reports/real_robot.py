@@ -61,8 +61,10 @@ def real_robot_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_
                         [(s[1], s[2]) for s in stats], m.unit))
     steps = {c: sum(len(lg.frame) for _, lg in logs[c]) for c in order}
     limits = ", ".join(f"{v:g}" for v in sorted(set(np.round(TORQUE_LIMITS, 3))))
-    caption = (f"Performance metrics from robot logs, mean over logs per configuration with 95% t interval "
-               f"({'; '.join(f'{CONFIG_LABELS.get(c, c)}: {len(logs[c])} logs, {steps[c]} steps' for c in order)}). "
+    counts = [f"{CONFIG_LABELS.get(c, c)}: {len(logs[c])} log{'s' if len(logs[c]) > 1 else ''}, {steps[c]} steps"
+              for c in order]
+    caption = (f"Performance metrics from robot logs, mean over logs per configuration, with a 95% t interval where "
+               f"a column has two or more ({'; '.join(counts)}). "
                f"Bold best, underlined second; arrows give the better direction. Safe occupancy: every joint "
                f"|tau| <= {torque_safe_frac:g} x its torque limit ({limits} N m) and |dtau/dt| <= {torque_rate_safe:g} N m/s "
                f"(thresholds ours: the paper gives none). Energy = sum_t,j |tau dq| dt over each log, so it grows "

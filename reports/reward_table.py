@@ -58,8 +58,10 @@ def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -
                 notes.append(f"Welch p vs baseline, {row.label}: " + ", ".join(shown))
     caption = (f"Reward Improvements with Dynamics Reward: a run's value is the mean over its last {last_k} "
                f"iterations of the iteration's mean episode sum (over the episodes that ended in that iteration, "
-               f"each term's weighted sum of w_i dt r_i over the episode); mean over seeds with 95% t interval ("
-               + "; ".join(f"{CONFIG_LABELS.get(c, c)}: seeds {', '.join(map(str, s))}" for c, s in seeds.items())
+               f"each term's weighted sum of w_i dt r_i over the episode); mean over seeds, with a 95% t interval "
+               f"where a column has two or more ("
+               + "; ".join(f"{CONFIG_LABELS.get(c, c)}: seed{'s' if len(s) > 1 else ''} {', '.join(map(str, s))}"
+                           for c, s in seeds.items())
                + "). Higher is better for every term (tracking rewards are positive, penalties less negative); "
                "bold best, underlined second. Action Smoothness 1 is exactly 0.625 x Action Rate here "
                "(q_des = q0 + 0.25 a: 0.1 x 0.25^2 / 0.01); the paper's ratio is 0.37-0.39, so its q_des-to-action "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -38,6 +39,10 @@ def test_reward_table_cells_are_seed_means_of_last_k_means():
     # t interval of (0, 1, 2): 1 +- 4.3027 * 1 / sqrt(3)
     assert row.intervals[0] == pytest.approx((1 - 2.4841, 1 + 2.4841), abs=1e-3)
     assert t.marks()[0] == ["second", "best"]
+    assert "Baseline: seeds 0, 1, 2" in t.caption or "Base: seeds 0, 1, 2" in t.caption
+    one_seed = reward_table(_hist().query("seed == 0"), last_k=4)
+    assert "seed 0;" in one_seed.caption and "seeds 0" not in one_seed.caption  # one seed: no plural, no interval
+    assert all(math.isnan(lo) for lo, _ in one_seed.rows[0].intervals)
     assert any("Welch p vs baseline" in n for n in t.notes)
 
 

@@ -77,6 +77,7 @@ def test_real_robot_table_from_logs(tmp_path):
     assert table.marks()[1] == ["", "second", "best"]
     assert all(not math.isnan(lo) for lo, _ in torque.intervals)
     assert "0.8 x its torque limit (23.7, 45.43 N m)" in table.caption
+    assert "Dynamics w/ Aux: 2 logs," in table.caption
     proc = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--table", "real_robot", "--logs", str(tmp_path),
                            "--format", "latex", "--out", str(tmp_path / "out")], capture_output=True, text=True,
                           timeout=120)
