@@ -17,7 +17,7 @@ import torch
 
 from lab import tracking
 from lab.policies import load_policy
-from lab.train import TAG, git_sha
+from lab.run_record import TAG, git_sha
 from trainers.names import episode_sum_key
 from trainers.student.dagger import DaggerConfig, History, Student, dagger_iteration
 

@@ -35,7 +35,7 @@ def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress:
     import onnxruntime
 
     from lab.config.overrides import apply_override
-    from lab.train import load_run_config
+    from lab.run_record import load_run_config
     from trainers.env.go2_env import GO2Env
     from trainers.errors import UserInputError
 

@@ -18,7 +18,7 @@ import torch.nn as nn
 
 from lab import tracking
 from lab.policies import load_policy
-from lab.train import TAG
+from lab.run_record import TAG
 from trainers.env import observations as L
 from trainers.errors import UserInputError
 from trainers.ppo.idh_actor import ExportedTeacher

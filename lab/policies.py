@@ -12,7 +12,7 @@ import numpy as np
 from lab import tracking
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
-from lab.train import load_run_config
+from lab.run_record import load_run_config, selected_checkpoint_name
 from trainers.env.go2_env import GO2Env, base_frame, quat_to_rotmat
 from trainers.host import to_host
 from trainers.errors import UserInputError
@@ -20,13 +20,22 @@ from trainers.ppo.runner import IDHRunner, latest_checkpoint
 
 
 def checkpoint_path(run_id: str, local_dir: str) -> str:
-    """The run's latest checkpoint: from its working folder, else downloaded from its MLflow artifacts."""
-    path = latest_checkpoint(local_dir)
+    """The run's policy checkpoint: its selected one (``idh.selected_checkpoint``, lab/checkpoint_selection.py),
+    or the latest while it has none; from its working folder, else downloaded from its MLflow artifacts."""
+    selected = selected_checkpoint_name(run_id)
+    if selected and os.path.isfile(os.path.join(local_dir, selected)):
+        return os.path.join(local_dir, selected)
+    path = None if selected else latest_checkpoint(local_dir)
     if path:
         return path
     c = tracking.client()
     names = [a.path for a in c.list_artifacts(run_id, "checkpoints") if a.path.endswith(".pt")]
+    if selected:
+        names = [n for n in names if os.path.basename(n) == selected]
     if not names:
+        if selected:
+            raise UserInputError(f"run {run_id!r}: its selected checkpoint {selected} is neither in {local_dir} "
+                                 f"nor among its artifacts")
         raise UserInputError(f"run {run_id!r} has no checkpoint yet; let `lab train` save one (run.save_interval)")
     latest = max(names, key=lambda n: int(os.path.basename(n)[6:-3]))
     return c.download_artifacts(run_id, latest, tempfile.mkdtemp(prefix="idh-ckpt-"))

@@ -1,6 +1,7 @@
-"""`lab train`: one teacher training as one MLflow run, resumable, with an end-of-run gait summary.
+"""`lab train`: one teacher training as one MLflow run, resumable, with its checkpoint selected and walk-checked.
 
-Every run records: tags idh.config, idh.seed, idh.profile, idh.git_sha, idh.config_hash, idh.local_dir;
+Every run records: tags idh.config, idh.seed, idh.profile, idh.git_sha, idh.config_hash, idh.local_dir,
+idh.selected_checkpoint (lab/checkpoint_selection.py) and idh.walks (its end-of-run walk-check);
 params = the flattened resolved config; artifacts = config/resolved.json, config/versions.json (package
 versions), actuator/<net>.pt (the actuator net used), checkpoints/model_<it>.pt (atomic, every
 run.save_interval iterations and at the end). Metrics: trainers.names (one step per iteration).
@@ -14,28 +15,26 @@ import json
 import os
 import random
 import signal
-import subprocess
 import sys
 import threading
 import time
-from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from lab import checkpoint_selection as selection
 from lab import tracking
 from lab.bench_learn import tracking_fraction
-from lab.config.io import config_hash, flatten, from_json, to_json
+from lab.config.io import config_hash, flatten, to_json
 from lab.config.rsl import to_rsl_rl
 from lab.config.schema import TrainConfig
-from lab.paths import PROJECT_ROOT, runs_dir
+from lab.paths import runs_dir
+from lab.run_record import TAG, git_sha, load_run_config, package_versions
 from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
-from trainers.eval.gait import GaitMeter, describe_footfalls
-from trainers.host import to_host
 from trainers.names import (
     ASSIST_KP,
     CLIPPED_FRACTION,
@@ -44,39 +43,12 @@ from trainers.names import (
     DYNAMICS_REWARD_SHARE,
     ENV_STEPS_PER_S,
     EPISODE_LENGTH,
-    GAIT_PREFIX,
     MEAN_REWARD,
     NOISE_STD_CAP,
     PENALTY_SCALE,
     episode_sum_key,
 )
 from trainers.ppo.runner import IDHRunner, checkpoints, read_checkpoint
-
-PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
-TAG = "idh."
-
-
-def git_sha() -> str:
-    """HEAD of the project checkout, with '+dirty' when tracked files differ; 'unknown' outside git."""
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, capture_output=True, text=True,
-                             timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_ROOT,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        return sha + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def package_versions() -> dict[str, str]:
-    out = {"python": sys.version.split()[0]}
-    for name in PACKAGES:
-        try:
-            out[name] = version(name)
-        except Exception:  # noqa: BLE001 - a missing optional package is recorded as such
-            out[name] = "not installed"
-    return out
-
 
 def _seed_everything(seed: int) -> None:
     random.seed(seed)
@@ -118,19 +90,6 @@ def _record_run(c, cfg: TrainConfig, run_id: str, local: str) -> None:
 def _last_logged_step(run_id: str) -> int:
     hist = tracking.client().get_metric_history(run_id, ENV_STEPS_PER_S)  # logged every iteration
     return max((m.step for m in hist), default=-1)
-
-
-def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
-    """Resolved config and local dir of a training run; UserInputError if the id is not one."""
-    run = tracking.get_run(run_id)
-    local = run.data.tags.get(TAG + "local_dir")
-    if run.data.tags.get(TAG + "kind") != "teacher" or not local:
-        raise UserInputError(f"run {run_id!r} is not a training run made by `lab train`")
-    path = os.path.join(local, "resolved.json")
-    if not os.path.isfile(path):
-        raise UserInputError(f"run {run_id!r}: its working folder {local} is gone; cannot resume it here")
-    with open(path) as f:
-        return from_json(f.read()), local
 
 
 def _tracking_of(metrics: dict[str, float]) -> float | None:
@@ -222,27 +181,6 @@ def _sigterm_raises():
         signal.signal(signal.SIGTERM, previous)
 
 
-def gait_summary(runner: IDHRunner, env: GO2Env, steps: int) -> dict[str, float]:
-    """Roll the deterministic policy out for ``steps`` policy steps and measure its gait."""
-    summary = measure_gait(runner.get_inference_policy(), env, steps)
-    runner.alg.train_mode()
-    return summary
-
-
-def measure_gait(policy, env: GO2Env, steps: int) -> dict[str, float]:
-    """The gait (trainers/eval/gait.py) of ``policy`` over ``steps`` policy steps of every env of ``env``,
-    without assistance and under the full randomization ranges (the curricula's end state)."""
-    env.finish_curriculum()
-    meter = GaitMeter(env.num_envs)
-    obs = env.get_observations()
-    with torch.inference_mode():
-        for _ in range(steps):
-            obs, _, dones, extras = env.step(policy(obs))
-            terminated = to_host(dones & ~extras["time_outs"])
-            meter.update(env, terminated, to_host(dones).astype(bool))
-    return meter.summary(env.dt)
-
-
 def readable_checkpoint(folder: str, console: bool = True) -> str | None:
     """The newest checkpoint in ``folder`` that reads back (a torn one is named and skipped), or None."""
     found = checkpoints(folder)
@@ -300,7 +238,8 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
 
 def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoint: str | None,
                console: bool) -> None:
-    """The training of ``train`` inside its MLflow run: env, runner, iterations, end-of-run gait."""
+    """The training of ``train`` inside its MLflow run: env, runner, iterations, the selected checkpoint
+    (``run.select_checkpoint``) and its end-of-run walk-check (lab/checkpoint_selection.py)."""
     resume = checkpoint is not None
     _seed_everything(cfg.run.seed + (skip + 1 if resume else 0))
     torch.set_num_threads(cfg.run.collect_threads)
@@ -317,26 +256,28 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
               f"store {tracking.redact(tracking.tracking_uri())}", flush=True)
     if cfg.run.stop_at_tracking > 0:
         _stop_at_tracking(runner, cfg.run.stop_at_tracking)
+    if cfg.run.select_checkpoint == "validation":
+        runner.on_checkpoint = selection.validation_hook(cfg, runner, run_id, console)
     last_iteration = cfg.run.iterations - 1
-    if remaining > 0:
-        with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
-            try:
+    with contextlib.redirect_stdout(sys.stdout if console else io.StringIO()):
+        try:
+            if resume and runner.on_checkpoint is not None:  # killed between its save and its validation
+                runner.on_checkpoint(start - 1, checkpoint)
+            if remaining > 0:
                 runner.learn(remaining, init_at_random_ep_len=not resume)
-            except TrackingReached as reached:
-                last_iteration = reached.iteration
-                runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
-                c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
-                if console:
-                    print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
-    gait = gait_summary(runner, env, cfg.run.gait_eval_steps) if cfg.run.gait_eval_steps > 0 else {}
-    if gait:
-        from mlflow.entities import Metric
-
-        now = int(time.time() * 1000)
-        c.log_batch(run_id, metrics=[Metric(GAIT_PREFIX + k, v, now, last_iteration) for k, v in gait.items()])
-        if console:
-            feet = ", ".join(f"{leg} {gait[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
-            print(f"gait: contact fraction {feet}; stance foot slip {gait['stance_slip_m_s']:.3f} m/s "
-                  f"(centre {gait['stance_speed_m_s']:.3f}); "
-                  f"falls {gait['falls_per_env_minute']:.2f}/env-min; trots: {'yes' if gait['trots'] else 'no'}; "
-                  f"{describe_footfalls(gait)}")
+        except TrackingReached as reached:
+            last_iteration = reached.iteration
+            runner.on_checkpoint = None  # stopped by tracking: this checkpoint is the run's end, not a candidate
+            runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
+            c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
+            if console:
+                print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
+        except selection.CheckpointSelected as chosen:
+            last_iteration = chosen.iteration
+            if console:
+                print(f"stopping: {chosen}", flush=True)
+    runner.on_checkpoint = None
+    iteration, reason = selection.choose(cfg, run_id, last_iteration)
+    selection.record_selection(run_id, iteration, reason, console)
+    if cfg.run.gait_eval_steps > 0:
+        selection.end_of_run_check(cfg, runner, run_id, local, iteration, console)

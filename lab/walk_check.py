@@ -3,16 +3,21 @@
 A checkpoint walks when, with the actuator model alone and the paper's full randomization ranges:
 - it moves at the commanded speed: `lab eval`'s protocol (0.6 m/s forward, -0.6 back, 5 s each), after
   1 s of each command mean base vx within 0.1 m/s of the command, mean |vy| <= 0.1 m/s
-  (reports.command_tracking);
+  (reports.command_tracking), one randomized robot (env seed = the evaluation seed);
 - it trots: every foot lifts, contact-point slip <= 0.15 m/s (trainers.eval.gait), over ``gait_envs``
-  robots on the run's training commands;
+  robots (env seed + 1) starting from a stand on the protocol's commands for ``gait_steps`` policy steps
+  (250: its first 5 s, +0.6 m/s);
 - it rarely falls: <= 0.1 falls a robot-minute (the same gait rollout).
+Beside the verdict, ``training_gait`` (on request) is the same gait rollout on the run's own training
+commands (env seed + 3): information, not part of ``walks``.
 The report gives each checkpoint's training wall time and env steps, so "minutes to walking" is read
-off the first checkpoint that walks.
+off the first checkpoint that walks. ``EVALUATION_SEEDS`` judge a teacher; a run that selects its checkpoint
+on validation seeds (``run.select_checkpoint``) uses others (``run.validation_seeds``).
 """
 
 from __future__ import annotations
 
+import copy
 import os
 from collections.abc import Callable
 
@@ -20,36 +25,60 @@ import numpy as np
 import torch
 
 from lab import tracking
+from lab.config.overrides import apply_override
+from lab.config.schema import TrainConfig
 from lab.evaluate import PROTOCOL, _rollout_log
 from lab.policies import load_policy, robot_state
-from lab.train import load_run_config, measure_gait
+from lab.run_record import load_run_config, selected_checkpoint_name
 from reports.command_tracking import (MAX_LATERAL, MAX_SPEED_ERROR, command_tracking, command_tracking_arrays,
                                       tracks_commands)
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
-from trainers.eval.gait import describe_footfalls
+from trainers.eval.gait import describe_footfalls, measure_gait
 from trainers.host import to_host
 from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
 
 MAX_FALLS_PER_MINUTE = 0.1
+EVALUATION_SEEDS = (0, 1, 2)  # the seeds whose walk-check judges a teacher (README, "Walking criteria")
 # DomainRandomizer's per-env draws (trainers/env/randomization.py)
 DRAWS = ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution")
 
 
-def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
-                     gait_steps: int = 250, seed: int = 0, protocol_robots: int = 0) -> dict:
-    """Speed tracking, gait and falls of one checkpoint (module doc); ``walks`` combines the three.
-    With ``protocol_robots`` > 0 the row also carries ``speed_robots`` (``protocol_speed_over_robots``):
-    information beside the one-robot verdict, not part of it."""
-    env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", *PROTOCOL), checkpoint)
-    rows = command_tracking(_rollout_log(env, policy, eval_steps, cfg.run.config, run_id, progress=False))
-    cfg.env.num_envs, cfg.env.seed = gait_envs, seed + 1
-    gait = measure_gait(policy, GO2Env(cfg.env), gait_steps)
+def _env_at(cfg: TrainConfig, num_envs: int, seed: int, overrides: tuple[str, ...] = ()) -> GO2Env:
+    """A fresh env of ``cfg`` (copied, not changed) with ``num_envs`` robots, env seed ``seed`` and overrides."""
+    cfg = copy.deepcopy(cfg)
+    cfg.env.num_envs, cfg.env.seed = num_envs, seed
+    for o in overrides:
+        apply_override(cfg, o)
+    return GO2Env(cfg.env)
+
+
+def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], seed: int = 0, eval_steps: int = 1500,
+                 gait_envs: int = 256, gait_steps: int = 250, training_gait: bool = False) -> dict:
+    """Speed tracking, gait and falls (module doc) of a policy under ``cfg`` (a run's resolved config) at one
+    evaluation seed; ``policy_for(env)`` gives the policy acting in that env (a teacher's inference policy
+    serves every env; a student's history is per env). ``walks`` combines the three criteria."""
+    env = _env_at(cfg, 1, seed, PROTOCOL)
+    rows = command_tracking(_rollout_log(env, policy_for(env), eval_steps, cfg.run.config, "", progress=False))
+    gait_env = _env_at(cfg, gait_envs, seed + 1, PROTOCOL)
+    gait = measure_gait(policy_for(gait_env), gait_env, gait_steps)
     speed_ok = tracks_commands(rows)
     falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
     out = {"speed": rows, "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok}
+    if training_gait:
+        train_env = _env_at(cfg, gait_envs, seed + 3)
+        out["training_gait"] = measure_gait(policy_for(train_env), train_env, gait_steps)
+    return out
+
+
+def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
+                     gait_steps: int = 250, seed: int = 0, protocol_robots: int = 0) -> dict:
+    """``check_policy`` of a run's checkpoint. With ``protocol_robots`` > 0 the row also carries
+    ``speed_robots`` (``protocol_speed_over_robots``): information beside the one-robot verdict, not part of it."""
+    env, policy, cfg, _ = load_policy(run_id, 1, (), checkpoint)
+    out = check_policy(cfg, lambda _env: policy, seed, eval_steps, gait_envs, gait_steps)
     if protocol_robots > 0:
         out["speed_robots"] = protocol_speed_over_robots(run_id, checkpoint, protocol_robots, eval_steps, seed)
     return out
@@ -99,14 +128,16 @@ def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:
 
 
 def walk_check(run_id: str, every: int = 1, on_row: Callable[[dict], None] | None = None, **kwargs) -> list[dict]:
-    """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last always; the first,
-    saved before any update, only when ``every`` is 1), in order, each with its iteration, the training
+    """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last and the selected one
+    always, ``selected`` true for the latter; the first, saved before any update, only when ``every`` is 1), in order, each with its iteration, the training
     wall time up to it [s] and its env steps; ``on_row`` hears each row as soon as it is measured."""
     cfg, local = load_run_config(run_id)
     found = checkpoints(local)
     if not found:
         raise UserInputError(f"run {run_id!r} has no checkpoint in {local}")
-    chosen = [p for i, p in enumerate(found) if (i % every == 0 and (i > 0 or every == 1)) or i == len(found) - 1]
+    selected = selected_checkpoint_name(run_id)
+    chosen = [p for i, p in enumerate(found) if (i % every == 0 and (i > 0 or every == 1)) or i == len(found) - 1
+              or os.path.basename(p) == selected]
     c = tracking.client()
     wall = {m.step: m.value for m in c.get_metric_history(run_id, COLLECTION_S)}
     for m in c.get_metric_history(run_id, LEARNING_S):
@@ -116,7 +147,8 @@ def walk_check(run_id: str, every: int = 1, on_row: Callable[[dict], None] | Non
     for path in chosen:
         it = int(os.path.basename(path)[6:-3])
         row = {"iteration": it + 1, "minutes": round(sum(v for k, v in wall.items() if k <= it) / 60, 2),
-               "env_steps": (it + 1) * steps_per_it, **check_checkpoint(run_id, path, **kwargs)}
+               "env_steps": (it + 1) * steps_per_it, "selected": os.path.basename(path) == selected,
+               **check_checkpoint(run_id, path, **kwargs)}
         out.append(row)
         if on_row is not None:
             on_row(row)
@@ -152,13 +184,15 @@ def describe(row: dict) -> str:
     g = row["gait"]
     contact = "/".join(f"{g[leg + '_contact_fraction']:.2f}" for leg in ("FL", "FR", "RL", "RR"))
     seed = f"seed {row['seed']}  " if "seed" in row else ""
+    mark = "  (the run's selected checkpoint)" if row.get("selected") else ""
     robots = ""
     if row.get("speed_robots"):  # information beside the verdict: the protocol on many robots
         robots = f"  protocol over {row['speed_robots'][0]['robots']} robots: " + ", ".join(
             f"{r['cmd_vx']:+.1f}->{r['mean_vx']:+.2f} ({r['min_vx']:+.2f}..{r['max_vx']:+.2f}, "
             f"{r['share_tracking']:.0%} within)" for r in row["speed_robots"])
-    return (f"it {row['iteration']:>4}  {seed}{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  vx {speed}  "
+    spent = f"{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  " if "minutes" in row else ""
+    return (f"it {row['iteration']:>4}  {seed}{spent}vx {speed}  "
             f"{vy}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
             f"x {g['transition_share']:.0%}, mid-stance {g['mid_stance_slip_m_s']:.2f})  "
             f"falls {g['falls_per_env_minute']:.2f}/min  {describe_footfalls(g)}  walks: {'yes' if row['walks'] else 'no'}"
-            f"{robots}")
+            f"{mark}{robots}")

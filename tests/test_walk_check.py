@@ -10,7 +10,7 @@ from lab.policies import load_policy
 from lab.walk_check import (DRAWS, check_checkpoint, describe, first_walking_at_every_seed,
                              protocol_rollout_over_robots, protocol_speed_over_robots, summarize_over_robots,
                              walk_check, walk_check_seeds)
-from lab.train import load_run_config
+from lab.run_record import load_run_config
 from trainers.ppo.runner import checkpoints
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from lab.config.overrides import apply_override
-from lab.config.schema import TrainConfig
+from lab.config.schema import CHECKPOINT_SELECTIONS, EVALUATION_SEEDS, TrainConfig
 from trainers.env.symmetry import GRID_SIDE
 from trainers.errors import UserInputError
 from trainers.ppo.dynamics import REWARD_REDUCTIONS, check_coefficients
@@ -87,6 +87,7 @@ def _demo(cfg: TrainConfig) -> None:
     cfg.run.iterations = 60
     cfg.run.save_interval = 20
     cfg.run.gait_eval_steps = 100
+    cfg.run.protocol_eval_steps = 500
 
 
 def _smoke(cfg: TrainConfig) -> None:
@@ -100,6 +101,8 @@ def _smoke(cfg: TrainConfig) -> None:
     cfg.run.iterations = 3
     cfg.run.save_interval = 1
     cfg.run.gait_eval_steps = 20
+    cfg.run.gait_eval_envs = 4
+    cfg.run.protocol_eval_steps = 20
 
 
 PROFILES = {"paper": _paper, "cpu": _cpu, "cpu_plain": _cpu_plain, "cpu_pd": _cpu_pd, "demo": _demo, "smoke": _smoke}
@@ -143,6 +146,31 @@ def check_device(name: str, key: str) -> None:
         raise UserInputError(f"{key}={name}: this machine has {torch.cuda.device_count()} CUDA device(s)")
 
 
+def check_walk_check(run) -> None:
+    """One line for end-of-run check and checkpoint-selection settings (``RunConfig``) that cannot work."""
+    if run.gait_eval_steps < 0 or run.gait_eval_envs < 1 or run.protocol_eval_steps < 1:
+        raise UserInputError(f"run.gait_eval_steps must be >= 0 (0: no end-of-run check), run.gait_eval_envs and "
+                             f"run.protocol_eval_steps >= 1; got {run.gait_eval_steps}, {run.gait_eval_envs}, "
+                             f"{run.protocol_eval_steps}")
+    if run.select_checkpoint not in CHECKPOINT_SELECTIONS:
+        raise UserInputError(f"run.select_checkpoint must be one of {', '.join(CHECKPOINT_SELECTIONS)}, "
+                             f"got {run.select_checkpoint!r}")
+    if run.select_checkpoint != "validation":
+        return
+    seeds = tuple(run.validation_seeds)
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise UserInputError(f"run.validation_seeds must be distinct seeds, e.g. 100,101,102; got {list(seeds)}")
+    # the walk-check's gait rollouts use env seeds s + 1 and s + 3: keep them off the evaluation seeds' too
+    judged = {s + k for s in EVALUATION_SEEDS for k in (0, 1, 3)}
+    clash = sorted({s + k for s in seeds for k in (0, 1, 3)} & judged)
+    if clash:
+        raise UserInputError(f"run.validation_seeds {list(seeds)} share env seeds {clash} with the evaluation seeds "
+                             f"{list(EVALUATION_SEEDS)} that judge a teacher; choose others, e.g. 100,101,102")
+    if run.validation_every < 1 or run.validation_every % run.save_interval:
+        raise UserInputError(f"run.validation_every ({run.validation_every}) must be a positive multiple of "
+                             f"run.save_interval ({run.save_interval}): only saved checkpoints are validated")
+
+
 def validate(cfg: TrainConfig) -> None:
     """One-line errors for inconsistent settings."""
     cfg.env.validate()
@@ -160,6 +188,7 @@ def validate(cfg: TrainConfig) -> None:
                              f"env.terrain.foot_height_grid (e.g. -0.1,0,0.1), got {grid}")
     if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
         raise UserInputError("run.iterations and run.save_interval must be >= 1")
+    check_walk_check(cfg.run)
     problem = check_noise_std_cap(tuple(cfg.ppo.noise_std_cap), tuple(cfg.ppo.noise_std_cap_iterations))
     if problem:
         raise UserInputError(problem)

@@ -10,6 +10,9 @@ from dataclasses import asdict, dataclass, field
 
 from trainers.env.config import EnvConfig
 
+EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/walk_check.py); selection never uses them
+CHECKPOINT_SELECTIONS = ("last", "validation")  # RunConfig.select_checkpoint
+
 
 @dataclass
 class PPOConfig:
@@ -76,7 +79,18 @@ class RunConfig:
     experiment: str = ""  # MLflow experiment; "" -> "idh-<profile>"
     collect_threads: int = 1  # torch threads while MuJoCo steps (see MEASURED.md)
     update_threads: int = 2  # torch threads during the PPO update
-    gait_eval_steps: int = 250  # policy steps of the end-of-run gait summary
+    # the end-of-run walk-check of the run's selected checkpoint at EVALUATION_SEEDS (lab/walk_check.py): the
+    # gait and falls rollout's policy steps (0: no end-of-run check), its robots and the protocol's policy steps
+    gait_eval_steps: int = 250
+    gait_eval_envs: int = 256
+    protocol_eval_steps: int = 1500
+    # which checkpoint is the run's policy (lab/run_record.py): "last", or "validation": from the iteration the
+    # curricula end at, every validation_every-th iteration's checkpoint (and the last) is walk-checked at
+    # validation_seeds (never EVALUATION_SEEDS); the first that walks at every one is the run's policy and the
+    # run stops there; when none does, the one walking at the most seeds (the latest of a tie)
+    select_checkpoint: str = "last"
+    validation_seeds: tuple[int, ...] = (100, 101, 102)
+    validation_every: int = 20
     stop_at_tracking: float = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
     # torch device of the policy and PPO (rsl-rl's runner): cpu or cuda[:N]. The env's tensors live with its
     # physics (env.backend=batch: the CPU; warp: env.warp.device); `lab train --device` sets both

@@ -165,3 +165,18 @@ class GaitMeter:
         for group, value in pair_correlations(steps, self.robot_contact_sum, self.robot_pair_sum).items():
             out[f"{group}_contact_corr"] = value
         return out
+
+
+def measure_gait(policy, env, steps: int) -> dict[str, float]:
+    """The gait (``GaitMeter.summary``) of ``policy`` over ``steps`` policy steps of every env of ``env`` (a
+    GO2Env), without assistance and under the full randomization ranges (the curricula's end state; every
+    env starts afresh). Terminations other than time-outs count as falls."""
+    env.finish_curriculum()
+    meter = GaitMeter(env.num_envs)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(steps):
+            obs, _, dones, extras = env.step(policy(obs))
+            terminated = to_host(dones & ~extras["time_outs"])
+            meter.update(env, terminated, to_host(dones).astype(bool))
+    return meter.summary(env.dt)

@@ -10,6 +10,7 @@ import os
 import pickle
 import signal
 import zipfile
+from collections.abc import Callable
 
 import torch
 
@@ -56,6 +57,10 @@ def fault_point(phase: str, iteration: int) -> None:
 
 
 class IDHRunner(OnPolicyRunner):
+    # called as on_checkpoint(iteration, path) after every checkpoint is in place (e.g. validation of the
+    # checkpoint by the caller, which may end training by raising)
+    on_checkpoint: Callable[[int, str], None] | None = None
+
     def save(self, path: str, infos: dict | None = None) -> None:
         """Flush the iteration's metrics, then write the checkpoint to a temp file and rename it into place:
         a kill at any point leaves either the previous checkpoint (the iteration re-runs; its logged
@@ -74,6 +79,8 @@ class IDHRunner(OnPolicyRunner):
             torch.save(saved, tmp)
         fault_point("checkpoint_renamed", it)
         self.logger.save_model(path, it)
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(it, path)
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None):
         """rsl-rl's load through ``read_checkpoint`` (no arbitrary unpickling); returns the saved dict."""

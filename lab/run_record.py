@@ -1,0 +1,67 @@
+"""What a training run records about itself in MLflow and reads back: tag names, git SHA, package versions,
+the resolved config, and which checkpoint is the run's policy.
+
+Tags (prefix ``idh.``): config, seed, profile, git_sha, config_hash, kind (teacher / student), local_dir
+(the working folder with checkpoints and resolved.json), and ``selected_checkpoint`` (the checkpoint file
+name that evaluation, distillation, export and reports use: the last one, or the one validation chose,
+``run.select_checkpoint``) with ``selected_iteration`` and ``selected_by`` (why).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from importlib.metadata import version
+
+from lab import tracking
+from lab.config.io import from_json
+from lab.config.schema import TrainConfig
+from lab.paths import PROJECT_ROOT
+from trainers.errors import UserInputError
+
+TAG = "idh."
+SELECTED_CHECKPOINT, SELECTED_ITERATION, SELECTED_BY = TAG + "selected_checkpoint", TAG + "selected_iteration", TAG + "selected_by"
+WALKS = TAG + "walks"  # "yes" / "no": the end-of-run walk-check at the evaluation seeds
+PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
+
+
+def git_sha() -> str:
+    """HEAD of the project checkout, with '+dirty' when tracked files differ; 'unknown' outside git."""
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0]}
+    for name in PACKAGES:
+        try:
+            out[name] = version(name)
+        except Exception:  # noqa: BLE001 - a missing optional package is recorded as such
+            out[name] = "not installed"
+    return out
+
+
+def load_run_config(run_id: str) -> tuple[TrainConfig, str]:
+    """Resolved config and local dir of a training run; UserInputError if the id is not one."""
+    run = tracking.get_run(run_id)
+    local = run.data.tags.get(TAG + "local_dir")
+    if run.data.tags.get(TAG + "kind") != "teacher" or not local:
+        raise UserInputError(f"run {run_id!r} is not a training run made by `lab train`")
+    path = os.path.join(local, "resolved.json")
+    if not os.path.isfile(path):
+        raise UserInputError(f"run {run_id!r}: its working folder {local} is gone; cannot resume it here")
+    with open(path) as f:
+        return from_json(f.read()), local
+
+
+def selected_checkpoint_name(run_id: str) -> str | None:
+    """The file name (model_<it>.pt) of the run's selected checkpoint, or None when the run has not chosen
+    one (still training, or made before checkpoint selection)."""
+    return tracking.get_run(run_id).data.tags.get(SELECTED_CHECKPOINT)
