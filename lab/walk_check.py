@@ -45,7 +45,7 @@ EVALUATION_SEEDS = (0, 1, 2)  # the seeds whose walk-check judges a teacher (REA
 DRAWS = ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution")
 
 
-def _env_at(cfg: TrainConfig, num_envs: int, seed: int, overrides: tuple[str, ...] = ()) -> GO2Env:
+def env_for_check(cfg: TrainConfig, num_envs: int, seed: int, overrides: tuple[str, ...] = ()) -> GO2Env:
     """A fresh env of ``cfg`` (copied, not changed) with ``num_envs`` robots, env seed ``seed`` and overrides."""
     cfg = copy.deepcopy(cfg)
     cfg.env.num_envs, cfg.env.seed = num_envs, seed
@@ -59,16 +59,16 @@ def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], see
     """Speed tracking, gait and falls (module doc) of a policy under ``cfg`` (a run's resolved config) at one
     evaluation seed; ``policy_for(env)`` gives the policy acting in that env (a teacher's inference policy
     serves every env; a student's history is per env). ``walks`` combines the three criteria."""
-    env = _env_at(cfg, 1, seed, PROTOCOL)
+    env = env_for_check(cfg, 1, seed, PROTOCOL)
     rows = command_tracking(_rollout_log(env, policy_for(env), eval_steps, cfg.run.config, "", progress=False))
-    gait_env = _env_at(cfg, gait_envs, seed + 1, PROTOCOL)
+    gait_env = env_for_check(cfg, gait_envs, seed + 1, PROTOCOL)
     gait = measure_gait(policy_for(gait_env), gait_env, gait_steps)
     speed_ok = tracks_commands(rows)
     falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
     out = {"speed": rows, "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok}
     if training_gait:
-        train_env = _env_at(cfg, gait_envs, seed + 3)
+        train_env = env_for_check(cfg, gait_envs, seed + 3)
         out["training_gait"] = measure_gait(policy_for(train_env), train_env, gait_steps)
     return out
 
