@@ -222,6 +222,19 @@ def _walk_check(args: argparse.Namespace) -> int:
                              "(2 s at 50 Hz)")
     seeds = _int_list(args.seed, "--seed")
     human = sys.stderr if args.json else sys.stdout  # with --json, stdout carries the JSON alone
+    if bool(args.run) == bool(args.policy):
+        raise UserInputError("give --run RUN_ID (a teacher's checkpoints) or --policy DIR/policy.onnx (an exported student)")
+    if args.policy:
+        from lab.walk_check import walk_check_onnx
+
+        rows = walk_check_onnx(args.policy, seeds, lambda row: print(describe(row), file=human, flush=True),
+                               eval_steps=args.eval_steps, gait_envs=args.gait_envs)
+        walked = [str(r["seed"]) for r in rows if r["walks"]]
+        print(f"{args.policy}: walks at eval seeds {','.join(walked) or 'none'} of {','.join(map(str, seeds))}: "
+              f"{'walks' if len(walked) == len(rows) else 'does not walk'}", file=human)
+        if args.json:
+            print(json.dumps(rows))
+        return 0
     rows = walk_check_seeds(args.run, args.every, seeds, lambda row: print(describe(row), file=human, flush=True),
                             eval_steps=args.eval_steps, gait_envs=args.gait_envs, protocol_robots=args.protocol_robots)
     first = first_walking_at_every_seed(rows)
@@ -392,8 +405,10 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
 
 
 def _args_walk_check(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--run", required=True, metavar="RUN_ID", help="a teacher run of `lab train`")
-    p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last always)")
+    p.add_argument("--run", metavar="RUN_ID", help="a teacher run of `lab train`: its checkpoints")
+    p.add_argument("--policy", metavar="DIR/policy.onnx", help="an exported student (`lab export`), run from "
+                   "observations only through onnxruntime")
+    p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last and the selected one always)")
     p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
     p.add_argument("--gait-envs", type=int, default=256, help="robots of the gait and falls rollout (250 steps)")
     p.add_argument("--protocol-robots", type=int, default=64, help="also run the protocol on this many robots at once "

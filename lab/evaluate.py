@@ -27,16 +27,16 @@ def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool 
     return _rollout_log(env, policy, steps, cfg.run.config, run_id, progress)
 
 
-def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:
-    """sim2sim: an exported student (ONNX, observations only) through onnxruntime at 50 Hz."""
+def onnx_student(policy_path: str):
+    """(teacher's run config, policy.json metadata, ``policy_for``) of an exported student: ``policy_for(env)``
+    runs policy.onnx through onnxruntime on the observation history of every robot of ``env``, a window that
+    starts over from the current observation whenever a robot's episode does (its first step, and after a fall)."""
     import json
     import os
 
     import onnxruntime
 
-    from lab.config.overrides import apply_override
     from lab.run_record import load_run_config
-    from trainers.env.go2_env import GO2Env
     from trainers.errors import UserInputError
 
     meta_path = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "policy.json")
@@ -45,27 +45,40 @@ def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress:
     with open(meta_path) as f:
         meta = json.load(f)
     cfg, _ = load_run_config(meta["teacher_run"])
+    sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
+    T = int(meta["history_length"])
+
+    def policy_for(env):
+        hist = np.zeros((env.num_envs, T, env.num_obs["policy"]), dtype=np.float32)
+
+        def act(obs):
+            o = to_host(obs["policy"]).astype(np.float32)
+            hist[:, :-1] = hist[:, 1:].copy()
+            hist[:, -1] = o
+            fresh = to_host(env.episode_length_buf) == 0
+            hist[fresh] = o[fresh, None]
+            return torch.from_numpy(sess.run(None, {"obs_history": hist})[0])
+
+        return act
+
+    return cfg, meta, policy_for
+
+
+def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:
+    """sim2sim: an exported student (ONNX, observations only) through onnxruntime at 50 Hz."""
+    from lab.config.overrides import apply_override
+    from trainers.env.go2_env import GO2Env
+
+    cfg, meta, policy_for = onnx_student(policy_path)
     cfg.env.num_envs = 1
     for o in (f"env.seed={seed}", *PROTOCOL):
         apply_override(cfg, o)
     env = GO2Env(cfg.env)
-    sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
-    T = int(meta["history_length"])
-    hist = np.repeat(to_host(env.get_observations()["policy"])[:, None], T, axis=1)
-
-    def act(obs):
-        nonlocal hist
-        hist = np.roll(hist, -1, axis=1)
-        hist[:, -1] = to_host(obs["policy"])
-        return torch.from_numpy(sess.run(None, {"obs_history": hist.astype(np.float32)})[0])
-
-    return _rollout_log(env, act, steps, meta["configuration"], meta["student_run"], progress, history=lambda: hist)
+    return _rollout_log(env, policy_for(env), steps, meta["configuration"], meta["student_run"], progress)
 
 
-def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool,
-                 history=None) -> RL.RobotLog:
-    """Step ``act`` for ``steps`` policy steps and log robot 0; ``history()`` (a student's observation
-    history, when given) is refilled from the new stance after a fall."""
+def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool) -> RL.RobotLog:
+    """Step ``act`` for ``steps`` policy steps and log robot 0."""
     obs = env.get_observations()
     rows = {k: np.empty((steps, 12)) for k in RL.JOINT_FIELDS}
     cmd, base_v = np.empty((steps, 3)), np.empty((steps, 3))
@@ -73,8 +86,6 @@ def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress
     with torch.inference_mode():
         for t in range(steps):
             obs, _, done, extras = env.step(act(obs))
-            if history is not None and bool(done[0]):  # a fall: the history restarts from the new stance
-                history()[:] = to_host(obs["policy"])[:, None]
             state = robot_state(env, obs)
             for f in RL.JOINT_FIELDS:
                 rows[f][t] = state[f][0]

@@ -1,6 +1,7 @@
 """`lab export --run STUDENT_RUN --out DIR`: the student (history encoder + policy, no ID head) as ONNX.
 
-Writes DIR/policy.onnx (input ``obs_history`` (1, T, n_o) oldest first, output ``actions`` (1, 12))
+Writes DIR/policy.onnx (input ``obs_history`` (R, T, n_o) oldest first, output ``actions`` (R, 12), for any
+number of robots R >= 1)
 and DIR/policy.json: observation layout and scales, joint order, default pose, action scale, rates,
 history length, and the runs it came from.
 """
@@ -64,12 +65,13 @@ def export(run_id: str, out_dir: str) -> dict:
     os.makedirs(out_dir, exist_ok=True)
     onnx_path = os.path.join(out_dir, "policy.onnx")
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        torch.onnx.export(model, (torch.zeros(1, T, n_o),), onnx_path, export_params=True, opset_version=18,
-                          input_names=["obs_history"], output_names=["actions"])
+        torch.onnx.export(model, (torch.zeros(2, T, n_o),), onnx_path, export_params=True, opset_version=18,
+                          input_names=["obs_history"], output_names=["actions"],
+                          dynamic_shapes=({0: torch.export.Dim("robots", min=1, max=65536)},))
     s = cfg.env.obs_scales
     meta = {
         "format": "idh-student-policy/1", "student_run": run_id, "teacher_run": teacher_run,
-        "configuration": cfg.run.config, "inputs": {"obs_history": [1, T, n_o]}, "outputs": {"actions": [1, 12]},
+        "configuration": cfg.run.config, "inputs": {"obs_history": ["robots", T, n_o]}, "outputs": {"actions": ["robots", 12]},
         "history_length": T, "observation_layout": [list(x) for x in L.POLICY_LAYOUT],
         "obs_scales": {"dof_pos": s.dof_pos, "dof_vel": s.dof_vel, "lin_vel_command": s.lin_vel,
                        "ang_vel_command": s.ang_vel},

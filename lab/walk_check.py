@@ -84,6 +84,24 @@ def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_
     return out
 
 
+def walk_check_onnx(policy_path: str, seeds: tuple[int, ...] = EVALUATION_SEEDS,
+                    on_row: Callable[[dict], None] | None = None, eval_steps: int = 1500, gait_envs: int = 256,
+                    gait_steps: int = 250) -> list[dict]:
+    """``check_policy`` of an exported student (``lab.evaluate.onnx_student``: observations only, through
+    onnxruntime) under its teacher's config, one row per evaluation seed (with ``seed`` and ``policy``)."""
+    from lab.evaluate import onnx_student
+
+    cfg, meta, policy_for = onnx_student(policy_path)
+    out = []
+    for seed in seeds:
+        row = {"seed": seed, "policy": policy_path,
+               **check_policy(cfg, policy_for, seed, eval_steps, gait_envs, gait_steps)}
+        out.append(row)
+        if on_row is not None:
+            on_row(row)
+    return out
+
+
 def protocol_speed_over_robots(run_id: str, checkpoint: str, robots: int, eval_steps: int = 1500,
                                seed: int = 0) -> list[dict]:
     """`lab eval`'s protocol on ``robots`` randomized robots at once (other draws than the one-robot check's;
@@ -191,7 +209,8 @@ def describe(row: dict) -> str:
             f"{r['cmd_vx']:+.1f}->{r['mean_vx']:+.2f} ({r['min_vx']:+.2f}..{r['max_vx']:+.2f}, "
             f"{r['share_tracking']:.0%} within)" for r in row["speed_robots"])
     spent = f"{row['minutes']:5.1f} min  {row['env_steps'] / 1e6:5.2f} M  " if "minutes" in row else ""
-    return (f"it {row['iteration']:>4}  {seed}{spent}vx {speed}  "
+    head = f"it {row['iteration']:>4}  " if "iteration" in row else ""
+    return (f"{head}{seed}{spent}vx {speed}  "
             f"{vy}  contact {contact}  slip {g['stance_slip_m_s']:.2f} (transitions {g['transition_slip_m_s']:.2f} "
             f"x {g['transition_share']:.0%}, mid-stance {g['mid_stance_slip_m_s']:.2f})  "
             f"falls {g['falls_per_env_minute']:.2f}/min  {describe_footfalls(g)}  walks: {'yes' if row['walks'] else 'no'}"

@@ -59,13 +59,14 @@ def test_onnx_export_parity_and_no_torque_output(student_run, tmp_path):
     assert meta["history_length"] == 100 and meta["joint_order"][0] == "FL_hip_joint"
     model = onnx.load(str(tmp_path / "policy.onnx"))
     (out,) = model.graph.output
-    assert out.name == "actions" and [d.dim_value for d in out.type.tensor_type.shape.dim] == [1, 12]
+    dims = out.type.tensor_type.shape.dim
+    assert out.name == "actions" and dims[0].dim_param and dims[1].dim_value == 12  # any number of robots
     student, _, _ = load_student(sid)
     torch_model = ExportedStudent(student).eval()
     sess = onnxruntime.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"])
     rng = np.random.default_rng(0)
-    for _ in range(5):
-        h = rng.normal(size=(1, 100, 42)).astype(np.float32)
+    for robots in (1, 1, 3, 7, 256):
+        h = rng.normal(size=(robots, 100, 42)).astype(np.float32)
         with torch.no_grad():
             ref = torch_model(torch.from_numpy(h)).numpy()
         got = sess.run(None, {"obs_history": h})[0]
@@ -92,3 +93,26 @@ def test_bad_teacher_run_is_one_line(smoke_teacher):
     p = subprocess.run([sys.executable, "-m", "lab.cli", "distill", "--teacher", "deadbeef00"], env=env,
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "no MLflow run 'deadbeef00'" in p.stderr and p.stderr.count("\n") == 1
+
+
+def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_seed(smoke_teacher, student_run,
+                                                                                 tmp_path, monkeypatch, capsys):
+    from lab.cli import main
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    sid, _ = student_run
+    export(sid, str(tmp_path / "exp"))
+    policy = str(tmp_path / "exp" / "policy.onnx")
+    assert main(["walk-check", "--policy", policy, "--seed", "0,1", "--eval-steps", "100", "--gait-envs", "3",
+                 "--json"]) == 0
+    out, err = capsys.readouterr()
+    rows = json.loads(out)
+    assert [r["seed"] for r in rows] == [0, 1] and all(r["policy"] == policy for r in rows)
+    assert rows[0]["gait"] != rows[1]["gait"]  # other robots at another seed
+    # 100 steps = 2 s of +0.6 m/s: one command; a 2-iteration student of a 3-iteration teacher does not walk
+    assert [s["cmd_vx"] for s in rows[0]["speed"]] == [0.6] and not any(r["walks"] for r in rows)
+    assert err.splitlines()[-1] == f"{policy}: walks at eval seeds none of 0,1: does not walk"
+    assert main(["walk-check", "--policy", policy, "--run", run_id]) == 2
+    assert capsys.readouterr().err.strip().endswith("give --run RUN_ID (a teacher's checkpoints) or "
+                                                    "--policy DIR/policy.onnx (an exported student)")
