@@ -3,11 +3,14 @@
 - "last": the run's last checkpoint.
 - "validation": from the iteration the curricula end at (``last_ramp_iteration``: no assistance, full ranges
   and weights), every ``run.validation_every``-th iteration's checkpoint and the run's last are walk-checked
-  (``lab.walk_check.check_policy``, the verdict's criteria) at ``run.validation_seeds``, never at the
-  evaluation seeds that judge the teacher. The first checkpoint that walks at every validation seed is the
-  run's policy and training stops after it (``CheckpointSelected``); when none does, the checkpoint that walks
-  at the most validation seeds (the latest of a tie), and the reason says so. Each validated checkpoint logs
-  ``validation/seeds_walked`` at its iteration, so a resumed run knows what was validated before.
+  (``lab.walk_check.check_policy``, the verdict's criteria) at ``run.validation_seed``, never near the
+  evaluation seeds that judge the teacher, with ``run.validation_robots`` protocol robots at once (each judged
+  as the verdict's one robot; one protocol and one gait rollout instead of one per seed: a third of the cost
+  of three seeds). Its score is the number of protocol robots that track plus one each for trotting and for
+  few falls; it walks at the full score. The first checkpoint that walks is the run's policy and training
+  stops after it (``CheckpointSelected``); when none does, the best-scoring one (the latest of a tie), and the
+  reason says so. Each validated checkpoint logs ``validation/score`` at its iteration, so a resumed run knows
+  what was validated before.
 The choice is tagged on the run (``lab.run_record``: ``idh.selected_checkpoint``, ``selected_iteration``,
 ``selected_by``), which ``lab eval``, ``lab distill``, ``lab export``, ``lab walk-check`` and reports read.
 Then the end-of-run walk-check of the selected checkpoint at ``EVALUATION_SEEDS`` (``run.gait_eval_steps`` > 0)
@@ -29,7 +32,7 @@ from lab.walk_check import check_policy, describe
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.names import GAIT_PREFIX
 
-VALIDATION_SEEDS_WALKED = "validation/seeds_walked"  # at a validated checkpoint's iteration
+VALIDATION_SCORE = "validation/score"  # at a validated checkpoint's iteration (module doc)
 WALK_SEEDS_WALKED = "walk/seeds_walked"  # the end-of-run check: evaluation seeds at which the policy walks
 
 
@@ -37,7 +40,7 @@ class CheckpointSelected(Exception):
     """Raised by the validation hook after the checkpoint that walks at every validation seed."""
 
     def __init__(self, iteration: int):
-        super().__init__(f"iteration {iteration + 1} walks at every validation seed")
+        super().__init__(f"iteration {iteration + 1} walks at the validation seed")
         self.iteration = iteration
 
 
@@ -46,14 +49,25 @@ def checkpoint_file(iteration: int) -> str:
     return f"model_{iteration}.pt"
 
 
-def _check_rows(cfg: TrainConfig, policy, seeds, training_gait_seed: int | None = None) -> list[dict]:
+def _check_rows(cfg: TrainConfig, policy, seeds, training_gait_seed: int | None = None,
+                protocol_robots: int = 1) -> list[dict]:
     """``check_policy`` at each seed, leaving torch's global RNG as it found it: building an env draws from it
     (the actuator net's layers initialise before their weights load), and a validated run must train exactly
     as an unvalidated one."""
     r = cfg.run
     with torch.random.fork_rng(devices=[]):
         return [{"seed": s, **check_policy(cfg, lambda _env: policy, s, r.protocol_eval_steps, r.gait_eval_envs,
-                                           r.gait_eval_steps, training_gait=s == training_gait_seed)} for s in seeds]
+                                           r.gait_eval_steps, training_gait=s == training_gait_seed,
+                                           protocol_robots=protocol_robots)} for s in seeds]
+
+
+def full_score(cfg: TrainConfig) -> int:
+    """The validation score of a checkpoint that walks: every protocol robot tracks, it trots, few falls."""
+    return cfg.run.validation_robots + 2
+
+
+def score(row: dict) -> int:
+    return int(row["robots_tracking"]) + int(row["trots"]) + int(row["few_falls"])
 
 
 def _line(kind: str, iteration: int, row: dict) -> str:
@@ -61,32 +75,31 @@ def _line(kind: str, iteration: int, row: dict) -> str:
 
 
 def validated(run_id: str) -> dict[int, int]:
-    """{iteration: validation seeds walked} of a run's validated checkpoints so far."""
-    return {m.step: int(m.value) for m in tracking.client().get_metric_history(run_id, VALIDATION_SEEDS_WALKED)}
+    """{iteration: validation score} of a run's validated checkpoints so far."""
+    return {m.step: int(m.value) for m in tracking.client().get_metric_history(run_id, VALIDATION_SCORE)}
 
 
 def validation_hook(cfg: TrainConfig, runner, run_id: str, console: bool):
-    """``runner.on_checkpoint`` for "validation": walk-check a due checkpoint (module doc) at the validation
-    seeds with the runner's current policy, log the count, raise ``CheckpointSelected`` when it walks at all."""
+    """``runner.on_checkpoint`` for "validation": walk-check a due checkpoint (module doc) with the runner's
+    current policy, log its score, raise ``CheckpointSelected`` when it walks."""
     settled_from = last_ramp_iteration(cfg.env.curriculum)
-    seeds = tuple(cfg.run.validation_seeds)
+    full = full_score(cfg)
 
     def on_checkpoint(iteration: int, path: str) -> None:
         done = validated(run_id)
-        walked_all = [it for it, n in done.items() if n == len(seeds)]
-        if walked_all:  # selected before a kill: a resumed run stops at once
-            raise CheckpointSelected(min(walked_all))
+        walked = [it for it, n in done.items() if n == full]
+        if walked:  # selected before a kill: a resumed run stops at once
+            raise CheckpointSelected(min(walked))
         due = iteration % cfg.run.validation_every == 0 or iteration == cfg.run.iterations - 1
         if iteration < settled_from or not due or iteration in done:
             return
-        rows = _check_rows(cfg, runner.get_inference_policy(), seeds)
+        (row,) = _check_rows(cfg, runner.get_inference_policy(), (cfg.run.validation_seed,),
+                             protocol_robots=cfg.run.validation_robots)
         runner.alg.train_mode()
-        walked = sum(r["walks"] for r in rows)
-        tracking.client().log_metric(run_id, VALIDATION_SEEDS_WALKED, walked, step=iteration)
+        tracking.client().log_metric(run_id, VALIDATION_SCORE, score(row), step=iteration)
         if console:
-            for row in rows:
-                print(_line("validation", iteration, row), flush=True)
-        if walked == len(seeds):
+            print(_line("validation", iteration, row) + f"  score {score(row)}/{full}", flush=True)
+        if row["walks"]:
             raise CheckpointSelected(iteration)
 
     return on_checkpoint
@@ -96,16 +109,15 @@ def choose(cfg: TrainConfig, run_id: str, last_iteration: int) -> tuple[int, str
     """(iteration, reason) of the run's policy once training ended at ``last_iteration`` (module doc)."""
     if cfg.run.select_checkpoint == "last":
         return last_iteration, "last"
-    seeds = ",".join(str(s) for s in cfg.run.validation_seeds)
+    where = f"seed {cfg.run.validation_seed}, {cfg.run.validation_robots} protocol robots"
     done = validated(run_id)
     if not done:
         return last_iteration, (f"validation: no checkpoint at the full ranges was validated (from iteration "
                                 f"{last_ramp_iteration(cfg.env.curriculum) + 1}); the last")
     best = max(done, key=lambda it: (done[it], it))
-    n = len(cfg.run.validation_seeds)
-    if done[best] == n:
-        return best, f"validation: the first checkpoint that walks at seeds {seeds}"
-    return best, f"validation: none walks at every seed {seeds}; the latest of the most ({done[best]} of {n})"
+    if done[best] == full_score(cfg):
+        return best, f"validation: the first checkpoint that walks at {where}"
+    return best, f"validation: none walks at {where}; the latest of the best score ({done[best]} of {full_score(cfg)})"
 
 
 def record_selection(run_id: str, iteration: int, reason: str, console: bool) -> None:

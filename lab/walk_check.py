@@ -12,7 +12,7 @@ Beside the verdict, ``training_gait`` (on request) is the same gait rollout on t
 commands (env seed + 3): information, not part of ``walks``.
 The report gives each checkpoint's training wall time and env steps, so "minutes to walking" is read
 off the first checkpoint that walks. ``EVALUATION_SEEDS`` judge a teacher; a run that selects its checkpoint
-on validation seeds (``run.select_checkpoint``) uses others (``run.validation_seeds``).
+on validation (``run.select_checkpoint``) uses another (``run.validation_seed``).
 """
 
 from __future__ import annotations
@@ -27,11 +27,10 @@ import torch
 from lab import tracking
 from lab.config.overrides import apply_override
 from lab.config.schema import TrainConfig
-from lab.evaluate import PROTOCOL, _rollout_log
+from lab.evaluate import PROTOCOL
 from lab.policies import load_policy, robot_state
 from lab.run_record import load_run_config, selected_checkpoint_name
-from reports.command_tracking import (MAX_LATERAL, MAX_SPEED_ERROR, command_tracking, command_tracking_arrays,
-                                      tracks_commands)
+from reports.command_tracking import MAX_LATERAL, MAX_SPEED_ERROR, command_tracking_arrays, tracks_commands
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.eval.gait import describe_footfalls, measure_gait
@@ -55,18 +54,25 @@ def env_for_check(cfg: TrainConfig, num_envs: int, seed: int, overrides: tuple[s
 
 
 def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], seed: int = 0, eval_steps: int = 1500,
-                 gait_envs: int = 256, gait_steps: int = 250, training_gait: bool = False) -> dict:
+                 gait_envs: int = 256, gait_steps: int = 250, training_gait: bool = False,
+                 protocol_robots: int = 1) -> dict:
     """Speed tracking, gait and falls (module doc) of a policy under ``cfg`` (a run's resolved config) at one
     evaluation seed; ``policy_for(env)`` gives the policy acting in that env (a teacher's inference policy
-    serves every env; a student's history is per env). ``walks`` combines the three criteria."""
-    env = env_for_check(cfg, 1, seed, PROTOCOL)
-    rows = command_tracking(_rollout_log(env, policy_for(env), eval_steps, cfg.run.config, "", progress=False))
+    serves every env; a student's history is per env). ``walks`` combines the three criteria. With
+    ``protocol_robots`` > 1 the protocol runs that many robots at once, each judged as the one robot is
+    (``speed`` is the first's; ``robots_tracking`` counts those that track; speed passes when all do)."""
+    env = env_for_check(cfg, protocol_robots, seed, PROTOCOL)
+    per_robot, _ = protocol_rollout(env, policy_for(env), eval_steps)
     gait_env = env_for_check(cfg, gait_envs, seed + 1, PROTOCOL)
     gait = measure_gait(policy_for(gait_env), gait_env, gait_steps)
-    speed_ok = tracks_commands(rows)
+    robots_tracking = sum(tracks_commands(rows) for rows in per_robot)
+    speed_ok = robots_tracking == protocol_robots
     falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
-    out = {"speed": rows, "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
-           "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok}
+    out = {"speed": per_robot[0], "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
+           "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok,
+           "robots_tracking": robots_tracking, "protocol_robots": protocol_robots}
+    if protocol_robots > 1:
+        out["speed_robots"] = summarize_over_robots(per_robot)
     if training_gait:
         train_env = env_for_check(cfg, gait_envs, seed + 3)
         out["training_gait"] = measure_gait(policy_for(train_env), train_env, gait_steps)
@@ -119,17 +125,25 @@ def protocol_rollout_over_robots(run_id: str, checkpoint: str | None, robots: in
     env, policy, cfg, _ = load_policy(run_id, robots, (f"env.seed={seed + 2}", *PROTOCOL), checkpoint)
     r = env.randomizer
     draws = {name: to_host(getattr(r, name)).copy() for name in DRAWS}
-    cmd, vel = np.empty((eval_steps, robots, 2)), np.empty((eval_steps, robots, 2))
+    per_robot, reset = protocol_rollout(env, policy, eval_steps)
+    return per_robot, draws, reset
+
+
+def protocol_rollout(env: GO2Env, act, steps: int) -> tuple[list[list[dict]], np.ndarray]:
+    """``act`` for ``steps`` policy steps of ``env`` (on the protocol's commands): each robot's
+    ``command_tracking`` rows, and (robots,) bool: the robot was reset (fell) on the way."""
+    robots = env.num_envs
+    cmd, vel = np.empty((steps, robots, 2)), np.empty((steps, robots, 2))
     reset = np.zeros(robots, dtype=bool)
     obs = env.get_observations()
     with torch.inference_mode():
-        for t in range(eval_steps):
-            obs, _, dones, _ = env.step(policy(obs))
+        for t in range(steps):
+            obs, _, dones, _ = env.step(act(obs))
             reset |= to_host(dones).astype(bool)
             state = robot_state(env, obs)
             cmd[t], vel[t] = state["cmd"][:, :2], state["base_vel"][:, :2]
-    time = np.arange(eval_steps) * env.dt
-    return [command_tracking_arrays(time, cmd[:, i], vel[:, i]) for i in range(robots)], draws, reset
+    time = np.arange(steps) * env.dt
+    return [command_tracking_arrays(time, cmd[:, i], vel[:, i]) for i in range(robots)], reset
 
 
 def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:

@@ -25,15 +25,15 @@ SIX = ["run.iterations=6", "run.save_interval=1", "run.validation_every=2", "run
        "run.gait_eval_steps=0"]
 
 
-def _stand_in(monkeypatch, walking_seeds_per_check: list[int]):
-    """check_policy replaced: the k-th validated checkpoint walks at its first walking_seeds_per_check[k] seeds."""
-    calls: list[int] = []
+def _stand_in(monkeypatch, scores: list[int]):
+    """check_policy replaced: the k-th validated checkpoint scores scores[k] of 5 (3 protocol robots, trot,
+    falls): robots tracking = min(score, 3), then trots, then few falls."""
+    calls: list[tuple[int, int]] = []
 
-    def fake(cfg, policy_for, seed=0, *args, **kwargs):
-        k = len(calls) // len(cfg.run.validation_seeds)
-        position = cfg.run.validation_seeds.index(seed)
-        calls.append(seed)
-        return {"walks": position < walking_seeds_per_check[k]}
+    def fake(cfg, policy_for, seed=0, *args, protocol_robots=1, **kwargs):
+        n = scores[len(calls)]
+        calls.append((seed, protocol_robots))
+        return {"robots_tracking": min(n, 3), "trots": n >= 4, "few_falls": n >= 5, "walks": n == 5}
 
     monkeypatch.setattr(selection, "check_policy", fake)
     return calls
@@ -47,25 +47,26 @@ def _iterations_run(run_id) -> int:
     return len(tracking.client().get_metric_history(run_id, ENV_STEPS_PER_S))
 
 
-def test_validation_stops_at_the_first_checkpoint_that_walks_at_every_seed(lab_env, monkeypatch):
-    calls = _stand_in(monkeypatch, [1, 3, 3, 3])  # iteration index 0: 1 of 3 seeds; index 2: all three
+def test_validation_stops_at_the_first_checkpoint_that_walks(lab_env, monkeypatch):
+    calls = _stand_in(monkeypatch, [3, 5, 5, 5])  # iteration index 0: three robots track, no trot; index 2: walks
     run_id = train(resolve("baseline", "smoke", 0, SIX), console=False)
-    assert calls == [100, 101, 102, 100, 101, 102]  # validated at 0 and 2, then stopped
+    assert calls == [(100, 3), (100, 3)]  # validated at 0 and 2 (seed 100, 3 protocol robots), then stopped
     assert _iterations_run(run_id) == 3
     tags = _tags(run_id)
     assert (tags[SELECTED_CHECKPOINT], tags[SELECTED_ITERATION]) == ("model_2.pt", "3")
-    assert tags[SELECTED_BY] == "validation: the first checkpoint that walks at seeds 100,101,102"
-    assert selection.validated(run_id) == {0: 1, 2: 3}
+    assert tags[SELECTED_BY] == "validation: the first checkpoint that walks at seed 100, 3 protocol robots"
+    assert selection.validated(run_id) == {0: 3, 2: 5}
     assert tracking.get_run(run_id).info.status == "FINISHED"
 
 
-def test_no_checkpoint_walks_everywhere_the_most_walking_is_the_runs_policy_not_the_last(lab_env, monkeypatch):
-    _stand_in(monkeypatch, [0, 2, 2, 1])  # indices 0, 2, 4, 5: 2 seeds at 2 and 4 -> the latest of those, 4
+def test_no_checkpoint_walks_the_best_scoring_is_the_runs_policy_not_the_last(lab_env, monkeypatch):
+    _stand_in(monkeypatch, [1, 4, 4, 2])  # indices 0, 2, 4, 5: 4 of 5 at 2 and 4 -> the latest of those, 4
     run_id = train(resolve("baseline", "smoke", 0, SIX), console=False)
-    assert _iterations_run(run_id) == 6  # nothing walked everywhere: trained to the end
+    assert _iterations_run(run_id) == 6  # nothing walked: trained to the end
     tags = _tags(run_id)
     assert tags[SELECTED_CHECKPOINT] == "model_4.pt"
-    assert tags[SELECTED_BY] == "validation: none walks at every seed 100,101,102; the latest of the most (2 of 3)"
+    assert tags[SELECTED_BY] == ("validation: none walks at seed 100, 3 protocol robots; the latest of the best "
+                                 "score (4 of 5)")
     _, local = load_run_config(run_id)
     assert checkpoint_path(run_id, local).endswith("model_4.pt")
     assert checkpoints(local)[-1].endswith("model_5.pt")  # the last exists, and is not the one loaded
@@ -109,11 +110,13 @@ def test_the_end_of_run_check_says_walks_when_every_evaluation_seed_walks(lab_en
 
 @pytest.mark.parametrize("overrides, message", [
     (["run.select_checkpoint=best"], "run.select_checkpoint must be one of last, validation, got 'best'"),
-    (["run.select_checkpoint=validation", "run.validation_seeds=1,100"],
-     "run.validation_seeds [1, 100] share env seeds [1, 2, 4] with the evaluation seeds [0, 1, 2]"),
+    (["run.select_checkpoint=validation", "run.validation_seed=1"],
+     "run.validation_seed 1 shares env seeds [1, 2, 4] with the evaluation seeds [0, 1, 2]"),
+    (["run.select_checkpoint=validation", "run.validation_seed=4"],
+     "run.validation_seed 4 shares env seeds [4, 5] with the evaluation seeds"),  # gait of 4 = training gait of 2
     (["run.select_checkpoint=validation", "run.save_interval=2", "run.validation_every=3"],
      "run.validation_every (3) must be a positive multiple of run.save_interval (2)"),
-    (["run.select_checkpoint=validation", "run.validation_seeds=100,100"], "run.validation_seeds must be distinct"),
+    (["run.select_checkpoint=validation", "run.validation_robots=0"], "run.validation_robots must be >= 1, got 0"),
     (["run.protocol_eval_steps=0"], "run.protocol_eval_steps >= 1"),
 ])
 def test_selection_settings_that_cannot_work_are_one_line(overrides, message):

@@ -132,3 +132,19 @@ def test_bench_learn_measures_a_run_at_every_evaluation_seed(smoke_teacher, monk
     assert [e["seed"] for e in out["end"]] == [0, 1] and [len(e["speed_robots"]) for e in out["end"]] == [2, 2]
     # a checkpoint walks only where it walks at every seed (a 3-iteration smoke policy walks at none)
     assert out["first_walking"] is None and not any(e["walks"] for e in out["end"])
+
+
+def test_the_protocol_rollout_reads_a_robot_as_lab_eval_does_and_several_robots_each_alike(smoke_teacher, monkeypatch):
+    from lab.evaluate import _rollout_log
+    from lab.walk_check import check_policy, env_for_check, protocol_rollout
+    from reports.command_tracking import command_tracking
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    _, policy, cfg, _ = load_policy(run_id, 1)
+    one = protocol_rollout(env_for_check(cfg, 1, 5, PROTOCOL), policy, 120)[0][0]
+    assert one == command_tracking(_rollout_log(env_for_check(cfg, 1, 5, PROTOCOL), policy, 120, "x", "", False))
+    row = check_policy(cfg, lambda env: policy, 5, 120, 2, 10, protocol_robots=3)
+    assert row["protocol_robots"] == 3 and row["speed_robots"][0]["robots"] == 3
+    assert row["speed"] != one  # other draws: an env draws each parameter for all its robots in turn
+    assert row["robots_tracking"] == 0 and not row["tracks_speed"]  # a 3-iteration teacher tracks nothing

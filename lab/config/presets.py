@@ -157,15 +157,15 @@ def check_walk_check(run) -> None:
                              f"got {run.select_checkpoint!r}")
     if run.select_checkpoint != "validation":
         return
-    seeds = tuple(run.validation_seeds)
-    if not seeds or len(set(seeds)) != len(seeds):
-        raise UserInputError(f"run.validation_seeds must be distinct seeds, e.g. 100,101,102; got {list(seeds)}")
-    # the walk-check's gait rollouts use env seeds s + 1 and s + 3: keep them off the evaluation seeds' too
+    if run.validation_robots < 1:
+        raise UserInputError(f"run.validation_robots must be >= 1, got {run.validation_robots}")
+    # the walk-check uses env seeds s (protocol), s + 1 (gait) and s + 3 (training commands): keep the validation
+    # seed's off the evaluation seeds'
     judged = {s + k for s in EVALUATION_SEEDS for k in (0, 1, 3)}
-    clash = sorted({s + k for s in seeds for k in (0, 1, 3)} & judged)
+    clash = sorted({run.validation_seed + k for k in (0, 1, 3)} & judged)
     if clash:
-        raise UserInputError(f"run.validation_seeds {list(seeds)} share env seeds {clash} with the evaluation seeds "
-                             f"{list(EVALUATION_SEEDS)} that judge a teacher; choose others, e.g. 100,101,102")
+        raise UserInputError(f"run.validation_seed {run.validation_seed} shares env seeds {clash} with the "
+                             f"evaluation seeds {list(EVALUATION_SEEDS)} that judge a teacher; choose another, e.g. 100")
     if run.validation_every < 1 or run.validation_every % run.save_interval:
         raise UserInputError(f"run.validation_every ({run.validation_every}) must be a positive multiple of "
                              f"run.save_interval ({run.save_interval}): only saved checkpoints are validated")

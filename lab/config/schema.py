@@ -84,12 +84,13 @@ class RunConfig:
     gait_eval_steps: int = 250
     gait_eval_envs: int = 256
     protocol_eval_steps: int = 1500
-    # which checkpoint is the run's policy (lab/run_record.py): "last", or "validation": from the iteration the
-    # curricula end at, every validation_every-th iteration's checkpoint (and the last) is walk-checked at
-    # validation_seeds (never EVALUATION_SEEDS); the first that walks at every one is the run's policy and the
-    # run stops there; when none does, the one walking at the most seeds (the latest of a tie)
+    # which checkpoint is the run's policy (lab/checkpoint_selection.py): "last", or "validation": from the
+    # iteration the curricula end at, every validation_every-th iteration's checkpoint (and the last) is
+    # walk-checked at validation_seed (never near EVALUATION_SEEDS) with validation_robots protocol robots at
+    # once; the first that walks is the run's policy and the run stops there; else the best-scoring one
     select_checkpoint: str = "last"
-    validation_seeds: tuple[int, ...] = (100, 101, 102)
+    validation_seed: int = 100
+    validation_robots: int = 3
     validation_every: int = 20
     stop_at_tracking: float = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
     # torch device of the policy and PPO (rsl-rl's runner): cpu or cuda[:N]. The env's tensors live with its
