@@ -164,7 +164,9 @@ def _replay(args: argparse.Namespace) -> int:
         return 0
     if args.serve_web and args.save:
         raise UserInputError("--save and --serve-web exclude each other: save a file, or serve it")
-    path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs)
+    path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs, args.video)
+    if args.video:
+        print(f"wrote {args.video}")
     if args.serve_web:
         return serve_web(path, args.bind, args.port, temporary=args.save is None)
     print(f"wrote {path}; view it with `.venv/bin/rerun {path}`")
@@ -365,6 +367,8 @@ def _args_replay(p: argparse.ArgumentParser) -> None:
     p.add_argument("--envs", type=int, default=1, help="robots per run")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--save", default=None, metavar="FILE.rrd", help="recording to write (default: a temp file)")
+    p.add_argument("--video", default=None, metavar="FILE.gif", help="also render the (first) robot's rollout "
+                   "as a GIF, the camera tracking it (headless: MuJoCo's offscreen renderer on EGL)")
     p.add_argument("--serve-web", action="store_true", help="serve the recording in Rerun's web viewer")
     p.add_argument("--bind", default="127.0.0.1", help="address the web viewer binds (default: this machine only)")
     p.add_argument("--port", type=int, default=9090, help="web viewer port")

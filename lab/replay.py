@@ -62,6 +62,7 @@ class Trace:
     rewards: dict[str, np.ndarray] = field(default_factory=dict)  # term -> (N,), weighted (w * dt * r)
     contacts: np.ndarray | None = None  # (N, 4) bool
     robot_xml: str | None = None  # the MJCF, for its visual meshes
+    qpos: np.ndarray | None = None  # (N, nq) the robot's state, for rendering (lab/video.py)
 
 
 
@@ -84,6 +85,7 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
         xpos, xquat = np.empty((n, k, nb, 3)), np.empty((n, k, nb, 4))
         rec = {name: np.empty((n, k, 12)) for name in ("q", "dq", "q_des", "tau", "tau_pred")}
         cmd, base_v, contacts = np.empty((n, k, 3)), np.empty((n, k, 3)), np.empty((n, k, 4), bool)
+        qpos = np.empty((n, k, env.model.nq))
         rewards = {term: np.empty((n, k)) for term in REWARD_TERMS}
         # bound before the first step: a Batch fills a bound output field only in later steps (sharded_batch.py)
         env.sim.views("xpos"), env.sim.views("xquat")
@@ -95,6 +97,7 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
                     rec["tau_pred"][i] = to_host(actor.torque_prediction)
                 obs, _, _, _ = env.step(actions)
                 xpos[i], xquat[i] = to_host(env.sim.views("xpos")[0]), to_host(env.sim.views("xquat")[0])
+                qpos[i] = to_host(env.qpos)
                 state = robot_state(env, obs)
                 for f in ("q", "dq", "q_des", "tau"):
                     rec[f][i] = state[f]
@@ -109,7 +112,7 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
                       rec["tau"][:, e], cmd[:, e], rec["tau_pred"][:, e] if head else None, base_v[:, e],
                       {term: v[:, e] for term, v in rewards.items()}, contacts[:, e])
             t.xpos[..., 1] += offset
-            t.robot_xml = cfg.env.robot.xml
+            t.robot_xml, t.qpos = cfg.env.robot.xml, qpos[:, e].copy()
             traces.append(t)
     return traces, model, terrain
 
@@ -317,10 +320,13 @@ def serve_web(path: str, bind: str = "127.0.0.1", port: int = 9090, temporary: b
 
 
 def replay(run_ids: list[str] | None, log_path: str | None, steps: int, seed: int, out: str | None,
-           envs: int = 1) -> str:
-    """Record runs or a log into ``out`` (default: a temp .rrd); return the path."""
+           envs: int = 1, video: str | None = None) -> str:
+    """Record runs or a log into ``out`` (default: a temp .rrd); return the path. ``video``: also render the
+    first robot's rollout as a GIF there (lab/video.py)."""
     if bool(run_ids) == bool(log_path):
         raise UserInputError("give --run RUN_ID (once or twice) or --log LOG, not both")
+    if video is not None and log_path:
+        raise UserInputError("--video renders a rollout (--run); a robot log holds no base pose to render")
     if run_ids and len(run_ids) > 2:
         raise UserInputError("--run takes one run, or two to compare side by side")
     if out is not None and not out.endswith(".rrd"):
@@ -329,5 +335,11 @@ def replay(run_ids: list[str] | None, log_path: str | None, steps: int, seed: in
     if log_path:
         trace, model = trace_from_log(read(log_path))
         return save([trace], model, None, path)
+    if video is not None and not video.endswith(".gif"):
+        raise UserInputError(f"--video {video!r}: use a .gif file name")
     traces, model, terrain = rollout(run_ids, steps, seed, envs)
+    if video is not None:
+        from lab.video import render_frames, write_gif
+
+        write_gif(render_frames(model, traces[0].qpos, traces[0].dt), video)
     return save(traces, model, terrain, path)
