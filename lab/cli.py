@@ -129,6 +129,13 @@ def _report(args: argparse.Namespace) -> int:
     if picked != 1:
         raise UserInputError("choose one of --table rewards|real_robot, --figure curves|real_robot, --all")
     sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study)
+    if args.source:
+        from lab.results import ResultSet
+
+        if args.experiment or args.logs:
+            raise UserInputError("--from reads the runs and robot logs of a results folder: leave out --experiment "
+                                 "and --logs (--runs and --study select among its runs)")
+        sel["source"] = ResultSet(args.source)
     if args.all:
         if not args.out:
             raise UserInputError("--all needs --out DIR")
@@ -351,6 +358,8 @@ def _args_report(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", default=None, help="only runs of this MLflow experiment (e.g. idh-cpu)")
     p.add_argument("--study", default=None, help="only runs of this sweep study")
     p.add_argument("--logs", nargs="+", metavar="DIR|FILE", help="robot logs (default: <data>/logs)")
+    p.add_argument("--from", dest="source", default=None, metavar="results/NAME",
+                   help="read runs and robot logs from a results folder (`lab results export`), not the MLflow store")
     p.add_argument("--last-k", type=int, default=100, help="iterations averaged per run for the reward table")
     p.add_argument("--pvalues", action="store_true", help="Welch p-values against the baseline")
     p.add_argument("--format", choices=("latex", "md", "csv"), default="md")
@@ -452,6 +461,36 @@ def _args_train(p: argparse.ArgumentParser) -> None:
                    "and the physics with --set env.backend=warp (env.warp.device); default cpu")
 
 
+def _results_export(args: argparse.Namespace) -> int:
+    from lab.results import export_results, runs_to_export
+
+    runs = runs_to_export(args.run, args.study, args.experiment)
+    manifest = export_results(runs, args.out, args.logs)
+    print(f"exported {len(runs)} run(s) to {args.out}: {len(manifest['runs'])} in the folder, "
+          f"{len(manifest['files'])} files, {manifest['bytes'] / 1e6:.2f} MB (manifest.json)")
+    return 0
+
+
+def _results_import(args: argparse.Namespace) -> int:
+    from lab.results import import_results
+
+    for source, rid, what in import_results(args.folder):
+        print(f"{source}: {what} as {rid}" if what == "imported" else f"{source}: already in the store as {rid}")
+    return 0
+
+
+def _args_results_export(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--run", nargs="+", metavar="RUN_ID", help="these runs (teachers or students)")
+    p.add_argument("--study", default=None, help="a sweep study's teachers (tag idh.study) and their students")
+    p.add_argument("--experiment", default=None, help="every teacher and student of an MLflow experiment")
+    p.add_argument("--out", required=True, metavar="results/NAME", help="results folder (created, or added to)")
+    p.add_argument("--logs", nargs="+", metavar="DIR", help="where to find the runs' robot logs (default: <data>/logs)")
+
+
+def _args_results_import(p: argparse.ArgumentParser) -> None:
+    p.add_argument("folder", metavar="results/NAME", help="a results folder written by `lab results export`")
+
+
 def _args_runs(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", default=None, help="only this MLflow experiment")
     p.add_argument("--json", action="store_true")
@@ -475,6 +514,10 @@ COMMANDS: tuple[Command, ...] = (
             _args_import_log, _import_log),
     Command(("report",), "the paper's tables and figures from runs and robot logs (--table, --figure, --all)",
             _args_report, _report),
+    Command(("results", "export"), "write runs (config, metrics, policy, walk-check, robot logs) as files + manifest",
+            _args_results_export, _results_export),
+    Command(("results", "import"), "restore a results folder's runs into the MLflow store (checked; idempotent)",
+            _args_results_import, _results_import),
     Command(("config", "show"), "print the resolved config (every --set key is a path in it)",
             _args_config, _config_show),
     Command(("env", "check"), "build the env, hold the default stance, print dims, mass, base height",

@@ -30,13 +30,14 @@ def _write(path: str, text: str) -> str:
     return path
 
 
-def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False):
-    runs = select_runs(run_ids, experiment, study)
+def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, source=None):
+    """Finished teachers and their histories, from the store or from ``source`` (a ``lab.results.ResultSet``)."""
+    runs = source.select(run_ids, study) if source else select_runs(run_ids, experiment, study)
     if not runs:
         raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
                              "(or `lab train --config NAME`)")
     setups = one_setup_per_config(runs)
-    hist = histories(runs)
+    hist = source.histories(runs) if source else histories(runs)
     hist.attrs["setups"] = setups
     if require_all:
         for config in CONFIG_LABELS:
@@ -46,32 +47,38 @@ def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False):
     return runs, hist
 
 
+def _logs(logs, source) -> list[str]:
+    return source.log_files() if source else (logs or [default_logs_dir()])
+
+
 def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0) -> str:
+               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None) -> str:
     render, _ = RENDERERS[fmt]
     if name == "rewards":
-        _, hist = _runs_hist(run_ids, experiment, study)
+        _, hist = _runs_hist(run_ids, experiment, study, source=source)
         return render(reward_table(hist, last_k, pvalues))
-    table, _ = real_robot_table(logs or [default_logs_dir()], torque_safe_frac, torque_rate_safe)
+    table, _ = real_robot_table(_logs(logs, source), torque_safe_frac, torque_rate_safe)
     return render(table)
 
 
-def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250) -> list[str]:
+def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250,
+           source=None) -> list[str]:
     if name == "curves":
-        _, hist = _runs_hist(run_ids, experiment, study)
+        _, hist = _runs_hist(run_ids, experiment, study, source=source)
         return curves_figure(hist, os.path.join(out_dir, "curves"))
     by_config = {}
-    for f in collect_logs(logs or [default_logs_dir()]):
+    for f in collect_logs(_logs(logs, source)):
         log = read(f)
         by_config.setdefault(log.meta.configuration, log)
     return real_robot_figure(by_config, os.path.join(out_dir, "real_robot"), window)
 
 
 def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               log_to_mlflow: bool = True) -> dict:
-    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``; logged to MLflow."""
-    logs = logs or [default_logs_dir()]
-    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True)
+               log_to_mlflow: bool = True, source=None) -> dict:
+    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``; logged to MLflow
+    (not when the runs come from a results folder, ``source``: no store is involved then)."""
+    logs = _logs(logs, source)
+    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source)
     log_files = collect_logs(logs)
     log_objs = {f: read(f) for f in log_files}
     for config in CONFIG_LABELS:
@@ -91,7 +98,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     written += real_robot_figure(first, os.path.join(out_dir, "real_robot"))
     manifest = {
         "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
-        "tracking_uri": tracking.redact(tracking.tracking_uri()),
+        "source": source.folder if source else tracking.redact(tracking.tracking_uri()),
         "last_k": last_k,
         "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get("idh.config"),
                   "seed": r.data.tags.get("idh.seed"), "git_sha": r.data.tags.get("idh.git_sha"),
@@ -110,7 +117,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
              "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
     written.append(_write(os.path.join(out_dir, "index.md"), "\n".join(index)))
-    if log_to_mlflow:
+    if log_to_mlflow and source is None:
         c = tracking.client()
         run = c.create_run(tracking.experiment_id("idh-reports"), run_name="report",
                            tags={"idh.kind": "report", "idh.runs": ",".join(r.info.run_id for r in runs)[:5000]})

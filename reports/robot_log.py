@@ -89,8 +89,8 @@ def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
                              f"fixed rate {meta.rate_hz:g} Hz")
 
 
-def write(log: RobotLog, path: str) -> None:
-    """Write .parquet or .csv atomically."""
+def write(log: RobotLog, path: str, compression: str = "snappy") -> None:
+    """Write .parquet (with ``compression``, pyarrow's codec name) or .csv atomically."""
     validate(log.frame, log.meta, path)
     if not path.endswith((".parquet", ".csv")):
         raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file name")
@@ -99,7 +99,7 @@ def write(log: RobotLog, path: str) -> None:
         if path.endswith(".parquet"):
             table = pa.Table.from_pandas(log.frame, preserve_index=False)
             table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"idh": json.dumps(meta).encode()})
-            pq.write_table(table, tmp)
+            pq.write_table(table, tmp, compression=compression)
         else:
             with open(tmp, "w") as f:
                 f.write("# " + json.dumps(meta) + "\n")

@@ -55,3 +55,28 @@ def lab_env(tmp_path, monkeypatch):
     monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}
+
+
+@pytest.fixture(scope="session")
+def smoke_store(tmp_path_factory):
+    """Smoke trainings of the three configurations and a 60-step robot log of each, made in-process
+    (six CLI subprocesses cost ~25 s of imports here); the tests then read them through the CLI."""
+    from lab.config.presets import resolve
+    from lab.evaluate import evaluate_run
+    from lab.train import train
+    from reports.robot_log import write
+
+    data = tmp_path_factory.mktemp("report") / "data"  # one store for every module that reads it
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    try:
+        for config in ("baseline", "no_aux", "with_aux"):
+            rid = train(resolve(config, "smoke", 0), console=False)
+            (data / "logs").mkdir(parents=True, exist_ok=True)
+            write(evaluate_run(rid, 60, progress=False), str(data / "logs" / f"{config}.parquet"))
+    finally:
+        if old is None:
+            os.environ.pop("IDH_DATA_DIR")
+        else:
+            os.environ["IDH_DATA_DIR"] = old
+    return data, {**os.environ, "IDH_DATA_DIR": str(data)}

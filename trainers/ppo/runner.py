@@ -85,6 +85,8 @@ class IDHRunner(OnPolicyRunner):
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None):
         """rsl-rl's load through ``read_checkpoint`` (no arbitrary unpickling); returns the saved dict."""
         saved = read_checkpoint(path)
+        if load_cfg is None and "critic_state_dict" not in saved:  # a policy alone (lab results export)
+            load_cfg = {"actor": True, "iteration": True}
         if self.alg.load(saved, load_cfg, strict):
             self.current_learning_iteration = saved["iter"]
         return saved

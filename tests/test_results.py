@@ -1,0 +1,152 @@
+"""`lab results export / import` and `lab report --from`: runs as files, back into an empty store, same tables."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import shutil
+
+import pytest
+import torch
+
+from lab import tracking
+from lab.cli import main
+from lab.results import MANIFEST, ResultSet, export_results, import_results, runs_to_export, verify
+from lab.report import table_text
+
+
+@pytest.fixture(scope="module")
+def exported(smoke_store, tmp_path_factory):
+    """The smoke store's teachers plus a tiny student of the with_aux one, exported: (folder, store data dir,
+    {run id: metric point count})."""
+    from lab.distill import distill
+    from trainers.student.dagger import DaggerConfig
+
+    data, _ = smoke_store
+    out = tmp_path_factory.mktemp("results") / "smoke"
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    try:
+        runs = runs_to_export(experiment="idh-smoke")
+        teacher = next(r for r in runs if r.data.tags["idh.config"] == "with_aux" and r.data.tags["idh.kind"] == "teacher")
+        if not any(r.data.tags["idh.kind"] == "student" for r in runs):
+            distill(teacher.info.run_id, DaggerConfig(iterations=2, steps=4, epochs=1, minibatches=2), num_envs=4,
+                    eval_steps=10, console=False)
+            runs = runs_to_export(experiment="idh-smoke")
+        export_results(runs, str(out))
+        points = {r.info.run_id: sum(len(tracking.client().get_metric_history(r.info.run_id, k)) for k in r.data.metrics)
+                  for r in runs}
+        tables = {name: table_text(name, "csv") for name in ("rewards", "real_robot")}
+    finally:
+        os.environ["IDH_DATA_DIR"] = old if old is not None else ""
+        if old is None:
+            os.environ.pop("IDH_DATA_DIR")
+    return out, points, tables
+
+
+def test_the_folder_holds_each_run_and_a_manifest_of_every_file(exported):
+    out, points, _ = exported
+    manifest = verify(str(out))
+    assert sorted(manifest["runs"]) == sorted(points)
+    listed = {f["file"] for f in manifest["files"]}
+    on_disk = {os.path.relpath(os.path.join(r, n), out) for r, _, ns in os.walk(out) for n in ns} - {MANIFEST}
+    assert listed == on_disk and manifest["bytes"] == sum(f["bytes"] for f in manifest["files"])
+    kinds = {json.load(open(out / "runs" / rid / "run.json"))["tags"]["idh.kind"]: rid for rid in points}
+    teacher, student = out / "runs" / kinds["teacher"], out / "runs" / kinds["student"]
+    policy = torch.load(teacher / "policy.pt", weights_only=True)
+    assert set(policy) >= {"actor_state_dict", "iter", "checkpoint"} and "critic_state_dict" not in policy
+    assert "optimizer_state_dict" not in policy
+    assert (student / "student" / "policy.onnx").is_file() and (student / "student" / "encoder.pt").is_file()
+
+
+def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_env, capsys):
+    out, points, tables = exported
+    assert main(["results", "import", str(out)]) == 0  # into the empty store of lab_env
+    first = capsys.readouterr().out.splitlines()
+    assert len(first) == len(points) and all(": imported as " in line for line in first)
+    c = tracking.client()
+    restored = {r.data.tags["idh.source_run_id"]: r for r in
+                c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=100)}
+    assert set(restored) == set(points)
+    for source, run in restored.items():  # every metric with every step
+        assert sum(len(c.get_metric_history(run.info.run_id, k)) for k in run.data.metrics) == points[source]
+    student = next(r for r in restored.values() if r.data.tags["idh.kind"] == "student")
+    assert restored[student.data.tags["idh.source_run_id"]] is student
+    assert student.data.tags["idh.teacher"] in {r.info.run_id for r in restored.values()}  # the imported teacher
+    for name, text in tables.items():
+        assert table_text(name, "csv") == text  # from the restored store
+        assert table_text(name, "csv", source=ResultSet(str(out))) == text  # from the files, no store
+    assert main(["results", "import", str(out)]) == 0  # idempotent
+    assert all("already in the store" in line for line in capsys.readouterr().out.splitlines())
+    assert len(c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=100)) == len(points)
+    from lab.policies import load_policy
+
+    teacher = next(r for r in restored.values() if r.data.tags["idh.config"] == "with_aux"
+                   and r.data.tags["idh.kind"] == "teacher")
+    load_policy(teacher.info.run_id)  # eval, walk-check and distill load an imported teacher's policy
+
+
+def _damaged(exported, tmp_path, how) -> str:
+    out = tmp_path / "copy"
+    shutil.copytree(exported[0], out)
+    rid = sorted(os.listdir(out / "runs"))[0]
+    how(out, out / "runs" / rid)
+    return str(out)
+
+
+def _truncate(out, run):
+    path = run / "metrics.parquet"
+    path.write_bytes(path.read_bytes()[:200])
+
+
+def _delete(out, run):
+    os.remove(run / "run.json")
+
+
+def _flip(out, run):
+    path = run / "metrics.parquet"
+    b = bytearray(path.read_bytes())
+    b[len(b) // 2] ^= 0xFF
+    path.write_bytes(bytes(b))
+
+
+class _Anything:
+    pass
+
+
+def _pickle_with_its_sha(out, run):
+    """A crafted policy.pt (an arbitrary pickled object) with a manifest rewritten to match it."""
+    from lab.results import write_manifest
+
+    target = next(p for p in (run / "policy.pt", run / "student" / "encoder.pt") if p.exists())
+    with open(target, "wb") as f:
+        pickle.dump(_Anything(), f)
+    write_manifest(str(out))
+
+
+@pytest.mark.parametrize("how, message", [
+    (_truncate, "metrics.parquet does not match its sha256"),
+    (_delete, "run.json is listed in manifest.json but missing"),
+    (_flip, "metrics.parquet does not match its sha256"),
+    (_pickle_with_its_sha, "holds more than tensors and numbers"),
+])
+def test_a_damaged_folder_is_refused_with_one_line_and_nothing_imported(exported, lab_env, tmp_path, capsys, how,
+                                                                        message):
+    folder = _damaged(exported, tmp_path, how)
+    assert main(["results", "import", folder]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    c = tracking.client()
+    assert c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=10) == []
+    assert main(["report", "--table", "rewards", "--from", folder]) == 2  # the reports refuse it the same way
+    assert message in capsys.readouterr().err
+
+
+def test_a_folder_without_a_manifest_and_bad_selections_are_one_line(tmp_path, lab_env, capsys):
+    assert main(["results", "import", str(tmp_path)]) == 2
+    assert "has no manifest.json" in capsys.readouterr().err
+    assert main(["results", "export", "--out", str(tmp_path / "r")]) == 2
+    assert "give --run ID (one or more), --study NAME or --experiment NAME" in capsys.readouterr().err
+    assert main(["results", "export", "--experiment", "nosuch", "--out", str(tmp_path / "r")]) == 2
+    assert "no MLflow experiment 'nosuch'" in capsys.readouterr().err
