@@ -22,9 +22,11 @@ def test_paper_configurations_and_profiles():
     c = resolve("baseline", "cpu_pd")
     assert (c.env.robot.actuator, c.env.robot.kp, c.env.robot.kd, c.env.randomization.enabled) == ("pd", 40.0, 1.0, False)
     assert resolve("baseline", "cpu").env.randomization.enabled and resolve("baseline", "cpu").env.robot.actuator == "net"
-    cpu = resolve("with_aux", "cpu")  # v21 (BENCHMARKS.md): normalized inputs, 768 envs, the last checkpoint model_319
+    cpu = resolve("with_aux", "cpu")  # v22 (BENCHMARKS.md): normalized inputs, 768 envs, validated checkpoints
     assert (cpu.policy.obs_normalization, cpu.run.iterations, resolve("baseline", "cpu_plain").policy.obs_normalization) == \
-        (True, 320, False)
+        (True, 400, False)
+    assert (cpu.run.select_checkpoint, cpu.run.validation_every, cpu.run.save_interval) == ("validation", 20, 20)
+    assert resolve("with_aux", "cpu_plain").run.select_checkpoint == "last"
     assert (cpu.env.num_envs, resolve("baseline", "cpu_plain").env.num_envs) == (768, 1024)
 
 

@@ -40,25 +40,19 @@ def _cpu_plain(cfg: TrainConfig) -> None:
 
 def _cpu(cfg: TrainConfig) -> None:
     """`cpu_plain` with the curricula that make the paper's actuator net learn on 2 cores (BENCHMARKS.md,
-    "Walking teachers"): a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations 70-130),
-    randomization ranges from nominal to the paper's over iterations 130-230, penalties ramped in over
-    iterations 0-100, the two-sided linear-velocity term, lateral commands +-0.5 m/s and a contact-point slip
-    penalty (`feet_contact_slip`, weight -1, shaping outside the paper's table: BENCHMARKS.md v6). Ends at
-    the paper's actuator, ranges and 16 weights. Empirical observation normalization of the actor's, the
-    privileged encoder's and the critic's inputs (v13: tracking 0.92-0.94 against v12's 0.85-0.90, the first
-    clean trot). 301 iterations, 71 of them at the full ranges, ending at the checkpoint v13 was measured at
-    (model_300): four of the five runs there walk at every evaluation seed, baseline seed 0 misses one by |vy|
-    0.0012 m/s (at 360, baseline seed 2 misses one by |vy| 0.10: BENCHMARKS.md v13). v15: the two-sided
-    term's lateral sigma 0.1 instead of 0.25 (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)): the trot's lateral sway
-    costs 2.5x more; baseline seed 0's |vy| 0.10 -> 0.03-0.04 (BENCHMARKS.md v15). (legged_gym's stepping
-    term, `feet_air_time=1`, helped one seed's slip and hurt another's: BENCHMARKS.md v4; it is an option,
-    not the default.) v21: 768 envs and 320 iterations (90 at the full ranges) instead of 1024 and 301: three
-    quarters of v15's samples an iteration, 5.90 M env steps in all (v15: 7.40 M), 24-26 min a run on the
-    fifteenth session's Zen 3 box where v15 needs ~34; at 301 iterations (v20) with_aux seed 0 misses one
-    evaluation seed by 0.03 m/s backwards, at 320 it walks at all three (BENCHMARKS.md v20, v21)."""
+    "Walking teachers"), 768 envs: a stiffness warm start (kp_a 20 / kd_a 0.5 annealed to 0 over iterations
+    70-130), randomization ranges from nominal to the paper's over iterations 130-230, penalties ramped in over
+    iterations 0-100, empirical observation normalization (actor, privileged encoder, critic), the two-sided
+    linear-velocity term with a sharper lateral kernel (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)), lateral commands
+    +-0.5 m/s and a contact-point slip penalty (`feet_contact_slip`, weight -1, shaping outside the paper's
+    table). Ends at the paper's actuator, ranges and 16 weights. The run's policy is chosen on validation
+    robots (seed 100, never the evaluation seeds): from iteration 240 every 20th checkpoint is walk-checked,
+    and training stops at the first that walks; 400 iterations at most (BENCHMARKS.md, v22)."""
     _cpu_plain(cfg)
     cfg.env.num_envs = 768
-    cfg.run.iterations = 320
+    cfg.run.iterations = 400
+    cfg.run.save_interval = 20
+    cfg.run.select_checkpoint = "validation"
     cfg.policy.obs_normalization = True
     cur = cfg.env.curriculum
     cur.assist_kp, cur.assist_kd, cur.assist_iterations = 20.0, 0.5, (70, 130)
