@@ -9,6 +9,7 @@ import time
 from lab import tracking
 from lab.paths import data_dir
 from lab.report_data import histories, one_setup_per_config, select_runs
+from lab.run_record import SELECTED_ITERATION
 from reports.figures import curves_figure, real_robot_figure
 from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_table
 from reports.reward_table import reward_table
@@ -37,7 +38,7 @@ def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, sou
         raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
                              "(or `lab train --config NAME`)")
     setups = one_setup_per_config(runs)
-    hist = source.histories(runs) if source else histories(runs)
+    hist = up_to_selection(source.histories(runs) if source else histories(runs), runs)
     hist.attrs["setups"] = setups
     if require_all:
         for config in CONFIG_LABELS:
@@ -45,6 +46,17 @@ def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, sou
                 raise UserInputError(f"no finished runs of configuration {config}; make them with "
                                      f"`{MAKE_RUNS[config]}` (or `lab train --config {config}`)")
     return runs, hist
+
+
+def up_to_selection(hist, runs):
+    """Each run's history up to its selected checkpoint's iteration (tag ``idh.selected_iteration``, 1-based;
+    lab/checkpoint_selection.py): the reward table's last K iterations are the K before the run's policy.
+    Metrics logged after the selection at that iteration's step (the end-of-run walk-check) are kept."""
+    cut = {r.info.run_id: int(r.data.tags[SELECTED_ITERATION]) - 1 for r in runs if SELECTED_ITERATION in r.data.tags}
+    if not cut or hist.empty:
+        return hist
+    limit = hist["run_id"].map(cut)
+    return hist[limit.isna() | (hist["step"] <= limit)].reset_index(drop=True)
 
 
 def _logs(logs, source) -> list[str]:

@@ -37,3 +37,20 @@ def test_a_column_of_several_coefficient_sets_is_refused_with_the_list():
 def test_profiles_never_mix():
     with pytest.raises(UserInputError, match="mix profiles"):
         one_setup_per_config([_run("baseline", "aaaa1111"), _run("with_aux", "bbbb2222", profile="smoke")])
+
+
+def test_the_reward_table_reads_each_run_up_to_its_selected_checkpoint():
+    from types import SimpleNamespace
+
+    import pandas as pd
+
+    from lab.report import up_to_selection
+
+    hist = pd.DataFrame({"run_id": ["a"] * 10 + ["b"] * 10, "config": "baseline", "seed": 0,
+                         "metric": "episode_sum/tracking_lin_vel", "step": list(range(10)) * 2,
+                         "value": [float(v) for v in range(20)]})
+    runs = [SimpleNamespace(info=SimpleNamespace(run_id="a"), data=SimpleNamespace(tags={"idh.selected_iteration": "5"})),
+            SimpleNamespace(info=SimpleNamespace(run_id="b"), data=SimpleNamespace(tags={}))]
+    cut = up_to_selection(hist, runs)
+    assert cut[cut.run_id == "a"]["step"].tolist() == [0, 1, 2, 3, 4]  # iteration 5 is step 4
+    assert cut[cut.run_id == "b"]["step"].tolist() == list(range(10))  # no selection: the whole history
