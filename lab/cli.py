@@ -84,12 +84,24 @@ def _eval(args: argparse.Namespace) -> int:
         if status != "FINISHED":
             raise UserInputError(f"run {args.run} is {status}, not FINISHED; pass --allow-unfinished to evaluate "
                                  f"its latest checkpoint anyway")
-    log = evaluate_run(args.run, args.steps, args.seed) if args.run else evaluate_onnx(args.policy, args.steps, args.seed)
+    if args.steps < 1:
+        raise UserInputError(f"--steps must be >= 1 (policy steps at 50 Hz), got {args.steps}")
+    folder = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(folder):
+        raise UserInputError(f"--out {args.out!r}: folder {folder} does not exist")
+    conditions = dict(overrides=tuple(args.set or ()), robot_xml=args.robot_xml)
+    log = (evaluate_run(args.run, args.steps, args.seed, **conditions) if args.run
+           else evaluate_onnx(args.policy, args.steps, args.seed, **conditions))
     write(log, args.out)
     print(f"wrote {len(log.frame)} steps of {log.meta.configuration} ({log.meta.run_id}) to {args.out}")
-    from reports.command_tracking import command_tracking, describe
+    from reports.command_tracking import command_tracking, describe, tracks_commands
 
-    print(f"speed tracking (after {1.0:.0f} s of each command): {describe(command_tracking(log))}")
+    rows = command_tracking(log)
+    falls = int(log.frame.attrs.get("falls", 0))
+    print(f"speed tracking (after {1.0:.0f} s of each command): {describe(rows)}")
+    verdict = "walks" if tracks_commands(rows) and falls == 0 else "does not walk"
+    print(f"{log.meta.configuration}: {verdict} on this log (speed within 0.1 m/s, |vy| <= 0.1; {falls} falls; "
+          f"the whole verdict, trot and falls over 256 robots: `lab walk-check`)")
     return 0
 
 
@@ -339,6 +351,9 @@ def _args_eval(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
     p.add_argument("--allow-unfinished", action="store_true",
                    help="evaluate a run that is RUNNING, FAILED or KILLED (its latest checkpoint)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="sim2sim: change the evaluation env, e.g. "
+                   "env.robot.actuator=pd, env.randomization.ground_friction=0.3; the log's configuration names it")
+    p.add_argument("--robot-xml", default=None, help="sim2sim: another GO2 MJCF (contacts prepared as for training)")
 
 
 def _args_import_log(p: argparse.ArgumentParser) -> None:

@@ -8,6 +8,8 @@ and the base velocity. A fall resets the robot (as a real operator would) and th
 
 from __future__ import annotations
 
+import copy
+import os
 import sys
 
 import numpy as np
@@ -21,10 +23,42 @@ from trainers.host import to_host
 PROTOCOL = ("env.commands.mode=protocol", "env.episode_length_s=1e9")
 
 
-def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:
-    """A teacher run's policy in MuJoCo (privileged observations from the simulator)."""
-    env, policy, cfg, _ = load_policy(run_id, 1, (f"env.seed={seed}", *PROTOCOL))
-    return _rollout_log(env, policy, steps, cfg.run.config, run_id, progress)
+def condition_label(overrides: tuple[str, ...] = (), robot_xml: str | None = None) -> str:
+    """How an evaluation's conditions differ from the training's, for a robot log's configuration name
+    (reports show each as its own column): '' for the training's own, else e.g.
+    'with env.robot.actuator=pd, env.robot.kp=20, robot go2_pd.xml'."""
+    parts = list(overrides) + ([f"robot {os.path.basename(robot_xml)}"] if robot_xml else [])
+    return "with " + ", ".join(parts) if parts else ""
+
+
+def evaluation_config(cfg, seed: int, overrides: tuple[str, ...] = (), robot_xml: str | None = None):
+    """A run's config for a one-robot protocol evaluation under ``overrides`` (--set) and another robot model,
+    validated as a training's would be (one line naming a bad key or value)."""
+    from lab.config.overrides import apply_override
+    from lab.config.presets import validate
+
+    cfg = copy.deepcopy(cfg)
+    cfg.env.num_envs = 1
+    for o in (f"env.seed={seed}", *PROTOCOL, *overrides):
+        apply_override(cfg, o)
+    if robot_xml is not None:  # its contacts are prepared as for training when the env compiles it
+        cfg.env.robot.xml = robot_xml
+    validate(cfg)
+    return cfg
+
+
+def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool = True,
+                 overrides: tuple[str, ...] = (), robot_xml: str | None = None) -> RL.RobotLog:
+    """A teacher run's policy in MuJoCo (privileged observations from the simulator), under the run's own
+    conditions or ``overrides`` / ``robot_xml`` (sim2sim)."""
+    from lab.run_record import load_run_config
+    from trainers.env.go2_env import GO2Env
+
+    _, policy, _, _ = load_policy(run_id, 1)
+    cfg = evaluation_config(load_run_config(run_id)[0], seed, overrides, robot_xml)
+    label = condition_label(overrides, robot_xml)
+    return _rollout_log(GO2Env(cfg.env), policy, steps, " ".join(filter(None, (cfg.run.config, label))), run_id,
+                        progress)
 
 
 def onnx_student(policy_path: str):
@@ -64,17 +98,16 @@ def onnx_student(policy_path: str):
     return cfg, meta, policy_for
 
 
-def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress: bool = True) -> RL.RobotLog:
-    """sim2sim: an exported student (ONNX, observations only) through onnxruntime at 50 Hz."""
-    from lab.config.overrides import apply_override
+def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress: bool = True,
+                  overrides: tuple[str, ...] = (), robot_xml: str | None = None) -> RL.RobotLog:
+    """sim2sim: an exported student (ONNX, observations only) through onnxruntime at 50 Hz, under its
+    teacher's conditions or ``overrides`` / ``robot_xml``."""
     from trainers.env.go2_env import GO2Env
 
     cfg, meta, policy_for = onnx_student(policy_path)
-    cfg.env.num_envs = 1
-    for o in (f"env.seed={seed}", *PROTOCOL):
-        apply_override(cfg, o)
-    env = GO2Env(cfg.env)
-    return _rollout_log(env, policy_for(env), steps, meta["configuration"], meta["student_run"], progress)
+    env = GO2Env(evaluation_config(cfg, seed, overrides, robot_xml).env)
+    label = " ".join(filter(None, (meta["configuration"], condition_label(overrides, robot_xml))))
+    return _rollout_log(env, policy_for(env), steps, label, meta["student_run"], progress)
 
 
 def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool) -> RL.RobotLog:
@@ -102,4 +135,6 @@ def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress
     for i, c in enumerate(RL.BASE_VELOCITY_COLUMNS):
         data[c] = base_v[:, i]
     meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
-    return RL.RobotLog(meta, pd.DataFrame(data))
+    frame = pd.DataFrame(data)
+    frame.attrs["falls"] = falls  # resets of the robot on the way (not written to the file)
+    return RL.RobotLog(meta, frame)
