@@ -41,8 +41,15 @@ def _env_check(args: argparse.Namespace) -> int:
 
 
 def _bench_env(args: argparse.Namespace) -> int:
+    import math
+
     from lab.bench import bench_env
 
+    if not (math.isfinite(args.seconds) and args.seconds > 0):
+        raise UserInputError(f"--seconds must be a positive number of seconds to measure, got {args.seconds}")
+    if args.backend == "batch" and args.device != "cpu":
+        raise UserInputError(f"--device {args.device}: the batch backend steps MuJoCo on the CPU; "
+                             f"use --backend warp for a GPU")
     result = bench_env(args.envs, args.terrain, args.seconds, args.threads, args.shards, args.actuator,
                        backend=args.backend, device=args.device)
     if not args.json:
@@ -109,6 +116,8 @@ def _distill(args: argparse.Namespace) -> int:
     from lab.distill import distill
     from trainers.student.dagger import DaggerConfig
 
+    if args.iterations < 1 or args.envs < 1:
+        raise UserInputError(f"--iterations and --envs must be >= 1, got {args.iterations} and {args.envs}")
     distill(args.teacher, DaggerConfig(iterations=args.iterations), args.envs, args.seed)
     return 0
 
@@ -140,6 +149,8 @@ def _report(args: argparse.Namespace) -> int:
     picked = sum(x is not None and x is not False for x in (args.table, args.figure, args.all or None))
     if picked != 1:
         raise UserInputError("choose one of --table rewards|real_robot, --figure curves|real_robot, --all")
+    if args.last_k < 1:
+        raise UserInputError(f"--last-k must be >= 1 (iterations averaged per run), got {args.last_k}")
     sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study)
     if args.source:
         from lab.results import ResultSet

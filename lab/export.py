@@ -23,6 +23,7 @@ from lab.run_record import TAG
 from trainers.env import observations as L
 from trainers.errors import UserInputError
 from trainers.ppo.idh_actor import ExportedTeacher
+from trainers.ppo.runner import load_weights
 from trainers.robot import constants as C
 from trainers.student.dagger import Student
 
@@ -48,8 +49,10 @@ def load_student(run_id: str) -> tuple[Student, object, str]:
     if run.data.tags.get(TAG + "kind") != "student":
         raise UserInputError(f"run {run_id!r} is not a student run; make one with `lab distill --teacher RUN_ID`")
     teacher_run = run.data.tags[TAG + "teacher"]
-    path = c.download_artifacts(run_id, "student/encoder.pt", tempfile.mkdtemp(prefix="idh-export-"))
-    blob = torch.load(path, map_location="cpu", weights_only=True)
+    with tempfile.TemporaryDirectory(prefix="idh-export-") as tmp:
+        blob = load_weights(c.download_artifacts(run_id, "student/encoder.pt", tmp), "student encoder", "`lab distill`")
+    if not isinstance(blob, dict) or not {"state_dict", "history"} <= set(blob):
+        raise UserInputError(f"run {run_id!r}: its student/encoder.pt is not a `lab distill` encoder")
     with contextlib.redirect_stdout(io.StringIO()):
         _, _, cfg, runner = load_policy(teacher_run, 1)
     student = Student(runner.alg.get_policy(), int(blob["history"]))

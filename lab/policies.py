@@ -5,11 +5,11 @@ from __future__ import annotations
 import contextlib
 import io
 import os
-import tempfile
 
 import numpy as np
 
 from lab import tracking
+from lab.paths import data_dir
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
 from lab.run_record import load_run_config, selected_checkpoint_name
@@ -38,7 +38,9 @@ def checkpoint_path(run_id: str, local_dir: str) -> str:
                                  f"nor among its artifacts")
         raise UserInputError(f"run {run_id!r} has no checkpoint yet; let `lab train` save one (run.save_interval)")
     latest = max(names, key=lambda n: int(os.path.basename(n)[6:-3]))
-    return c.download_artifacts(run_id, latest, tempfile.mkdtemp(prefix="idh-ckpt-"))
+    cache = data_dir() / "cache" / "artifacts" / run_id  # kept: the next load of this run reads it from here
+    cache.mkdir(parents=True, exist_ok=True)
+    return c.download_artifacts(run_id, latest, str(cache))
 
 
 def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = (), checkpoint: str | None = None):

@@ -37,6 +37,7 @@ from lab import tracking
 from lab.paths import data_dir, runs_dir
 from lab.run_record import SELECTED_CHECKPOINT, TAG, WALKS, load_run_config
 from trainers.errors import UserInputError
+from trainers.ppo.runner import load_weights
 
 FORMAT = "idh-results/1"
 MANIFEST = "manifest.json"
@@ -187,8 +188,6 @@ def export_results(runs: list, out: str, logs_dirs: list[str] | None = None) -> 
 def verify(folder: str) -> dict:
     """The manifest of a results folder after checking every file it lists (present, size, sha256) and every
     tensor file (``weights_only``); UserInputError with one line naming the first file that is not right."""
-    from trainers.ppo.runner import read_checkpoint  # noqa: F401  (the same safe loader's rules, below)
-
     path = os.path.join(folder, MANIFEST)
     if not os.path.isfile(path):
         raise UserInputError(f"{folder!r} has no {MANIFEST}; export one with `lab results export ... --out {folder}`")
@@ -211,13 +210,7 @@ def verify(folder: str) -> dict:
             raise UserInputError(f"{full} does not match its sha256 in {MANIFEST} (corrupt or changed); "
                                  f"re-export it")
         if full.endswith(".pt"):
-            import pickle
-
-            try:
-                torch.load(full, weights_only=True, map_location="cpu")
-            except (pickle.UnpicklingError, RuntimeError, EOFError) as exc:
-                raise UserInputError(f"{full} holds more than tensors and numbers ({str(exc).splitlines()[0][:100]}); "
-                                     f"refusing to unpickle it") from None
+            load_weights(full, "results file", "`lab results export`")
         if full.endswith(".parquet"):
             import pyarrow.parquet as pq
 

@@ -19,6 +19,7 @@ from trainers.names import RSL_LOGGER_TAGS
 from trainers.rsl_adapter import LogWriter
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # a bar per download would bury the output
 
 from mlflow.entities import Metric  # noqa: E402
 from mlflow.tracking import MlflowClient  # noqa: E402

@@ -99,3 +99,38 @@ def test_a_device_the_machine_lacks_is_one_line_before_any_run(args, needle, tmp
 def test_resume_refuses_a_new_device():
     proc = lab("train", "--resume", "abc", "--device", "cpu")
     assert proc.returncode == 2 and "drop --set/--robot-xml/--device" in proc.stderr
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "env", "--seconds", "0"], "--seconds must be a positive number of seconds"),
+    (["bench", "env", "--seconds", "nan"], "--seconds must be a positive number of seconds"),
+    (["bench", "env", "--device", "cuda"], "the batch backend steps MuJoCo on the CPU"),
+    (["distill", "--teacher", "x", "--iterations", "0"], "--iterations and --envs must be >= 1"),
+    (["report", "--table", "rewards", "--last-k", "0"], "--last-k must be >= 1"),
+])
+def test_values_that_cannot_work_are_one_line_in_process(argv, message, lab_env, capsys):
+    from lab.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_export_refuses_a_crafted_student_encoder_in_one_line(smoke_teacher, monkeypatch, capsys, tmp_path):
+    import torch
+
+    from lab import tracking
+    from lab.cli import main
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    c = tracking.client()
+    crafted = c.create_run(c.get_run(run_id).info.experiment_id,
+                           tags={"idh.kind": "student", "idh.teacher": run_id}).info.run_id
+    path = tmp_path / "encoder.pt"
+    torch.save(tmp_path, path)  # a pickled PosixPath: a class weights_only refuses to build
+    c.log_artifact(crafted, str(path), "student")
+    assert main(["export", "--run", crafted, "--out", str(tmp_path / "exp")]) == 2
+    err = capsys.readouterr().err
+    assert "student encoder" in err and "holds more than weights and numbers" in err and err.count("\n") == 1
+    assert not (tmp_path / "exp").exists()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import shutil
 
 import pytest
@@ -120,8 +119,7 @@ def _pickle_with_its_sha(out, run):
     from lab.results import write_manifest
 
     target = next(p for p in (run / "policy.pt", run / "student" / "encoder.pt") if p.exists())
-    with open(target, "wb") as f:
-        pickle.dump(_Anything(), f)
+    torch.save(_Anything(), target)  # a torch file whose pickle names a class: code it would import and run
     write_manifest(str(out))
 
 
@@ -129,7 +127,7 @@ def _pickle_with_its_sha(out, run):
     (_truncate, "metrics.parquet does not match its sha256"),
     (_delete, "run.json is listed in manifest.json but missing"),
     (_flip, "metrics.parquet does not match its sha256"),
-    (_pickle_with_its_sha, "holds more than tensors and numbers"),
+    (_pickle_with_its_sha, "holds more than weights and numbers"),
 ])
 def test_a_damaged_folder_is_refused_with_one_line_and_nothing_imported(exported, lab_env, tmp_path, capsys, how,
                                                                         message):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
 import signal
 import zipfile
 from collections.abc import Callable
@@ -20,27 +21,33 @@ from trainers.rsl_adapter import OnPolicyRunner
 
 
 def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip()  # torch colours parts of its messages
     return text.splitlines()[0][:160] if text else type(exc).__name__
 
 
-def read_checkpoint(path: str) -> dict:
-    """A checkpoint's dict, unpickled with ``weights_only=True``: tensors, numbers, strings and plain
+def load_weights(path: str, what: str = "checkpoint", writer: str = "`lab train`"):
+    """A torch file's contents, unpickled with ``weights_only=True``: tensors, numbers, strings and plain
     containers only, so a crafted file cannot run code (rsl-rl's own ``load`` unpickles anything).
-    UserInputError with one line for a file that is missing, torn or holds anything else."""
+    UserInputError with one line (naming ``what`` and the command that writes such files) for a file that
+    is missing, torn or holds anything else."""
     if not os.path.isfile(path):
-        raise UserInputError(f"checkpoint {path} does not exist")
+        raise UserInputError(f"{what} {path} does not exist")
     if not zipfile.is_zipfile(path):  # torch.save writes a zip archive; anything else is torn or foreign
-        raise UserInputError(f"checkpoint {path} cannot be read (not a zip archive); "
-                             f"it is truncated or not a torch checkpoint")
+        raise UserInputError(f"{what} {path} cannot be read (not a zip archive); "
+                             f"it is truncated or not a torch file")
     try:
-        saved = torch.load(path, weights_only=True, map_location="cpu")
+        return torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as exc:
-        raise UserInputError(f"checkpoint {path} holds more than weights and numbers ({_first_line(exc)}); "
-                             f"refusing to unpickle it: only load checkpoints written by `lab train`") from None
+        raise UserInputError(f"{what} {path} holds more than weights and numbers ({_first_line(exc)}); "
+                             f"refusing to unpickle it: only load files written by {writer}") from None
     except (RuntimeError, EOFError, OSError) as exc:
-        raise UserInputError(f"checkpoint {path} cannot be read ({_first_line(exc)}); "
-                             f"it is truncated or not a torch checkpoint") from None
+        raise UserInputError(f"{what} {path} cannot be read ({_first_line(exc)}); "
+                             f"it is truncated or not a torch file") from None
+
+
+def read_checkpoint(path: str) -> dict:
+    """A `lab train` checkpoint's dict through ``load_weights``; one line for anything else."""
+    saved = load_weights(path)
     if not isinstance(saved, dict) or "actor_state_dict" not in saved:
         raise UserInputError(f"checkpoint {path} is not a `lab train` checkpoint (no actor_state_dict)")
     return saved
