@@ -82,6 +82,7 @@ def _eval(args: argparse.Namespace) -> int:
 
     if not args.out.endswith((".parquet", ".csv")):
         raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
+    _use_pretrained(args)
     if bool(args.run) == bool(args.policy):
         raise UserInputError("give --run RUN_ID (a teacher) or --policy DIR/policy.onnx (an exported student)")
     if args.run and not args.allow_unfinished:
@@ -194,7 +195,17 @@ def _replay(args: argparse.Namespace) -> int:
         return 0
     if args.serve_web and args.save:
         raise UserInputError("--save and --serve-web exclude each other: save a file, or serve it")
-    path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs, args.video)
+    student = None
+    if args.pretrained:
+        from lab.pretrained import pretrained
+
+        if args.run or args.log:
+            raise UserInputError("--pretrained names the policy: leave out --run and --log")
+        args.run = [pretrained(args.pretrained)]
+        student = pretrained(args.pretrained, student=True) if args.student else None
+    elif args.student:
+        raise UserInputError("--student goes with --pretrained NAME")
+    path = replay(args.run, args.log, args.steps, args.seed, args.save, args.envs, args.video, student)
     if args.video:
         print(f"wrote {args.video}")
     if args.serve_web:
@@ -246,6 +257,28 @@ def _int_list(text: str, flag: str) -> tuple[int, ...]:
     return values
 
 
+def _use_pretrained(args: argparse.Namespace) -> None:
+    """``--pretrained NAME [--student]`` (lab/pretrained.py) as the --run (or --policy) it stands for."""
+    if not args.pretrained:
+        if args.student:
+            raise UserInputError("--student goes with --pretrained NAME")
+        return
+    from lab.pretrained import pretrained
+
+    if args.run or args.policy:
+        raise UserInputError("--pretrained names the policy: leave out --run and --policy")
+    if args.student:
+        args.policy = pretrained(args.pretrained, student=True)
+    else:
+        args.run = pretrained(args.pretrained)
+
+
+def _add_pretrained(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--pretrained", default=None, metavar="NAME", help="a policy shipped with the package "
+                   "(baseline, no_aux, with_aux: seed 0 of the cpu profile), imported into the store on first use")
+    p.add_argument("--student", action="store_true", help="with --pretrained: its distilled, exported student")
+
+
 def _walk_check(args: argparse.Namespace) -> int:
     from lab.walk_check import describe, first_walking_at_every_seed, walk_check_seeds
 
@@ -254,6 +287,7 @@ def _walk_check(args: argparse.Namespace) -> int:
                              "(2 s at 50 Hz)")
     seeds = _int_list(args.seed, "--seed")
     human = sys.stderr if args.json else sys.stdout  # with --json, stdout carries the JSON alone
+    _use_pretrained(args)
     if bool(args.run) == bool(args.policy):
         raise UserInputError("give --run RUN_ID (a teacher's checkpoints) or --policy DIR/policy.onnx (an exported student)")
     if args.policy:
@@ -355,6 +389,7 @@ def _args_export(p: argparse.ArgumentParser) -> None:
 
 
 def _args_eval(p: argparse.ArgumentParser) -> None:
+    _add_pretrained(p)
     p.add_argument("--run", default=None, metavar="RUN_ID", help="a teacher run (see `lab runs`)")
     p.add_argument("--policy", default=None, metavar="DIR/policy.onnx", help="an exported student (sim2sim)")
     p.add_argument("--steps", type=int, default=10000, help="policy steps at 50 Hz")
@@ -396,6 +431,7 @@ def _args_report(p: argparse.ArgumentParser) -> None:
 
 
 def _args_replay(p: argparse.ArgumentParser) -> None:
+    _add_pretrained(p)
     p.add_argument("--run", action="append", metavar="RUN_ID", help="a training run; twice to compare side by side")
     p.add_argument("--log", default=None, help="a robot log (.parquet/.csv) instead of a rollout")
     p.add_argument("--steps", type=int, default=1000, help="policy steps to roll out")
@@ -444,6 +480,7 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
 
 
 def _args_walk_check(p: argparse.ArgumentParser) -> None:
+    _add_pretrained(p)
     p.add_argument("--run", metavar="RUN_ID", help="a teacher run of `lab train`: its checkpoints")
     p.add_argument("--policy", metavar="DIR/policy.onnx", help="an exported student (`lab export`), run from "
                    "observations only through onnxruntime")

@@ -78,7 +78,13 @@ def onnx_student(policy_path: str):
         raise UserInputError(f"--policy {policy_path!r}: needs policy.onnx with its policy.json (from `lab export`)")
     with open(meta_path) as f:
         meta = json.load(f)
-    cfg, _ = load_run_config(meta["teacher_run"])
+    from lab.results import store_id
+
+    teacher = store_id(meta["teacher_run"])  # the run itself, or the one a results import made of it
+    if teacher is None:
+        raise UserInputError(f"--policy {policy_path!r}: its teacher run {meta['teacher_run']} is not in this store; "
+                             f"`lab results import` the folder it was exported with")
+    cfg, _ = load_run_config(teacher)
     sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
     T = int(meta["history_length"])
 

@@ -70,8 +70,10 @@ def _rotmat(quat: np.ndarray) -> np.ndarray:
     """(3, 3) rotation matrix of one wxyz quaternion (a model constant: a geom's frame in its body)."""
     return to_host(quat_to_rotmat(torch.as_tensor(quat)[None]))[0]
 
-def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tuple[list[Trace], mujoco.MjModel, object]:
-    """Roll each run's policy out: ``envs`` robots per run, the paper's command protocol, the same seed."""
+def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1,
+            student: str | None = None) -> tuple[list[Trace], mujoco.MjModel, object]:
+    """Roll each run's policy out: ``envs`` robots per run, the paper's command protocol, the same seed.
+    ``student``: an exported student's policy.onnx acts instead of the (one) run's teacher, in its env."""
     from lab.policies import load_policy, robot_state
 
     traces, model, terrain = [], None, None
@@ -79,9 +81,13 @@ def rollout(run_ids: list[str], steps: int, seed: int = 0, envs: int = 1) -> tup
         env, policy, cfg, runner = load_policy(run_id, envs, (f"env.seed={seed}", "env.commands.mode=protocol",
                                                               "env.episode_length_s=1e9"))
         actor = runner.alg.get_policy()
+        if student is not None:
+            from lab.evaluate import onnx_student
+
+            policy = onnx_student(student)[2](env)
         model, terrain = env.model, env.terrain
         n, nb, k = steps, env.model.nbody, envs
-        head = getattr(actor, "num_torques", 0) > 0
+        head = getattr(actor, "num_torques", 0) > 0 and student is None
         xpos, xquat = np.empty((n, k, nb, 3)), np.empty((n, k, nb, 4))
         rec = {name: np.empty((n, k, 12)) for name in ("q", "dq", "q_des", "tau", "tau_pred")}
         cmd, base_v, contacts = np.empty((n, k, 3)), np.empty((n, k, 3)), np.empty((n, k, 4), bool)
@@ -320,7 +326,7 @@ def serve_web(path: str, bind: str = "127.0.0.1", port: int = 9090, temporary: b
 
 
 def replay(run_ids: list[str] | None, log_path: str | None, steps: int, seed: int, out: str | None,
-           envs: int = 1, video: str | None = None) -> str:
+           envs: int = 1, video: str | None = None, student: str | None = None) -> str:
     """Record runs or a log into ``out`` (default: a temp .rrd); return the path. ``video``: also render the
     first robot's rollout as a GIF there (lab/video.py)."""
     if bool(run_ids) == bool(log_path):
@@ -337,7 +343,7 @@ def replay(run_ids: list[str] | None, log_path: str | None, steps: int, seed: in
         return save([trace], model, None, path)
     if video is not None and not video.endswith(".gif"):
         raise UserInputError(f"--video {video!r}: use a .gif file name")
-    traces, model, terrain = rollout(run_ids, steps, seed, envs)
+    traces, model, terrain = rollout(run_ids, steps, seed, envs, student)
     if video is not None:
         from lab.video import render_frames, write_gif
 

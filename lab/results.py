@@ -291,6 +291,11 @@ class ResultSet:
 
 
 # ----------------------------------------------------------------------------------------------- import
+def store_id(source_id: str) -> str | None:
+    """The current store's run for a run id: the run itself, or the one imported from it, or None."""
+    return _present(tracking.client(), source_id)
+
+
 def _present(c, source_id: str) -> str | None:
     """The store's run for an exported id: the run itself, or one imported from it."""
     try:

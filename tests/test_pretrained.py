@@ -1,0 +1,68 @@
+"""`--pretrained NAME [--student]`: a shipped results folder used on a fresh store with no training."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from lab import tracking
+from lab.cli import main
+
+
+@pytest.fixture(scope="module")
+def shipped(smoke_teacher, tmp_path_factory):
+    """A pretrained folder holding the smoke with_aux teacher and a tiny student of it, as results folders."""
+    from lab.distill import distill
+    from lab.results import export_results
+    from trainers.student.dagger import DaggerConfig
+
+    run_id, data = smoke_teacher
+    root = tmp_path_factory.mktemp("pretrained")
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    try:
+        sid = distill(run_id, DaggerConfig(iterations=1, steps=4, epochs=1, minibatches=2), num_envs=4,
+                      eval_steps=10, console=False)
+        export_results([tracking.get_run(run_id), tracking.get_run(sid)], str(root / "with_aux"))
+        export_results([tracking.get_run(run_id)], str(root / "baseline"))  # a teacher alone
+    finally:
+        os.environ["IDH_DATA_DIR"] = old if old is not None else ""
+        if old is None:
+            os.environ.pop("IDH_DATA_DIR")
+    return str(root), run_id
+
+
+def test_walk_check_eval_and_replay_of_a_pretrained_policy_on_an_empty_store(shipped, lab_env, monkeypatch,
+                                                                             capsys, tmp_path):
+    root, source = shipped
+    monkeypatch.setenv("IDH_PRETRAINED_DIR", root)
+    assert main(["walk-check", "--pretrained", "with_aux", "--eval-steps", "100", "--gait-envs", "2", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 1 and rows[0]["iteration"] == 3  # the shipped checkpoint, iteration 3 of the smoke run
+    c = tracking.client()
+    runs = c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=10)
+    assert {r.data.tags["idh.kind"] for r in runs} == {"teacher", "student"}  # imported on first use
+    assert main(["eval", "--pretrained", "with_aux", "--steps", "20", "--out", str(tmp_path / "t.parquet")]) == 0
+    assert main(["eval", "--pretrained", "with_aux", "--student", "--steps", "20",
+                 "--out", str(tmp_path / "s.parquet")]) == 0
+    assert main(["walk-check", "--pretrained", "with_aux", "--student", "--eval-steps", "100", "--gait-envs", "2"]) == 0
+    assert main(["replay", "--pretrained", "with_aux", "--student", "--steps", "10",
+                 "--save", str(tmp_path / "r.rrd"), "--video", str(tmp_path / "s.gif")]) == 0
+    assert (tmp_path / "s.gif").is_file()
+    assert len(c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=10)) == 2  # once
+    capsys.readouterr()
+
+
+def test_unknown_names_and_a_missing_student_are_one_line(shipped, lab_env, monkeypatch, capsys, tmp_path):
+    root, _ = shipped
+    monkeypatch.setenv("IDH_PRETRAINED_DIR", root)
+    for argv, message in ((["walk-check", "--pretrained", "nosuch"], "no such shipped policy (baseline, with_aux)"),
+                          (["walk-check", "--pretrained", "baseline", "--student"], "no student is shipped with it"),
+                          (["walk-check", "--student"], "--student goes with --pretrained NAME"),
+                          (["eval", "--pretrained", "with_aux", "--run", "x", "--out", str(tmp_path / "x.parquet")],
+                           "leave out --run and --policy")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
