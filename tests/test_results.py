@@ -148,3 +148,20 @@ def test_a_folder_without_a_manifest_and_bad_selections_are_one_line(tmp_path, l
     assert "give --run ID (one or more), --study NAME or --experiment NAME" in capsys.readouterr().err
     assert main(["results", "export", "--experiment", "nosuch", "--out", str(tmp_path / "r")]) == 2
     assert "no MLflow experiment 'nosuch'" in capsys.readouterr().err
+
+
+def test_the_encoding_benchmark_measures_each_codec_and_the_lossy_float32(benchmark_script):
+    import numpy as np
+    import pyarrow as pa
+
+    rs = benchmark_script("results_size")
+    rng = np.random.default_rng(0)
+    table = pa.table({"time": np.arange(1000) * 0.02, "q": rng.normal(size=1000), "step": np.arange(1000)})
+    table = table.replace_schema_metadata({b"idh": b"{}"})
+    small = rs.as_float32(table)
+    assert [f.type for f in small.schema] == [pa.float32(), pa.float32(), pa.int64()]  # ints kept
+    assert small.schema.metadata == {b"idh": b"{}"}  # the robot log's metadata kept
+    s = rs.sizes(table)
+    assert set(s) == {"snappy", "zstd", "gzip", "zstd_float32"}
+    # 1000 random float64 values are ~8 kB of entropy: float32 halves what no codec can squeeze
+    assert s["zstd_float32"] < s["zstd"] and s["zstd"] > 8000

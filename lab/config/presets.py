@@ -81,6 +81,7 @@ def _demo(cfg: TrainConfig) -> None:
     cfg.run.iterations = 60
     cfg.run.save_interval = 20
     cfg.run.gait_eval_steps = 100
+    cfg.run.gait_eval_envs = 64
     cfg.run.protocol_eval_steps = 500
 
 
