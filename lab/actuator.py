@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 import sys
 
@@ -11,6 +10,7 @@ from trainers.actuator.generate import generate_log
 from trainers.actuator.logs import read_log, write_log
 from trainers.actuator.net import save_net
 from trainers.actuator.plant import PlantParams
+from trainers.atomic import file_sha256
 
 
 def generate(out: str, seconds: float = 60.0, num_envs: int = 16, seed: int = 0, robot_xml: str | None = None) -> int:
@@ -25,19 +25,11 @@ def generate(out: str, seconds: float = 60.0, num_envs: int = 16, seed: int = 0,
     return len(df)
 
 
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def fit(log: str, out: str, epochs: int = 6, seed: int = 0, holdout: float = 0.2) -> FitReport:
     """Fit the actuator net to ``log``, save it to ``out`` with the fit's metadata, return the report."""
     df, rate = read_log(log)
     net, report = fit_actuator_net(df, rate, epochs=epochs, seed=seed, holdout=holdout)
-    meta = {"source_log": os.path.basename(log), "source_sha256": _sha256(log), "rate_hz": rate,
+    meta = {"source_log": os.path.basename(log), "source_sha256": file_sha256(log), "rate_hz": rate,
             "epochs": epochs, "seed": seed, "holdout": holdout, "rmse": report.rmse, "r2": report.r2,
             "train_samples": report.train_samples, "test_samples": report.test_samples}
     save_net(net, meta, out)

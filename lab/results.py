@@ -22,7 +22,6 @@ MLflow store involved.
 from __future__ import annotations
 
 import glob
-import hashlib
 import json
 import os
 import shutil
@@ -36,6 +35,7 @@ import torch
 from lab import tracking
 from lab.paths import data_dir, runs_dir
 from lab.run_record import SELECTED_CHECKPOINT, TAG, WALKS, load_run_config
+from trainers.atomic import atomic_path, file_sha256
 from trainers.errors import UserInputError
 from trainers.ppo.runner import load_weights
 
@@ -44,14 +44,6 @@ MANIFEST = "manifest.json"
 SOURCE_RUN_ID = TAG + "source_run_id"
 POLICY_FORMAT = "idh-policy/1"
 ROBOT_LOG_COMPRESSION = "zstd"  # BENCHMARKS.md, "Results export": the smallest of the encodings measured
-
-
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 # ----------------------------------------------------------------------------------------------- export
@@ -146,12 +138,10 @@ def write_manifest(out: str) -> dict:
             path = os.path.join(root, name)
             rel = os.path.relpath(path, out)
             if rel != MANIFEST:
-                files.append({"file": rel, "sha256": _sha256(path), "bytes": os.path.getsize(path)})
+                files.append({"file": rel, "sha256": file_sha256(path), "bytes": os.path.getsize(path)})
     files.sort(key=lambda f: f["file"])
     runs = sorted({f["file"].split("/")[1] for f in files if f["file"].startswith("runs/")})
     manifest = {"format": FORMAT, "runs": runs, "bytes": sum(f["bytes"] for f in files), "files": files}
-    from trainers.atomic import atomic_path
-
     with atomic_path(os.path.join(out, MANIFEST)) as tmp, open(tmp, "w") as f:
         json.dump(manifest, f, indent=1)
     return manifest
@@ -206,7 +196,7 @@ def verify(folder: str) -> dict:
             raise UserInputError(f"{path} lists {rel!r}, a path outside the results folder; refusing it")
         if not os.path.isfile(full):
             raise UserInputError(f"{full} is listed in {MANIFEST} but missing; re-export or restore it")
-        if os.path.getsize(full) != entry["bytes"] or _sha256(full) != entry["sha256"]:
+        if os.path.getsize(full) != entry["bytes"] or file_sha256(full) != entry["sha256"]:
             raise UserInputError(f"{full} does not match its sha256 in {MANIFEST} (corrupt or changed); "
                                  f"re-export it")
         if full.endswith(".pt"):
