@@ -3,7 +3,7 @@
 The camera tracks the robot's base from the side and a little above (``mjCAMERA_TRACKING``: it follows the
 body's position, not its heading). Frames are the rollout's policy steps thinned to ``fps`` (50 Hz / 25 fps:
 every 2nd step); a GIF stores frame durations in hundredths of a second, so 25 fps plays at exactly 0.04 s a
-frame. Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set by ``lab/__init__.py``
+frame. Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set by ``trainers/__init__.py``
 before mujoco is first imported, unless the caller chose another backend; Mesa's EGL works on a headless
 machine).
 """

@@ -56,7 +56,11 @@ def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
     assert steps == [0, 1, 2]
     assert str(store) in run.info.artifact_uri  # artifacts under the data dir, not the cwd
     out = capsys.readouterr().out
-    assert "it     3/3" in out and "ETA" in out and "gait: contact fraction" in out
+    assert "it     3/3" in out and "ETA" in out
+    assert "selected checkpoint: model_2.pt (iteration 3; last)" in out  # the smoke profile keeps the last
+    assert "walk-check: it    3  seed 0  " in out and "walk-check: it    3  seed 2  " in out  # the verdict
+    assert out.splitlines()[-1] == "walks at evaluation seeds none of 0,1,2: does not walk"
+    assert tags["idh.walks"] == "no" and run.data.metrics["walk/seeds_walked"] == 0
 
 
 def test_stop_at_tracking_ends_the_run_at_the_first_iteration_that_reaches_it(store):
