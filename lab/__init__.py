@@ -1,2 +1,3 @@
-"""The toolkit around the training core: CLI, run records, evaluation, sweeps, reports' inputs.
-(MuJoCo's rendering backend is chosen in trainers/__init__.py, before mujoco is first imported.)"""
+"""The toolkit around the training core: CLI, run records, evaluation, sweeps, reports' inputs."""
+
+import trainers  # noqa: F401  (first: it chooses MuJoCo's rendering backend before anything imports mujoco)
