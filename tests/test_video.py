@@ -75,3 +75,14 @@ def test_lab_replay_renders_the_rollout_beside_its_recording(smoke_teacher, tmp_
     assert iio.imread(gif).shape[0] == 5 and (tmp_path / "r.rrd").is_file()  # 10 steps at 50 Hz, 25 fps
     assert main(["replay", "--log", rrd, "--video", gif]) == 2
     assert "--video renders a rollout (--run)" in capsys.readouterr().err
+
+
+def test_any_lab_module_imported_first_leaves_mujoco_on_egl():
+    import os
+    import subprocess
+    import sys
+
+    code = ("import lab.replay\nimport mujoco.rendering.classic.gl_context as g\nprint(g.GLContext.__module__)")
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "mujoco.egl", out.stderr  # GLFW, mujoco's default, aborts without a display
