@@ -37,7 +37,7 @@ WALK_SEEDS_WALKED = "walk/seeds_walked"  # the end-of-run check: evaluation seed
 
 
 class CheckpointSelected(Exception):
-    """Raised by the validation hook after the checkpoint that walks at every validation seed."""
+    """Raised by the validation hook after the first checkpoint that walks on the validation robots."""
 
     def __init__(self, iteration: int):
         super().__init__(f"iteration {iteration + 1} walks at the validation seed")

@@ -268,7 +268,7 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
         except TrackingReached as reached:
             last_iteration = reached.iteration
             runner.on_checkpoint = None  # stopped by tracking: this checkpoint is the run's end, not a candidate
-            runner.save(os.path.join(local, f"model_{last_iteration}.pt"))
+            runner.save(os.path.join(local, selection.checkpoint_file(last_iteration)))
             c.set_tag(run_id, TAG + "stopped_at_tracking", str(last_iteration + 1))
             if console:
                 print(f"stopping: {reached} >= run.stop_at_tracking {cfg.run.stop_at_tracking}", flush=True)
