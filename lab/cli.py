@@ -6,6 +6,7 @@ Bad input (config, files, robot models) ends with one line on stderr, `error: ..
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -117,9 +118,19 @@ def _distill(args: argparse.Namespace) -> int:
     from lab.distill import distill
     from trainers.student.dagger import DaggerConfig
 
-    if args.iterations < 1 or args.envs < 1:
-        raise UserInputError(f"--iterations and --envs must be >= 1, got {args.iterations} and {args.envs}")
-    distill(args.teacher, DaggerConfig(iterations=args.iterations), args.envs, args.seed)
+    from lab.config.overrides import apply_override
+
+    cfg = DaggerConfig()
+    names = [f.name for f in dataclasses.fields(DaggerConfig)]
+    for assignment in args.set or ():
+        if assignment.split("=", 1)[0].strip() not in names:
+            raise UserInputError(f"--set {assignment}: lab distill's settings are {', '.join(names)}")
+        apply_override(cfg, assignment)
+    if args.iterations is not None:
+        cfg.iterations = args.iterations
+    if args.envs is not None:
+        cfg.num_envs = args.envs
+    distill(args.teacher, cfg, args.seed, threads=args.threads)
     return 0
 
 
@@ -377,10 +388,17 @@ def _args_bench_env(p: argparse.ArgumentParser) -> None:
 
 
 def _args_distill(p: argparse.ArgumentParser) -> None:
+    from trainers.student.dagger import DaggerConfig
+
     p.add_argument("--teacher", required=True, metavar="RUN_ID", help="a finished teacher run")
-    p.add_argument("--iterations", type=int, default=100)
-    p.add_argument("--envs", type=int, default=256)
+    p.add_argument("--iterations", type=int, default=None, help="DAgger iterations (default: the config's, %d)"
+                   % DaggerConfig.iterations)
+    p.add_argument("--envs", type=int, default=None, help="robots collecting (default: the config's, %d)"
+                   % DaggerConfig.num_envs)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="a DaggerConfig field, e.g. beta_iterations=0 learning_rate=3e-4 (trainers/student/dagger.py)")
+    p.add_argument("--threads", type=int, default=0, help="torch and MuJoCo threads (0: every core)")
 
 
 def _args_export(p: argparse.ArgumentParser) -> None:

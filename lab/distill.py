@@ -8,25 +8,28 @@ Artifacts: student/encoder.pt (history encoder weights + sizes).
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 import time
 
-import numpy as np
 import torch
 
 from lab import tracking
 from lab.policies import load_policy
 from lab.run_record import TAG, git_sha
+from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
-from trainers.student.dagger import DaggerConfig, History, Student, dagger_iteration
+from trainers.student.dagger import Dataset, DaggerConfig, History, Student, dagger_iteration
 
-ACTION_MSE, LATENT_MSE = "distill/action_mse", "distill/latent_mse"
+ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
+ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
 STUDENT_TRACKING, TRACKING_RATIO = "student/tracking_lin_vel", "student/tracking_ratio"
 
 
 def _tracking_per_step(env, act, steps: int) -> float:
-    """Mean per-step tracking_lin_vel reward of ``act(obs)`` over ``steps`` policy steps."""
+    """Mean per-step tracking_lin_vel reward of ``act(obs)`` over ``steps`` policy steps (``act`` sees the env
+    before each step)."""
     obs, total = env.get_observations(), 0.0
     with torch.no_grad():
         for _ in range(steps):
@@ -35,12 +38,21 @@ def _tracking_per_step(env, act, steps: int) -> float:
     return total / steps
 
 
-def distill(teacher_run: str, cfg: DaggerConfig | None = None, num_envs: int = 256, seed: int = 0,
-            eval_steps: int = 500, console: bool = True) -> str:
+def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
+            console: bool = True, threads: int = 0) -> str:
+    """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
+    MuJoCo to that many threads (to distil beside a training), 0 uses every core."""
     cfg = cfg or DaggerConfig()
-    env, _, tcfg, runner = load_policy(teacher_run, num_envs, (f"env.seed={seed}",))
+    cfg.check()
+    if threads < 0:
+        raise UserInputError(f"--threads must be >= 0 (0: every core), got {threads}")
+    if threads:
+        torch.set_num_threads(threads)
+    env_threads = (f"env.nthread={threads}",) if threads else ()
+    num_envs = cfg.num_envs
+    env, _, tcfg, runner = load_policy(teacher_run, num_envs, (f"env.seed={seed}",) + env_threads)
     torch.manual_seed(seed)
-    student = Student(runner.alg.get_policy(), cfg.history)
+    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history)
     opt = torch.optim.Adam(student.encoder.parameters(), lr=cfg.learning_rate)
     c = tracking.client()
     exp = tracking.experiment_id(tcfg.run.experiment)
@@ -48,17 +60,17 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, num_envs: int = 2
         TAG + "kind": "student", TAG + "teacher": teacher_run, TAG + "config": tcfg.run.config,
         TAG + "seed": str(tcfg.run.seed), TAG + "profile": tcfg.run.profile, TAG + "git_sha": git_sha(),
         "mlflow.parentRunId": teacher_run}).info.run_id
-    for k, v in {"iterations": cfg.iterations, "steps": cfg.steps, "epochs": cfg.epochs, "history": cfg.history,
-                 "learning_rate": cfg.learning_rate, "num_envs": num_envs, "seed": seed}.items():
+    for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
         c.log_param(run_id, f"distill.{k}", v)
     obs = env.get_observations()
     hist = History(num_envs, cfg.history, obs["policy"].shape[1])
     hist.reset(torch.arange(num_envs), obs["policy"])
+    data = Dataset(cfg.buffer_iterations)
     start = time.time()
     try:
         for it in range(cfg.iterations):
-            obs, m = dagger_iteration(student, env, hist, obs, opt, cfg)
-            metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"]}
+            obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
+            metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"]}
             track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
             if track is not None:
                 metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
@@ -66,20 +78,29 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, num_envs: int = 2
             if console:
                 eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
                 print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
-                      f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}", flush=True)
+                      f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
         # student vs teacher on the same commands (protocol) and seed
-        ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, (f"env.seed={seed}", "env.commands.mode=protocol"))
+        protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
+        ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
         teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
-        ratio_env2, _, _, _ = load_policy(teacher_run, 16, (f"env.seed={seed}", "env.commands.mode=protocol"))
+        ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
         h2 = History(16, cfg.history, ratio_env2.get_observations()["policy"].shape[1])
-        h2.reset(torch.arange(16), ratio_env2.get_observations()["policy"])
-        studentv = _tracking_per_step(ratio_env2, lambda o: student(h2.push(o["policy"]).clone()), eval_steps)
+
+        def student_act(o):  # the window starts over with each episode, as in training and in the export
+            h = h2.push(o["policy"])
+            fresh = torch.nonzero(ratio_env2.episode_length_buf == 0).flatten()
+            if len(fresh):
+                h2.reset(fresh, o["policy"])
+            return student(h2.buf.clone())
+
+        studentv = _tracking_per_step(ratio_env2, student_act, eval_steps)
         c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
         c.log_metric(run_id, "student/tracking_per_step", studentv)
         c.log_metric(run_id, "teacher/tracking_per_step", teacher)
         folder = tempfile.mkdtemp(prefix="idh-student-")
         path = os.path.join(folder, "encoder.pt")
-        torch.save({"format": "idh-student/1", "state_dict": student.encoder.state_dict(), "history": cfg.history,
+        torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
+                    "normalize_history": cfg.normalize_history,
                     "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
                     "teacher_run": teacher_run}, path)
         c.log_artifact(run_id, path, "student")

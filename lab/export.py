@@ -36,9 +36,11 @@ class ExportedStudent(nn.Module):
         trimmed = ExportedTeacher(student.teacher)
         self.encoder = student.encoder
         self.obs_normalizer, self.mlp, self.out = trimmed.obs_normalizer, trimmed.mlp, trimmed.deterministic_output
+        self.normalize_history = student.normalize_history
 
     def forward(self, obs_history: torch.Tensor) -> torch.Tensor:
-        latent = self.encoder(obs_history)
+        """Student.forward with the trimmed trunk: l_hat = eta(n(h)), a = pi([n(o_t), l_hat])."""
+        latent = self.encoder(self.obs_normalizer(obs_history) if self.normalize_history else obs_history)
         return self.out(self.mlp(torch.cat([self.obs_normalizer(obs_history[:, -1]), latent], dim=-1)))
 
 
@@ -55,7 +57,8 @@ def load_student(run_id: str) -> tuple[Student, object, str]:
         raise UserInputError(f"run {run_id!r}: its student/encoder.pt is not a `lab distill` encoder")
     with contextlib.redirect_stdout(io.StringIO()):
         _, _, cfg, runner = load_policy(teacher_run, 1)
-    student = Student(runner.alg.get_policy(), int(blob["history"]))
+    # encoders of format idh-student/1 were trained on the raw history (no normalize_history key)
+    student = Student(runner.alg.get_policy(), int(blob["history"]), bool(blob.get("normalize_history", False)))
     student.encoder.load_state_dict(blob["state_dict"])
     student.eval()
     return student, cfg, teacher_run

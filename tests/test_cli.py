@@ -105,7 +105,12 @@ def test_resume_refuses_a_new_device():
     (["bench", "env", "--seconds", "0"], "--seconds must be a positive number of seconds"),
     (["bench", "env", "--seconds", "nan"], "--seconds must be a positive number of seconds"),
     (["bench", "env", "--device", "cuda"], "the batch backend steps MuJoCo on the CPU"),
-    (["distill", "--teacher", "x", "--iterations", "0"], "--iterations and --envs must be >= 1"),
+    (["distill", "--teacher", "x", "--iterations", "0"], "distill iterations must be an integer >= 1, got 0"),
+    (["distill", "--teacher", "x", "--set", "beta_start=1.5"], "distill beta_start must lie in [0, 1]"),
+    (["distill", "--teacher", "x", "--set", "learning_rate=0"], "distill learning_rate must lie in (0, 1)"),
+    (["distill", "--teacher", "x", "--set", "buffer_iterations=0"], "distill buffer_iterations must be an integer >= 1"),
+    (["distill", "--teacher", "x", "--set", "beta=1"], "--set beta=1: lab distill's settings are iterations, num_envs"),
+    (["distill", "--teacher", "x", "--threads", "-1"], "--threads must be >= 0"),
     (["report", "--table", "rewards", "--last-k", "0"], "--last-k must be >= 1"),
 ])
 def test_values_that_cannot_work_are_one_line_in_process(argv, message, lab_env, capsys):

@@ -23,7 +23,7 @@ def shipped(smoke_teacher, tmp_path_factory):
     old = os.environ.get("IDH_DATA_DIR")
     os.environ["IDH_DATA_DIR"] = str(data)
     try:
-        sid = distill(run_id, DaggerConfig(iterations=1, steps=4, epochs=1, minibatches=2), num_envs=4,
+        sid = distill(run_id, DaggerConfig(iterations=1, num_envs=4, steps=4, epochs=1, minibatches=2),
                       eval_steps=10, console=False)
         export_results([tracking.get_run(run_id), tracking.get_run(sid)], str(root / "with_aux"))
         export_results([tracking.get_run(run_id)], str(root / "baseline"))  # a teacher alone

@@ -30,7 +30,7 @@ def exported(smoke_store, tmp_path_factory):
         runs = runs_to_export(experiment="idh-smoke")
         teacher = next(r for r in runs if r.data.tags["idh.config"] == "with_aux" and r.data.tags["idh.kind"] == "teacher")
         if not any(r.data.tags["idh.kind"] == "student" for r in runs):
-            distill(teacher.info.run_id, DaggerConfig(iterations=2, steps=4, epochs=1, minibatches=2), num_envs=4,
+            distill(teacher.info.run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2),
                     eval_steps=10, console=False)
             runs = runs_to_export(experiment="idh-smoke")
         export_results(runs, str(out))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -15,7 +16,8 @@ from lab import tracking
 from lab.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
 from lab.export import ExportedStudent, export, load_student
 from reports import robot_log as RL
-from trainers.student.dagger import DaggerConfig, distillation_loss
+from trainers.errors import UserInputError
+from trainers.student.dagger import Dataset, DaggerConfig, History, distillation_loss
 
 
 def test_distillation_loss_by_hand():
@@ -27,6 +29,59 @@ def test_distillation_loss_by_hand():
     assert loss.item() == pytest.approx(9.0)
 
 
+def test_beta_falls_linearly_to_zero_and_stays_there():
+    cfg = DaggerConfig(beta_start=0.8, beta_iterations=4)
+    # beta_i = 0.8 (1 - i/4): 0.8, 0.6, 0.4, 0.2, then 0
+    assert [cfg.beta(i) for i in range(6)] == pytest.approx([0.8, 0.6, 0.4, 0.2, 0.0, 0.0])
+    assert DaggerConfig(beta_iterations=0).beta(0) == 0.0  # plain on-policy DAgger
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("beta_start", -0.1, "beta_start must lie in [0, 1]"), ("num_envs", 0, "num_envs must be an integer >= 1"),
+    ("learning_rate", 1.0, "learning_rate must lie in (0, 1)"), ("minibatches", 100, "exceeds the samples"),
+])
+def test_settings_that_cannot_work_are_refused(field, value, message):
+    cfg = DaggerConfig(num_envs=4, steps=4)
+    cfg.check()  # the same config with sane values passes
+    setattr(cfg, field, value)
+    with pytest.raises(UserInputError, match=re.escape(message)):
+        cfg.check()
+
+
+def test_dataset_aggregates_the_last_iterations_only():
+    data = Dataset(2)
+    for i in range(3):
+        data.add(torch.full((2, 1), float(i)), torch.full((2,), float(10 * i)))
+    h, o = data.all()
+    assert h.flatten().tolist() == [1.0, 1.0, 2.0, 2.0] and o.tolist() == [10.0, 10.0, 20.0, 20.0]
+
+
+def test_history_window_starts_over_with_the_episode():
+    hist = History(2, 3, 1)
+    hist.reset(torch.arange(2), torch.tensor([[1.0], [5.0]]))
+    hist.push(torch.tensor([[2.0], [6.0]]))
+    hist.reset(torch.tensor([1]), torch.tensor([[0.0], [9.0]]))  # robot 1 fell and respawned
+    assert hist.buf[:, :, 0].tolist() == [[1.0, 1.0, 2.0], [9.0, 9.0, 9.0]]
+
+
+@pytest.mark.parametrize("normalize", [True, False])
+def test_encoder_sees_the_history_through_the_teachers_normalizer(smoke_teacher, normalize):
+    from lab.policies import load_policy
+    from trainers.student.dagger import Student
+
+    _, _, _, runner = load_policy(smoke_teacher[0], 1)
+    actor = runner.alg.get_policy()
+    student = Student(actor, 100, normalize_history=normalize)
+    norm = actor.obs_normalizer
+    h = torch.randn(3, 100, 42) * 4 + 2
+    # n(h) = (h - mean) / (std + eps), row by row, with the teacher's running statistics
+    by_hand = (h - norm._mean) / (norm._std + norm.eps) if normalize else h
+    with torch.no_grad():
+        torch.testing.assert_close(student.encode(h), student.encoder(by_hand))
+        if normalize:
+            assert not torch.allclose(student.encode(h), student.encoder(h), atol=1e-3)
+
+
 @pytest.fixture(scope="module")
 def student_run(smoke_teacher):
     run_id, _ = smoke_teacher
@@ -34,7 +89,7 @@ def student_run(smoke_teacher):
 
     _, _, _, runner = load_policy(run_id, 1)
     before = {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
-    sid = distill(run_id, DaggerConfig(iterations=2, steps=4, epochs=1, minibatches=2), num_envs=4, eval_steps=10,
+    sid = distill(run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2), eval_steps=10,
                   console=False)
     return sid, before
 

@@ -1,10 +1,16 @@
 """Online DAgger: the student (TCN history encoder + the teacher's frozen policy) acts, the teacher labels.
 
-Per iteration: ``steps`` policy steps of the student in the env (beta = 0: the student's actions are
-executed), storing the observation history h_t, the observation o_t, the teacher's latent
-l_t = mu(s_hat_t) and action a_t = pi([o_t, l_t]); then ``epochs`` passes over that data train only the
-history encoder on  L = ||a_t - a_hat_t||^2 + ||l_t - l_hat_t||^2  with l_hat_t = eta(h_t) and
-a_hat_t = pi([o_t, l_hat_t]) (the policy is frozen, its gradient flows into the encoder).
+Per iteration i: ``steps`` policy steps in the env, each robot executing the teacher's action a_t with
+probability beta_i and the student's a_hat_t otherwise, where beta_i = beta_start * (1 - i / beta_iterations)
+for i < beta_iterations and 0 after (beta = 0 is plain on-policy DAgger); it stores the observation history
+h_t, the observation o_t, the teacher's latent l_t = mu(s_hat_t) and action a_t = pi([o_t, l_t]). The
+dataset aggregates the last ``buffer_iterations`` iterations' samples; ``epochs`` x ``minibatches`` Adam
+steps per iteration, each epoch one iteration's worth of samples drawn from it without replacement in
+``minibatches`` minibatches, train only the history
+encoder on  L = ||a_t - a_hat_t||^2 + ||l_t - l_hat_t||^2  with l_hat_t = eta(n(h_t)) and
+a_hat_t = pi([o_t, l_hat_t]) (the policy is frozen, its gradient flows into the encoder). n is the
+teacher's observation normalizer applied to every row of the history when ``normalize_history`` (the
+encoder then sees the inputs the teacher's trunk sees), the identity otherwise.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from dataclasses import dataclass
 
 import torch
 
+from trainers.errors import UserInputError
 from trainers.student.tcn import TCNEncoder
 
 
@@ -43,9 +50,10 @@ class History:
 class Student(torch.nn.Module):
     """TCN encoder + the teacher's frozen policy trunk (action rows only)."""
 
-    def __init__(self, teacher_actor, history: int = 100):
+    def __init__(self, teacher_actor, history: int = 100, normalize_history: bool = True):
         super().__init__()
         self.teacher = teacher_actor
+        self.normalize_history = normalize_history
         for p in self.teacher.parameters():
             p.requires_grad_(False)
         self.encoder = TCNEncoder(teacher_actor.obs_dim, teacher_actor._latent_dim, history)
@@ -59,24 +67,73 @@ class Student(torch.nn.Module):
     def teacher_latent(self, privileged: torch.Tensor) -> torch.Tensor:
         return self.teacher.encode(privileged)
 
+    def encode(self, history: torch.Tensor) -> torch.Tensor:
+        """l_hat = eta(n(h)) for a raw observation history (B, T, n_o) (module doc)."""
+        return self.encoder(self.teacher.obs_normalizer(history) if self.normalize_history else history)
+
     def forward(self, history: torch.Tensor) -> torch.Tensor:
         """Student action from the observation history (B, T, n_o); o_t is its last row."""
-        return self.policy(history[:, -1], self.encoder(history))
+        return self.policy(history[:, -1], self.encode(history))
 
 
 @dataclass
 class DaggerConfig:
+    """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
+    choice ("Students of the walking teachers")."""
+
     iterations: int = 100
+    num_envs: int = 256
     steps: int = 24  # policy steps per iteration
     epochs: int = 2
     minibatches: int = 4
     learning_rate: float = 1e-3
-    history: int = 100
+    history: int = 100  # T, the paper's
+    normalize_history: bool = True
+    beta_start: float = 1.0  # probability of executing the teacher's action at iteration 0
+    beta_iterations: int = 20  # beta falls linearly to 0 over these iterations
+    buffer_iterations: int = 4  # iterations of samples the dataset aggregates
+
+    def check(self) -> None:
+        """One line for a setting that cannot work (trainers.errors.UserInputError)."""
+        ints = {"iterations": 1, "num_envs": 1, "steps": 1, "epochs": 1, "minibatches": 1, "history": 1,
+                "beta_iterations": 0, "buffer_iterations": 1}
+        for name, low in ints.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise UserInputError(f"distill {name} must be an integer >= {low}, got {value!r}")
+        if not (isinstance(self.learning_rate, (int, float)) and 0 < self.learning_rate < 1):
+            raise UserInputError(f"distill learning_rate must lie in (0, 1), got {self.learning_rate!r}")
+        if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
+            raise UserInputError(f"distill beta_start must lie in [0, 1] (a probability), got {self.beta_start!r}")
+        if self.minibatches > self.num_envs * self.steps:
+            raise UserInputError(f"distill minibatches ({self.minibatches}) exceeds the samples of an iteration "
+                                 f"(num_envs x steps = {self.num_envs * self.steps})")
+
+    def beta(self, iteration: int) -> float:
+        """beta_i = beta_start * (1 - i / beta_iterations) while i < beta_iterations, then 0."""
+        if iteration >= self.beta_iterations:
+            return 0.0
+        return self.beta_start * (1.0 - iteration / self.beta_iterations)
+
+
+class Dataset:
+    """The aggregated samples (h, o, l, a) of the last ``iterations`` DAgger iterations."""
+
+    def __init__(self, iterations: int):
+        self.iterations, self.parts = iterations, []
+
+    def add(self, *tensors: torch.Tensor) -> None:
+        self.parts = (self.parts + [tensors])[-self.iterations:]
+
+    def all(self) -> tuple[torch.Tensor, ...]:
+        """Everything held, each tensor concatenated over the iterations."""
+        return tuple(torch.cat([p[k] for p in self.parts]) for k in range(len(self.parts[0])))
 
 
 def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim.Optimizer,
-                     cfg: DaggerConfig) -> tuple[object, dict[str, float]]:
-    """One collection + training pass; returns the latest observations and the mean metrics."""
+                     cfg: DaggerConfig, data: Dataset, iteration: int) -> tuple[object, dict[str, float]]:
+    """One collection + training pass (module doc); returns the latest observations and the mean metrics."""
+    beta = cfg.beta(iteration)
     H, O, L, A = [], [], [], []
     with torch.no_grad():
         for _ in range(cfg.steps):
@@ -84,23 +141,27 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
             l_t = student.teacher_latent(obs["privileged"])
             a_t = student.policy(obs["policy"], l_t)
             H.append(h), O.append(obs["policy"]), L.append(l_t), A.append(a_t)
-            obs, _, dones, _ = env.step(student(h))
+            action = student(h)
+            if beta > 0:
+                teacher_acts = torch.rand(len(action)) < beta
+                action = torch.where(teacher_acts[:, None], a_t, action)
+            obs, _, dones, _ = env.step(action)
             done_ids = torch.nonzero(dones).flatten()
             if len(done_ids):
                 hist.reset(done_ids, obs["policy"])
-    H, O, L, A = (torch.cat(x) for x in (H, O, L, A))
-    n = len(H)
+    new = tuple(torch.cat(x) for x in (H, O, L, A))
+    data.add(*new)
+    pool = data.all()
     metrics = {"action_mse": 0.0, "latent_mse": 0.0}
-    updates = 0
-    for _ in range(cfg.epochs):
-        perm = torch.randperm(n)
-        for idx in perm.chunk(cfg.minibatches):
-            l_hat = student.encoder(H[idx])
-            loss, m = distillation_loss(A[idx], student.policy(O[idx], l_hat), L[idx], l_hat)
+    updates = cfg.epochs * cfg.minibatches
+    for _ in range(cfg.epochs):  # an epoch: one iteration's worth of samples drawn from the whole pool
+        for idx in torch.randperm(len(pool[0]))[:len(new[0])].chunk(cfg.minibatches):
+            h, o, l_t, a_t = (x[idx] for x in pool)
+            l_hat = student.encode(h)
+            loss, m = distillation_loss(a_t, student.policy(o, l_hat), l_t, l_hat)
             opt.zero_grad()
             loss.backward()
             opt.step()
             for k in metrics:
-                metrics[k] += m[k]
-            updates += 1
-    return obs, {k: v / max(updates, 1) for k, v in metrics.items()}
+                metrics[k] += m[k] / updates
+    return obs, {**metrics, "beta": beta}
