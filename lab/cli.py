@@ -491,7 +491,7 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threshold", type=float, default=0.8)
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
-    p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always; the first, before any update, only at K=1)")
+    p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always; model_0, saved after the first update, only at K=1)")
     p.add_argument("--eval-seeds", default="0", help="walk-check at these evaluation seeds, e.g. 0,1,2 (walks = at every one)")
     p.add_argument("--protocol-robots", type=int, default=0, help="also run the protocol on this many robots per "
                    "checked checkpoint and seed (as `lab walk-check --protocol-robots`); 0: off")

@@ -50,8 +50,11 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         torch.set_num_threads(threads)
     env_threads = (f"env.nthread={threads}",) if threads else ()
     num_envs = cfg.num_envs
-    env, _, tcfg, runner = load_policy(teacher_run, num_envs, (f"env.seed={seed}",) + env_threads)
+    episodes = (f"env.episode_length_s={cfg.episode_length_s}",) if cfg.episode_length_s else ()
+    env, _, tcfg, runner = load_policy(teacher_run, num_envs, (f"env.seed={seed}",) + env_threads + episodes)
     torch.manual_seed(seed)
+    # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
+    env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
     student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history)
     opt = torch.optim.Adam(student.encoder.parameters(), lr=cfg.learning_rate)
     c = tracking.client()

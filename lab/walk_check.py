@@ -161,8 +161,8 @@ def summarize_over_robots(per_robot: list[list[dict]]) -> list[dict]:
 
 def walk_check(run_id: str, every: int = 1, on_row: Callable[[dict], None] | None = None, **kwargs) -> list[dict]:
     """``check_checkpoint`` for every ``every``-th saved checkpoint of a run (the last and the selected one
-    always, ``selected`` true for the latter; the first, saved before any update, only when ``every`` is 1), in order, each with its iteration, the training
-    wall time up to it [s] and its env steps; ``on_row`` hears each row as soon as it is measured."""
+    always, ``selected`` true for the latter; model_0, saved after the first update, only when ``every`` is 1),
+    in order, each with its iteration, the training wall time up to it [s] and its env steps; ``on_row`` hears each row as soon as it is measured."""
     cfg, local = load_run_config(run_id)
     found = checkpoints(local)
     if not found:

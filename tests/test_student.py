@@ -69,17 +69,20 @@ def test_encoder_sees_the_history_through_the_teachers_normalizer(smoke_teacher,
     from lab.policies import load_policy
     from trainers.student.dagger import Student
 
+    from rsl_rl.modules.normalization import EmpiricalNormalization
+
     _, _, _, runner = load_policy(smoke_teacher[0], 1)
     actor = runner.alg.get_policy()
+    actor.obs_normalizer = EmpiricalNormalization(42)  # statistics set by hand: mean 2, std 4 in every column
+    actor.obs_normalizer._mean.fill_(2.0)
+    actor.obs_normalizer._std.fill_(4.0)
     student = Student(actor, 100, normalize_history=normalize)
-    norm = actor.obs_normalizer
     h = torch.randn(3, 100, 42) * 4 + 2
-    # n(h) = (h - mean) / (std + eps), row by row, with the teacher's running statistics
-    by_hand = (h - norm._mean) / (norm._std + norm.eps) if normalize else h
+    # n(h) = (h - 2) / (4 + eps), every row of the window, eps = 0.01 (rsl-rl's default)
+    by_hand = (h - 2.0) / 4.01 if normalize else h
     with torch.no_grad():
         torch.testing.assert_close(student.encode(h), student.encoder(by_hand))
-        if normalize:
-            assert not torch.allclose(student.encode(h), student.encoder(h), atol=1e-3)
+        assert not torch.allclose(student.encoder((h - 2.0) / 4.01), student.encoder(h), atol=1e-3)
 
 
 @pytest.fixture(scope="module")
@@ -171,3 +174,21 @@ def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_see
     assert main(["walk-check", "--policy", policy, "--run", run_id]) == 2
     assert capsys.readouterr().err.strip().endswith("give --run RUN_ID (a teacher's checkpoints) or "
                                                     "--policy DIR/policy.onnx (an exported student)")
+
+
+def test_falls_breakdown_rolls_an_exported_student_out_on_the_verdicts_robots(benchmark_script, smoke_teacher,
+                                                                              student_run, tmp_path, monkeypatch):
+    from lab.evaluate import PROTOCOL
+    from lab.run_record import load_run_config
+    from lab.walk_check import env_for_check
+
+    fb = benchmark_script("falls_breakdown")
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    export(student_run[0], str(tmp_path / "exp"))
+    out = fb.rollout(None, None, seed=0, envs=8, steps=5, commands="protocol",
+                     policy_path=str(tmp_path / "exp" / "policy.onnx"))
+    verdict_env = env_for_check(load_run_config(run_id)[0], 8, 1, PROTOCOL)  # check_policy's gait env, seed 0
+    verdict_env.finish_curriculum()
+    ref = fb.draws_of(verdict_env)
+    assert all(np.array_equal(out["draws"][k], ref[k]) for k in ref) and out["fell_at"].shape == (8,)

@@ -5,10 +5,9 @@ probability beta_i and the student's a_hat_t otherwise, where beta_i = beta_star
 for i < beta_iterations and 0 after (beta = 0 is plain on-policy DAgger); it stores the observation history
 h_t, the observation o_t, the teacher's latent l_t = mu(s_hat_t) and action a_t = pi([o_t, l_t]). The
 dataset aggregates the last ``buffer_iterations`` iterations' samples; ``epochs`` x ``minibatches`` Adam
-steps per iteration, each epoch one iteration's worth of samples drawn from it without replacement in
-``minibatches`` minibatches, train only the history
-encoder on  L = ||a_t - a_hat_t||^2 + ||l_t - l_hat_t||^2  with l_hat_t = eta(n(h_t)) and
-a_hat_t = pi([o_t, l_hat_t]) (the policy is frozen, its gradient flows into the encoder). n is the
+steps per iteration (each epoch one iteration's worth of samples drawn from it without replacement, in
+``minibatches`` minibatches) train only the history encoder on
+L = ||a_t - a_hat_t||^2 + ||l_t - l_hat_t||^2  with l_hat_t = eta(n(h_t)) and a_hat_t = pi([o_t, l_hat_t]) (the policy is frozen, its gradient flows into the encoder). n is the
 teacher's observation normalizer applied to every row of the history when ``normalize_history`` (the
 encoder then sees the inputs the teacher's trunk sees), the identity otherwise.
 """
@@ -92,6 +91,9 @@ class DaggerConfig:
     beta_start: float = 1.0  # probability of executing the teacher's action at iteration 0
     beta_iterations: int = 20  # beta falls linearly to 0 over these iterations
     buffer_iterations: int = 4  # iterations of samples the dataset aggregates
+    # episodes of the DAgger env [s] (0: the teacher's): the student's falls come within ~1 s of a spawn,
+    # when its window holds one observation; shorter episodes, staggered, put more start-ups in the data
+    episode_length_s: float = 5.0
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
@@ -103,6 +105,8 @@ class DaggerConfig:
                 raise UserInputError(f"distill {name} must be an integer >= {low}, got {value!r}")
         if not (isinstance(self.learning_rate, (int, float)) and 0 < self.learning_rate < 1):
             raise UserInputError(f"distill learning_rate must lie in (0, 1), got {self.learning_rate!r}")
+        if not (isinstance(self.episode_length_s, (int, float)) and self.episode_length_s >= 0):
+            raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
         if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
             raise UserInputError(f"distill beta_start must lie in [0, 1] (a probability), got {self.beta_start!r}")
         if self.minibatches > self.num_envs * self.steps:
