@@ -52,8 +52,12 @@ def test_dataset_aggregates_the_last_iterations_only():
     data = Dataset(2)
     for i in range(3):
         data.add(torch.full((2, 1), float(i)), torch.full((2,), float(10 * i)))
-    h, o = data.all()
-    assert h.flatten().tolist() == [1.0, 1.0, 2.0, 2.0] and o.tolist() == [10.0, 10.0, 20.0, 20.0]
+    h, o = data.all()  # iteration 2 took the ring slot of iteration 0: slot order, not time order
+    assert sorted(h.flatten().tolist()) == [1.0, 1.0, 2.0, 2.0] and sorted(o.tolist()) == [10.0, 10.0, 20.0, 20.0]
+    assert [x.item() for x in h[:, 0]] == [2.0, 2.0, 1.0, 1.0] and torch.equal(o, 10 * h[:, 0])  # rows stay paired
+    first = Dataset(3)
+    first.add(torch.ones(2, 1), torch.ones(2))
+    assert [len(x) for x in first.all()] == [2, 2]  # before the ring fills: what was added
 
 
 def test_history_window_starts_over_with_the_episode():

@@ -121,17 +121,26 @@ class DaggerConfig:
 
 
 class Dataset:
-    """The aggregated samples (h, o, l, a) of the last ``iterations`` DAgger iterations."""
+    """The aggregated samples (h, o, l, a) of the last ``iterations`` DAgger iterations, in one preallocated ring
+    per tensor (no copy of the whole pool per iteration)."""
 
     def __init__(self, iterations: int):
-        self.iterations, self.parts = iterations, []
+        self.iterations, self.rings, self.added = iterations, None, 0
 
     def add(self, *tensors: torch.Tensor) -> None:
-        self.parts = (self.parts + [tensors])[-self.iterations:]
+        """One iteration's samples, the same count every call; they replace the oldest iteration's."""
+        n = len(tensors[0])
+        if self.rings is None:
+            self.rings = [torch.empty((self.iterations * n, *t.shape[1:]), dtype=t.dtype) for t in tensors]
+        slot = self.added % self.iterations
+        for ring, t in zip(self.rings, tensors):
+            ring[slot * n:(slot + 1) * n] = t
+        self.added += 1
 
     def all(self) -> tuple[torch.Tensor, ...]:
-        """Everything held, each tensor concatenated over the iterations."""
-        return tuple(torch.cat([p[k] for p in self.parts]) for k in range(len(self.parts[0])))
+        """Everything held (views of the rings' filled part; sample order is not time order once they wrap)."""
+        filled = min(self.added, self.iterations) * len(self.rings[0]) // self.iterations
+        return tuple(ring[:filled] for ring in self.rings)
 
 
 def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim.Optimizer,
