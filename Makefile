@@ -30,7 +30,7 @@ test-warp: setup
 	$(PY) -m pip install -q -e '.[test,gpu]'
 	MLFLOW_DISABLE_TELEMETRY=true WARP_CACHE_PATH=$(CURDIR)/data/warp-cache $(PY) -m pytest -q -m warp tests/test_warp_backend.py
 
-# The README's first command: install, train the three configurations briefly, evaluate, write the report.
+# `make demo`: install, train the three configurations briefly, evaluate, write the report.
 demo: setup
 	$(VENV)/bin/lab demo
 

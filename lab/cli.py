@@ -529,7 +529,7 @@ def _args_fit(p: argparse.ArgumentParser) -> None:
 
 def _args_config(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default="with_aux", help="baseline | no_aux | with_aux")
-    p.add_argument("--profile", default="cpu", help="paper | cpu | cpu_plain | cpu_pd | demo | smoke (README, profiles)")
+    p.add_argument("--profile", default="cpu", help="paper | cpu | cpu_plain | cpu_pd | demo | smoke (docs/training.md, profiles)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override, e.g. ppo.learning_rate=5e-4")
     p.add_argument("--robot-xml", default=None, help="GO2 MJCF (config robot.xml)")

@@ -39,7 +39,7 @@ from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
 
 MAX_FALLS_PER_MINUTE = 0.1
-EVALUATION_SEEDS = (0, 1, 2)  # the seeds whose walk-check judges a teacher (README, "Walking criteria")
+EVALUATION_SEEDS = (0, 1, 2)  # the seeds whose walk-check judges a teacher (README, "walks")
 # DomainRandomizer's per-env draws (trainers/env/randomization.py)
 DRAWS = ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution")
 

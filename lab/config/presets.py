@@ -136,7 +136,7 @@ def check_device(name: str, key: str) -> None:
         raise UserInputError(f"{key} {name!r}: only cpu and cuda[:N] are supported")
     if device.type == "cuda" and not torch.cuda.is_available():
         raise UserInputError(f"{key}={name}: this torch sees no CUDA device (no GPU here, or the CPU-only torch "
-                             f"of `make setup`); use cpu, or a CUDA build of torch on a GPU machine (README, GPU)")
+                             f"of `make setup`); use cpu, or a CUDA build of torch on a GPU machine (docs/environment.md, physics backends)")
     if device.type == "cuda" and (device.index or 0) >= torch.cuda.device_count():
         raise UserInputError(f"{key}={name}: this machine has {torch.cuda.device_count()} CUDA device(s)")
 
