@@ -3,7 +3,7 @@
 Logged: distill/action_mse and distill/latent_mse per iteration; student/tracking_lin_vel (mean episode
 sum of the student's own rollouts); at the end student/tracking_ratio = the student's mean per-step
 linear-velocity reward / the teacher's, both on the paper's command protocol with the same seed.
-Artifacts: student/encoder.pt (history encoder weights + sizes).
+Artifacts: student/encoder.pt (history encoder weights + sizes, and the fine-tuned trunk with train_trunk).
 """
 
 from __future__ import annotations
@@ -55,8 +55,11 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     torch.manual_seed(seed)
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
-    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history)
-    opt = torch.optim.Adam(student.encoder.parameters(), lr=cfg.learning_rate)
+    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history, cfg.train_trunk)
+    groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
+    if cfg.train_trunk:
+        groups.append({"params": student.trunk.parameters(), "lr": cfg.trunk_learning_rate})
+    opt = torch.optim.Adam(groups)
     c = tracking.client()
     exp = tracking.experiment_id(tcfg.run.experiment)
     run_id = c.create_run(exp, run_name=f"student-{tcfg.run.config}-s{tcfg.run.seed}", tags={
@@ -104,6 +107,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         path = os.path.join(folder, "encoder.pt")
         torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
                     "normalize_history": cfg.normalize_history,
+                    **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
                     "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
                     "teacher_run": teacher_run}, path)
         c.log_artifact(run_id, path, "student")

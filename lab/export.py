@@ -22,7 +22,7 @@ from lab.policies import load_policy
 from lab.run_record import TAG
 from trainers.env import observations as L
 from trainers.errors import UserInputError
-from trainers.ppo.idh_actor import ExportedTeacher
+from trainers.ppo.idh_actor import ExportedTeacher, action_rows
 from trainers.ppo.runner import load_weights
 from trainers.robot import constants as C
 from trainers.student.dagger import Student
@@ -35,7 +35,8 @@ class ExportedStudent(nn.Module):
         super().__init__()
         trimmed = ExportedTeacher(student.teacher)
         self.encoder = student.encoder
-        self.obs_normalizer, self.mlp, self.out = trimmed.obs_normalizer, trimmed.mlp, trimmed.deterministic_output
+        self.obs_normalizer, self.out = trimmed.obs_normalizer, trimmed.deterministic_output
+        self.mlp = action_rows(student.trunk, student.teacher.num_action_params)
         self.normalize_history = student.normalize_history
 
     def forward(self, obs_history: torch.Tensor) -> torch.Tensor:
@@ -59,7 +60,13 @@ def load_student(run_id: str) -> tuple[Student, object, str]:
         _, _, cfg, runner = load_policy(teacher_run, 1)
     # encoders of format idh-student/1 were trained on the raw history (no normalize_history key)
     student = Student(runner.alg.get_policy(), int(blob["history"]), bool(blob.get("normalize_history", False)))
-    student.encoder.load_state_dict(blob["state_dict"])
+    try:
+        student.encoder.load_state_dict(blob["state_dict"])
+        if "trunk_state_dict" in blob:  # distilled with train_trunk: the fine-tuned trunk, not the teacher's
+            student.trunk.load_state_dict(blob["trunk_state_dict"])
+    except (RuntimeError, TypeError, AttributeError) as exc:
+        raise UserInputError(f"run {run_id!r}: its student/encoder.pt does not fit its teacher's networks "
+                             f"({str(exc).splitlines()[0][:100]})") from None
     student.eval()
     return student, cfg, teacher_run
 

@@ -27,6 +27,8 @@ def test_distillation_loss_by_hand():
     # actions: (4 + 9) / 2 = 6.5; latents: (1 + 4) / 2 = 2.5
     assert m["action_mse"] == pytest.approx(6.5) and m["latent_mse"] == pytest.approx(2.5)
     assert loss.item() == pytest.approx(9.0)
+    weighted, _ = distillation_loss(a, a_hat, l, l_hat, latent_weight=0.5)
+    assert weighted.item() == pytest.approx(6.5 + 0.5 * 2.5)
 
 
 def test_beta_falls_linearly_to_zero_and_stays_there():
@@ -196,3 +198,27 @@ def test_falls_breakdown_rolls_an_exported_student_out_on_the_verdicts_robots(be
     verdict_env.finish_curriculum()
     ref = fb.draws_of(verdict_env)
     assert all(np.array_equal(out["draws"][k], ref[k]) for k in ref) and out["fell_at"].shape == (8,)
+
+
+def test_a_fine_tuned_trunk_is_what_the_export_runs_and_the_teacher_stays(smoke_teacher, tmp_path, monkeypatch):
+    import onnxruntime
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    sid = distill(run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2, train_trunk=True,
+                                       trunk_learning_rate=1e-2), eval_steps=5, console=False)
+    student, _, _ = load_student(sid)
+    trunk, teacher = student.trunk.state_dict(), student.teacher.mlp.state_dict()
+    assert any(not torch.equal(trunk[k], teacher[k]) for k in teacher)  # the trunk trained...
+    from lab.policies import load_policy
+
+    fresh = load_policy(run_id, 1)[3].alg.get_policy().mlp.state_dict()
+    assert all(torch.equal(teacher[k], fresh[k]) for k in fresh)  # ...the teacher did not
+    export(sid, str(tmp_path))
+    sess = onnxruntime.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"])
+    h = np.random.default_rng(1).normal(size=(3, 100, 42)).astype(np.float32)
+    with torch.no_grad():
+        ref = ExportedStudent(student).eval()(torch.from_numpy(h)).numpy()
+        frozen = student.teacher_action(torch.from_numpy(h[:, -1]), student.encode(torch.from_numpy(h))).numpy()
+    assert np.abs(sess.run(None, {"obs_history": h})[0] - ref).max() <= 1e-5
+    assert np.abs(ref - frozen).max() > 1e-4  # the export acts with the fine-tuned trunk, not the teacher's

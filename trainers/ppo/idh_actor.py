@@ -94,6 +94,19 @@ class IDHActor(MLPModel):
         return ExportedTeacher(self)
 
 
+def action_rows(mlp: nn.Sequential, n: int) -> nn.Sequential:
+    """A copy of the policy trunk ``mlp`` whose last layer keeps only its first ``n`` rows (the action
+    parameters; the ID head's torque rows are cut away)."""
+    out = copy.deepcopy(mlp)
+    last = out[len(out) - 1]
+    trimmed = nn.Linear(last.in_features, n)
+    with torch.no_grad():
+        trimmed.weight.copy_(last.weight[:n])
+        trimmed.bias.copy_(last.bias[:n])
+    out[len(out) - 1] = trimmed
+    return out
+
+
 class ExportedTeacher(nn.Module):
     """Deterministic actions from [policy observations, privileged observations]; no torque output."""
 
@@ -104,14 +117,7 @@ class ExportedTeacher(nn.Module):
         self.obs_normalizer = copy.deepcopy(actor.obs_normalizer)
         self.privileged_normalizer = copy.deepcopy(actor.privileged_normalizer)
         self.encoder = copy.deepcopy(actor.encoder)
-        self.mlp = copy.deepcopy(actor.mlp)
-        last = self.mlp[len(self.mlp) - 1]
-        n = actor.num_action_params
-        trimmed = nn.Linear(last.in_features, n)
-        with torch.no_grad():
-            trimmed.weight.copy_(last.weight[:n])
-            trimmed.bias.copy_(last.bias[:n])
-        self.mlp[len(self.mlp) - 1] = trimmed
+        self.mlp = action_rows(actor.mlp, actor.num_action_params)
         self.deterministic_output = (actor.distribution.as_deterministic_output_module()
                                      if actor.distribution is not None else nn.Identity())
         self.num_policy_obs = actor.obs_dim

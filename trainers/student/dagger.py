@@ -1,4 +1,4 @@
-"""Online DAgger: the student (TCN history encoder + the teacher's frozen policy) acts, the teacher labels.
+"""Online DAgger: the student (TCN history encoder + a policy trunk) acts, the frozen teacher labels.
 
 Per iteration i: ``steps`` policy steps in the env, each robot executing the teacher's action a_t with
 probability beta_i and the student's a_hat_t otherwise, where beta_i = beta_start * (1 - i / beta_iterations)
@@ -6,14 +6,19 @@ for i < beta_iterations and 0 after (beta = 0 is plain on-policy DAgger); it sto
 h_t, the observation o_t, the teacher's latent l_t = mu(s_hat_t) and action a_t = pi([o_t, l_t]). The
 dataset aggregates the last ``buffer_iterations`` iterations' samples; ``epochs`` x ``minibatches`` Adam
 steps per iteration (each epoch one iteration's worth of samples drawn from it without replacement, in
-``minibatches`` minibatches) train only the history encoder on
-L = ||a_t - a_hat_t||^2 + ||l_t - l_hat_t||^2  with l_hat_t = eta(n(h_t)) and a_hat_t = pi([o_t, l_hat_t]) (the policy is frozen, its gradient flows into the encoder). n is the
-teacher's observation normalizer applied to every row of the history when ``normalize_history`` (the
-encoder then sees the inputs the teacher's trunk sees), the identity otherwise.
+``minibatches`` minibatches) minimise
+
+    L = ||a_t - a_hat_t||^2 + c ||l_t - l_hat_t||^2,  l_hat_t = eta(n(h_t)),  a_hat_t = pi_s([o_t, l_hat_t]),
+
+c = ``latent_weight`` (1: the paper's loss). pi_s is a copy of the teacher's trunk pi: frozen (the gradient
+flows through it into the encoder only) or, with ``train_trunk``, fine-tuned as well at its own learning
+rate. n is the teacher's observation normalizer applied to every row of the history when
+``normalize_history`` (the encoder then sees the inputs the teacher's trunk sees), the identity otherwise.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import torch
@@ -23,11 +28,12 @@ from trainers.student.tcn import TCNEncoder
 
 
 def distillation_loss(a_teacher: torch.Tensor, a_student: torch.Tensor, l_teacher: torch.Tensor,
-                      l_student: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
-    """||a - a_hat||^2 + ||l - l_hat||^2, each a mean over the batch of the squared norm; (loss, metrics)."""
+                      l_student: torch.Tensor, latent_weight: float = 1.0) -> tuple[torch.Tensor, dict[str, float]]:
+    """||a - a_hat||^2 + c ||l - l_hat||^2 (c = ``latent_weight``; 1 is the paper's), each a mean over the batch
+    of the squared norm, actions (B, 12), latents (B, n_l); (loss, metrics)."""
     action = ((a_teacher - a_student) ** 2).sum(-1).mean()
     latent = ((l_teacher - l_student) ** 2).sum(-1).mean()
-    return action + latent, {"action_mse": float(action.detach()), "latent_mse": float(latent.detach())}
+    return action + latent_weight * latent, {"action_mse": float(action.detach()), "latent_mse": float(latent.detach())}
 
 
 class History:
@@ -47,21 +53,31 @@ class History:
 
 
 class Student(torch.nn.Module):
-    """TCN encoder + the teacher's frozen policy trunk (action rows only)."""
+    """TCN encoder + a policy trunk: a copy of the teacher's, frozen, or fine-tuned with ``train_trunk``. The
+    teacher itself stays frozen and labels (``teacher_action``)."""
 
-    def __init__(self, teacher_actor, history: int = 100, normalize_history: bool = True):
+    def __init__(self, teacher_actor, history: int = 100, normalize_history: bool = True, train_trunk: bool = False):
         super().__init__()
         self.teacher = teacher_actor
         self.normalize_history = normalize_history
         for p in self.teacher.parameters():
             p.requires_grad_(False)
+        self.trunk = copy.deepcopy(teacher_actor.mlp)
+        self.trunk.requires_grad_(train_trunk)
         self.encoder = TCNEncoder(teacher_actor.obs_dim, teacher_actor._latent_dim, history)
 
-    def policy(self, obs: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
-        """pi([o_t, l]): the teacher's deterministic action from an observation and a latent."""
+    def _act(self, mlp, obs: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
         x = torch.cat([self.teacher.obs_normalizer(obs), latent], dim=-1)
-        out = self.teacher.mlp(x)[..., :self.teacher.num_action_params]
+        out = mlp(x)[..., :self.teacher.num_action_params]
         return self.teacher.distribution.deterministic_output(out) if self.teacher.distribution is not None else out
+
+    def policy(self, obs: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        """The student's deterministic action pi_s([n(o_t), l]) from an observation and a latent."""
+        return self._act(self.trunk, obs, latent)
+
+    def teacher_action(self, obs: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
+        """The teacher's deterministic action pi([n(o_t), l]), the label."""
+        return self._act(self.teacher.mlp, obs, latent)
 
     def teacher_latent(self, privileged: torch.Tensor) -> torch.Tensor:
         return self.teacher.encode(privileged)
@@ -94,6 +110,9 @@ class DaggerConfig:
     # episodes of the DAgger env [s] (0: the teacher's): the student's falls come within ~1 s of a spawn,
     # when its window holds one observation; shorter episodes, staggered, put more start-ups in the data
     episode_length_s: float = 5.0
+    latent_weight: float = 1.0  # c in ||a - a_hat||^2 + c ||l - l_hat||^2 (1: the paper's loss)
+    train_trunk: bool = False  # fine-tune the policy trunk too (the teacher's stays frozen and labels)
+    trunk_learning_rate: float = 1e-4
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
@@ -103,8 +122,12 @@ class DaggerConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise UserInputError(f"distill {name} must be an integer >= {low}, got {value!r}")
-        if not (isinstance(self.learning_rate, (int, float)) and 0 < self.learning_rate < 1):
-            raise UserInputError(f"distill learning_rate must lie in (0, 1), got {self.learning_rate!r}")
+        for name in ("learning_rate", "trunk_learning_rate"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 < value < 1):
+                raise UserInputError(f"distill {name} must lie in (0, 1), got {value!r}")
+        if not (isinstance(self.latent_weight, (int, float)) and self.latent_weight >= 0):
+            raise UserInputError(f"distill latent_weight must be >= 0, got {self.latent_weight!r}")
         if not (isinstance(self.episode_length_s, (int, float)) and self.episode_length_s >= 0):
             raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
         if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
@@ -152,7 +175,7 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
         for _ in range(cfg.steps):
             h = hist.push(obs["policy"]).clone()
             l_t = student.teacher_latent(obs["privileged"])
-            a_t = student.policy(obs["policy"], l_t)
+            a_t = student.teacher_action(obs["policy"], l_t)
             H.append(h), O.append(obs["policy"]), L.append(l_t), A.append(a_t)
             action = student(h)
             if beta > 0:
@@ -171,7 +194,7 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
         for idx in torch.randperm(len(pool[0]))[:len(new[0])].chunk(cfg.minibatches):
             h, o, l_t, a_t = (x[idx] for x in pool)
             l_hat = student.encode(h)
-            loss, m = distillation_loss(a_t, student.policy(o, l_hat), l_t, l_hat)
+            loss, m = distillation_loss(a_t, student.policy(o, l_hat), l_t, l_hat, cfg.latent_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
