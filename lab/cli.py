@@ -174,7 +174,10 @@ def _report(args: argparse.Namespace) -> int:
     if args.all:
         if not args.out:
             raise UserInputError("--all needs --out DIR")
-        result = report.report_all(args.out, logs=args.logs, last_k=args.last_k, **sel)
+        if args.video_steps < 1:
+            raise UserInputError(f"--video-steps must be >= 1, got {args.video_steps}")
+        result = report.report_all(args.out, logs=args.logs, last_k=args.last_k, videos=not args.no_video,
+                                   video_steps=args.video_steps, **sel)
         print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
         return 0
     if args.figure:
@@ -430,6 +433,8 @@ def _args_import_log(p: argparse.ArgumentParser) -> None:
 
 
 def _args_report(p: argparse.ArgumentParser) -> None:
+    from lab.video import GAIT_STEPS
+
     p.add_argument("--table", choices=("rewards", "real_robot"), default=None)
     p.add_argument("--figure", choices=("curves", "real_robot"), default=None)
     p.add_argument("--all", action="store_true", help="every table and figure, index.md, manifest.json")
@@ -444,6 +449,9 @@ def _args_report(p: argparse.ArgumentParser) -> None:
     p.add_argument("--format", choices=("latex", "md", "csv"), default="md")
     p.add_argument("--out", default=None, help="folder to write into (default: print tables, figures to .)")
     p.add_argument("--window", type=int, default=250, help="policy steps in the real-robot figure")
+    p.add_argument("--no-video", action="store_true", help="with --all: no gait GIFs")
+    p.add_argument("--video-steps", type=int, default=GAIT_STEPS,
+                   help="with --all: policy steps of each gait GIF rendered from the store (a results folder's are copied)")
     p.add_argument("--torque-safe-frac", type=float, default=0.8, help="safe |tau| as a share of the limit")
     p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
 
@@ -546,7 +554,7 @@ def _results_export(args: argparse.Namespace) -> int:
     from lab.results import export_results, runs_to_export
 
     runs = runs_to_export(args.run, args.study, args.experiment)
-    manifest = export_results(runs, args.out, args.logs)
+    manifest = export_results(runs, args.out, args.logs, video=not args.no_video)
     print(f"exported {len(runs)} run(s) to {args.out}: {len(manifest['runs'])} in the folder, "
           f"{len(manifest['files'])} files, {manifest['bytes'] / 1e6:.2f} MB (manifest.json)")
     return 0
@@ -566,6 +574,8 @@ def _args_results_export(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", default=None, help="every teacher and student of an MLflow experiment")
     p.add_argument("--out", required=True, metavar="results/NAME", help="results folder (created, or added to)")
     p.add_argument("--logs", nargs="+", metavar="DIR", help="where to find the runs' robot logs (default: <data>/logs)")
+    p.add_argument("--no-video", action="store_true",
+                   help="leave out each policy's gait.gif (10 s of the protocol, ~20 s to render a run)")
 
 
 def _args_results_import(p: argparse.ArgumentParser) -> None:

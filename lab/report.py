@@ -85,10 +85,40 @@ def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, l
     return real_robot_figure(by_config, os.path.join(out_dir, "real_robot"), window)
 
 
+def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tuple[list[str], list[str]]:
+    """One GIF per configuration, ``gait_<config>.gif`` in ``out_dir``: its lowest seed's teacher on the paper's
+    protocol (``lab.video.gait_gif``), rendered from the store's run, or copied from a results folder's
+    ``gait.gif``. Returns (files written, index lines)."""
+    import shutil
+
+    from lab.video import GAIT_GIF, GAIT_STEPS, gait_gif
+
+    written, lines = [], []
+    for config in CONFIG_LABELS:
+        ours = sorted((r for r in runs if r.data.tags.get("idh.config") == config),
+                      key=lambda r: int(r.data.tags.get("idh.seed", 0)))
+        if not ours:
+            continue
+        run, path = ours[0], os.path.join(out_dir, f"gait_{config}.gif")
+        label = f"{config} seed {run.data.tags.get('idh.seed')} ({run.info.run_id[:8]})"
+        if source is not None:
+            gif = os.path.join(source.folder, "runs", run.info.run_id, GAIT_GIF)
+            if not os.path.isfile(gif):
+                lines.append(f"- {label}: no {GAIT_GIF} in the results folder (exported with --no-video)")
+                continue
+            shutil.copyfile(gif, path)
+        else:
+            gait_gif(run.info.run_id, path, steps or GAIT_STEPS)
+        written.append(path)
+        lines.append(f"- {label}: ![{config}]({os.path.basename(path)})")
+    return written, lines
+
+
 def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               log_to_mlflow: bool = True, source=None) -> dict:
-    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``; logged to MLflow
-    (not when the runs come from a results folder, ``source``: no store is involved then)."""
+               log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None) -> dict:
+    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
+    gait GIF per configuration (``gait_videos``); logged to MLflow (not when the runs come from a results
+    folder, ``source``: no store is involved then)."""
     logs = _logs(logs, source)
     runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source)
     log_files = collect_logs(logs)
@@ -128,6 +158,11 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
              "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
              "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
+    if videos:
+        gifs, lines = gait_videos(runs, out_dir, source, video_steps)
+        written += gifs
+        index += ["## Gait (each configuration's lowest seed, the paper's protocol: 5 s at +0.6 m/s, 5 s at -0.6)",
+                  "", *lines, ""]
     written.append(_write(os.path.join(out_dir, "index.md"), "\n".join(index)))
     if log_to_mlflow and source is None:
         c = tracking.client()

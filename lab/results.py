@@ -8,6 +8,8 @@ A results folder (``results/NAME/``):
   critic or optimizer: a ``weights_only`` load), ``walk.json`` (its end-of-run walk-check and selection) and
   ``logs/*.parquet``, the robot logs ``lab eval`` wrote for it (found by the run id in their metadata);
 - a student: ``student/encoder.pt`` and its export ``student/policy.onnx`` + ``student/policy.json``;
+- with ``video`` (the default): ``gait.gif`` (a teacher) or ``student/gait.gif``, the policy on the paper's
+  protocol for 10 s (``lab.video.gait_gif``), which ``lab report --all --from`` shows;
 - ``manifest.json``: every file with its sha256 and size. Exporting into an existing folder adds or replaces
   run folders and rewrites the manifest over all of them; a run folder is written beside its place and moved
   in only when complete.
@@ -87,7 +89,7 @@ def _run_json(c, run) -> dict:
             "params": dict(run.data.params)}
 
 
-def _teacher_files(run, folder: str, logs_dirs: list[str]) -> None:
+def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
     from lab.policies import checkpoint_path
     from reports.robot_log import read, write
     from trainers.ppo.runner import read_checkpoint
@@ -108,6 +110,10 @@ def _teacher_files(run, folder: str, logs_dirs: list[str]) -> None:
             "metrics": {k: v for k, v in m.items() if k.startswith(("walk/", "gait/", "validation/"))}}
     with open(os.path.join(folder, "walk.json"), "w") as f:
         json.dump(walk, f, indent=2, sort_keys=True)
+    if video_steps:
+        from lab.video import GAIT_GIF, gait_gif
+
+        gait_gif(rid, os.path.join(folder, GAIT_GIF), video_steps)
     for logs_dir in logs_dirs:
         for log_path in sorted(glob.glob(os.path.join(logs_dir, "*.parquet"))):
             try:
@@ -119,7 +125,7 @@ def _teacher_files(run, folder: str, logs_dirs: list[str]) -> None:
                 write(log, os.path.join(folder, "logs", os.path.basename(log_path)), compression=ROBOT_LOG_COMPRESSION)
 
 
-def _student_files(run, folder: str) -> None:
+def _student_files(run, folder: str, video_steps: int) -> None:
     from lab.export import export
 
     c = tracking.client()
@@ -128,6 +134,11 @@ def _student_files(run, folder: str) -> None:
         shutil.copy(c.download_artifacts(run.info.run_id, "student/encoder.pt", tmp),
                     os.path.join(folder, "student", "encoder.pt"))
     export(run.info.run_id, os.path.join(folder, "student"))
+    if video_steps:
+        from lab.video import GAIT_GIF, gait_gif
+
+        gait_gif(run.data.tags[TAG + "teacher"], os.path.join(folder, "student", GAIT_GIF), video_steps,
+                 student=os.path.join(folder, "student", "policy.onnx"))
 
 
 def write_manifest(out: str) -> dict:
@@ -147,8 +158,13 @@ def write_manifest(out: str) -> dict:
     return manifest
 
 
-def export_results(runs: list, out: str, logs_dirs: list[str] | None = None) -> dict:
-    """Write ``runs`` into the results folder ``out`` (module doc); return the manifest."""
+def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, video: bool = True,
+                   video_steps: int | None = None) -> dict:
+    """Write ``runs`` into the results folder ``out`` (module doc); return the manifest. ``video_steps``: the
+    GIFs' length in policy steps (default ``lab.video.GAIT_STEPS``)."""
+    from lab.video import GAIT_STEPS
+
+    video_steps = (video_steps or GAIT_STEPS) if video else 0
     c = tracking.client()
     logs_dirs = logs_dirs or [str(data_dir() / "logs")]
     os.makedirs(os.path.join(out, "runs"), exist_ok=True)
@@ -162,9 +178,9 @@ def export_results(runs: list, out: str, logs_dirs: list[str] | None = None) -> 
             _metrics_frame(c, run).to_parquet(os.path.join(staging, "metrics.parquet"), index=False,
                                               compression="zstd")
             if run.data.tags.get(TAG + "kind") == "teacher":
-                _teacher_files(run, staging, logs_dirs)
+                _teacher_files(run, staging, logs_dirs, video_steps)
             else:
-                _student_files(run, staging)
+                _student_files(run, staging, video_steps)
             if os.path.isdir(final):
                 shutil.rmtree(final)
             os.replace(staging, final)

@@ -114,3 +114,16 @@ def write_gif(frames: np.ndarray, path: str, fps: int = GIF_FPS) -> str:
     with atomic_path(path) as tmp:
         iio.imwrite(tmp, frames, extension=".gif", duration=1000.0 / fps, loop=0)
     return path
+
+
+GAIT_STEPS = 500  # 10 s of the protocol at 50 Hz: 5 s at +0.6 m/s, then 5 s at -0.6
+GAIT_GIF = "gait.gif"  # its file name in a results folder's run (and a student's student/) folder
+
+
+def gait_gif(run_id: str, path: str, steps: int = GAIT_STEPS, seed: int = 0, student: str | None = None) -> str:
+    """A GIF of a teacher run's policy (or ``student``, an exported policy.onnx of it) on the paper's protocol,
+    one robot at env seed ``seed``: what `lab replay --video` renders."""
+    from lab.replay import rollout
+
+    traces, model, _ = rollout([run_id], steps, seed, 1, student)
+    return write_gif(render_frames(model, traces[0].qpos, traces[0].dt), path)

@@ -55,8 +55,8 @@ def test_curves_figure_has_four_panels(tmp_path):
 def test_report_all_bundle(smoke_store, tmp_path):
     data, env = smoke_store
     out = tmp_path / "bundle"
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--all", "--out", str(out), "--last-k", "2"],
-                       env=env, capture_output=True, text=True, timeout=300)
+    p = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--all", "--out", str(out), "--last-k", "2",
+                        "--video-steps", "10"], env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     names = set(os.listdir(out))
     assert {"rewards.tex", "rewards.md", "rewards.csv", "real_robot.tex", "real_robot.md", "real_robot.csv",
@@ -68,6 +68,12 @@ def test_report_all_bundle(smoke_store, tmp_path):
     md = (out / "rewards.md").read_text()
     assert "| Tracking Linear Vel |" in md and "Dynamics w/o Aux" in md and "| Dynamics |" in md
     assert "\\toprule" in (out / "rewards.tex").read_text()
+    import imageio.v3 as iio
+
+    index = (out / "index.md").read_text()
+    for config in ("baseline", "no_aux", "with_aux"):  # one GIF per configuration: 10 steps at 25 fps = 5 frames
+        frames = iio.imread(out / f"gait_{config}.gif", index=None)
+        assert frames.shape[1:] == (240, 320, 3) and f"![{config}](gait_{config}.gif)" in index
 
 
 def test_report_names_the_missing_configuration(smoke_store, tmp_path):

@@ -33,7 +33,7 @@ def exported(smoke_store, tmp_path_factory):
             distill(teacher.info.run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2),
                     eval_steps=10, console=False)
             runs = runs_to_export(experiment="idh-smoke")
-        export_results(runs, str(out))
+        export_results(runs, str(out), video_steps=10)
         points = {r.info.run_id: sum(len(tracking.client().get_metric_history(r.info.run_id, k)) for k in r.data.metrics)
                   for r in runs}
         tables = {name: table_text(name, "csv") for name in ("rewards", "real_robot")}
@@ -57,6 +57,22 @@ def test_the_folder_holds_each_run_and_a_manifest_of_every_file(exported):
     assert set(policy) >= {"actor_state_dict", "iter", "checkpoint"} and "critic_state_dict" not in policy
     assert "optimizer_state_dict" not in policy
     assert (student / "student" / "policy.onnx").is_file() and (student / "student" / "encoder.pt").is_file()
+    assert (teacher / "gait.gif").is_file() and (student / "student" / "gait.gif").is_file()
+
+
+def test_report_from_a_folder_shows_the_exported_gait_of_each_configuration(exported, tmp_path):
+    from lab.report import report_all
+
+    out, _, _ = exported
+    source = ResultSet(str(out))
+    result = report_all(str(tmp_path / "r"), source=source, log_to_mlflow=False, last_k=2)
+    teachers = {}
+    for r in sorted((r for r in source.runs if r.kind == "teacher"), key=lambda r: -int(r.record["tags"]["idh.seed"])):
+        teachers[r.record["tags"]["idh.config"]] = r  # each configuration's lowest seed
+    assert set(teachers) == {"baseline", "no_aux", "with_aux"}
+    for config, run in teachers.items():  # its exported GIF, copied
+        assert (tmp_path / "r" / f"gait_{config}.gif").read_bytes() == (out / "runs" / run.run_id / "gait.gif").read_bytes()
+    assert str(tmp_path / "r" / "gait_with_aux.gif") in result["written"]
 
 
 def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_env, capsys):
