@@ -103,14 +103,14 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
         c.log_metric(run_id, "student/tracking_per_step", studentv)
         c.log_metric(run_id, "teacher/tracking_per_step", teacher)
-        folder = tempfile.mkdtemp(prefix="idh-student-")
-        path = os.path.join(folder, "encoder.pt")
-        torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
-                    "normalize_history": cfg.normalize_history,
-                    **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
-                    "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
-                    "teacher_run": teacher_run}, path)
-        c.log_artifact(run_id, path, "student")
+        with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
+            path = os.path.join(folder, "encoder.pt")
+            torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
+                        "normalize_history": cfg.normalize_history,
+                        **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
+                        "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
+                        "teacher_run": teacher_run}, path)
+            c.log_artifact(run_id, path, "student")
     except BaseException:
         c.set_terminated(run_id, "KILLED")
         raise

@@ -475,11 +475,14 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
 
 
 def format_status(s: dict) -> str:
-    lines = [f"study {s['study']}", f"{'trial':>5}  {'state':<9}{'value':>12}  {'seeds done':<14}params"]
-    for r in s["trials"]:
+    """The status table: one row per trial, columns as wide as their widest cell, two spaces between."""
+    seeds = [str(r["seeds_done"]) for r in s["trials"]]
+    width = max([len("seeds done"), *map(len, seeds)])
+    lines = [f"study {s['study']}", f"{'trial':>5}  {'state':<9}{'value':>12}  {'seeds done':<{width}}  params"]
+    for r, done in zip(s["trials"], seeds):
         value = "-" if r["value"] is None else f"{r['value']:.4f}"
         params = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
-        lines.append(f"{r['trial']:>5}  {r['state']:<9}{value:>12}  {str(r['seeds_done']):<14}{params}")
+        lines.append(f"{r['trial']:>5}  {r['state']:<9}{value:>12}  {done:<{width}}  {params}")
     b = s["best"]
     lines.append(f"best: trial {b['trial']} value {b['value']:.4f} {b['params']}" if b else "best: none yet")
     return "\n".join(lines)

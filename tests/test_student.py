@@ -222,3 +222,14 @@ def test_a_fine_tuned_trunk_is_what_the_export_runs_and_the_teacher_stays(smoke_
         frozen = student.teacher_action(torch.from_numpy(h[:, -1]), student.encode(torch.from_numpy(h))).numpy()
     assert np.abs(sess.run(None, {"obs_history": h})[0] - ref).max() <= 1e-5
     assert np.abs(ref - frozen).max() > 1e-4  # the export acts with the fine-tuned trunk, not the teacher's
+
+
+def test_distill_leaves_no_temporary_folder(smoke_teacher, monkeypatch, tmp_path):
+    import tempfile
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # every temporary folder of this process lands here
+    distill(run_id, DaggerConfig(iterations=1, num_envs=2, steps=2, epochs=1, minibatches=1), eval_steps=2,
+            console=False)
+    assert [p for p in os.listdir(tmp_path) if p.startswith("idh-")] == []

@@ -410,3 +410,14 @@ def test_kill_9_of_the_parent_then_reruns_train_each_point_exactly_once(tmp_path
     study = S.create_study(spec, S.open_storage(storage, spec))
     states = [t.state.name for t in study.get_trials(deepcopy=False)]
     assert "RUNNING" not in states and "WAITING" not in states and states.count("COMPLETE") == 3, states
+
+
+def test_status_table_keeps_a_gap_after_a_wide_seeds_cell():
+    s = {"study": "paper", "best": None, "trials": [
+        {"trial": 0, "state": "COMPLETE", "value": 1.5, "seeds_done": [0, 1, 2, 3, 4], "params": {"config": "baseline"}},
+        {"trial": 1, "state": "RUNNING", "value": None, "seeds_done": [], "params": {"config": "with_aux"}}]}
+    lines = S.format_status(s).splitlines()
+    # "[0, 1, 2, 3, 4]" is 15 characters, wider than the "seeds done" header: the column widens to it
+    assert lines[2].endswith("[0, 1, 2, 3, 4]  config=baseline")
+    assert lines[3].endswith("[]               config=with_aux")
+    assert lines[1].index("params") == lines[2].index("config=") == lines[3].index("config=")
