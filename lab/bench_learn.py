@@ -12,17 +12,25 @@ gait and falls, and the minutes and env steps to the first checkpoint that walks
 from __future__ import annotations
 
 from lab import tracking
-from trainers.env.rewards import PAPER_WEIGHTS
+from trainers.env.rewards import resolve_weights
 from trainers.names import COLLECTION_S, EPISODE_LENGTH, GAIT_PREFIX, LEARNING_S, episode_sum_key
 from trainers.robot.constants import LEGS
 
 
-def tracking_fraction(episode_sum: float | None, episode_length_s: float | None) -> float | None:
-    """Mean per-step linear-velocity reward as a share of its maximum: sum / (w * length) (module doc);
-    None when no episode ended in the iteration (no sum logged, or zero length)."""
+def tracking_fraction(episode_sum: float | None, episode_length_s: float | None, weight: float) -> float | None:
+    """Mean per-step linear-velocity reward as a share of its maximum: sum / (w * length), w the run's resolved
+    weight of the term (module doc); None when no episode ended in the iteration (no sum logged, or zero length)."""
     if episode_sum is None or not episode_length_s or episode_length_s <= 0:
         return None
-    return episode_sum / (PAPER_WEIGHTS["tracking_lin_vel"] * episode_length_s)
+    return episode_sum / (weight * episode_length_s)
+
+
+def tracking_weight(params: dict[str, str]) -> float:
+    """The resolved tracking_lin_vel weight of a run from its MLflow params (the flattened config records the
+    weights it overrides, ``env.rewards.weights.<term>``)."""
+    prefix = "env.rewards.weights."
+    overrides = {k[len(prefix):]: float(v) for k, v in params.items() if k.startswith(prefix)}
+    return resolve_weights(overrides)["tracking_lin_vel"]
 
 
 def _history(c, run_id: str, key: str) -> dict[int, float]:
@@ -35,13 +43,14 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
     run = c.get_run(run_id)
     params = run.data.params
     steps_per_it = int(params["env.num_envs"]) * int(params["ppo.num_steps_per_env"])
+    weight = tracking_weight(params)
     track = _history(c, run_id, episode_sum_key("tracking_lin_vel"))
     length = _history(c, run_id, EPISODE_LENGTH)
     wall = {k: v + _history(c, run_id, LEARNING_S).get(k, 0.0) for k, v in _history(c, run_id, COLLECTION_S).items()}
     elapsed, reached, best = 0.0, None, 0.0
     for it in sorted(wall):
         elapsed += wall[it]
-        frac = tracking_fraction(track.get(it), length.get(it))
+        frac = tracking_fraction(track.get(it), length.get(it), weight)
         if frac is not None:
             best = max(best, frac)
             if reached is None and frac >= threshold:

@@ -34,6 +34,7 @@ from lab.run_record import TAG, git_sha, load_run_config, package_versions
 from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
+from trainers.env.rewards import resolve_weights
 from trainers.errors import UserInputError
 from trainers.names import (
     ASSIST_KP,
@@ -92,9 +93,11 @@ def _last_logged_step(run_id: str) -> int:
     return max((m.step for m in hist), default=-1)
 
 
-def _tracking_of(metrics: dict[str, float]) -> float | None:
-    """An iteration's tracking fraction from its buffered metrics (None when no episode ended in it)."""
-    return tracking_fraction(metrics.get(episode_sum_key("tracking_lin_vel")), metrics.get(EPISODE_LENGTH))
+def _tracking_of(metrics: dict[str, float], env) -> float | None:
+    """An iteration's tracking fraction from its buffered metrics, at the env's resolved weight of the term
+    (None when no episode ended in it)."""
+    return tracking_fraction(metrics.get(episode_sum_key("tracking_lin_vel")), metrics.get(EPISODE_LENGTH),
+                             resolve_weights(env.cfg.rewards.weights)["tracking_lin_vel"])
 
 
 class _CompactConsole:
@@ -116,7 +119,7 @@ class _CompactConsole:
         eta = (time.time() - self._t0) / done * (self.total - 1 - it)
         m = getattr(self.runner.logger.writer, "_buffer", {})
         fps = m.get(ENV_STEPS_PER_S, 0.0)
-        track, length = _tracking_of(m), m.get(EPISODE_LENGTH, 0.0)
+        track, length = _tracking_of(m, self.runner.env), m.get(EPISODE_LENGTH, 0.0)
         reward = m.get(MEAN_REWARD)
         parts = [f"it {it + 1:>5}/{self.total}", f"ETA {int(eta) // 60:d}:{int(eta) % 60:02d}", f"{fps:,.0f} steps/s"]
         if reward is not None:
@@ -155,7 +158,7 @@ def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
 
     def log_then_check(*args, **kwargs):
         log(*args, **kwargs)
-        fraction = _tracking_of(runner.logger.writer._buffer)  # this iteration's, flushed by the next save
+        fraction = _tracking_of(runner.logger.writer._buffer, env)  # this iteration's, flushed by the next save
         settled = kwargs["it"] >= settled_from and env.commands.scale >= 1.0
         if settled and fraction is not None and fraction >= threshold:
             raise TrackingReached(kwargs["it"], fraction)

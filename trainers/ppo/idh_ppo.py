@@ -6,11 +6,12 @@ Changes to rsl-rl's PPO, all here and small:
   ``tau_applied`` observation group of the next observation), becomes (1) the dynamics reward
   r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, added to the env reward before PPO stores it, and (2) the
   training label of the stored transition. ``reward_dt`` (x dt or not) and ``reward_reduce`` (sum or mean
-  over the joints) choose how r_dyn is read from the paper (``dynamics.dynamics_reward``). When the env clips its total reward at zero (legged_gym's
-  only_positive_rewards, the default), r_dyn joins the total before that clip, like any other term:
-  r = max(0, sum_i w_i dt r_i + r_dyn) (``reward_inside_clip``; with False it is added after the
-  clip, where an untrained head's penalty made every step's reward negative and the policy learned to
-  end episodes early);
+  over the joints) choose how r_dyn is read from the paper (``dynamics.dynamics_reward``). When the env
+  clips its total reward at zero (legged_gym's only_positive_rewards), ``reward_inside_clip`` puts r_dyn
+  into the total before that clip, like any other term, r = max(0, sum_i w_i dt r_i + r_dyn), or (False)
+  adds it after the clip, r = max(0, sum_i w_i dt r_i) + r_dyn. The config's default reading and why
+  (read as written, an untrained head's error clipped most steps' reward to zero): docs/training.md,
+  "Dynamics reward and loss";
 - ``update``: the actor adds L_dyn = alpha_dyn * ||tau_a - tau_p||^2 to PPO's loss through its backward
   pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
   alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
@@ -47,10 +48,11 @@ class TrainingDivergedError(RuntimeError):
 
 
 class IDHPPO(PPO):
-    def __init__(self, actor, critic, storage, alpha_dyn: float = 0.0, w_dyn: float = 0.0, dt: float = 0.02,
-                 update_threads: int = 0, reward_inside_clip: bool = True, reward_dt: bool = True,
-                 reward_reduce: str = "sum", noise_std_cap: tuple[float, float] = (0.0, 0.0),
-                 noise_std_cap_iterations: tuple[int, int] = (0, 0), **ppo_kwargs) -> None:
+    def __init__(self, actor, critic, storage, *, alpha_dyn: float, w_dyn: float, dt: float, update_threads: int,
+                 reward_inside_clip: bool, reward_dt: bool, reward_reduce: str,
+                 noise_std_cap: tuple[float, float], noise_std_cap_iterations: tuple[int, int], **ppo_kwargs) -> None:
+        """Every ID-head setting is required: the run's config (``lab/config/schema.py``, ``IDHConfig`` and
+        ``PPOConfig``) is their one source, passed through ``lab/config/rsl.py``."""
         check_coefficients(alpha_dyn, w_dyn)
         problem = check_noise_std_cap(tuple(noise_std_cap), tuple(noise_std_cap_iterations))
         if problem:
