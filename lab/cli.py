@@ -494,6 +494,8 @@ def _args_demo(p: argparse.ArgumentParser) -> None:
 
 
 def _args_bench_learn(p: argparse.ArgumentParser) -> None:
+    from lab.config.schema import INFO_PROTOCOL_ROBOTS
+
     p.add_argument("--profile", default="cpu")
     p.add_argument("--configs", nargs="+", default=["baseline", "no_aux", "with_aux"])
     p.add_argument("--seed", type=int, default=0)
@@ -501,11 +503,13 @@ def _args_bench_learn(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="measure finished runs instead of training")
     p.add_argument("--every", type=int, default=1, help="walk-check every K-th checkpoint (the last always; model_0, saved after the first update, only at K=1)")
     p.add_argument("--eval-seeds", default="0", help="walk-check at these evaluation seeds, e.g. 0,1,2 (walks = at every one)")
-    p.add_argument("--protocol-robots", type=int, default=0, help="also run the protocol on this many robots per "
-                   "checked checkpoint and seed (as `lab walk-check --protocol-robots`); 0: off")
+    p.add_argument("--protocol-robots", type=int, default=INFO_PROTOCOL_ROBOTS, help="also run the protocol on this "
+                   "many robots per checked checkpoint and seed (as `lab walk-check --protocol-robots`); 0: off")
 
 
 def _args_walk_check(p: argparse.ArgumentParser) -> None:
+    from lab.config.schema import INFO_PROTOCOL_ROBOTS
+
     _add_pretrained(p)
     p.add_argument("--run", metavar="RUN_ID", help="a teacher run of `lab train`: its checkpoints")
     p.add_argument("--policy", metavar="DIR/policy.onnx", help="an exported student (`lab export`), run from "
@@ -513,7 +517,7 @@ def _args_walk_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--every", type=int, default=1, help="check every K-th checkpoint (the last and the selected one always)")
     p.add_argument("--eval-steps", type=int, default=1500, help="protocol steps per checkpoint (50 Hz)")
     p.add_argument("--gait-envs", type=int, default=256, help="robots of the gait and falls rollout (250 steps)")
-    p.add_argument("--protocol-robots", type=int, default=64, help="also run the protocol on this many robots at once "
+    p.add_argument("--protocol-robots", type=int, default=INFO_PROTOCOL_ROBOTS, help="also run the protocol on this many robots at once "
                    "and show their speed (mean, range, share within 0.1 m/s) beside the one-robot verdict; 0: off")
     p.add_argument("--seed", default="0", help="evaluation seed, or seeds as 0,1,2 (walks = walks at every one)")
     p.add_argument("--json", action="store_true", help="print every checkpoint's figures as one JSON line on stdout (the readable lines go to stderr)")

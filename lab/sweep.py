@@ -30,6 +30,7 @@ from pathlib import Path
 
 from lab import sweep_storage
 from lab import tracking
+from lab.config.schema import experiment_name
 from lab.paths import PROJECT_ROOT, data_dir
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
@@ -247,7 +248,7 @@ def baseline_tracking(spec: StudySpec) -> float:
     if value != "auto":
         return float(value)
     c = tracking.client()
-    exp = c.get_experiment_by_name(f"idh-{spec.profile}")
+    exp = c.get_experiment_by_name(experiment_name(spec.profile))
     runs = c.search_runs([exp.experiment_id], "tags.`idh.config` = 'baseline' and attributes.status = 'FINISHED'") \
         if exp else []
     if not runs:
@@ -260,7 +261,7 @@ def baseline_tracking(spec: StudySpec) -> float:
 
 def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
     c = tracking.client()
-    exp = c.get_experiment_by_name(f"idh-{spec.profile}")
+    exp = c.get_experiment_by_name(experiment_name(spec.profile))
     if exp is None:
         return None
     runs = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{spec.name}' and tags.`idh.params_hash` = '{phash}'"
@@ -317,7 +318,7 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
     phash = params_hash(spec, point)
     trial.set_user_attr("params_hash", phash)
     c = tracking.client()
-    exp = tracking.experiment_id(f"idh-{spec.profile}")
+    exp = tracking.experiment_id(experiment_name(spec.profile))
     tags = {TAG + "study": spec.name, TAG + "trial": str(trial.number), TAG + "params_hash": phash,
             **{TAG + "param." + k: str(v) for k, v in point.items()}}
     parent = c.create_run(exp, run_name=f"{spec.name}-trial{trial.number}",
@@ -392,7 +393,7 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
 def recover(study, spec: StudySpec, journal: bool, progress: bool = True) -> list[int]:
     """Fail and re-queue the trials whose workers died; end their MLflow runs KILLED; return the trials."""
     reaped = sweep_storage.reap_orphans(study, journal, int(spec.fault.get("max_retry", 3)))
-    closed = sweep_storage.close_orphan_runs(study, spec.name, f"idh-{spec.profile}")
+    closed = sweep_storage.close_orphan_runs(study, spec.name, experiment_name(spec.profile))
     if progress and (reaped or closed):
         print(f"study {spec.name}: trial(s) {reaped} lost their worker and were re-queued; {closed} MLflow run(s) "
               "ended KILLED", flush=True)
@@ -412,7 +413,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     journal = sweep_storage.is_journal(url)
     st = open_storage(url, spec)
     study = create_study(spec, st)  # once, in the parent (concurrent creation of a new RDB store races)
-    tracking.experiment_id(f"idh-{spec.profile}")  # create the MLflow store here: workers racing to migrate it fail
+    tracking.experiment_id(experiment_name(spec.profile))  # create the MLflow store here: workers racing to migrate it fail
     if spec.kind == "search":
         baseline_tracking(spec)  # fail early, in one line, before any worker starts
     recover(study, spec, journal, progress)  # a previous parent or its workers were killed
@@ -444,7 +445,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
                     beaten.add(t.number)
             time.sleep(float(spec.fault.get("grace_s", 180)) + 1)
             fail_stale_trials(study)
-    sweep_storage.close_orphan_runs(study, spec.name, f"idh-{spec.profile}")
+    sweep_storage.close_orphan_runs(study, spec.name, experiment_name(spec.profile))
     return status(spec.name, url, spec)
 
 

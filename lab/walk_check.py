@@ -26,7 +26,7 @@ import torch
 
 from lab import tracking
 from lab.config.overrides import apply_override
-from lab.config.schema import TrainConfig
+from lab.config.schema import EVALUATION_SEEDS, TrainConfig
 from lab.evaluate import PROTOCOL
 from lab.policies import load_policy, robot_state
 from lab.run_record import load_run_config, selected_checkpoint_name
@@ -39,7 +39,6 @@ from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
 
 MAX_FALLS_PER_MINUTE = 0.1
-EVALUATION_SEEDS = (0, 1, 2)  # the seeds whose walk-check judges a teacher (README, "walks")
 # DomainRandomizer's per-env draws (trainers/env/randomization.py)
 DRAWS = ("com_displacement", "motor_strength", "motor_offset", "friction", "restitution")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from lab.config.overrides import apply_override
-from lab.config.schema import CHECKPOINT_SELECTIONS, EVALUATION_SEEDS, TrainConfig
+from lab.config.schema import CHECKPOINT_SELECTIONS, EVALUATION_SEEDS, TrainConfig, experiment_name
 from trainers.env.symmetry import GRID_SIDE
 from trainers.errors import UserInputError
 from trainers.ppo.dynamics import REWARD_REDUCTIONS, check_coefficients
@@ -121,7 +121,7 @@ def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[st
     for assignment in overrides:
         apply_override(cfg, assignment)
     if not cfg.run.experiment:
-        cfg.run.experiment = f"idh-{cfg.run.profile}"
+        cfg.run.experiment = experiment_name(cfg.run.profile)
     validate(cfg)
     return cfg
 

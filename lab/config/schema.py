@@ -11,8 +11,14 @@ from dataclasses import asdict, dataclass, field
 from trainers.env.config import EnvConfig
 
 EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/walk_check.py); selection never uses them
+INFO_PROTOCOL_ROBOTS = 64  # robots of walk-check's many-robot protocol, shown beside the one-robot verdict (not part of it)
 CHECKPOINT_SELECTIONS = ("last", "validation")  # RunConfig.select_checkpoint
 
+
+
+def experiment_name(profile: str) -> str:
+    """The MLflow experiment of a profile's runs when ``run.experiment`` is empty: ``idh-<profile>``."""
+    return f"idh-{profile}"
 
 @dataclass
 class PPOConfig:
