@@ -48,6 +48,8 @@ def resolve_mapping(name: str, overrides: list[str] = ()) -> dict[str, str]:
 
 def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_id: str = "") -> RL.RobotLog:
     """Read a Unitree-style CSV/Parquet log and return it in the robot-log schema (validated)."""
+    if os.path.isdir(path):
+        raise UserInputError(f"log {path!r} is a folder; give one log file (.csv or .parquet)")
     if not os.path.isfile(path):
         raise UserInputError(f"log {path!r} does not exist")
     size = os.path.getsize(path)
@@ -58,8 +60,6 @@ def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_i
         src = pd.read_parquet(path) if path.endswith(".parquet") else pd.read_csv(path)
     except Exception as exc:  # noqa: BLE001 - parse errors vary
         raise UserInputError(f"log {path!r} could not be read: {type(exc).__name__}") from None
-    if len(src) < 2:
-        raise UserInputError(f"log {path!r} has {len(src)} data row(s); a log needs at least 2")
     wanted = {"time": mapping["time"]}
     for field in RL.JOINT_FIELDS:
         for joint in C.JOINT_NAMES:
@@ -71,6 +71,8 @@ def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_i
         more = f" (+{len(missing) - 3} more)" if len(missing) > 3 else ""
         raise UserInputError(f"log {path!r} lacks columns {', '.join(missing[:3])}{more}; "
                              "adjust the mapping with --map KEY=COLUMN (see reports/import_unitree.py)")
+    if len(src) < 2:
+        raise UserInputError(f"log {path!r} has {len(src)} data row(s); a log needs at least 2")
     columns = {}
     for ours, theirs in wanted.items():
         values = pd.to_numeric(src[theirs], errors="coerce")
@@ -85,7 +87,7 @@ def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_i
     dt = np.diff(frame["time"].to_numpy())
     if len(dt) == 0 or (dt <= 0).any():
         bad = int(np.argmax(dt <= 0)) + 1 if len(dt) else 0
-        raise UserInputError(f"log {path!r}: time is not increasing at row {bad}")
+        raise UserInputError(f"log {path!r}: time is not increasing at data row {bad + 1}")
     meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="real", rate_hz=float(1.0 / np.median(dt)))
     RL.validate(frame, meta, repr(path))
     return RL.RobotLog(meta, frame)

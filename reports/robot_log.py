@@ -76,13 +76,13 @@ def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
     values = frame[cols].to_numpy(dtype=float)
     if not np.isfinite(values).all():
         row, col = np.argwhere(~np.isfinite(values))[0]
-        raise UserInputError(f"robot log {name}: NaN/inf in column {cols[col]} at row {row}")
+        raise UserInputError(f"robot log {name}: NaN/inf in column {cols[col]} at data row {row + 1}")
     t = frame["time"].to_numpy(dtype=float)
     dt = np.diff(t)
     if len(t) < 3:
         raise UserInputError(f"robot log {name}: needs at least 3 rows, has {len(t)}")
     if (dt <= 0).any():
-        raise UserInputError(f"robot log {name}: time is not increasing at row {int(np.argmax(dt <= 0)) + 1}")
+        raise UserInputError(f"robot log {name}: time is not increasing at data row {int(np.argmax(dt <= 0)) + 2}")
     expected = 1.0 / meta.rate_hz
     if np.abs(dt - expected).max() > 0.05 * expected:
         raise UserInputError(f"robot log {name}: time steps {dt.min():.4f}-{dt.max():.4f} s do not match the "

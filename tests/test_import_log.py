@@ -91,6 +91,18 @@ def test_header_only_text_cells_and_oversize_logs_are_one_line(tmp_path, monkeyp
     frame.to_csv(text, index=False)
     with pytest.raises(UserInputError, match=r"column 'dq_4' holds a non-number at data row 8"):
         import_unitree(str(text), "baseline", mapping)
+    frame = pd.read_csv(src)
+    frame.loc[9, "q_2"] = float("nan")  # SDK index 2 is FR calf; the schema check counts data rows from 1 too
+    empty = tmp_path / "empty.csv"
+    frame.to_csv(empty, index=False)
+    with pytest.raises(UserInputError, match=r"NaN/inf in column q_FR_calf_joint at data row 10"):
+        import_unitree(str(empty), "baseline", mapping)
+    wrong = tmp_path / "wrong.csv"
+    wrong.write_text("a,b\n1,2\n")  # one row and none of the columns: the columns are the problem to name
+    with pytest.raises(UserInputError, match="lacks columns"):
+        import_unitree(str(wrong), "baseline", mapping)
+    with pytest.raises(UserInputError, match="is a folder; give one log file"):
+        import_unitree(str(tmp_path), "baseline", mapping)
     monkeypatch.setattr(IU, "MAX_LOG_BYTES", 1000)  # the size check comes before any read
     with pytest.raises(UserInputError, match="over the 0 MiB"):
         import_unitree(str(src), "baseline", mapping)
