@@ -56,7 +56,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
               progress: bool = True, sim: ContactOptions | None = None, backend: str = "batch",
               device: str = "cpu") -> dict:
     """Measure raw physics and full env throughput; return the JSON-able result."""
-    torch.set_num_threads(1)  # MuJoCo uses the cores during collection (see MEASURED.md)
+    torch.set_num_threads(1)  # MuJoCo uses the cores during collection (BENCHMARKS.md, "Environment throughput")
     cfg = EnvConfig(num_envs=num_envs, seed=seed, nthread=threads, sim=sim or ContactOptions())
     cfg.shards = cfg.shards if shards is None else shards
     cfg.terrain.kind = terrain

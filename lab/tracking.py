@@ -2,7 +2,7 @@
 
 URI: ``MLFLOW_TRACKING_URI`` when set (e.g. a shared `mlflow server`), else an embedded sqlite store
 ``<data>/mlflow/mlflow.db`` with artifacts in ``<data>/mlflow/artifacts`` -- never the process's cwd.
-Metrics are buffered per iteration and written with one ``log_batch`` call (MEASURED.md: ~5 ms a
+Metrics are buffered per iteration and written with one ``log_batch`` call (BENCHMARKS.md, "MLflow logging cost": ~5 ms a
 point with ``log_metric`` on sqlite, 0.18 s for 1000 points in a batch).
 """
 

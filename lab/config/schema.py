@@ -83,7 +83,7 @@ class RunConfig:
     iterations: int = 300
     save_interval: int = 25  # checkpoint every N iterations (and at the end)
     experiment: str = ""  # MLflow experiment; "" -> "idh-<profile>"
-    collect_threads: int = 1  # torch threads while MuJoCo steps (see MEASURED.md)
+    collect_threads: int = 1  # torch threads while MuJoCo steps (2 slowed the loop: BENCHMARKS.md, "Environment throughput")
     update_threads: int = 2  # torch threads during the PPO update
     # the end-of-run walk-check of the run's selected checkpoint at EVALUATION_SEEDS (lab/walk_check.py): the
     # gait and falls rollout's policy steps (0: no end-of-run check), its robots and the protocol's policy steps
