@@ -66,3 +66,19 @@ def test_unknown_names_and_a_missing_student_are_one_line(shipped, lab_env, monk
         assert main(argv) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, err
+
+
+def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch):
+    from lab.pretrained import available, pretrained_root
+    from lab.results import read_runs
+
+    monkeypatch.delenv("IDH_PRETRAINED_DIR", raising=False)  # the package's own folder
+    assert "baseline" in available()  # shipped since the eighteenth session (lab/pretrained/baseline/COMMAND.txt)
+    for name in available():
+        folder = os.path.join(pretrained_root(), name)
+        runs = read_runs(folder)  # every file checked against the manifest (sha256, size, weights_only)
+        teachers = [r for r in runs if r.kind == "teacher"]
+        assert len(teachers) == 1 and teachers[0].record["tags"]["idh.config"] == name
+        walk = json.load(open(os.path.join(teachers[0].folder, "walk.json")))
+        assert walk["walks"] == "yes" and os.path.isfile(os.path.join(teachers[0].folder, "gait.gif"))
+        assert os.path.isfile(os.path.join(folder, "COMMAND.txt"))
