@@ -96,7 +96,7 @@ class DaggerConfig:
     """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
     choice ("Students of the walking teachers")."""
 
-    iterations: int = 100
+    iterations: int = 200
     num_envs: int = 256
     steps: int = 24  # policy steps per iteration
     epochs: int = 2
@@ -111,7 +111,7 @@ class DaggerConfig:
     # when its window holds one observation; shorter episodes, staggered, put more start-ups in the data
     episode_length_s: float = 5.0
     latent_weight: float = 1.0  # c in ||a - a_hat||^2 + c ||l - l_hat||^2 (1: the paper's loss)
-    train_trunk: bool = False  # fine-tune the policy trunk too (the teacher's stays frozen and labels)
+    train_trunk: bool = True  # fine-tune the policy trunk too (the teacher's stays frozen and labels)
     trunk_learning_rate: float = 1e-4
 
     def check(self) -> None:
