@@ -64,7 +64,10 @@ def open_storage(url: str | None, heartbeat_s: int = 60, grace_s: int = 180, max
         if not path.parent.is_dir():
             raise UserInputError(f"--storage {url}: folder {path.parent} does not exist")
         return JournalStorage(JournalFileBackend(str(path), lock_obj=tracking.FileLock(str(path) + ".lock")))
-    if not url.startswith(("postgresql://", "postgresql+psycopg2://")):
+    if url.startswith("postgresql+psycopg2://"):
+        raise UserInputError(f"--storage {tracking.redact(url)!r}: psycopg2 is not installed (the toolkit ships "
+                             "psycopg 3); use postgresql://USER@HOST/DB or postgresql+psycopg://USER@HOST/DB")
+    if not url.startswith(("postgresql://", "postgresql+psycopg://")):
         raise UserInputError(f"--storage {tracking.redact(url)!r}: use a journal file PATH{JOURNAL_SUFFIX} (one "
                              "machine) or postgresql://USER@HOST/DB")
     from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback

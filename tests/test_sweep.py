@@ -164,6 +164,8 @@ def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     (["sweep", "--study", "dyn_coeffs", "--storage", "postgresql://nobody:secret@127.0.0.1:1/none"],
      "cannot open study storage postgresql://nobody:***@127.0.0.1:1/none"),
     (["sweep", "--study", "dyn_coeffs", "--storage", "redis://x"], "use a journal file PATH.log"),
+    (["sweep", "--study", "dyn_coeffs", "--storage", "postgresql+psycopg2://nobody:secret@127.0.0.1/test"],
+     "'postgresql+psycopg2://nobody:***@127.0.0.1/test': psycopg2 is not installed"),
     (["sweep", "--study", "dyn_coeffs", "--storage", "sqlite:///x.db"], "SQLite cannot hand out trials"),
     (["sweep", "--study", "dyn_coeffs", "--storage", "/no/such/dir/j.log"], "folder /no/such/dir does not exist"),
     (["sweep", "status", "--study", "dyn_coeffs"], "has not been started"),
