@@ -188,8 +188,7 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
     new = tuple(torch.cat(x) for x in (H, O, L, A))
     data.add(*new)
     pool = data.all()
-    metrics = {"action_mse": 0.0, "latent_mse": 0.0}
-    updates = cfg.epochs * cfg.minibatches
+    metrics, updates = {"action_mse": 0.0, "latent_mse": 0.0}, 0
     for _ in range(cfg.epochs):  # an epoch: one iteration's worth of samples drawn from the whole pool
         for idx in torch.randperm(len(pool[0]))[:len(new[0])].chunk(cfg.minibatches):
             h, o, l_t, a_t = (x[idx] for x in pool)
@@ -199,5 +198,6 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
             loss.backward()
             opt.step()
             for k in metrics:
-                metrics[k] += m[k] / updates
-    return obs, {**metrics, "beta": beta}
+                metrics[k] += m[k]
+            updates += 1  # torch.chunk may give fewer than `minibatches` chunks (6 samples in 4: 2 + 2 + 2)
+    return obs, {**{k: v / updates for k, v in metrics.items()}, "beta": beta}
