@@ -34,7 +34,6 @@ from lab.run_record import TAG, git_sha, load_run_config, package_versions
 from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
-from trainers.env.rewards import resolve_weights
 from trainers.errors import UserInputError
 from trainers.names import (
     ASSIST_KP,
@@ -97,7 +96,7 @@ def _tracking_of(metrics: dict[str, float], env) -> float | None:
     """An iteration's tracking fraction from its buffered metrics, at the env's resolved weight of the term
     (None when no episode ended in it)."""
     return tracking_fraction(metrics.get(episode_sum_key("tracking_lin_vel")), metrics.get(EPISODE_LENGTH),
-                             resolve_weights(env.cfg.rewards.weights)["tracking_lin_vel"])
+                             env.weights["tracking_lin_vel"])
 
 
 class _CompactConsole:
