@@ -236,6 +236,13 @@ def _sweep(args: argparse.Namespace) -> int:
     else:
         s = sweep(args.study, args.storage, args.workers, args.trials, args.profile, args.set or [])
     print(json.dumps(s, default=str) if args.json else format_status(s))
+    # like `lab train` on divergence: exit 3 once the study has ended, one line per trial that failed by its own
+    # error (a trial whose worker died has no failure and was re-queued)
+    failed = [r for r in s["trials"] if r["state"] == "FAIL" and r["failure"]]
+    if args.action != "status" and failed:
+        for r in failed:
+            print(f"error: trial {r['trial']} FAILED: {r['failure']}", file=sys.stderr)
+        return 3
     return 0
 
 

@@ -6,7 +6,7 @@ grid), then runs K worker processes; each takes queued trials until none is left
 every seed of the study as one MLflow child run under a parent run for the trial (tags idh.study,
 idh.trial, idh.params_hash), reports the running mean score after each seed (pruning), and returns the
 mean score. Fault tolerance: Optuna heartbeats; a trial whose worker died is failed after the grace
-period and re-queued with the same params (RetryFailedTrialCallback); its finished seeds are found in
+period and re-queued with the same params (Optuna's RetryHeartbeatStaleTrialCallback); its finished seeds are found in
 MLflow by (study, params hash, seed) and not trained again. A diverged training fails its trial and
 the study goes on. Re-running the same command resumes the study.
 
@@ -220,6 +220,29 @@ def suggest(trial, spec: StudySpec) -> dict:
     return {"config": spec.base_config, "alpha_dyn": alpha, "w_dyn": w}
 
 
+def check_points(spec: StudySpec) -> None:
+    """Resolve every configuration the study can train, with its --set: each grid point, or a search's base
+    configuration at the corners of its space (and alpha_dyn = 0 where it samples zero); check the robot files
+    once. UserInputError with one line naming the study and the configuration."""
+    from lab.config.presets import resolve
+
+    if spec.kind == "grid":
+        points = [(p, []) for p in spec.points]
+    else:
+        space = spec.space
+        alphas = ([0.0] if space.get("alpha_zero_share", True) else []) + list(space.get("alpha_dyn", [1e-5, 1e-2]))
+        points = [(spec.base_config, [f"idh.alpha_dyn={a}", f"idh.w_dyn={w}"])
+                  for a in alphas for w in space.get("w_dyn", [-1e-1, -1e-4])]
+    cfg = None
+    for config, coefficients in points:
+        try:
+            cfg = resolve(config, spec.profile, spec.seeds[0], list(spec.overrides) + coefficients)
+        except UserInputError as exc:
+            raise UserInputError(f"study {spec.name} ({config}): {exc}") from None
+    if cfg is not None:
+        cfg.env.check_files()
+
+
 def params_hash(spec: StudySpec, point: dict) -> str:
     return hashlib.sha256(json.dumps({"study": spec.name, **point}, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -306,7 +329,6 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
 
     from lab.config.presets import resolve
     from lab.train import train
-    from trainers.ppo.idh_ppo import TrainingDivergedError
 
     if not trial.user_attrs.get("queued"):
         trial.set_user_attr("skipped", True)
@@ -342,18 +364,21 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
             running = score(metrics, spec, base_track)
             trial.report(running, step=i)
             if trial.should_prune():
-                c.set_terminated(parent, "KILLED")
                 raise optuna.TrialPruned(f"pruned after seed {seed}: running score {running:.4f}")
-    except TrainingDivergedError as exc:
-        trial.set_user_attr("failure", str(exc))
-        c.set_terminated(parent, "FAILED")
-        raise
-    except TrialTakenOver:
+    except (TrialTakenOver, optuna.TrialPruned):
         c.set_terminated(parent, "KILLED")
         raise
     except optuna.exceptions.UpdateFinishedTrialError:  # a write to the trial after another process failed it
         c.set_terminated(parent, "KILLED")
         raise _taken_over_error(trial, taken_over) from None
+    except Exception as exc:  # divergence (TrainingDivergedError) or any other error: this trial FAILED, why in one line
+        text = str(exc).strip()
+        reason = (text.splitlines()[0] if text else type(exc).__name__)[:500]
+        trial.set_user_attr("failure", reason)
+        c.set_tag(parent, TAG + "failure", reason)
+        c.set_terminated(parent, "FAILED")
+        print(f"trial {trial.number} failed: {reason}", flush=True)
+        raise
     _check_not_taken_over(trial, taken_over)
     value = score(metrics, spec, base_track)
     c.log_metric(parent, "sweep/score", value)
@@ -380,7 +405,7 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
 
     taken_over: list[int] = []
     while study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
-        # any error fails only its trial (Optuna logs why; `lab sweep status` shows it) and the worker goes on
+        # any error fails only its trial (run_trial prints why; `lab sweep status` shows it) and the worker goes on
         try:
             study.optimize(lambda t: run_trial(t, spec, base_track, taken_over, lease), n_trials=1,
                            catch=(TrainingDivergedError, Exception))
@@ -409,6 +434,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     spec = load_spec(name, profile)
     if overrides:
         spec.overrides = list(spec.overrides) + list(overrides)
+    check_points(spec)  # bad input: one line, before any store, run or worker exists
     url = storage or sweep_storage.default_storage_url()
     journal = sweep_storage.is_journal(url)
     st = open_storage(url, spec)
@@ -469,7 +495,8 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
         if t.user_attrs.get("skipped"):
             continue
         rows.append({"trial": t.number, "state": t.state.name, "params": dict(t.params), "value": t.value,
-                     "seeds_done": t.user_attrs.get("seeds_done", []), "retry_of": t.system_attrs.get("failed_trial")})
+                     "seeds_done": t.user_attrs.get("seeds_done", []), "retry_of": t.system_attrs.get("failed_trial"),
+                     "failure": t.user_attrs.get("failure")})
     complete = [r for r in rows if r["state"] == "COMPLETE"]
     best = max(complete, key=lambda r: r["value"]) if complete else None
     return {"study": spec.name, "trials": rows, "best": best}

@@ -50,7 +50,7 @@ def open_storage(url: str | None, heartbeat_s: int = 60, grace_s: int = 180, max
     import optuna
 
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    optuna.logging.set_verbosity(optuna.logging.ERROR)  # a failed trial is one line of lab's, not Optuna's traceback
     url = url or default_storage_url()
     if url.startswith("sqlite:"):
         raise UserInputError(f"--storage {url}: SQLite cannot hand out trials to parallel workers exactly once "
@@ -128,10 +128,15 @@ def orphaned(trial, journal: bool, now: datetime | None = None) -> bool:
 
 def reap_orphans(study, journal: bool, max_retry: int) -> list[int]:
     """Fail every orphaned RUNNING trial and queue its retry (same params); return their numbers."""
-    from optuna.storages import RetryFailedTrialCallback
+    import warnings
+
+    from optuna.exceptions import ExperimentalWarning
+    from optuna.storages import RetryHeartbeatStaleTrialCallback
     from optuna.trial import TrialState
 
-    retry = RetryFailedTrialCallback(max_retry=max_retry)
+    with warnings.catch_warnings():  # "experimental since v2.8.0": the replacement of the deprecated RetryFailedTrialCallback
+        warnings.simplefilter("ignore", ExperimentalWarning)
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=max_retry)
     reaped = []
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         if orphaned(t, journal):

@@ -205,6 +205,8 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
 
     Once the MLflow run exists, every way out but success ends it: FINISHED, FAILED (an error; its first
     line in the tag ``idh.failure``) or KILLED (SIGTERM, Ctrl-C)."""
+    if not resume:
+        cfg.env.check_files()  # before the store is opened: a bad file leaves nothing behind
     c = tracking.client()
     if resume:
         cfg, local = load_run_config(resume)

@@ -115,9 +115,9 @@ def test_the_end_of_run_check_says_walks_when_every_evaluation_seed_walks(lab_en
     (["run.select_checkpoint=validation", "run.validation_seed=4"],
      "run.validation_seed 4 shares env seeds [4, 5] with the evaluation seeds"),  # gait of 4 = training gait of 2
     (["run.select_checkpoint=validation", "run.save_interval=2", "run.validation_every=3"],
-     "run.validation_every (3) must be a positive multiple of run.save_interval (2)"),
+     "run.validation_every (3) must be a multiple of run.save_interval (2)"),
     (["run.select_checkpoint=validation", "run.validation_robots=0"], "run.validation_robots must be >= 1, got 0"),
-    (["run.protocol_eval_steps=0"], "run.protocol_eval_steps >= 1"),
+    (["run.protocol_eval_steps=0"], "run.protocol_eval_steps must be >= 1, got 0"),
 ])
 def test_selection_settings_that_cannot_work_are_one_line(overrides, message):
     with pytest.raises(UserInputError, match=re.escape(message)):

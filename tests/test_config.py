@@ -78,7 +78,7 @@ def test_optional_fields_parse_as_their_type_or_none():
     ("ppo.gamma=[0.9,0.99]", "expected float"),
     ("env.rewards.clearance_target=0", "clearance_target must be > 0"),
     ("env.randomization.material_combine=max", "material_combine must be one of average, foot"),
-    ("env.randomization.ground_restitution=1.0", "ground_restitution in"),
+    ("env.randomization.ground_restitution=1.0", "ground_restitution must lie in"),
     ("env.rewards.air_time_target=-0.5", "air_time_target must be > 0"),
 ])
 def test_non_finite_numbers_unknown_terms_and_zero_envs_are_named(assignment, needle):

@@ -30,7 +30,7 @@ def test_the_cap_is_none_before_its_window_then_linear_then_its_end():
 @pytest.mark.parametrize("assignment, needle", [
     ("ppo.noise_std_cap=-0.5,0.3", "noise_std_cap must be two stds > 0"),
     ("ppo.noise_std_cap=0.5,0", "noise_std_cap must be two stds > 0"),
-    ("ppo.noise_std_cap_iterations=280,230", "noise_std_cap_iterations must be two iterations"),
+    ("ppo.noise_std_cap_iterations=280,230", "noise_std_cap_iterations must be a \\(low, high\\) pair"),
 ])
 def test_bad_caps_are_one_line(assignment, needle):
     overrides = ["ppo.noise_std_cap=0.8,0.3", assignment]

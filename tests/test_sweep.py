@@ -189,14 +189,41 @@ def test_bad_study_file(tmp_path, env):
     assert not (tmp_path / "data" / "optuna").exists()
 
 
-def test_diverging_trainings_fail_their_trials_and_the_study_goes_on(tmp_path, env):
+@pytest.mark.parametrize("setting, needle", [
+    ("ppo.init_noise_std=nan", "ppo.init_noise_std=nan: must be a finite number"),
+    ("env.num_envs=0", "env.num_envs must be >= 1, got 0"),
+    ("ppo.learning_rate=-1", "ppo.learning_rate must be > 0"),
+    ("ppo.nosuch=1", "unknown config key 'ppo.nosuch'"),
+])
+def test_a_sweep_refuses_what_its_trainings_would_before_anything_exists(tmp_path, env, setting, needle):
+    _, path = study_file(tmp_path, trials=2)
+    p = lab(["sweep", "--study", path, "--set", setting], env, timeout=120)
+    assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert not (tmp_path / "data").exists()  # no study store, no MLflow store, no worker
+
+
+def test_a_search_space_corner_outside_the_config_is_refused(tmp_path, env):
+    _, path = study_file(tmp_path, trials=2)
+    text = open(path).read().replace("w_dyn = [-1e-1, -1e-4]", "w_dyn = [-1e-1, -1e-4]\nalpha_zero_share = false")
+    open(path, "w").write(text.replace('base_config = "with_aux"', 'base_config = "baseline"'))
+    p = lab(["sweep", "--study", path], env, timeout=120)  # baseline has no ID head for the coefficients
+    assert p.returncode == 2 and "(baseline): idh.alpha_dyn and idh.w_dyn need the ID head" in p.stderr, p.stderr
+
+
+def test_diverging_trainings_fail_their_trials_and_the_study_exits_3(tmp_path, env):
     name, path = study_file(tmp_path, trials=2)
     study_path_of[name] = path
-    p = lab(["sweep", "--study", path, "--set", "ppo.init_noise_std=nan"], env)
-    assert p.returncode == 0, p.stderr[-2000:]
+    p = lab(["sweep", "--study", path, "--set", "ppo.learning_rate=1e30"], env)
+    assert p.returncode == 3, p.stderr[-2000:]
+    errors = p.stderr.strip().splitlines()
+    assert len(errors) == 2 and all(e.startswith("error: trial ") and " FAILED: " in e for e in errors), p.stderr
+    assert "Traceback" not in p.stdout + p.stderr
     states = [t["state"] for t in trial_states(name, env)["trials"]]
     assert states == ["FAIL", "FAIL"]  # both trials were tried; neither stopped the study
     assert finished_children(name) == []
+    c = tracking.client()
+    parents = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` = 'trial'")
+    assert sorted(r.info.status for r in parents) == ["FAILED", "FAILED"]  # not KILLED "its worker died"
 
 
 def test_pruned_trial_stops_after_its_first_seed(tmp_path, env, monkeypatch):

@@ -6,6 +6,7 @@ import dataclasses
 import difflib
 import json
 import math
+import typing
 
 from trainers.errors import UserInputError
 
@@ -55,25 +56,30 @@ def _parse(text: str, current, key: str):
     raise UserInputError(f"--set {key}={text}: expected {type(current).__name__} (current value {current!r})")
 
 
-_OPTIONAL_TYPES = {"float": 0.0, "int": 0, "bool": False}  # the sample value that types a `T | None` field
-
-
 def _parse_field(text: str, obj, name: str, key: str):
     """Parse ``text`` for field ``name`` of dataclass ``obj``: typed by its current value, or for a
     ``T | None`` field (e.g. env.robot.joint_damping) by T, with none/null giving None."""
-    annotation = str(next(f.type for f in dataclasses.fields(obj) if f.name == name))
+    hint = typing.get_type_hints(type(obj))[name]  # the declared type, without its Annotated declaration
+    optional = [t for t in typing.get_args(hint) if t is not type(None)] if type(None) in typing.get_args(hint) else None
     current = getattr(obj, name)
-    if "None" not in annotation:
+    if optional is None:
         return _parse(text, current, key)
     if text.strip().lower() in ("none", "null"):
         return None
-    base = annotation.replace("| None", "").replace("None |", "").strip()
-    if current is None and base in _OPTIONAL_TYPES:
-        current = _OPTIONAL_TYPES[base]
+    base = optional[0]
     try:
-        return _parse(text, current, key)
+        return _parse(text, base() if current is None and base in (float, int, bool) else current, key)
     except UserInputError:
-        raise UserInputError(f"--set {key}={text}: expected {base} or none") from None
+        raise UserInputError(f"--set {key}={text}: expected {base.__name__} or none") from None
+
+
+def _assign(chain: list, obj, name: str, value) -> None:
+    """``obj.name = value``, where a frozen dataclass (e.g. env.sim, MuJoCo's options) is replaced in its
+    parent by a copy with the new value."""
+    while dataclasses.is_dataclass(obj) and obj.__dataclass_params__.frozen:
+        value = dataclasses.replace(obj, **{name: value})
+        obj, name = chain.pop()
+    setattr(obj, name, value)
 
 
 def apply_override(cfg, assignment: str) -> None:
@@ -83,6 +89,7 @@ def apply_override(cfg, assignment: str) -> None:
     key, text = assignment.split("=", 1)
     parts = key.strip().split(".")
     obj = cfg
+    chain = []  # (dataclass, field name) from cfg down to obj: a frozen one is rebuilt, not assigned
     for i, part in enumerate(parts):
         last = i == len(parts) - 1
         if isinstance(obj, dict):  # e.g. env.rewards.weights.power=-1e-4
@@ -94,8 +101,9 @@ def apply_override(cfg, assignment: str) -> None:
         if not dataclasses.is_dataclass(obj) or part not in {f.name for f in dataclasses.fields(obj)}:
             break
         if last:
-            setattr(obj, part, _parse_field(text, obj, part, key))
+            _assign(chain, obj, part, _parse_field(text, obj, part, key))
             return
+        chain.append((obj, part))
         obj = getattr(obj, part)
     close = difflib.get_close_matches(key, _paths(cfg), n=1)
     hint = f"; did you mean {close[0]!r}?" if close else "; see `lab config show` for the keys"

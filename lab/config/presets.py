@@ -5,10 +5,10 @@ from __future__ import annotations
 import torch
 
 from lab.config.overrides import apply_override
-from lab.config.schema import CHECKPOINT_SELECTIONS, EVALUATION_SEEDS, TrainConfig, experiment_name
+from lab.config.schema import EVALUATION_SEEDS, TrainConfig, experiment_name
 from trainers.env.symmetry import GRID_SIDE
 from trainers.errors import UserInputError
-from trainers.ppo.dynamics import REWARD_REDUCTIONS, check_coefficients
+from trainers.fields import check_fields
 from trainers.ppo.noise_cap import check_noise_std_cap
 
 # The paper's configurations: baseline (no head), dynamics reward without / with the auxiliary loss.
@@ -100,6 +100,9 @@ def _smoke(cfg: TrainConfig) -> None:
     cfg.run.protocol_eval_steps = 20
 
 
+# run keys that name a run (its record, MLflow tags): set by these flags of `lab train`, never by --set
+FLAG_KEYS = {"run.config": "--config", "run.profile": "--profile", "run.seed": "--seed"}
+
 PROFILES = {"paper": _paper, "cpu": _cpu, "cpu_plain": _cpu_plain, "cpu_pd": _cpu_pd, "demo": _demo, "smoke": _smoke}
 
 
@@ -119,6 +122,10 @@ def resolve(config: str, profile: str = "cpu", seed: int = 0, overrides: list[st
     if robot_xml is not None:
         cfg.env.robot.xml = robot_xml
     for assignment in overrides:
+        flag = FLAG_KEYS.get(assignment.split("=", 1)[0].strip())
+        if flag:
+            raise UserInputError(f"--set {assignment}: this key is the run's {flag} (recorded with the run); "
+                                 f"use {flag} instead")
         apply_override(cfg, assignment)
     if not cfg.run.experiment:
         cfg.run.experiment = experiment_name(cfg.run.profile)
@@ -143,17 +150,8 @@ def check_device(name: str, key: str) -> None:
 
 def check_walk_check(run) -> None:
     """One line for end-of-run check and checkpoint-selection settings (``RunConfig``) that cannot work."""
-    if run.gait_eval_steps < 0 or run.gait_eval_envs < 1 or run.protocol_eval_steps < 1:
-        raise UserInputError(f"run.gait_eval_steps must be >= 0 (0: no end-of-run check), run.gait_eval_envs and "
-                             f"run.protocol_eval_steps >= 1; got {run.gait_eval_steps}, {run.gait_eval_envs}, "
-                             f"{run.protocol_eval_steps}")
-    if run.select_checkpoint not in CHECKPOINT_SELECTIONS:
-        raise UserInputError(f"run.select_checkpoint must be one of {', '.join(CHECKPOINT_SELECTIONS)}, "
-                             f"got {run.select_checkpoint!r}")
     if run.select_checkpoint != "validation":
         return
-    if run.validation_robots < 1:
-        raise UserInputError(f"run.validation_robots must be >= 1, got {run.validation_robots}")
     # the walk-check uses env seeds s (protocol), s + 1 (gait) and s + 3 (training commands): keep the validation
     # seed's off the evaluation seeds'
     judged = {s + k for s in EVALUATION_SEEDS for k in (0, 1, 3)}
@@ -161,34 +159,28 @@ def check_walk_check(run) -> None:
     if clash:
         raise UserInputError(f"run.validation_seed {run.validation_seed} shares env seeds {clash} with the "
                              f"evaluation seeds {list(EVALUATION_SEEDS)} that judge a teacher; choose another, e.g. 100")
-    if run.validation_every < 1 or run.validation_every % run.save_interval:
-        raise UserInputError(f"run.validation_every ({run.validation_every}) must be a positive multiple of "
+    if run.validation_every % run.save_interval:
+        raise UserInputError(f"run.validation_every ({run.validation_every}) must be a multiple of "
                              f"run.save_interval ({run.save_interval}): only saved checkpoints are validated")
 
 
 def validate(cfg: TrainConfig) -> None:
-    """One-line errors for inconsistent settings."""
+    """One line for a field outside its declaration (``trainers.fields``, beside each field) or settings that
+    do not fit together."""
+    check_fields(cfg)
     cfg.env.validate()
     check_device(cfg.run.device, "run.device")
     if cfg.env.backend == "warp":  # the env's tensors are warp's arrays: torch must reach that device too
         check_device(cfg.env.warp.device, "env.warp.device")
-    check_coefficients(cfg.idh.alpha_dyn, cfg.idh.w_dyn)
-    if cfg.idh.reward_reduce not in REWARD_REDUCTIONS:
-        raise UserInputError(f"idh.reward_reduce must be one of {', '.join(REWARD_REDUCTIONS)}, got {cfg.idh.reward_reduce!r}")
     if not cfg.idh.head and (cfg.idh.alpha_dyn != 0 or cfg.idh.w_dyn != 0):
         raise UserInputError("idh.alpha_dyn and idh.w_dyn need the ID head (idh.head=true)")
     grid = tuple(cfg.env.terrain.foot_height_grid)
     if cfg.ppo.symmetry_augmentation and (len(grid) != GRID_SIDE or grid != tuple(-g for g in reversed(grid))):
         raise UserInputError(f"ppo.symmetry_augmentation needs a mirror-symmetric {GRID_SIDE}-point "
                              f"env.terrain.foot_height_grid (e.g. -0.1,0,0.1), got {grid}")
-    if cfg.run.iterations < 1 or cfg.run.save_interval < 1:
-        raise UserInputError("run.iterations and run.save_interval must be >= 1")
     check_walk_check(cfg.run)
     problem = check_noise_std_cap(tuple(cfg.ppo.noise_std_cap), tuple(cfg.ppo.noise_std_cap_iterations))
     if problem:
         raise UserInputError(problem)
-    if not 0.0 <= cfg.run.stop_at_tracking <= 1.0:
-        raise UserInputError(f"run.stop_at_tracking must lie in [0, 1] (a tracking fraction; 0 = off), "
-                             f"got {cfg.run.stop_at_tracking}")
     if cfg.ppo.num_steps_per_env * cfg.env.num_envs < cfg.ppo.num_mini_batches:
         raise UserInputError("ppo.num_mini_batches exceeds the rollout size (envs x steps)")

@@ -7,12 +7,18 @@ turned into rsl-rl's dict in one place (``rsl.to_rsl_rl``).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Annotated
 
 from trainers.env.config import EnvConfig
+from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, OneOf, Range
+from trainers.ppo.dynamics import REWARD_REDUCTIONS
 
 EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/walk_check.py); selection never uses them
 INFO_PROTOCOL_ROBOTS = 64  # robots of walk-check's many-robot protocol, shown beside the one-robot verdict (not part of it)
 CHECKPOINT_SELECTIONS = ("last", "validation")  # RunConfig.select_checkpoint
+LR_SCHEDULES = ("adaptive", "fixed")  # PPOConfig.schedule (rsl-rl's)
+# PolicyConfig.activation: the names rsl-rl's resolve_nn_activation knows
+ACTIVATIONS = ("elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish", "identity")
 
 
 
@@ -24,84 +30,84 @@ def experiment_name(profile: str) -> str:
 class PPOConfig:
     """legged_gym's PPO settings (the paper trains on legged_gym)."""
 
-    num_steps_per_env: int = 24
-    num_learning_epochs: int = 5
-    num_mini_batches: int = 4
-    clip_param: float = 0.2
-    gamma: float = 0.99
-    lam: float = 0.95
-    value_loss_coef: float = 1.0
-    entropy_coef: float = 0.01
-    learning_rate: float = 1e-3
-    max_grad_norm: float = 1.0
-    schedule: str = "adaptive"
-    desired_kl: float = 0.01
-    use_clipped_value_loss: bool = True
-    init_noise_std: float = 1.0
+    num_steps_per_env: Annotated[int, AT_LEAST_ONE] = 24
+    num_learning_epochs: Annotated[int, AT_LEAST_ONE] = 5
+    num_mini_batches: Annotated[int, AT_LEAST_ONE] = 4
+    clip_param: Annotated[float, POSITIVE] = 0.2
+    gamma: Annotated[float, UNIT] = 0.99
+    lam: Annotated[float, UNIT] = 0.95
+    value_loss_coef: Annotated[float, NON_NEGATIVE] = 1.0
+    entropy_coef: Annotated[float, NON_NEGATIVE] = 0.01
+    learning_rate: Annotated[float, POSITIVE] = 1e-3
+    max_grad_norm: Annotated[float, POSITIVE] = 1.0
+    schedule: Annotated[str, OneOf(LR_SCHEDULES)] = "adaptive"
+    desired_kl: Annotated[float, POSITIVE] = 0.01
+    use_clipped_value_loss: Annotated[bool, FLAG] = True
+    init_noise_std: Annotated[float, POSITIVE] = 1.0
     # exploration-noise cap (trainers/ppo/noise_cap.py): the action std is clamped to at most c, with c =
     # noise_std_cap[0] at iteration noise_std_cap_iterations[0], linearly to noise_std_cap[1] at [1]; no cap
     # before [0] or with (0, 0)
-    noise_std_cap: tuple[float, float] = (0.0, 0.0)
-    noise_std_cap_iterations: tuple[int, int] = (0, 0)
+    noise_std_cap: Annotated[tuple[float, float], Checked("trainers.ppo.noise_cap.check_noise_std_cap")] = (0.0, 0.0)
+    noise_std_cap_iterations: Annotated[tuple[int, int], Range(0, pair=True)] = (0, 0)
     # left-right mirror augmentation (rsl-rl's symmetry_cfg, trainers/env/symmetry.py): every mini-batch
     # is doubled with its mirrored observations, actions and torque labels (Mittal et al., ICRA 2024)
-    symmetry_augmentation: bool = False
+    symmetry_augmentation: Annotated[bool, FLAG] = False
 
 
 @dataclass
 class PolicyConfig:
     """The paper's architecture table; latent_dim (n_l) is not given there: 16 by default."""
 
-    actor_hidden: tuple[int, ...] = (512, 256, 128)
-    critic_hidden: tuple[int, ...] = (512, 256, 128)
-    encoder_hidden: tuple[int, ...] = (256, 128)
-    latent_dim: int = 16
-    activation: str = "elu"
+    actor_hidden: Annotated[tuple[int, ...], AT_LEAST_ONE] = (512, 256, 128)
+    critic_hidden: Annotated[tuple[int, ...], AT_LEAST_ONE] = (512, 256, 128)
+    encoder_hidden: Annotated[tuple[int, ...], AT_LEAST_ONE] = (256, 128)
+    latent_dim: Annotated[int, AT_LEAST_ONE] = 16
+    activation: Annotated[str, OneOf(ACTIVATIONS)] = "elu"
     # empirical mean/std normalization of the actor's policy observations and privileged vector and of the
     # critic's input (rsl-rl's EmpiricalNormalization); exports and students carry the normalizers
-    obs_normalization: bool = False
+    obs_normalization: Annotated[bool, FLAG] = False
 
 
 @dataclass
 class IDHConfig:
     """Intrinsic Dynamics head: ``head`` adds n_tau = 12 output rows; coefficients of loss and reward."""
 
-    head: bool = True
-    alpha_dyn: float = 0.0  # L_dyn = alpha_dyn * ||tau_a - tau_p||^2 (>= 0)
-    w_dyn: float = 0.0  # r_dyn = w_dyn * dt * ||tau_a - tau_p||^2 (<= 0)
+    head: Annotated[bool, FLAG] = True
+    alpha_dyn: Annotated[float, NON_NEGATIVE] = 0.0  # L_dyn = alpha_dyn * ||tau_a - tau_p||^2
+    w_dyn: Annotated[float, Range(high=0)] = 0.0  # r_dyn = w_dyn * dt * ||tau_a - tau_p||^2
     # how the paper's r_dyn = w_dyn ||tau_a - tau_p||^2 is read (measured, BENCHMARKS.md "Walking teachers"):
-    reward_inside_clip: bool = False  # r_dyn joins the env terms before legged_gym's clip at zero, or after it
-    reward_dt: bool = True  # r_dyn carries the policy period dt like the other terms (the paper writes none)
-    reward_reduce: str = "mean"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm, "sum") or "mean"
+    reward_inside_clip: Annotated[bool, FLAG] = False  # r_dyn joins the env terms before legged_gym's clip at zero, or after it
+    reward_dt: Annotated[bool, FLAG] = True  # r_dyn carries the policy period dt like the other terms (the paper writes none)
+    reward_reduce: Annotated[str, OneOf(REWARD_REDUCTIONS)] = "mean"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm, "sum") or "mean"
 
 
 @dataclass
 class RunConfig:
-    config: str = "with_aux"
-    profile: str = "cpu"
-    seed: int = 0
-    iterations: int = 300
-    save_interval: int = 25  # checkpoint every N iterations (and at the end)
-    experiment: str = ""  # MLflow experiment; "" -> "idh-<profile>"
-    collect_threads: int = 1  # torch threads while MuJoCo steps (2 slowed the loop: BENCHMARKS.md, "Environment throughput")
-    update_threads: int = 2  # torch threads during the PPO update
+    config: Annotated[str, Checked("a configuration name; presets.resolve refuses others")] = "with_aux"
+    profile: Annotated[str, Checked("a profile name; presets.resolve refuses others")] = "cpu"
+    seed: Annotated[int, NON_NEGATIVE] = 0
+    iterations: Annotated[int, AT_LEAST_ONE] = 300
+    save_interval: Annotated[int, AT_LEAST_ONE] = 25  # checkpoint every N iterations (and at the end)
+    experiment: Annotated[str, Checked("any MLflow experiment name")] = ""  # MLflow experiment; "" -> "idh-<profile>"
+    collect_threads: Annotated[int, AT_LEAST_ONE] = 1  # torch threads while MuJoCo steps (2 slowed the loop: BENCHMARKS.md, "Environment throughput")
+    update_threads: Annotated[int, AT_LEAST_ONE] = 2  # torch threads during the PPO update
     # the end-of-run walk-check of the run's selected checkpoint at EVALUATION_SEEDS (lab/walk_check.py): the
     # gait and falls rollout's policy steps (0: no end-of-run check), its robots and the protocol's policy steps
-    gait_eval_steps: int = 250
-    gait_eval_envs: int = 256
-    protocol_eval_steps: int = 1500
+    gait_eval_steps: Annotated[int, NON_NEGATIVE] = 250
+    gait_eval_envs: Annotated[int, AT_LEAST_ONE] = 256
+    protocol_eval_steps: Annotated[int, AT_LEAST_ONE] = 1500
     # which checkpoint is the run's policy (lab/checkpoint_selection.py): "last", or "validation": from the
     # iteration the curricula end at, every validation_every-th iteration's checkpoint (and the last) is
     # walk-checked at validation_seed (never near EVALUATION_SEEDS) with validation_robots protocol robots at
     # once; the first that walks is the run's policy and the run stops there; else the best-scoring one
-    select_checkpoint: str = "last"
-    validation_seed: int = 100
-    validation_robots: int = 3
-    validation_every: int = 20
-    stop_at_tracking: float = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
+    select_checkpoint: Annotated[str, OneOf(CHECKPOINT_SELECTIONS)] = "last"
+    validation_seed: Annotated[int, NON_NEGATIVE] = 100
+    validation_robots: Annotated[int, AT_LEAST_ONE] = 3
+    validation_every: Annotated[int, AT_LEAST_ONE] = 20
+    stop_at_tracking: Annotated[float, UNIT] = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
     # torch device of the policy and PPO (rsl-rl's runner): cpu or cuda[:N]. The env's tensors live with its
     # physics (env.backend=batch: the CPU; warp: env.warp.device); `lab train --device` sets both
-    device: str = "cpu"
+    device: Annotated[str, Checked("cpu or cuda[:N]; presets.check_device checks it")] = "cpu"
 
 
 @dataclass

@@ -96,7 +96,13 @@ def load_net(path: str | None = None) -> ActuatorNetFile:
     if not isinstance(blob, dict) or blob.get("format") != "idh-actuator-net/1":
         raise UserInputError(f"actuator net {path!r} is not an actuator net file written by `lab actuator fit`")
     net = ActuatorNet()
-    net.load_state_dict(blob["state_dict"])
+    try:
+        net.load_state_dict(blob["state_dict"])
+    except (KeyError, RuntimeError, TypeError, AttributeError):  # torch's error lists every key: one line here
+        raise UserInputError(f"actuator net {path!r} holds weights of another shape or names; it must be "
+                             "written by `lab actuator fit`") from None
+    if not isinstance(blob.get("meta"), dict):
+        raise UserInputError(f"actuator net {path!r} lacks its fit record ('meta'); it must be written by `lab actuator fit`")
     net.eval()
     return ActuatorNetFile(net, blob["meta"])
 

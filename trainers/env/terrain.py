@@ -16,6 +16,7 @@ distance its commands asked for moves one level down (not below 0).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import mujoco
 import numpy as np
@@ -23,43 +24,42 @@ import torch
 from torch import Tensor
 
 from trainers.errors import UserInputError
+from trainers.fields import AT_LEAST_ONE, FINITE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, OneOf, check_fields
 from trainers.robot.model import ROBOT_GROUP_CONTYPE, TERRAIN_CONTYPE
 
 TERRAIN_TYPES = ("smooth_slope", "rough_slope", "stairs_up", "stairs_down", "discrete")
 # Column shares of the tile types, by name: the paper's "smooth and rough terrains with 10 levels of
 # progressive hardness" (slopes only), and legged_gym's default mix (60% stairs and obstacles).
+TERRAIN_KINDS = ("flat", "rough")  # TerrainConfig.kind
 TERRAIN_MIXES = {"paper": (0.5, 0.5, 0.0, 0.0, 0.0), "legged_gym": (0.1, 0.1, 0.35, 0.25, 0.2)}
 
 
 @dataclass
 class TerrainConfig:
-    kind: str = "flat"  # flat | rough
-    levels: int = 10
-    columns: int = 10
-    tile_size: float = 8.0  # m
-    border: float = 4.0  # m of flat ground around the tiles
-    horizontal_scale: float = 0.1  # m per heightfield sample
-    mix: str = "legged_gym"  # a name of TERRAIN_MIXES, or "custom" to use ``proportions``
-    proportions: tuple[float, ...] = (0.1, 0.1, 0.35, 0.25, 0.2)  # shares of TERRAIN_TYPES when mix = custom
-    platform: float = 2.0  # m, flat square at each tile centre
-    curriculum: bool = True
-    max_init_level: int = 5
-    seed: int = 0
-    foot_height_grid: tuple[float, ...] = (-0.1, 0.0, 0.1)  # m offsets of the 3x3 height samples per foot
+    kind: Annotated[str, OneOf(TERRAIN_KINDS)] = "flat"
+    levels: Annotated[int, AT_LEAST_ONE] = 10
+    columns: Annotated[int, AT_LEAST_ONE] = 10
+    tile_size: Annotated[float, POSITIVE] = 8.0  # m
+    border: Annotated[float, NON_NEGATIVE] = 4.0  # m of flat ground around the tiles
+    horizontal_scale: Annotated[float, POSITIVE] = 0.1  # m per heightfield sample
+    mix: Annotated[str, OneOf((*TERRAIN_MIXES, "custom"))] = "legged_gym"  # a name of TERRAIN_MIXES, or "custom" to use ``proportions``
+    proportions: Annotated[tuple[float, ...], UNIT] = (0.1, 0.1, 0.35, 0.25, 0.2)  # shares of TERRAIN_TYPES when mix = custom
+    platform: Annotated[float, NON_NEGATIVE] = 2.0  # m, flat square at each tile centre
+    curriculum: Annotated[bool, FLAG] = True
+    max_init_level: Annotated[int, NON_NEGATIVE] = 5
+    seed: Annotated[int, NON_NEGATIVE] = 0
+    foot_height_grid: Annotated[tuple[float, ...], FINITE] = (-0.1, 0.0, 0.1)  # m offsets of the 3x3 height samples per foot
 
     def shares(self) -> tuple[float, ...]:
         """Column shares of TERRAIN_TYPES: the named mix's, or ``proportions`` for mix = custom."""
         return self.proportions if self.mix == "custom" else TERRAIN_MIXES[self.mix]
 
     def validate(self) -> None:
-        if self.kind not in ("flat", "rough"):
-            raise UserInputError(f"terrain.kind must be 'flat' or 'rough', got {self.kind!r}")
-        if self.mix not in (*TERRAIN_MIXES, "custom"):
-            raise UserInputError(f"terrain.mix must be one of {', '.join(TERRAIN_MIXES)} or custom, got {self.mix!r}")
+        """One line for a field outside its declaration (``trainers.fields``) or shares that do not sum to 1."""
+        check_fields(self, "env.terrain.")
         if len(self.proportions) != len(TERRAIN_TYPES) or abs(sum(self.proportions) - 1) > 1e-6:
-            raise UserInputError(f"terrain.proportions must be {len(TERRAIN_TYPES)} shares summing to 1")
-        if self.levels < 1 or self.columns < 1:
-            raise UserInputError("terrain.levels and terrain.columns must be >= 1")
+            raise UserInputError(f"env.terrain.proportions must be {len(TERRAIN_TYPES)} shares summing to 1, got "
+                                 f"{list(self.proportions)}")
 
 
 def _tile_heights(kind: str, difficulty: float, n: int, scale: float, platform: float,

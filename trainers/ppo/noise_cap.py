@@ -27,10 +27,7 @@ def check_noise_std_cap(cap: tuple[float, float], window: tuple[int, int]) -> st
         return None
     if not all(math.isfinite(c) and c > 0 for c in cap):
         return f"ppo.noise_std_cap must be two stds > 0 (or 0,0 for no cap), got {cap[0]},{cap[1]}"
-    if not 0 <= window[0] <= window[1]:
-        return (f"ppo.noise_std_cap_iterations must be two iterations 0 <= first <= last, "
-                f"got {window[0]},{window[1]}")
-    return None
+    return None  # the window's own range (0 <= first <= last) is declared beside PPOConfig's field
 
 
 def set_std_upper(distribution, upper: float) -> None:

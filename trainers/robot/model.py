@@ -25,18 +25,23 @@ What ``prepare_spec`` changes for training:
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from importlib import resources
+from typing import Annotated
 
 import mujoco
 import numpy as np
 
 from trainers.errors import UserInputError
+from trainers.fields import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, Checked, OneOf
 from trainers.robot import constants as C
 
 ROBOT_GROUP_CONTYPE = 2  # robot geoms: contype 2, conaffinity 1
 TERRAIN_CONTYPE = 1  # terrain geom: contype 1, conaffinity 2 -> collides with robot only
+CONES = ("pyramidal", "elliptic")  # ContactOptions.cone
+CONDIMS = (1, 3, 4, 6)  # MuJoCo's contact dimensionalities (ContactOptions.foot_condim)
 
 
 class RobotModelError(UserInputError):
@@ -123,16 +128,38 @@ class ContactOptions:
     elliptic cone with impratio 1 keeps them within ~1 mm at ~12% less throughput.
     """
 
-    timestep: float = 0.005
-    cone: str = "elliptic"  # pyramidal | elliptic
-    impratio: float = 1.0
-    iterations: int = 10
-    ls_iterations: int = 10
-    foot_condim: int = 3
-    solimp: tuple[float, ...] = (0.9, 0.95, 0.001, 0.5, 2.0)  # MuJoCo's defaults, on every robot geom
-    solref: tuple[float, float] = (0.02, 1.0)
-    foot_friction: tuple[float, float, float] = (0.8, 0.02, 0.01)
-    body_friction: tuple[float, float, float] = (0.6, 0.005, 0.0001)
+    timestep: Annotated[float, POSITIVE] = 0.005
+    cone: Annotated[str, OneOf(CONES)] = "elliptic"
+    impratio: Annotated[float, POSITIVE] = 1.0
+    iterations: Annotated[int, AT_LEAST_ONE] = 10
+    ls_iterations: Annotated[int, AT_LEAST_ONE] = 10
+    foot_condim: Annotated[int, OneOf(CONDIMS)] = 3
+    # MuJoCo's defaults, on every robot geom: (dmin, dmax, width, midpoint, power), checked by check_solimp
+    solimp: Annotated[tuple[float, ...], Checked("check_solimp")] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    # (timeconst s, damping ratio) > 0, or MuJoCo's direct form (-stiffness, -damping) < 0
+    solref: Annotated[tuple[float, float], Checked("check_solref")] = (0.02, 1.0)
+    foot_friction: Annotated[tuple[float, float, float], NON_NEGATIVE] = (0.8, 0.02, 0.01)
+    body_friction: Annotated[tuple[float, float, float], NON_NEGATIVE] = (0.6, 0.005, 0.0001)
+
+
+def check_solimp(solimp: tuple[float, ...]) -> None:
+    """One line unless ``solimp`` is MuJoCo's (dmin, dmax, width, midpoint, power) with 0 < dmin <= dmax < 1,
+    width > 0, 0 < midpoint < 1 and power >= 1 (the ranges of MuJoCo's docs, "solimp")."""
+    ok = len(solimp) == 5 and all(math.isfinite(v) for v in solimp)
+    if ok:
+        dmin, dmax, width, mid, power = solimp
+        ok = 0 < dmin <= dmax < 1 and width > 0 and 0 < mid < 1 and power >= 1
+    if not ok:
+        raise UserInputError(f"env.sim.solimp must be (dmin, dmax, width, midpoint, power) with 0 < dmin <= dmax < 1, "
+                             f"width > 0, 0 < midpoint < 1, power >= 1; got {list(solimp)}")
+
+
+def check_solref(solref: tuple[float, float]) -> None:
+    """One line unless ``solref`` is (timeconst, dampratio) with both > 0 or MuJoCo's direct form with both < 0."""
+    if not (len(solref) == 2 and all(math.isfinite(v) for v in solref)
+            and (min(solref) > 0 or max(solref) < 0)):
+        raise UserInputError(f"env.sim.solref must be (timeconst s, damping ratio) both > 0, or (-stiffness, "
+                             f"-damping) both < 0; got {list(solref)}")
 
 
 def prepare_spec(spec: mujoco.MjSpec, options: ContactOptions) -> dict[str, float]:
