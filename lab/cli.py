@@ -163,7 +163,7 @@ def _report(args: argparse.Namespace) -> int:
         raise UserInputError("choose one of --table rewards|real_robot, --figure curves|real_robot, --all")
     if args.last_k < 1:
         raise UserInputError(f"--last-k must be >= 1 (iterations averaged per run), got {args.last_k}")
-    sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study)
+    sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study, where=tuple(args.where or ()))
     if args.source:
         from lab.results import ResultSet
 
@@ -448,6 +448,8 @@ def _args_report(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="training runs (default: every finished one)")
     p.add_argument("--experiment", default=None, help="only runs of this MLflow experiment (e.g. idh-cpu)")
     p.add_argument("--study", default=None, help="only runs of this sweep study")
+    p.add_argument("--where", action="append", metavar="KEY=VALUE",
+                   help="only runs whose recorded config has this value (repeatable), e.g. run.iterations=400")
     p.add_argument("--logs", nargs="+", metavar="DIR|FILE", help="robot logs (default: <data>/logs)")
     p.add_argument("--from", dest="source", default=None, metavar="results/NAME",
                    help="read runs and robot logs from a results folder (`lab results export`), not the MLflow store")

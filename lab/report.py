@@ -8,7 +8,7 @@ import time
 
 from lab import tracking
 from lab.paths import data_dir
-from lab.report_data import histories, one_setup_per_config, select_runs
+from lab.report_data import filter_where, histories, one_setup_per_config, select_runs
 from lab.run_record import SELECTED_ITERATION
 from reports.figures import curves_figure, real_robot_figure
 from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_table
@@ -31,9 +31,13 @@ def _write(path: str, text: str) -> str:
     return path
 
 
-def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, source=None):
+def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, source=None, where=()):
     """Finished teachers and their histories, from the store or from ``source`` (a ``lab.results.ResultSet``)."""
     runs = source.select(run_ids, study) if source else select_runs(run_ids, experiment, study)
+    if runs and where:
+        runs = filter_where(runs, where)
+        if not runs:
+            raise UserInputError(f"no finished training run matches --where {' '.join(where)}")
     if not runs:
         raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
                              "(or `lab train --config NAME`)")
@@ -64,19 +68,19 @@ def _logs(logs, source) -> list[str]:
 
 
 def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None) -> str:
+               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None, where=()) -> str:
     render, _ = RENDERERS[fmt]
     if name == "rewards":
-        _, hist = _runs_hist(run_ids, experiment, study, source=source)
+        _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
         return render(reward_table(hist, last_k, pvalues))
     table, _ = real_robot_table(_logs(logs, source), torque_safe_frac, torque_rate_safe)
     return render(table)
 
 
 def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250,
-           source=None) -> list[str]:
+           source=None, where=()) -> list[str]:
     if name == "curves":
-        _, hist = _runs_hist(run_ids, experiment, study, source=source)
+        _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
         return curves_figure(hist, os.path.join(out_dir, "curves"))
     by_config = {}
     for f in collect_logs(_logs(logs, source)):
@@ -115,12 +119,13 @@ def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tu
 
 
 def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None) -> dict:
+               log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None,
+               where=()) -> dict:
     """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
     gait GIF per configuration (``gait_videos``); logged to MLflow (not when the runs come from a results
     folder, ``source``: no store is involved then)."""
     logs = _logs(logs, source)
-    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source)
+    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
     log_files = collect_logs(logs)
     log_objs = {f: read(f) for f in log_files}
     for config in CONFIG_LABELS:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import pandas as pd
 
 from lab import tracking
+from lab.config.io import NOT_SETUP_KEYS
 from lab.paths import data_dir
 from trainers.errors import UserInputError
 
@@ -28,6 +29,31 @@ def select_runs(run_ids: list[str] | None = None, experiment: str | None = None,
     if study:
         filt += f" and tags.`idh.study` = '{study}'"
     return c.search_runs([e.experiment_id for e in exps], filter_string=filt, max_results=5000) if exps else []
+
+
+def _same(recorded: str | None, wanted: str) -> bool:
+    """A recorded param equals a --where value: as numbers when both are, else as text."""
+    if recorded is None:
+        return False
+    try:
+        return float(recorded) == float(wanted)
+    except ValueError:
+        return recorded.strip().lower() == wanted.strip().lower()
+
+
+def filter_where(runs: list, where: list[str] | tuple[str, ...] = ()) -> list:
+    """The runs whose recorded config (MLflow params, e.g. run.iterations) matches every KEY=VALUE of
+    ``where``; UserInputError (one line) for a malformed item or a key no run records."""
+    for item in where:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UserInputError(f"--where {item!r}: use KEY=VALUE with a config key, e.g. --where run.iterations=400")
+        if runs and not any(key in r.data.params for r in runs):
+            raise UserInputError(f"--where {key}: no selected run records this key; keys are those of "
+                                 f"`lab config show`, e.g. run.iterations or ppo.learning_rate")
+        runs = [r for r in runs if _same(r.data.params.get(key), value)]
+    return runs
 
 
 def describe_setup(run) -> str:
@@ -53,9 +79,15 @@ def one_setup_per_config(runs: list) -> dict[str, str]:
     mixed = {c: h for c, h in setups.items() if len(h) > 1}
     if mixed:
         c, by_hash = next(iter(mixed.items()))
-        listed = "; ".join(f"{h[:8]}: {describe_setup(rs[0])}, {len(rs)} run(s)" for h, rs in by_hash.items())
-        raise UserInputError(f"the selected runs of {c} come from {len(by_hash)} setups ({listed}); choose one "
-                             f"with --experiment, --study or --runs")
+        firsts = [rs[0].data.params for rs in by_hash.values()]
+        keys = sorted(k for k in set().union(*firsts) - set(NOT_SETUP_KEYS)
+                      if len({p.get(k, "(absent)") for p in firsts}) > 1)
+        differ = "; ".join(f"{k}: {' / '.join(p.get(k, '(absent)') for p in firsts)}" for k in keys[:4])
+        more = f" and {len(keys) - 4} more" if len(keys) > 4 else ""
+        pick = f"--where {keys[0]}=VALUE, " if keys else ""
+        counts = ", ".join(f"{h[:8]}: {len(rs)} run(s)" for h, rs in by_hash.items())
+        raise UserInputError(f"the selected runs of {c} come from {len(by_hash)} setups ({counts}) that differ in "
+                             f"{differ or 'their config hash only'}{more}; choose one with {pick}--study or --runs")
     profiles = {run.data.tags.get("idh.profile", "?") for run in runs}
     if len(profiles) > 1:
         raise UserInputError(f"the selected runs mix profiles ({', '.join(sorted(profiles))}); choose one with "

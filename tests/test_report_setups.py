@@ -30,8 +30,34 @@ def test_a_column_of_several_coefficient_sets_is_refused_with_the_list():
     with pytest.raises(UserInputError) as err:
         one_setup_per_config(runs)
     msg = str(err.value)
-    assert "2 setups" in msg and "bbbb2222" in msg and "cccc3333" in msg and "alpha_dyn 0.001" in msg
-    assert "--experiment, --study or --runs" in msg and "\n" not in msg
+    assert "2 setups (bbbb2222: 1 run(s), cccc3333: 2 run(s))" in msg and "differ in idh.alpha_dyn: 0.0003 / 0.001;" in msg
+    assert "choose one with --where idh.alpha_dyn=VALUE, --study or --runs" in msg and "\n" not in msg
+
+
+def test_where_picks_one_setup_by_its_recorded_config():
+    from lab.report_data import filter_where
+
+    runs = [_run("with_aux", "bbbb2222"), _run("with_aux", "cccc3333", alpha="0.001"), _run("with_aux", "cccc3333",
+                                                                                          alpha="0.001", seed=1)]
+    assert [r.info.run_id for r in filter_where(runs, ["idh.alpha_dyn=1e-3"])] == ["cccc33330", "cccc33331"]
+    assert [r.info.run_id for r in filter_where(runs, ["idh.alpha_dyn=0.0003"])] == ["bbbb22220"]
+    assert filter_where(runs, ["idh.alpha_dyn=0.5"]) == []
+    one_setup_per_config(filter_where(runs, ["idh.alpha_dyn=0.001"]))  # one setup now: no error
+    with pytest.raises(UserInputError, match="--where run.nosuch: no selected run records this key"):
+        filter_where(runs, ["run.nosuch=1"])
+    with pytest.raises(UserInputError, match="use KEY=VALUE"):
+        filter_where(runs, ["idh.alpha_dyn"])
+
+
+def test_the_setup_hash_covers_run_keys_but_not_the_seed_or_names():
+    from lab.config.io import config_hash
+    from lab.config.presets import resolve
+
+    base = config_hash(resolve("with_aux", "smoke", 0))
+    assert config_hash(resolve("with_aux", "smoke", 3)) == base  # another seed: the same setup
+    assert config_hash(resolve("with_aux", "smoke", 0, ["run.experiment=mine"])) == base  # a name only
+    for setting in ("run.iterations=12", "run.stop_at_tracking=0.5", "run.update_threads=1", "ppo.gamma=0.98"):
+        assert config_hash(resolve("with_aux", "smoke", 0, [setting])) != base, setting
 
 
 def test_profiles_never_mix():

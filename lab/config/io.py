@@ -63,9 +63,12 @@ def flatten(cfg: TrainConfig) -> dict[str, str]:
     return out
 
 
+# config keys that name a run or its seed and change none of its numbers; a setup is every other key
+NOT_SETUP_KEYS = ("env.seed", "run.seed", "run.config", "run.profile", "run.experiment")
+
+
 def config_hash(cfg: TrainConfig) -> str:
-    """sha256 (12 hex) of the resolved config without the seed and run bookkeeping: equal for the seeds of one setup."""
-    d = cfg.to_dict()
-    d["env"].pop("seed", None)
-    d.pop("run", None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+    """sha256 (12 hex) of the resolved config without ``NOT_SETUP_KEYS``: equal for the seeds of one setup,
+    different for setups that differ in anything that shapes their numbers (threads, iterations, selection)."""
+    flat = {k: v for k, v in flatten(cfg).items() if k not in NOT_SETUP_KEYS}
+    return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]
