@@ -40,7 +40,7 @@ def _history(c, run_id: str, key: str) -> dict[int, float]:
 def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
     """From a run's metrics: first iteration with tracking fraction >= threshold, its wall time and env steps."""
     c = tracking.client()
-    run = c.get_run(run_id)
+    run = tracking.get_run(run_id)
     params = run.data.params
     steps_per_it = int(params["env.num_envs"]) * int(params["ppo.num_steps_per_env"])
     weight = tracking_weight(params)

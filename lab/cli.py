@@ -48,6 +48,9 @@ def _bench_env(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.seconds) and args.seconds > 0):
         raise UserInputError(f"--seconds must be a positive number of seconds to measure, got {args.seconds}")
+    if args.threads < 0 or (args.shards is not None and args.shards < 1) or args.envs < 1:
+        raise UserInputError(f"--threads must be >= 0 (0: one per core), --shards and --envs >= 1; got "
+                             f"{args.threads}, {args.shards}, {args.envs}")
     if args.backend == "batch" and args.device != "cpu":
         raise UserInputError(f"--device {args.device}: the batch backend steps MuJoCo on the CPU; "
                              f"use --backend warp for a GPU")

@@ -183,19 +183,51 @@ def _sigterm_raises():
         signal.signal(signal.SIGTERM, previous)
 
 
-def readable_checkpoint(folder: str, console: bool = True) -> str | None:
-    """The newest checkpoint in ``folder`` that reads back (a torn one is named and skipped), or None."""
+def readable_checkpoint(folder: str, console: bool = True, run_id: str | None = None) -> str | None:
+    """The newest checkpoint in ``folder`` that reads back, else (with ``run_id``) the newest intact copy among
+    the run's MLflow artifacts, put back into ``folder``; None when there is none. Torn files are named in one
+    line."""
     found = checkpoints(folder)
+    torn = []
+    chosen = None
     for path in reversed(found):
         try:
             read_checkpoint(path)
-        except UserInputError as exc:
-            if console:
-                print(f"skipping {exc}", flush=True)
+        except UserInputError:
+            torn.append(os.path.basename(path))
             continue
-        if console and path != found[-1]:
-            print(f"resuming from the previous good checkpoint {os.path.basename(path)}", flush=True)
-        return path
+        chosen = path
+        break
+    local = chosen is not None
+    if not local and run_id is not None:
+        chosen = _checkpoint_from_artifacts(run_id, folder)
+    if console and torn:
+        shown = ", ".join(torn[:3]) + (f" and {len(torn) - 3} more" if len(torn) > 3 else "")
+        where = (f"; resuming from {'the previous good checkpoint' if local else 'the artifact copy'} "
+                 f"{os.path.basename(chosen)}" if chosen else "")
+        print(f"skipping {len(torn)} checkpoint(s) that cannot be read ({shown}){where}", flush=True)
+    return chosen
+
+
+def _checkpoint_from_artifacts(run_id: str, folder: str) -> str | None:
+    """The newest checkpoint of the run's MLflow artifacts that reads back, copied over the torn file in
+    ``folder``; None when none does."""
+    import shutil
+    import tempfile
+
+    c = tracking.client()
+    names = [a.path for a in c.list_artifacts(run_id, "checkpoints") if a.path.endswith(".pt")]
+    for name in sorted(names, key=lambda n: int(os.path.basename(n)[6:-3]), reverse=True):
+        with tempfile.TemporaryDirectory(prefix="idh-ckpt-") as tmp:
+            path = c.download_artifacts(run_id, name, tmp)
+            try:
+                read_checkpoint(path)
+            except UserInputError:
+                continue
+            target = os.path.join(folder, os.path.basename(name))
+            shutil.copyfile(path, target + ".part")
+            os.replace(target + ".part", target)
+            return target
     return None
 
 
@@ -215,7 +247,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
                 print(f"run {resume} is FINISHED; nothing to resume", flush=True)
             return resume
         run_id, skip = resume, _last_logged_step(resume)
-        checkpoint = readable_checkpoint(local, console)
+        checkpoint = readable_checkpoint(local, console, resume)
         if checkpoint is None:
             raise UserInputError(f"run {resume!r} has no readable checkpoint in {local}; start it again instead")
         c.update_run(run_id, status="RUNNING")

@@ -64,19 +64,36 @@ def test_a_torn_last_checkpoint_resumes_from_the_previous_good_one(env, tmp_path
     last.write_bytes(last.read_bytes()[:1000])  # truncated, as by a full disk or a bad copy
     done = lab(["train", "--resume", run_id], env)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    assert "skipping checkpoint" in done.stdout and "model_6.pt cannot be read" in done.stdout
-    assert "resuming from the previous good checkpoint model_4.pt" in done.stdout
+    assert ("skipping 1 checkpoint(s) that cannot be read (model_6.pt); resuming from the previous good "
+            "checkpoint model_4.pt") in done.stdout
     assert "resuming at iteration 6" in done.stdout
     for key in KEYS:
         assert steps(run_id, key) == list(range(8)), (key, steps(run_id, key))
     assert tracking.client().get_run(run_id).info.status == "FINISHED"
 
 
-def test_a_run_with_no_readable_checkpoint_fails_cleanly_and_keeps_its_status(env, tmp_path):
+def test_every_local_checkpoint_torn_resumes_from_the_intact_artifact_copy(env, tmp_path):
+    # killed after model_2.pt was renamed into place, before its upload: model_0.pt is among the artifacts
     killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@2"})
     run_id = run_id_of(killed.stdout)
     torn = sorted((tmp_path / "data" / "runs" / run_id).glob("model_*.pt"))
     assert [p.name for p in torn] == ["model_0.pt", "model_2.pt"]
+    for p in torn:
+        p.write_bytes(b"torn")
+    done = lab(["train", "--resume", run_id], env)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert ("skipping 2 checkpoint(s) that cannot be read (model_2.pt, model_0.pt); resuming from the artifact "
+            "copy model_0.pt") in done.stdout
+    assert done.stdout.count("skipping") == 1 and "resuming at iteration 2" in done.stdout
+    for key in KEYS:
+        assert steps(run_id, key) == list(range(8)), (key, steps(run_id, key))
+
+
+def test_a_run_with_no_readable_checkpoint_fails_cleanly_and_keeps_its_status(env, tmp_path):
+    killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@0"})  # model_0.pt in place, never uploaded
+    run_id = run_id_of(killed.stdout)
+    torn = sorted((tmp_path / "data" / "runs" / run_id).glob("model_*.pt"))
+    assert [p.name for p in torn] == ["model_0.pt"]
     for p in torn:
         p.write_bytes(b"torn")
     before = tracking.client().get_run(run_id).info.status
