@@ -16,6 +16,19 @@ import pytest
 from lab import sweep as S
 from lab import sweep_storage, tracking
 
+def _postgres_up(host: str = "127.0.0.1", port: int = 5432) -> bool:
+    import socket
+
+    try:
+        with socket.create_connection((host, port), timeout=1.0):
+            return True
+    except OSError:
+        return False
+
+
+POSTGRES = pytest.param("postgresql://root@127.0.0.1:5432/test", marks=pytest.mark.skipif(
+    not _postgres_up(), reason="PostgreSQL is not running on 127.0.0.1:5432 (CI's machine has it)"))
+
 # grace_s: a live worker whose heartbeat lapses longer than this is declared dead and its trial re-run;
 # with 3 s a fully loaded CI box (tests beside a training) once lapsed, and a 4th trial trained beside
 # the original. 12 s (6 beats) keeps the killed-worker tests short and a live worker alive.
@@ -94,7 +107,7 @@ def check_exactly_once(study, n_trials, seeds=(0, 1)):
 
 
 # the journal storage's two workers are covered by the paper grid and the kill -9 tests below
-@pytest.mark.parametrize("storage", ["postgresql://root@127.0.0.1:5432/test"])
+@pytest.mark.parametrize("storage", [POSTGRES])
 def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
     name, path = study_file(tmp_path, trials=3)
     study_path_of[name] = path
@@ -409,7 +422,10 @@ def test_orphaned_reads_the_lease_of_this_trial_only(tmp_path, env):
 
 
 # ------------------------------------------------------------------------------------ end to end
-@pytest.mark.parametrize("storage, kill_points", [(None, (1, 3)), ("postgresql://root@127.0.0.1:5432/test", (2,))])
+@pytest.mark.parametrize("storage, kill_points", [
+    (None, (1, 3)),
+    pytest.param("postgresql://root@127.0.0.1:5432/test", (2,), marks=POSTGRES.marks),
+])
 def test_kill_9_of_the_parent_then_reruns_train_each_point_exactly_once(tmp_path, env, storage, kill_points):
     # kill_points: finished trainings before each kill (the first seeds, then mid-study); each kill is
     # followed by a re-run, and a search study resumes through the same code (enqueue_missing, recover)
