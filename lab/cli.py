@@ -320,8 +320,8 @@ def _walk_check(args: argparse.Namespace) -> int:
         rows = walk_check_onnx(args.policy, seeds, lambda row: print(describe(row), file=human, flush=True),
                                eval_steps=args.eval_steps, gait_envs=args.gait_envs)
         walked = [str(r["seed"]) for r in rows if r["walks"]]
-        print(f"{args.policy}: walks at eval seeds {','.join(walked) or 'none'} of {','.join(map(str, seeds))}: "
-              f"{'walks' if len(walked) == len(rows) else 'does not walk'}", file=human)
+        print(f"{args.policy}: walks at {len(walked)} of {len(rows)} eval seeds ({','.join(walked) or 'none'} of "
+              f"{','.join(map(str, seeds))}): {'walks' if len(walked) == len(rows) else 'does not walk'}", file=human)
         if args.json:
             print(json.dumps(rows))
         return 0

@@ -82,3 +82,16 @@ def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch)
         walk = json.load(open(os.path.join(teachers[0].folder, "walk.json")))
         assert walk["walks"] == "yes" and os.path.isfile(os.path.join(teachers[0].folder, "gait.gif"))
         assert os.path.isfile(os.path.join(folder, "COMMAND.txt"))
+
+
+def test_the_shipped_baseline_student_walks_by_the_verdict(lab_env, capsys):
+    # the positive case of the verdict (the smoke teachers above and in test_walk_check.py are its negative):
+    # the shipped student, exported ONNX on observations only, at evaluation seed 0 with 64 gait robots
+    assert main(["walk-check", "--pretrained", "baseline", "--student", "--seed", "0", "--gait-envs", "64",
+                 "--json"]) == 0
+    out = capsys.readouterr()
+    (row,) = json.loads(out.out)
+    assert row["walks"] and row["trots"] and row["few_falls"], row
+    assert sorted(r["cmd_vx"] for r in row["speed"]) == [-0.6, 0.6]
+    assert all(abs(r["base_vx"] - r["cmd_vx"]) <= 0.1 for r in row["speed"]), row["speed"]
+    assert "walks at 1 of 1 eval seeds (0 of 0): walks" in out.err
