@@ -163,7 +163,8 @@ def _report(args: argparse.Namespace) -> int:
 
     picked = sum(x is not None and x is not False for x in (args.table, args.figure, args.all or None))
     if picked != 1:
-        raise UserInputError("choose one of --table rewards|real_robot, --figure curves|real_robot, --all")
+        raise UserInputError("choose one of --table rewards|rewards_iqm|real_robot|real_robot_iqm, --figure "
+                             "curves|real_robot, --all")
     if args.last_k < 1:
         raise UserInputError(f"--last-k must be >= 1 (iterations averaged per run), got {args.last_k}")
     sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study, where=tuple(args.where or ()))
@@ -445,7 +446,9 @@ def _args_import_log(p: argparse.ArgumentParser) -> None:
 def _args_report(p: argparse.ArgumentParser) -> None:
     from lab.video import GAIT_STEPS
 
-    p.add_argument("--table", choices=("rewards", "real_robot"), default=None)
+    p.add_argument("--table", choices=("rewards", "rewards_iqm", "real_robot", "real_robot_iqm"), default=None,
+                   help="a paper table (mean, 95%% t interval) or its _iqm form (IQM, bootstrap interval, "
+                        "probability of improvement over the baseline)")
     p.add_argument("--figure", choices=("curves", "real_robot"), default=None)
     p.add_argument("--all", action="store_true", help="every table and figure, index.md, manifest.json")
     p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="training runs (default: every finished one)")

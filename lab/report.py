@@ -11,8 +11,8 @@ from lab.paths import data_dir
 from lab.report_data import filter_where, histories, one_setup_per_config, select_runs
 from lab.run_record import SELECTED_ITERATION
 from reports.figures import curves_figure, real_robot_figure
-from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_table
-from reports.reward_table import reward_table
+from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_robust_table, real_robot_table
+from reports.reward_table import reward_robust_table, reward_table
 from reports.robot_log import read
 from reports.tables import RENDERERS
 from trainers.atomic import atomic_path
@@ -70,9 +70,11 @@ def _logs(logs, source) -> list[str]:
 def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
                pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None, where=()) -> str:
     render, _ = RENDERERS[fmt]
-    if name == "rewards":
+    if name in ("rewards", "rewards_iqm"):
         _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
-        return render(reward_table(hist, last_k, pvalues))
+        return render(reward_table(hist, last_k, pvalues) if name == "rewards" else reward_robust_table(hist, last_k))
+    if name == "real_robot_iqm":
+        return render(real_robot_robust_table(_logs(logs, source), torque_safe_frac, torque_rate_safe))
     table, _ = real_robot_table(_logs(logs, source), torque_safe_frac, torque_rate_safe)
     return render(table)
 
@@ -133,11 +135,11 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
             raise UserInputError(f"no robot logs of configuration {config} in {', '.join(logs)}; make them with "
                                  f"`lab eval --run RUN_ID --out {logs[0]}/{config}.parquet`")
     written = []
-    rt = reward_table(hist, last_k, pvalues=True)
-    rr, _ = real_robot_table(log_files)
+    tables = {"rewards": reward_table(hist, last_k, pvalues=True), "rewards_iqm": reward_robust_table(hist, last_k),
+              "real_robot": real_robot_table(log_files)[0], "real_robot_iqm": real_robot_robust_table(log_files)}
     for fmt, (render, ext) in RENDERERS.items():
-        written.append(_write(os.path.join(out_dir, f"rewards.{ext}"), render(rt)))
-        written.append(_write(os.path.join(out_dir, f"real_robot.{ext}"), render(rr)))
+        for name, table in tables.items():
+            written.append(_write(os.path.join(out_dir, f"{name}.{ext}"), render(table)))
     written += curves_figure(hist, os.path.join(out_dir, "curves"))
     first = {}
     for lg in log_objs.values():
@@ -159,8 +161,12 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     index = ["# Report", "", f"Runs: {len(runs)}; robot logs: {len(log_objs)} (details: [manifest.json](manifest.json)).",
              "", "## Reward Improvements with Dynamics Reward", "", open(os.path.join(out_dir, "rewards.md")).read(),
              "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
+             open(os.path.join(out_dir, "rewards_iqm.md")).read(),
+             "Also: [rewards_iqm.tex](rewards_iqm.tex), [rewards_iqm.csv](rewards_iqm.csv).", "",
              "## Performance Metrics Comparison (robot logs)", "", open(os.path.join(out_dir, "real_robot.md")).read(),
              "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
+             open(os.path.join(out_dir, "real_robot_iqm.md")).read(),
+             "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", "",
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
              "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
     if videos:

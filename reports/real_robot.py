@@ -20,6 +20,7 @@ from reports.robot_metrics import (
     TORQUE_LIMITS,
     log_metrics,
 )
+from reports.robust_table import Cells, robust_table
 from reports.stats import mean_ci
 from reports.tables import Row, Table
 from trainers.errors import UserInputError
@@ -42,6 +43,21 @@ def collect_logs(paths: list[str]) -> list[str]:
     if not files:
         raise UserInputError(f"no robot logs (.parquet/.csv) in {', '.join(paths)}; write them with `lab eval`")
     return files
+
+
+def real_robot_robust_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
+                            torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> Table:
+    """The metric table's cells as IQM and probability of improvement over the baseline (robust_table.py)."""
+    logs: dict[str, list[RobotLog]] = {}
+    for f in collect_logs(paths):
+        log = read(f)
+        logs.setdefault(log.meta.configuration, []).append(log)
+    order = [c for c in CONFIG_LABELS if c in logs] + sorted(c for c in logs if c not in CONFIG_LABELS)
+    per = {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe) for lg in logs[c]]
+           for c in order}
+    cells = [Cells(m.label, m.higher_is_better, DECIMALS[m.key], {c: [v[m.key] for v in per[c]] for c in order}, m.unit)
+             for m in METRICS]
+    return robust_table("Performance Metrics Comparison", cells, order, CONFIG_LABELS, "a log's metric")
 
 
 def real_robot_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,

@@ -15,6 +15,7 @@ import math
 import pandas as pd
 
 from reports.real_robot import CONFIG_LABELS
+from reports.robust_table import Cells, robust_table
 from reports.stats import mean_ci, welch_p
 from reports.tables import Row, Table
 from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, SHAPING_TERMS, episode_sum_key
@@ -30,6 +31,32 @@ def run_values(hist: pd.DataFrame, last_k: int = 100) -> pd.DataFrame:
     out = h.groupby(["run_id", "config", "seed", "metric"], as_index=False)["value"].mean()
     out["term"] = out["metric"].map(keys)
     return out
+
+
+def _configs(vals: pd.DataFrame) -> list[str]:
+    configs = [c for c in CONFIG_LABELS if c in set(vals["config"])]
+    return configs + sorted(set(vals["config"]) - set(configs))
+
+
+def reward_cells(hist: pd.DataFrame, last_k: int = 100) -> tuple[list[Cells], list[str]]:
+    """Each row's run values per configuration (the rows of ``reward_table``) and the configurations."""
+    vals = run_values(hist, last_k)
+    configs = _configs(vals)
+    cells = []
+    for term in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS):
+        per = {c: vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs}
+        if term not in REWARD_TERMS and not any(per.values()):
+            continue
+        cells.append(Cells(PAPER_LABELS[term], True, DECIMALS.get(term, 3), per))
+    return cells, configs
+
+
+def reward_robust_table(hist: pd.DataFrame, last_k: int = 100) -> Table:
+    """The reward table's cells as IQM and probability of improvement over the baseline (robust_table.py)."""
+    cells, configs = reward_cells(hist, last_k)
+    return robust_table("Reward Improvements with Dynamics Reward", cells, configs, CONFIG_LABELS,
+                        f"a run's mean episode sum over its last {last_k} iterations", row_header="Reward",
+                        arrows=False)
 
 
 def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -> Table:

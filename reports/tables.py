@@ -25,6 +25,7 @@ class Row:
     decimals: int = 3
     intervals: list[tuple[float, float]] | None = None  # (low, high) per column
     unit: str = ""
+    column_decimals: list[int] | None = None  # per column, where columns hold different quantities
 
 
 @dataclass
@@ -36,8 +37,11 @@ class Table:
     notes: list[str] = field(default_factory=list)
     row_header: str = "Metric"
     arrows: bool = True  # append the better direction to each row label
+    ranked: bool = True  # bold best / underline second across a row's columns (off where columns differ in kind)
 
     def marks(self) -> list[list[str]]:
+        if not self.ranked:
+            return [[""] * len(self.columns) for _ in self.rows]
         return [rank_marks(r.values, r.higher_is_better, r.decimals) for r in self.rows]
 
 
@@ -46,11 +50,12 @@ def _num(v: float, d: int) -> str:
 
 
 def _cell_text(row: Row, j: int) -> str:
-    text = _num(row.values[j], row.decimals)
+    d = row.column_decimals[j] if row.column_decimals else row.decimals
+    text = _num(row.values[j], d)
     if row.intervals is not None:
         lo, hi = row.intervals[j]
         if not (math.isnan(lo) or math.isnan(hi)):
-            text += f" [{lo:.{row.decimals}f}, {hi:.{row.decimals}f}]"
+            text += f" [{lo:.{d}f}, {hi:.{d}f}]"
     return text
 
 

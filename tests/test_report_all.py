@@ -60,7 +60,10 @@ def test_report_all_bundle(smoke_store, tmp_path):
     assert p.returncode == 0, p.stderr
     names = set(os.listdir(out))
     assert {"rewards.tex", "rewards.md", "rewards.csv", "real_robot.tex", "real_robot.md", "real_robot.csv",
-            "curves.png", "curves.pdf", "real_robot.png", "real_robot.pdf", "index.md", "manifest.json"} <= names
+            "curves.png", "curves.pdf", "real_robot.png", "real_robot.pdf", "index.md", "manifest.json",
+            "rewards_iqm.md", "rewards_iqm.csv", "real_robot_iqm.tex"} <= names
+    iqm_md = (out / "rewards_iqm.md").read_text()
+    assert "| Reward | Baseline IQM | Dynamics w/o Aux IQM | Dynamics w/ Aux IQM | P(Dynamics w/o Aux better) |" in iqm_md
     manifest = json.loads((out / "manifest.json").read_text())
     assert {r["config"] for r in manifest["runs"]} == {"baseline", "no_aux", "with_aux"}
     assert all(len(r["config_hash"]) == 12 and r["git_sha"] for r in manifest["runs"])

@@ -1,0 +1,54 @@
+"""IQM, its bootstrap interval and the probability of improvement (reports/stats.py), by hand, and the _iqm
+tables built from them."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from reports.robust_table import Cells, robust_table
+from reports.stats import improvement_ci, improvement_probability, iqm, iqm_ci
+from reports.tables import to_markdown
+
+
+def test_iqm_cuts_a_quarter_from_each_end_rounded_down():
+    assert iqm([1, 2, 3, 4, 5]) == 3.0  # floor(5/4) = 1 cut each end: mean(2, 3, 4)
+    assert iqm([5, 1, 100, 3, 2]) == pytest.approx((2 + 3 + 5) / 3)  # order does not matter; the outlier is cut
+    assert iqm([1, 2, 3, 4]) == 2.5  # mean(2, 3)
+    assert iqm([1, 2, 3]) == 2.0  # floor(3/4) = 0: the plain mean
+    assert iqm(list(range(8))) == pytest.approx((2 + 3 + 4 + 5) / 4)
+    assert math.isnan(iqm([]))
+
+
+def test_probability_of_improvement_counts_pairs_ties_one_half():
+    # pairs of (2, 3) against (1, 2): 2>1, 2=2 (one half), 3>1, 3>2 -> 3.5 / 4
+    assert improvement_probability([2, 3], [1, 2]) == 0.875
+    assert improvement_probability([2, 3], [1, 2], higher_is_better=False) == 0.125  # a penalty read the other way
+    assert improvement_probability([1, 2, 3], [1, 2, 3]) == 0.5
+    assert improvement_probability([10, 11], [1, 2, 3]) == 1.0
+
+
+def test_bootstrap_intervals_hold_the_estimate_and_are_reproducible():
+    est, lo, hi = iqm_ci([1, 2, 3, 4, 5])
+    assert est == 3.0 and 1.0 < lo < 3.0 < hi < 5.0  # inside the range a resample's IQM can take
+    assert iqm_ci([1, 2, 3, 4, 5]) == (est, lo, hi)  # seeded: the same runs give the same table
+    assert iqm_ci([2, 2, 2]) == (2.0, 2.0, 2.0)  # nothing varies, nothing to resample
+    assert improvement_ci([10, 11, 12], [1, 2, 3]) == (1.0, 1.0, 1.0)  # every resample separates them completely
+    p, lo, hi = improvement_ci([1, 2, 3, 4, 5], [0, 1, 2, 3, 4])
+    assert p == pytest.approx(0.68) and lo < 0.5 < p < hi  # 17/25: overlapping samples, an interval across 0.5
+    assert math.isnan(iqm_ci([1.0])[1]) and math.isnan(improvement_ci([1.0], [0.0, 2.0])[2])
+
+
+def test_robust_table_columns_and_direction():
+    cells = [Cells("Torque", False, 2, {"baseline": [3.0, 3.1, 3.2], "with_aux": [2.0, 2.1, 2.2]}, "N m"),
+             Cells("Tracking", True, 2, {"baseline": [0.8, 0.9, 1.0], "with_aux": [0.5, 0.6, 0.7]})]
+    t = robust_table("Metrics", cells, ["baseline", "with_aux"], {"baseline": "Baseline", "with_aux": "Aux"}, "a value")
+    assert t.columns == ["Baseline IQM", "Aux IQM", "P(Aux better)"]
+    torque, tracking = t.rows
+    assert torque.values == [pytest.approx(3.1), pytest.approx(2.1), 1.0]  # lower torque is better: Aux always wins
+    assert tracking.values[2] == 0.0  # higher tracking is better: Aux never wins
+    md = to_markdown(t)
+    assert "| Torque [N m] ↓ | 3.10 [3.00, 3.20] | 2.10 [2.00, 2.20] | 1.00 [1.00, 1.00] |" in md
+    assert "**" not in md.split("\n\n")[1]  # no bold: columns of different kinds are not ranked against each other
+    assert "Baseline: 3 run(s); Aux: 3 run(s)" in t.caption
