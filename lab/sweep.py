@@ -30,6 +30,7 @@ from pathlib import Path
 
 from lab import sweep_storage
 from lab import tracking
+from lab.config.io import config_hash
 from lab.config.schema import experiment_name
 from lab.paths import PROJECT_ROOT, data_dir
 from trainers.errors import UserInputError
@@ -292,6 +293,20 @@ def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
     return runs[0].info.run_id if runs else None
 
 
+def _reusable_run(cfg, spec: StudySpec) -> str | None:
+    """A FINISHED teacher of exactly this setup and seed trained outside any study (e.g. by `make with_aux`):
+    the same configuration, seed and config hash (every key but the seed and names, lab/config/io.py)."""
+    c = tracking.client()
+    exp = c.get_experiment_by_name(cfg.run.experiment)
+    if exp is None:
+        return None
+    runs = c.search_runs([exp.experiment_id], f"tags.`idh.config` = '{cfg.run.config}' and tags.`idh.seed` = "
+                         f"'{cfg.run.seed}' and tags.`idh.config_hash` = '{config_hash(cfg)}' and tags.`idh.kind` = "
+                         f"'teacher' and attributes.status = 'FINISHED'", max_results=50)
+    free = [r for r in runs if TAG + "study" not in r.data.tags]
+    return free[0].info.run_id if free else None
+
+
 class TrialTakenOver(RuntimeError):
     """This worker's trial was failed as stale by another process (its heartbeat lapsed) and re-queued."""
 
@@ -357,8 +372,15 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
             child = _find_child(spec, phash, seed)
             if child is None:
                 cfg = resolve(point["config"], spec.profile, seed, overrides)
-                child = train(cfg, console=False, tags={**tags, TAG + "seed": str(seed), "mlflow.parentRunId": parent,
-                                                        TAG + "trial_parent": parent})
+                child = _reusable_run(cfg, spec)
+                child_tags = {**tags, TAG + "seed": str(seed), "mlflow.parentRunId": parent, TAG + "trial_parent": parent}
+                if child is not None:  # trained already, outside any study: it joins this one instead of a rerun
+                    for key, value in child_tags.items():
+                        c.set_tag(child, key, value)
+                    print(f"trial {trial.number}: seed {seed} reuses run {child} (the same setup, trained outside "
+                          f"the study)", flush=True)
+                else:
+                    child = train(cfg, console=False, tags=child_tags)
             metrics.append(_seed_metrics(child, last_k, terms))
             trial.set_user_attr("seeds_done", spec.seeds[:i + 1])
             running = score(metrics, spec, base_track)

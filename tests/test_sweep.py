@@ -172,6 +172,25 @@ def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     assert again.returncode == 0 and len(finished_children("paper")) == 15  # every point once, none twice
 
 
+def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_path, env):
+    from lab.config.presets import resolve
+    from lab.train import train
+
+    grid = tmp_path / "one_point.toml"
+    grid.write_text('name = "one_point"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0, 1]\nkind = "grid"\n'
+                    'points = ["with_aux"]\n' + FAULT_TABLES)
+    study_path_of["one_point"] = str(grid)
+    same = ["run.gait_eval_steps=0", "run.iterations=2"]
+    made = train(resolve("with_aux", "smoke", 0, same), console=False)  # `lab train` before the study
+    other = train(resolve("with_aux", "smoke", 1, [*same, "ppo.gamma=0.98"]), console=False)  # another setup
+    p = lab(["sweep", "--study", str(grid), *[a for kv in same for a in ("--set", kv)]], env)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert f"seed 0 reuses run {made}" in p.stdout
+    kids = {k.data.tags["idh.seed"]: k.info.run_id for k in finished_children("one_point")}
+    assert kids["0"] == made and kids["1"] not in (made, other) and len(kids) == 2  # seed 1 trained: gamma differs
+    assert "idh.study" not in tracking.get_run(other).data.tags
+
+
 @pytest.mark.parametrize("args, needle", [
     (["sweep", "--study", "no_such_study"], "unknown study 'no_such_study'"),
     (["sweep", "--study", "dyn_coeffs", "--storage", "postgresql://nobody:secret@127.0.0.1:1/none"],
