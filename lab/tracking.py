@@ -182,6 +182,11 @@ class MlflowLogWriter(LogWriter):
         self._buffer: dict[str, float] = {}
         self.last: dict[str, float] = {}  # the last flushed iteration's metrics, for progress lines
 
+    @property
+    def pending(self) -> dict[str, float]:
+        """The current iteration's metrics, not yet flushed (they go out when the step moves or at a save)."""
+        return self._buffer
+
     def add_scalar(self, tag: str, scalar_value: float, global_step: int) -> None:
         key = RSL_LOGGER_TAGS.get(tag, tag)
         if key is None:

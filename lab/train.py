@@ -100,23 +100,20 @@ def _tracking_of(metrics: dict[str, float], env) -> float | None:
 
 
 class _CompactConsole:
-    """Replaces rsl-rl's 40-line iteration report by one line: iteration, ETA, env steps/s, rewards."""
+    """One progress line per iteration (``runner.on_iteration``) instead of rsl-rl's 40-line report:
+    iteration, ETA, env steps/s, rewards, curricula, the update's share of the iteration."""
 
     def __init__(self, runner: IDHRunner, total: int):
         self.runner, self.total = runner, total
-        self._log = runner.logger.log
         self._t0 = time.time()
         self._first: int | None = None
-        runner.logger.log = self
+        runner.on_iteration.append(self)
 
-    def __call__(self, *args, **kwargs):
-        with contextlib.redirect_stdout(io.StringIO()):
-            self._log(*args, **kwargs)
-        it = kwargs["it"]
+    def __call__(self, it: int, timing: dict) -> None:
         self._first = it if self._first is None else self._first
         done = it - self._first + 1
         eta = (time.time() - self._t0) / done * (self.total - 1 - it)
-        m = getattr(self.runner.logger.writer, "_buffer", {})
+        m = self.runner.logger.writer.pending
         fps = m.get(ENV_STEPS_PER_S, 0.0)
         track, length = _tracking_of(m, self.runner.env), m.get(EPISODE_LENGTH, 0.0)
         reward = m.get(MEAN_REWARD)
@@ -134,7 +131,7 @@ class _CompactConsole:
                       (COMMAND_SCALE, "cmd", 1.0), (NOISE_STD_CAP, "std cap", None))
                      if key in m and m[key] != end]
         parts += curricula
-        learn = kwargs["learn_time"] / max(kwargs["collect_time"] + kwargs["learn_time"], 1e-9)
+        learn = timing["learn_time"] / max(timing["collect_time"] + timing["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
         print("  ".join(parts), flush=True)
 
@@ -148,21 +145,19 @@ class TrackingReached(Exception):
 
 
 def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
-    """Wrap rsl-rl's per-iteration log call: after it, end training once the iteration's tracking
-    fraction (``lab.bench_learn.tracking_fraction``) is >= threshold, counting only iterations at the
-    curricula's end (no assistance, full ranges, weights and commands: a warm-started fraction is not a result)."""
-    log = runner.logger.log
+    """After each iteration (``runner.on_iteration``) end training once the iteration's tracking fraction
+    (``lab.bench_learn.tracking_fraction``) is >= threshold, counting only iterations at the curricula's end
+    (no assistance, full ranges, weights and commands: a warm-started fraction is not a result)."""
     env = runner.env
     settled_from = last_ramp_iteration(env.cfg.curriculum)
 
-    def log_then_check(*args, **kwargs):
-        log(*args, **kwargs)
-        fraction = _tracking_of(runner.logger.writer._buffer, env)  # this iteration's, flushed by the next save
-        settled = kwargs["it"] >= settled_from and env.commands.scale >= 1.0
+    def check(it: int, timing: dict) -> None:
+        fraction = _tracking_of(runner.logger.writer.pending, env)  # this iteration's, flushed by the next save
+        settled = it >= settled_from and env.commands.scale >= 1.0
         if settled and fraction is not None and fraction >= threshold:
-            raise TrackingReached(kwargs["it"], fraction)
+            raise TrackingReached(it, fraction)
 
-    runner.logger.log = log_then_check
+    runner.on_iteration.append(check)
 
 
 @contextlib.contextmanager

@@ -156,3 +156,16 @@ def test_a_bad_robot_file_leaves_nothing(tmp_path, kind):
     out = _lab(tmp_path, "train", "--config", "baseline", "--profile", "smoke", *args)
     assert out.returncode == 2 and expect in out.stderr and out.stderr.count("\n") == 1, out.stderr
     assert not (tmp_path / "data").exists()
+
+
+def test_a_model_that_parses_but_does_not_compile_is_refused_before_the_run(tmp_path):
+    from trainers.robot.model import default_robot_xml
+
+    text = open(default_robot_xml()).read().replace(  # a collision mesh whose file is missing
+        "<worldbody>", '<asset><mesh name="gone" file="/nonexistent/gone.stl"/></asset>\n<worldbody>\n'
+                       '<geom type="mesh" mesh="gone"/>', 1)
+    (tmp_path / "go2_missing_mesh.xml").write_text(text)
+    out = _lab(tmp_path, "train", "--config", "baseline", "--profile", "smoke", "--robot-xml",
+               str(tmp_path / "go2_missing_mesh.xml"))
+    assert out.returncode == 2 and "does not compile" in out.stderr and "gone.stl" in out.stderr, out.stderr
+    assert out.stderr.count("\n") == 1 and not (tmp_path / "data").exists()

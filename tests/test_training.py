@@ -173,16 +173,20 @@ def test_diverged_training_stops_with_one_line_and_a_failed_run(store, setting):
     assert run.info.status == "FAILED"
 
 
-def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store):
+def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store, monkeypatch):
+    import lab.train as T
+    from trainers.errors import UserInputError
+
+    def broken_env(cfg):  # what a fault while building the env looks like, once the run exists
+        raise UserInputError("the env could not be built: a stand-in fault\nsecond line")
+
+    monkeypatch.setattr(T, "GO2Env", broken_env)
+    with pytest.raises(UserInputError, match="a stand-in fault"):
+        train(resolve("with_aux", "smoke", 0), console=False)
     env = {**os.environ, "IDH_DATA_DIR": str(store)}
-    broken = store.parent / "broken.xml"  # parsed only when the env is built, after the run exists
-    broken.write_text("<mujoco><worldbody><body>")
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--robot-xml", str(broken)],
-                          env=env, capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 2 and proc.stderr.startswith("error: ") and proc.stderr.count("\n") == 1, proc.stderr
     run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
     assert run.info.status == "FAILED"
-    assert "broken.xml" in run.data.tags["idh.failure"] and "not a valid MJCF" in run.data.tags["idh.failure"]
+    assert run.data.tags["idh.failure"] == "the env could not be built: a stand-in fault"  # its first line
     again = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run.info.run_id], env=env,
                            capture_output=True, text=True, timeout=180)
     assert again.returncode == 2 and "no readable checkpoint" in again.stderr

@@ -13,7 +13,7 @@ from trainers.errors import UserInputError
 from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, OneOf, Range, check_fields
 from trainers.robot import constants as C
 from trainers.actuator.net import load_net
-from trainers.robot.model import ContactOptions, check_solimp, check_solref, check_spec, load_spec
+from trainers.robot.model import ContactOptions, check_solimp, check_solref
 
 MATERIAL_COMBINES = ("average", "foot")  # RandomizationConfig.material_combine
 ACTUATORS = ("net", "pd", "plant")  # RobotConfig.actuator
@@ -190,8 +190,11 @@ class EnvConfig:
         self.terrain.validate()
 
     def check_files(self) -> None:
-        """One line unless the robot model parses with every joint, foot and body the env needs and, with the
-        net actuator, the net file loads: the files a training reads, checked before anything is created."""
-        check_spec(load_spec(self.robot.xml), self.robot.xml or "the shipped go2.xml")
+        """One line unless the robot model parses, has every joint, foot and body the env needs and compiles,
+        and, with the net actuator, the net file loads: the files a training reads, checked before anything is created."""
+        from trainers.env.scene import compile_scene
+        from trainers.env.terrain import Terrain
+
+        compile_scene(self.robot.xml, self.sim, Terrain.generate(TerrainConfig(kind="flat")))  # parses, checks, compiles
         if self.robot.actuator == "net":
             load_net(self.robot.actuator_net)

@@ -12,6 +12,7 @@ from trainers.robot import constants as C
 from trainers.robot.model import (
     ContactOptions,
     RobotIndex,
+    RobotModelError,
     check_spec,
     index_model,
     load_spec,
@@ -37,7 +38,11 @@ def compile_scene(xml_path: str | None, options: ContactOptions, terrain: Terrai
     check_spec(spec, path)
     limits = prepare_spec(spec, options)
     terrain.add_to_spec(spec)
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # e.g. a mesh file the MJCF names is missing: MuJoCo's message, on one line
+        whole = "; ".join(line.strip() for line in str(exc).strip().splitlines() if line.strip())
+        raise RobotModelError(f"robot model {path!r} does not compile: {whole}") from None
     index = index_model(model, limits)
     default_q = np.array([C.DEFAULT_JOINT_POS[n] for n in C.JOINT_NAMES])
     return Scene(model, index, default_q, _stand_height(model, index, default_q), path)

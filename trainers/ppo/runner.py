@@ -6,6 +6,8 @@ iteration alone)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import pickle
 import re
@@ -68,6 +70,23 @@ class IDHRunner(OnPolicyRunner):
     # checkpoint by the caller, which may end training by raising)
     on_checkpoint: Callable[[int, str], None] | None = None
 
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # called as f(iteration, timing) after each iteration's metrics went to the log writer, in order (a
+        # progress line, a stop rule that raises); timing = rsl-rl's collect_time and learn_time [s]
+        self.on_iteration: list[Callable[[int, dict], None]] = []
+        # rsl-rl 5.5.1's Logger has no per-iteration hook and prints a 40-line report from Logger.log: this
+        # is the one place its log is wrapped (the report is dropped, the hooks run after it)
+        self._rsl_log = self.logger.log
+        self.logger.log = self._log_iteration
+
+    def _log_iteration(self, *args, **kwargs) -> None:
+        with contextlib.redirect_stdout(io.StringIO()):
+            self._rsl_log(*args, **kwargs)
+        timing = {"collect_time": kwargs["collect_time"], "learn_time": kwargs["learn_time"]}
+        for hook in self.on_iteration:
+            hook(kwargs["it"], timing)
+
     def save(self, path: str, infos: dict | None = None) -> None:
         """Flush the iteration's metrics, then write the checkpoint to a temp file and rename it into place:
         a kill at any point leaves either the previous checkpoint (the iteration re-runs; its logged
@@ -108,8 +127,8 @@ class IDHRunner(OnPolicyRunner):
 
     def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False) -> None:
         """rsl-rl's loop, with ``env.begin_iteration(it)`` and ``alg.begin_iteration(it)`` (the noise cap)
-        before the rollout of every iteration ``it`` (the per-iteration log call is the hook: it runs once
-        an iteration is complete)."""
+        before the rollout of every iteration ``it`` (after the iteration before it is logged: the last of
+        ``on_iteration``)."""
         hooks = [h for h in (getattr(self.env, "begin_iteration", None), getattr(self.alg, "begin_iteration", None))
                  if h is not None]
         if not hooks:
@@ -120,17 +139,15 @@ class IDHRunner(OnPolicyRunner):
                 hook(iteration)
 
         begin(self.current_learning_iteration)
-        log = self.logger.log
 
-        def log_then_advance(*args, **kwargs):
-            log(*args, **kwargs)
-            begin(kwargs["it"] + 1)
+        def advance(it: int, timing: dict) -> None:  # last: after the caller's hooks, as the next rollout begins
+            begin(it + 1)
 
-        self.logger.log = log_then_advance
+        self.on_iteration.append(advance)
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
         finally:
-            self.logger.log = log
+            self.on_iteration.remove(advance)
 
 
 def checkpoints(directory: str) -> list[str]:
