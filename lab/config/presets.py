@@ -46,8 +46,8 @@ def _cpu(cfg: TrainConfig) -> None:
     linear-velocity term with a sharper lateral kernel (exp(-e_x^2 / 0.25 - e_y^2 / 0.1)), lateral commands
     +-0.5 m/s and a contact-point slip penalty (`feet_contact_slip`, weight -1, shaping outside the paper's
     table). Ends at the paper's actuator, ranges and 16 weights. The run's policy is chosen on validation
-    robots (seed 100, never the evaluation seeds): from iteration 240 every 20th checkpoint is walk-checked,
-    and training stops at the first that walks; 400 iterations at most (BENCHMARKS.md, v22)."""
+    robots (seed 100, never the evaluation seeds): from iteration 240 every 20th checkpoint is walk-checked on
+    16 robots, and training stops at the first at which all 16 walk; 400 iterations at most (BENCHMARKS.md, v23)."""
     _cpu_plain(cfg)
     cfg.env.num_envs = 768
     cfg.run.iterations = 400

@@ -102,7 +102,8 @@ class RunConfig:
     # once; the first that walks is the run's policy and the run stops there; else the best-scoring one
     select_checkpoint: Annotated[str, OneOf(CHECKPOINT_SELECTIONS)] = "last"
     validation_seed: Annotated[int, NON_NEGATIVE] = 100
-    validation_robots: Annotated[int, AT_LEAST_ONE] = 3
+    # 16: a checkpoint passes only when every one of 16 robots tracks (3 let a 92%-of-robots policy through: BENCHMARKS.md, v23)
+    validation_robots: Annotated[int, AT_LEAST_ONE] = 16
     validation_every: Annotated[int, AT_LEAST_ONE] = 20
     stop_at_tracking: Annotated[float, UNIT] = 0.0  # > 0: end the run after the first iteration whose tracking fraction reaches it
     # torch device of the policy and PPO (rsl-rl's runner): cpu or cuda[:N]. The env's tensors live with its
