@@ -22,7 +22,7 @@ from trainers.ppo.runner import checkpoints, read_checkpoint
 
 # 6 iterations saved each; validation every 2nd from iteration index 0 (no curricula in smoke) and the last
 SIX = ["run.iterations=6", "run.save_interval=1", "run.validation_every=2", "run.select_checkpoint=validation",
-       "run.gait_eval_steps=0"]
+       "run.validation_robots=3", "run.gait_eval_steps=0"]
 
 
 def _stand_in(monkeypatch, scores: list[int]):
