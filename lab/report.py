@@ -11,8 +11,10 @@ from lab.paths import data_dir
 from lab.report_data import filter_where, histories, one_setup_per_config, select_runs
 from lab.run_record import SELECTED_ITERATION
 from reports.figures import curves_figure, real_robot_figure
-from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_robust_table, real_robot_table
-from reports.reward_table import reward_robust_table, reward_table
+from reports import paper_values
+from reports.paper_comparison import comparison_markdown, comparison_rows
+from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_cells, real_robot_robust_table, real_robot_table
+from reports.reward_table import reward_cells, reward_robust_table, reward_table
 from reports.robot_log import read
 from reports.tables import RENDERERS
 from trainers.atomic import atomic_path
@@ -140,6 +142,14 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     for fmt, (render, ext) in RENDERERS.items():
         for name, table in tables.items():
             written.append(_write(os.path.join(out_dir, f"{name}.{ext}"), render(table)))
+    paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
+        "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
+            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS)),
+        "paper_real_robot": comparison_markdown("Table IV (robot logs)", comparison_rows(
+            real_robot_cells(log_files)[0], paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
+    }
+    for name, text in paper_md.items():
+        written.append(_write(os.path.join(out_dir, f"{name}.md"), text))
     written += curves_figure(hist, os.path.join(out_dir, "curves"))
     first = {}
     for lg in log_objs.values():
@@ -167,6 +177,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
              "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
              open(os.path.join(out_dir, "real_robot_iqm.md")).read(),
              "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", "",
+             "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
              "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
     if videos:

@@ -48,6 +48,14 @@ def collect_logs(paths: list[str]) -> list[str]:
 def real_robot_robust_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
                             torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> Table:
     """The metric table's cells as IQM and probability of improvement over the baseline (robust_table.py)."""
+    cells, order = real_robot_cells(paths, torque_safe_frac, torque_rate_safe)
+    return robust_table("Performance Metrics Comparison", cells, order, CONFIG_LABELS, "a log's metric")
+
+
+def real_robot_cells(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
+                     torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> tuple[list[Cells], list[str]]:
+    """Each metric's per-log values by configuration (the cells of ``real_robot_table``) and the configurations
+    in the table's order."""
     logs: dict[str, list[RobotLog]] = {}
     for f in collect_logs(paths):
         log = read(f)
@@ -55,9 +63,9 @@ def real_robot_robust_table(paths: list[str], torque_safe_frac: float = DEFAULT_
     order = [c for c in CONFIG_LABELS if c in logs] + sorted(c for c in logs if c not in CONFIG_LABELS)
     per = {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe) for lg in logs[c]]
            for c in order}
-    cells = [Cells(m.label, m.higher_is_better, DECIMALS[m.key], {c: [v[m.key] for v in per[c]] for c in order}, m.unit)
-             for m in METRICS]
-    return robust_table("Performance Metrics Comparison", cells, order, CONFIG_LABELS, "a log's metric")
+    cells = [Cells(m.label, m.higher_is_better, DECIMALS[m.key], {c: [v[m.key] for v in per[c]] for c in order}, m.unit,
+                   key=m.key) for m in METRICS]
+    return cells, order
 
 
 def real_robot_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,

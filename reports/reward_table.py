@@ -47,7 +47,7 @@ def reward_cells(hist: pd.DataFrame, last_k: int = 100) -> tuple[list[Cells], li
         per = {c: vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs}
         if term not in REWARD_TERMS and not any(per.values()):
             continue
-        cells.append(Cells(PAPER_LABELS[term], True, DECIMALS.get(term, 3), per))
+        cells.append(Cells(PAPER_LABELS[term], True, DECIMALS.get(term, 3), per, key=term))
     return cells, configs
 
 

@@ -28,6 +28,7 @@ class Cells:
     decimals: int
     values: dict[str, list[float]]
     unit: str = ""
+    key: str = ""  # the term or metric name (trainers.names, reports.robot_metrics), e.g. for the paper's values
 
 
 def robust_table(title: str, rows: list[Cells], configs: list[str], labels: dict[str, str], what: str,

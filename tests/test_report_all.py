@@ -61,7 +61,8 @@ def test_report_all_bundle(smoke_store, tmp_path):
     names = set(os.listdir(out))
     assert {"rewards.tex", "rewards.md", "rewards.csv", "real_robot.tex", "real_robot.md", "real_robot.csv",
             "curves.png", "curves.pdf", "real_robot.png", "real_robot.pdf", "index.md", "manifest.json",
-            "rewards_iqm.md", "rewards_iqm.csv", "real_robot_iqm.tex"} <= names
+            "rewards_iqm.md", "rewards_iqm.csv", "real_robot_iqm.tex", "paper_rewards.md", "paper_real_robot.md"} <= names
+    assert "| Action Rate | Dynamics w/ Aux | +15.2% |" in (out / "paper_rewards.md").read_text()  # the paper's -1.23 vs -1.45
     iqm_md = (out / "rewards_iqm.md").read_text()
     assert "| Reward | Baseline IQM | Dynamics w/o Aux IQM | Dynamics w/ Aux IQM | P(Dynamics w/o Aux better) |" in iqm_md
     manifest = json.loads((out / "manifest.json").read_text())

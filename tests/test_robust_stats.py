@@ -52,3 +52,29 @@ def test_robust_table_columns_and_direction():
     assert "| Torque [N m] ↓ | 3.10 [3.00, 3.20] | 2.10 [2.00, 2.20] | 1.00 [1.00, 1.00] |" in md
     assert "**" not in md.split("\n\n")[1]  # no bold: columns of different kinds are not ranked against each other
     assert "Baseline: 3 run(s); Aux: 3 run(s)" in t.caption
+
+
+def test_paper_comparison_verdicts_both_ways():
+    from reports.paper_comparison import OPPOSITE, REPRODUCED, change_pct, comparison_markdown, comparison_rows
+
+    assert change_pct(-1.27, -1.45) == pytest.approx(12.4138, abs=1e-3)  # the paper's action rate, no_aux vs base
+    assert change_pct(16.58, 16.90) == pytest.approx(-1.8935, abs=1e-3)
+    paper = {"action_rate": (-1.45, -1.27, -1.23), "tracking_lin_vel": (16.90, 16.62, 16.58),
+             "flat": (1.0, 1.0, 1.0)}
+    cells = [  # ours: with_aux's action rate always better (less negative), no_aux's mixed; tracking: with_aux better
+        Cells("Action Rate", True, 2, {"baseline": [-1.5, -1.4, -1.6], "no_aux": [-1.45, -1.55, -1.35],
+                                      "with_aux": [-1.0, -1.1, -1.2]}, key="action_rate"),
+        Cells("Tracking Linear Vel", True, 2, {"baseline": [16.0, 16.1, 16.2], "with_aux": [17.0, 17.1, 17.2]},
+              key="tracking_lin_vel"),
+        Cells("Flat", True, 2, {"baseline": [1.0, 2.0], "with_aux": [3.0, 4.0]}, key="flat"),
+        Cells("Shaping", True, 2, {"baseline": [1.0, 2.0], "with_aux": [3.0, 4.0]}, key="not_in_the_paper"),
+    ]
+    rows = comparison_rows(cells, paper, ("baseline", "no_aux", "with_aux"), {"no_aux": "w/o", "with_aux": "w/"})
+    got = {(r["row"], r["config"]): r["verdict"] for r in rows}
+    assert got[("Action Rate", "w/")] == REPRODUCED  # the paper: better; ours: every run better
+    assert got[("Action Rate", "w/o")] == "inconclusive (n = 3 vs 3)"
+    assert got[("Tracking Linear Vel", "w/")] == OPPOSITE  # the paper: worse (-1.9%); ours: every run better
+    assert got[("Flat", "w/")] == "paper: no change"
+    md = comparison_markdown("Table III", rows)
+    assert "| Action Rate | w/ | +15.2% | +26.7% | 1.00 [1.00, 1.00] | reproduced |" in md  # (-1.1 + 1.5) / 1.5
+    assert "1 of 4 reproduced, 1 opposite, 2 neither" in md
