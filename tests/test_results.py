@@ -75,6 +75,46 @@ def test_report_from_a_folder_shows_the_exported_gait_of_each_configuration(expo
     assert str(tmp_path / "r" / "gait_with_aux.gif") in result["written"]
 
 
+def test_no_video_exports_no_gif_and_the_report_says_so_in_its_index(exported, tmp_path):
+    from lab.report import report_all
+
+    import shutil
+
+    from lab.results import write_manifest
+
+    out, _, _ = exported
+    source = ResultSet(str(out))
+    quiet = tmp_path / "novideo"
+    shutil.copytree(out, quiet)  # the folder as `lab results export --no-video` leaves it: no GIF anywhere
+    for gif in quiet.rglob("gait.gif"):
+        gif.unlink()
+    write_manifest(str(quiet))
+    result = report_all(str(tmp_path / "r"), source=ResultSet(str(quiet)), log_to_mlflow=False, last_k=2)
+    index = (tmp_path / "r" / "index.md").read_text()
+    assert not list((tmp_path / "r").glob("gait_*.gif")) and not any(p.endswith(".gif") for p in result["written"])
+    for config in ("baseline", "no_aux", "with_aux"):
+        assert f"- {config} seed " in index and "no gait.gif in the results folder (exported with --no-video)" in index
+    none = report_all(str(tmp_path / "r2"), source=source, log_to_mlflow=False, last_k=2, videos=False)
+    assert "## Gait" not in (tmp_path / "r2" / "index.md").read_text() and not any(
+        p.endswith(".gif") for p in none["written"])
+
+
+def test_export_no_video_writes_no_gif(smoke_store, tmp_path):
+    from lab.results import export_results, runs_to_export
+
+    data, _ = smoke_store
+    old = os.environ.get("IDH_DATA_DIR")
+    os.environ["IDH_DATA_DIR"] = str(data)
+    try:
+        runs = [r for r in runs_to_export(experiment="idh-smoke") if r.data.tags["idh.kind"] == "teacher"][:1]
+        export_results(runs, str(tmp_path / "nv"), video=False)
+    finally:
+        os.environ["IDH_DATA_DIR"] = old if old is not None else ""
+        if old is None:
+            os.environ.pop("IDH_DATA_DIR")
+    assert verify(str(tmp_path / "nv"))["runs"] and not list((tmp_path / "nv").rglob("*.gif"))
+
+
 def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_env, capsys):
     out, points, tables = exported
     assert main(["results", "import", str(out)]) == 0  # into the empty store of lab_env
