@@ -16,7 +16,8 @@ def main(steps: int = 1000) -> None:
     os.environ["IDH_DATA_DIR"] = tempfile.mkdtemp(prefix="idh-bench-replay-")
     os.environ.pop("MLFLOW_TRACKING_URI", None)
     from lab.config.presets import resolve
-    from lab.replay import rollout, save
+    from lab.replay import save
+    from lab.rollout import rollout
     from lab.train import train
 
     run_id = train(resolve("with_aux", "smoke", 0), console=False)

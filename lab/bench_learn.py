@@ -13,16 +13,9 @@ from __future__ import annotations
 
 from lab import tracking
 from trainers.env.rewards import resolve_weights
+from trainers.eval.tracking import tracking_fraction
 from trainers.names import COLLECTION_S, EPISODE_LENGTH, GAIT_PREFIX, LEARNING_S, episode_sum_key
 from trainers.robot.constants import LEGS
-
-
-def tracking_fraction(episode_sum: float | None, episode_length_s: float | None, weight: float) -> float | None:
-    """Mean per-step linear-velocity reward as a share of its maximum: sum / (w * length), w the run's resolved
-    weight of the term (module doc); None when no episode ended in the iteration (no sum logged, or zero length)."""
-    if episode_sum is None or not episode_length_s or episode_length_s <= 0:
-        return None
-    return episode_sum / (weight * episode_length_s)
 
 
 def tracking_weight(params: dict[str, str]) -> float:

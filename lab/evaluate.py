@@ -78,7 +78,7 @@ def onnx_student(policy_path: str):
         raise UserInputError(f"--policy {policy_path!r}: needs policy.onnx with its policy.json (from `lab export`)")
     with open(meta_path) as f:
         meta = json.load(f)
-    from lab.results import store_id
+    from lab.run_record import store_id
 
     teacher = store_id(meta["teacher_run"])  # the run itself, or the one a results import made of it
     if teacher is None:

@@ -36,14 +36,13 @@ import torch
 
 from lab import tracking
 from lab.paths import data_dir, runs_dir
-from lab.run_record import SELECTED_CHECKPOINT, TAG, WALKS, load_run_config
+from lab.run_record import SELECTED_CHECKPOINT, SOURCE_RUN_ID, TAG, WALKS, load_run_config, present_run
 from trainers.atomic import atomic_path, file_sha256
 from trainers.errors import UserInputError
 from trainers.ppo.runner import load_weights
 
 FORMAT = "idh-results/1"
 MANIFEST = "manifest.json"
-SOURCE_RUN_ID = TAG + "source_run_id"
 POLICY_FORMAT = "idh-policy/1"
 ROBOT_LOG_COMPRESSION = "zstd"  # BENCHMARKS.md, "Results export": the smallest of the encodings measured
 
@@ -297,33 +296,17 @@ class ResultSet:
 
 
 # ----------------------------------------------------------------------------------------------- import
-def store_id(source_id: str) -> str | None:
-    """The current store's run for a run id: the run itself, or the one imported from it, or None."""
-    return _present(tracking.client(), source_id)
-
-
-def _present(c, source_id: str) -> str | None:
-    """The store's run for an exported id: the run itself, or one imported from it."""
-    try:
-        return c.get_run(source_id).info.run_id
-    except Exception:  # noqa: BLE001 - MLflow raises its own error types for an unknown id
-        pass
-    ids = [e.experiment_id for e in c.search_experiments()]
-    found = c.search_runs(ids, filter_string=f"tags.`{SOURCE_RUN_ID}` = '{source_id}'", max_results=1) if ids else []
-    return found[0].info.run_id if found else None
-
-
 def import_results(folder: str) -> list[tuple[str, str, str]]:
     """Restore a results folder's runs into the current store (module doc); (exported id, store id,
     "imported" | "present") per run. Checks everything before it writes anything."""
-    from mlflow.entities import Metric, Param, RunTag
+    from mlflow.entities import Metric, Param
 
     runs = read_runs(folder)
     c = tracking.client()
     new_ids: dict[str, str] = {}
     out = []
     for run in runs:
-        present = _present(c, run.run_id)
+        present = present_run(c, run.run_id)
         if present:
             new_ids[run.run_id] = present
             out.append((run.run_id, present, "present"))

@@ -23,6 +23,7 @@ from trainers.errors import UserInputError
 TAG = "idh."
 SELECTED_CHECKPOINT, SELECTED_ITERATION, SELECTED_BY = TAG + "selected_checkpoint", TAG + "selected_iteration", TAG + "selected_by"
 WALKS = TAG + "walks"  # "yes" / "no": the end-of-run walk-check at the evaluation seeds
+SOURCE_RUN_ID = TAG + "source_run_id"  # on a run `lab results import` made: the exported run's id
 PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
 
 
@@ -65,3 +66,19 @@ def selected_checkpoint_name(run_id: str) -> str | None:
     """The file name (model_<it>.pt) of the run's selected checkpoint, or None when the run has not chosen
     one (still training, or made before checkpoint selection)."""
     return tracking.get_run(run_id).data.tags.get(SELECTED_CHECKPOINT)
+
+
+def store_id(source_id: str) -> str | None:
+    """The current store's run for a run id: the run itself, or the one `lab results import` made of it, or None."""
+    return present_run(tracking.client(), source_id)
+
+
+def present_run(c, source_id: str) -> str | None:
+    """The store's run for an exported id (``c``: an MLflow client): the run itself, or one imported from it."""
+    try:
+        return c.get_run(source_id).info.run_id
+    except Exception:  # noqa: BLE001 - MLflow raises its own error types for an unknown id
+        pass
+    ids = [e.experiment_id for e in c.search_experiments()]
+    found = c.search_runs(ids, filter_string=f"tags.`{SOURCE_RUN_ID}` = '{source_id}'", max_results=1) if ids else []
+    return found[0].info.run_id if found else None

@@ -25,7 +25,6 @@ import torch
 
 from lab import checkpoint_selection as selection
 from lab import tracking
-from lab.bench_learn import tracking_fraction
 from lab.config.io import config_hash, flatten, to_json
 from lab.config.rsl import to_rsl_rl
 from lab.config.schema import TrainConfig
@@ -34,6 +33,7 @@ from lab.run_record import TAG, git_sha, load_run_config, package_versions
 from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
+from trainers.eval.tracking import tracking_fraction
 from trainers.errors import UserInputError
 from trainers.names import (
     ASSIST_KP,
@@ -146,7 +146,7 @@ class TrackingReached(Exception):
 
 def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
     """After each iteration (``runner.on_iteration``) end training once the iteration's tracking fraction
-    (``lab.bench_learn.tracking_fraction``) is >= threshold, counting only iterations at the curricula's end
+    (``trainers.eval.tracking.tracking_fraction``) is >= threshold, counting only iterations at the curricula's end
     (no assistance, full ranges, weights and commands: a warm-started fraction is not a result)."""
     env = runner.env
     settled_from = last_ramp_iteration(env.cfg.curriculum)

@@ -123,7 +123,7 @@ GAIT_GIF = "gait.gif"  # its file name in a results folder's run (and a student'
 def gait_gif(run_id: str, path: str, steps: int = GAIT_STEPS, seed: int = 0, student: str | None = None) -> str:
     """A GIF of a teacher run's policy (or ``student``, an exported policy.onnx of it) on the paper's protocol,
     one robot at env seed ``seed``: what `lab replay --video` renders."""
-    from lab.replay import rollout
+    from lab.rollout import rollout
 
     traces, model, _ = rollout([run_id], steps, seed, 1, student)
     return write_gif(render_frames(model, traces[0].qpos, traces[0].dt), path)

@@ -11,7 +11,8 @@ import pytest
 from rerun.chunk import RrdReader
 
 from lab.config.presets import resolve
-from lab.replay import rollout, save
+from lab.replay import save
+from lab.rollout import rollout
 from lab.train import train
 
 

@@ -48,7 +48,7 @@ def test_a_bad_condition_is_one_line_and_writes_nothing(smoke_teacher, tmp_path,
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     for extra, message in ((["--set", "env.robot.actuatr=pd"], "env.robot.actuator"),
-                           (["--set", "env.robot.actuator=spring"], "robot.actuator must be net, pd or plant"),
+                           (["--set", "env.robot.actuator=spring"], "env.robot.actuator must be one of net, pd, plant, got 'spring'"),
                            (["--robot-xml", str(tmp_path)], "is a folder, not a file"),
                            (["--steps", "-5"], "--steps must be >= 1")):
         assert main(["eval", "--run", run_id, "--steps", "10", "--allow-unfinished", *extra,
