@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
+.PHONY: setup test test-fast test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -22,6 +22,10 @@ $(STAMP): pyproject.toml
 
 test: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q --durations=12 -m "not warp"
+
+# The edit loop: everything but the end-to-end tests marked slow (pyproject.toml's markers).
+test-fast: setup
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q -x -m "not warp and not slow"
 
 # The MuJoCo Warp backend against the batch backend on warp's CPU device (issue 14): installs the GPU extra
 # (mujoco-warp, warp-lang; no CUDA needed) and keeps warp's compiled kernels in data/warp-cache (the first

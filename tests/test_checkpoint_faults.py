@@ -36,6 +36,7 @@ TRAIN = ["train", "--profile", "smoke", "--set", "run.iterations=8", "--set", "r
          "--set", "run.gait_eval_steps=0"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("phase", ["metrics_flushed", "checkpoint_renamed"])
 def test_a_kill_at_each_phase_of_a_save_leaves_every_iteration_logged_once(env, phase):
     # iteration 4 is saved: killed after its metrics are flushed (checkpoint 2 is the last in place) or after
@@ -55,6 +56,7 @@ def test_a_kill_at_each_phase_of_a_save_leaves_every_iteration_logged_once(env, 
     assert tracking.client().get_run(run_id).info.status == "FINISHED"
 
 
+@pytest.mark.slow
 def test_a_torn_last_checkpoint_resumes_from_the_previous_good_one(env, tmp_path):
     killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@6"})
     assert killed.returncode == -signal.SIGKILL
@@ -72,6 +74,7 @@ def test_a_torn_last_checkpoint_resumes_from_the_previous_good_one(env, tmp_path
     assert tracking.client().get_run(run_id).info.status == "FINISHED"
 
 
+@pytest.mark.slow
 def test_every_local_checkpoint_torn_resumes_from_the_intact_artifact_copy(env, tmp_path):
     # killed after model_2.pt was renamed into place, before its upload: model_0.pt is among the artifacts
     killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@2"})
@@ -89,6 +92,7 @@ def test_every_local_checkpoint_torn_resumes_from_the_intact_artifact_copy(env, 
         assert steps(run_id, key) == list(range(8)), (key, steps(run_id, key))
 
 
+@pytest.mark.slow
 def test_a_run_with_no_readable_checkpoint_fails_cleanly_and_keeps_its_status(env, tmp_path):
     killed = lab(TRAIN, {**env, FAULT_ENV: "checkpoint_renamed@0"})  # model_0.pt in place, never uploaded
     run_id = run_id_of(killed.stdout)

@@ -9,10 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import subprocess
-import sys
-
 import pytest
 
 from lab.config.presets import resolve
@@ -128,22 +124,26 @@ def test_frozen_sections_take_overrides_and_the_run_names_come_from_their_flags(
             resolve("with_aux", "smoke", 0, [f"{key}=baseline"])
 
 
-def _lab(tmp_path, *args):
-    env = {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "MLFLOW_ENABLE_TELEMETRY": "false"}
-    return subprocess.run([sys.executable, "-m", "lab.cli", *args], capture_output=True, text=True, env=env,
-                          cwd=tmp_path, timeout=120)
+def _lab(tmp_path, monkeypatch, capsys, *args):
+    """`lab ARGS` in this process (cli.main), on a data dir under tmp_path: (exit code, stderr)."""
+    from lab.cli import main
+
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "data"))
+    monkeypatch.chdir(tmp_path)
+    code = main(list(args))
+    return code, capsys.readouterr().err
 
 
 @pytest.mark.parametrize("setting", ["ppo.learning_rate=-1", "ppo.num_mini_batches=0", "env.episode_length_s=-1",
                                      "ppo.gamma=1.5", "ppo.clip_param=-0.2"])
-def test_lab_train_refuses_out_of_range_values_with_exit_2_and_no_data(tmp_path, setting):
-    out = _lab(tmp_path, "train", "--config", "with_aux", "--profile", "smoke", "--set", setting)
-    assert out.returncode == 2 and out.stderr.count("\n") == 1 and setting.split("=")[0] in out.stderr, out.stderr
+def test_lab_train_refuses_out_of_range_values_with_exit_2_and_no_data(tmp_path, monkeypatch, capsys, setting):
+    code, err = _lab(tmp_path, monkeypatch, capsys, "train", "--config", "with_aux", "--profile", "smoke", "--set", setting)
+    assert code == 2 and err.count("\n") == 1 and setting.split("=")[0] in err, err
     assert not (tmp_path / "data").exists()
 
 
 @pytest.mark.parametrize("kind", ["folder", "malformed", "net"])
-def test_a_bad_robot_file_leaves_nothing(tmp_path, kind):
+def test_a_bad_robot_file_leaves_nothing(tmp_path, monkeypatch, capsys, kind):
     if kind == "net":  # the right format tag, the wrong weights
         import torch
 
@@ -153,19 +153,19 @@ def test_a_bad_robot_file_leaves_nothing(tmp_path, kind):
         (tmp_path / "bad.xml").write_text("<mujoco><worldbody><body")
         args = ["--robot-xml", str(tmp_path) if kind == "folder" else str(tmp_path / "bad.xml")]
         expect = "is a folder" if kind == "folder" else "not a valid MJCF"
-    out = _lab(tmp_path, "train", "--config", "baseline", "--profile", "smoke", *args)
-    assert out.returncode == 2 and expect in out.stderr and out.stderr.count("\n") == 1, out.stderr
+    code, err = _lab(tmp_path, monkeypatch, capsys, "train", "--config", "baseline", "--profile", "smoke", *args)
+    assert code == 2 and expect in err and err.count("\n") == 1, err
     assert not (tmp_path / "data").exists()
 
 
-def test_a_model_that_parses_but_does_not_compile_is_refused_before_the_run(tmp_path):
+def test_a_model_that_parses_but_does_not_compile_is_refused_before_the_run(tmp_path, monkeypatch, capsys):
     from trainers.robot.model import default_robot_xml
 
     text = open(default_robot_xml()).read().replace(  # a collision mesh whose file is missing
         "<worldbody>", '<asset><mesh name="gone" file="/nonexistent/gone.stl"/></asset>\n<worldbody>\n'
                        '<geom type="mesh" mesh="gone"/>', 1)
     (tmp_path / "go2_missing_mesh.xml").write_text(text)
-    out = _lab(tmp_path, "train", "--config", "baseline", "--profile", "smoke", "--robot-xml",
-               str(tmp_path / "go2_missing_mesh.xml"))
-    assert out.returncode == 2 and "does not compile" in out.stderr and "gone.stl" in out.stderr, out.stderr
-    assert out.stderr.count("\n") == 1 and not (tmp_path / "data").exists()
+    code, err = _lab(tmp_path, monkeypatch, capsys, "train", "--config", "baseline", "--profile", "smoke", "--robot-xml",
+                     str(tmp_path / "go2_missing_mesh.xml"))
+    assert code == 2 and "does not compile" in err and "gone.stl" in err, err
+    assert err.count("\n") == 1 and not (tmp_path / "data").exists()

@@ -34,6 +34,7 @@ def shipped(smoke_teacher, tmp_path_factory):
     return str(root), run_id
 
 
+@pytest.mark.slow
 def test_walk_check_eval_and_replay_of_a_pretrained_policy_on_an_empty_store(shipped, lab_env, monkeypatch,
                                                                              capsys, tmp_path):
     root, source = shipped
@@ -84,6 +85,7 @@ def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch)
         assert os.path.isfile(os.path.join(folder, "COMMAND.txt"))
 
 
+@pytest.mark.slow
 def test_the_shipped_baseline_student_walks_by_the_verdict(lab_env, capsys):
     # the positive case of the verdict (the smoke teachers above and in test_walk_check.py are its negative):
     # the shipped student, exported ONNX on observations only, at evaluation seed 0 with 64 gait robots

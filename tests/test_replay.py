@@ -66,6 +66,7 @@ def test_two_runs_side_by_side_share_commands(smoke_teacher):
     np.testing.assert_allclose(traces[1].xpos[:, 1, 1] - traces[0].xpos[:, 1, 1], 1.0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path, monkeypatch, capsys):
     run_id, data = smoke_teacher
     env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
@@ -91,6 +92,7 @@ def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path, monkeypatch, 
         assert needle in err and err.startswith("error: ") and err.count("\n") == 1, err
 
 
+@pytest.mark.slow
 def test_serve_web_binds_localhost_only(smoke_teacher, tmp_path):
     import signal
     import time

@@ -52,6 +52,7 @@ def test_curves_figure_has_four_panels(tmp_path):
     assert len(CURVE_PANELS) == 4
 
 
+@pytest.mark.slow
 def test_report_all_bundle(smoke_store, tmp_path):
     data, env = smoke_store
     out = tmp_path / "bundle"

@@ -107,6 +107,7 @@ def check_exactly_once(study, n_trials, seeds=(0, 1)):
 
 
 # the journal storage's two workers are covered by the paper grid and the kill -9 tests below
+@pytest.mark.slow
 @pytest.mark.parametrize("storage", [POSTGRES])
 def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
     name, path = study_file(tmp_path, trials=3)
@@ -130,6 +131,7 @@ def _children_of(pid):
     return [int(x) for x in out]
 
 
+@pytest.mark.slow
 def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env):
     # 15 iterations (~4 s a seed on the AMD box) keep the second seed of trial 0 training while the test (polling
     # every 0.2 s) notices the first one finished; with the smoke profile's 3 (~1 s) CI once killed the worker
@@ -156,6 +158,7 @@ def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env
     check_exactly_once(name, 2)
 
 
+@pytest.mark.slow
 def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     from lab.paths import PROJECT_ROOT
 
@@ -172,6 +175,7 @@ def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     assert again.returncode == 0 and len(finished_children("paper")) == 15  # every point once, none twice
 
 
+@pytest.mark.slow
 def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_path, env):
     from lab.config.presets import resolve
     from lab.train import train
@@ -227,21 +231,28 @@ def test_bad_study_file(tmp_path, env):
     ("ppo.learning_rate=-1", "ppo.learning_rate must be > 0"),
     ("ppo.nosuch=1", "unknown config key 'ppo.nosuch'"),
 ])
-def test_a_sweep_refuses_what_its_trainings_would_before_anything_exists(tmp_path, env, setting, needle):
+def test_a_sweep_refuses_what_its_trainings_would_before_anything_exists(tmp_path, env, capsys, setting, needle):
+    from lab.cli import main
+
     _, path = study_file(tmp_path, trials=2)
-    p = lab(["sweep", "--study", path, "--set", setting], env, timeout=120)
-    assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
+    assert main(["sweep", "--study", path, "--set", setting]) == 2  # in this process: the refusal comes first
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1, err
     assert not (tmp_path / "data").exists()  # no study store, no MLflow store, no worker
 
 
-def test_a_search_space_corner_outside_the_config_is_refused(tmp_path, env):
+def test_a_search_space_corner_outside_the_config_is_refused(tmp_path, env, capsys):
+    from lab.cli import main
+
     _, path = study_file(tmp_path, trials=2)
     text = open(path).read().replace("w_dyn = [-1e-1, -1e-4]", "w_dyn = [-1e-1, -1e-4]\nalpha_zero_share = false")
     open(path, "w").write(text.replace('base_config = "with_aux"', 'base_config = "baseline"'))
-    p = lab(["sweep", "--study", path], env, timeout=120)  # baseline has no ID head for the coefficients
-    assert p.returncode == 2 and "(baseline): idh.alpha_dyn and idh.w_dyn need the ID head" in p.stderr, p.stderr
+    assert main(["sweep", "--study", path]) == 2  # baseline has no ID head for the coefficients
+    err = capsys.readouterr().err
+    assert "(baseline): idh.alpha_dyn and idh.w_dyn need the ID head" in err, err
 
 
+@pytest.mark.slow
 def test_diverging_trainings_fail_their_trials_and_the_study_exits_3(tmp_path, env):
     name, path = study_file(tmp_path, trials=2)
     study_path_of[name] = path
@@ -445,6 +456,7 @@ def test_orphaned_reads_the_lease_of_this_trial_only(tmp_path, env):
     (None, (1, 3)),
     pytest.param("postgresql://root@127.0.0.1:5432/test", (2,), marks=POSTGRES.marks),
 ])
+@pytest.mark.slow
 def test_kill_9_of_the_parent_then_reruns_train_each_point_exactly_once(tmp_path, env, storage, kill_points):
     # kill_points: finished trainings before each kill (the first seeds, then mid-study); each kill is
     # followed by a re-run, and a search study resumes through the same code (enqueue_missing, recover)

@@ -6,7 +6,10 @@ import os
 import subprocess
 import sys
 
+import pytest
 
+
+@pytest.mark.slow
 def test_three_first_processes_on_a_fresh_data_dir_share_one_store_and_experiment(tmp_path):
     # without the creation lock two of three such processes died in MLflow's alembic migration (2 tries of 2)
     env = {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "MLFLOW_DISABLE_TELEMETRY": "true"}

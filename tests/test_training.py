@@ -98,6 +98,7 @@ def _signal_at(proc, progress: str, sig) -> str | None:
     return run_id
 
 
+@pytest.mark.slow
 def test_resume_after_kill_gives_a_continuous_history(store):
     env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
     curricula = ["--set", "env.curriculum.dr_scale_start=0", "--set", "env.curriculum.dr_iterations=[2,12]",
@@ -135,6 +136,7 @@ def test_resume_after_kill_gives_a_continuous_history(store):
     assert "with_aux" in row and "smoke" in row and " 14 " in row
 
 
+@pytest.mark.slow
 def test_sigterm_marks_the_run_killed(store):
     """`kill PID` (SIGTERM, what a batch scheduler sends) exits with 128 + 15 and leaves the run KILLED."""
     env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
