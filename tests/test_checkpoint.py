@@ -67,3 +67,14 @@ def test_torn_or_foreign_files_are_one_line(tmp_path, content, needle):
     torch.save({"weights": torch.zeros(2)}, path)
     with pytest.raises(UserInputError, match="no actor_state_dict"):
         read_checkpoint(str(path))
+
+
+def test_a_long_error_is_cut_at_a_word_not_inside_one():
+    from trainers.ppo.runner import _first_line
+
+    long = RuntimeError("PytorchStreamReader failed reading zip archive: failed finding central directory " * 3 + "\nmore")
+    line = _first_line(long)
+    assert len(line) <= 164 and line.endswith(" ...") and line[:-4] == line[:-4].rstrip()
+    assert long.args[0].startswith(line[:-4])  # a prefix of the first line, ending where a word ends
+    assert long.args[0][len(line) - 4] == " "
+    assert _first_line(RuntimeError("\x1b[31mshort\x1b[0m")) == "short" and _first_line(RuntimeError()) == "RuntimeError"

@@ -22,9 +22,13 @@ from trainers.errors import UserInputError
 from trainers.rsl_adapter import OnPolicyRunner
 
 
-def _first_line(exc: BaseException) -> str:
+def _first_line(exc: BaseException, limit: int = 160) -> str:
+    """The error's first line without colour codes, cut at a word boundary before ``limit`` characters."""
     text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip()  # torch colours parts of its messages
-    return text.splitlines()[0][:160] if text else type(exc).__name__
+    if not text:
+        return type(exc).__name__
+    line = text.splitlines()[0]
+    return line if len(line) <= limit else line[:limit].rsplit(" ", 1)[0] + " ..."
 
 
 def load_weights(path: str, what: str = "checkpoint", writer: str = "`lab train`"):
