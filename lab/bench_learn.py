@@ -12,6 +12,7 @@ gait and falls, and the minutes and env steps to the first checkpoint that walks
 from __future__ import annotations
 
 from lab import tracking
+from lab.run_record import CONFIG_TAG
 from trainers.env.rewards import resolve_weights
 from trainers.eval.tracking import tracking_fraction
 from trainers.names import COLLECTION_S, EPISODE_LENGTH, GAIT_PREFIX, LEARNING_S, episode_sum_key
@@ -55,7 +56,7 @@ def time_to_tracking(run_id: str, threshold: float = 0.8) -> dict:
         return m.get(GAIT_PREFIX + key)
 
     trots = bool(gait("trots") or 0.0)
-    return {"run_id": run_id, "config": run.data.tags.get("idh.config"), "reached": reached,
+    return {"run_id": run_id, "config": run.data.tags.get(CONFIG_TAG), "reached": reached,
             "best_tracking_fraction": round(best, 3), "total_wall_s": round(elapsed, 1),
             "update_share": round(learn_share, 3), "trots": trots, "walks": reached is not None and trots,
             "stance_slip_m_s": gait("stance_slip_m_s"), "stance_speed_m_s": gait("stance_speed_m_s"),

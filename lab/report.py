@@ -9,7 +9,7 @@ import time
 from lab import tracking
 from lab.paths import data_dir
 from lab.report_data import filter_where, histories, one_setup_per_config, select_runs
-from lab.run_record import SELECTED_ITERATION
+from lab.run_record import CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_ITERATION
 from reports.figures import curves_figure, real_robot_figure
 from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
@@ -103,12 +103,12 @@ def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tu
 
     written, lines = [], []
     for config in CONFIG_LABELS:
-        ours = sorted((r for r in runs if r.data.tags.get("idh.config") == config),
-                      key=lambda r: int(r.data.tags.get("idh.seed", 0)))
+        ours = sorted((r for r in runs if r.data.tags.get(CONFIG_TAG) == config),
+                      key=lambda r: int(r.data.tags.get(SEED_TAG, 0)))
         if not ours:
             continue
         run, path = ours[0], os.path.join(out_dir, f"gait_{config}.gif")
-        label = f"{config} seed {run.data.tags.get('idh.seed')} ({run.info.run_id[:8]})"
+        label = f"{config} seed {run.data.tags.get(SEED_TAG)} ({run.info.run_id[:8]})"
         if source is not None:
             gif = os.path.join(source.folder, "runs", run.info.run_id, GAIT_GIF)
             if not os.path.isfile(gif):
@@ -159,9 +159,9 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
         "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "source": source.folder if source else tracking.redact(tracking.tracking_uri()),
         "last_k": last_k,
-        "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get("idh.config"),
-                  "seed": r.data.tags.get("idh.seed"), "git_sha": r.data.tags.get("idh.git_sha"),
-                  "config_hash": r.data.tags.get("idh.config_hash"), "profile": r.data.tags.get("idh.profile")}
+        "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get(CONFIG_TAG),
+                  "seed": r.data.tags.get(SEED_TAG), "git_sha": r.data.tags.get(GIT_SHA_TAG),
+                  "config_hash": r.data.tags.get(CONFIG_HASH_TAG), "profile": r.data.tags.get(PROFILE_TAG)}
                  for r in runs],
         "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id,
                   "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
@@ -189,7 +189,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     if log_to_mlflow and source is None:
         c = tracking.client()
         run = c.create_run(tracking.experiment_id("idh-reports"), run_name="report",
-                           tags={"idh.kind": "report", "idh.runs": ",".join(r.info.run_id for r in runs)[:5000]})
+                           tags={KIND_TAG: "report", "idh.runs": ",".join(r.info.run_id for r in runs)[:5000]})
         c.log_artifacts(run.info.run_id, out_dir, "report")
         c.set_terminated(run.info.run_id, "FINISHED")
         manifest["mlflow_run_id"] = run.info.run_id

@@ -11,6 +11,7 @@ import pandas as pd
 from lab import tracking
 from lab.config.io import NOT_SETUP_KEYS
 from lab.paths import data_dir
+from lab.run_record import CONFIG_HASH_TAG, CONFIG_TAG, PROFILE_TAG, SEED_TAG
 from trainers.errors import UserInputError
 
 REPORT_METRIC_PREFIXES = ("episode_sum/", "episode/", "perf/", "loss/", "dynamics/", "train/", "gait/")
@@ -59,7 +60,7 @@ def filter_where(runs: list, where: list[str] | tuple[str, ...] = ()) -> list:
 def describe_setup(run) -> str:
     """What a column's runs share, for captions: profile, coefficients and the reading of r_dyn."""
     p, t = run.data.params, run.data.tags
-    text = f"profile {t.get('idh.profile', '?')}"
+    text = f"profile {t.get(PROFILE_TAG, '?')}"
     if p.get("idh.head", "True") == "True":
         text += f", alpha_dyn {p.get('idh.alpha_dyn', '?')}, w_dyn {p.get('idh.w_dyn', '?')}"
         if "idh.reward_reduce" in p:
@@ -74,8 +75,8 @@ def one_setup_per_config(runs: list) -> dict[str, str]:
     from more than one setup (config hash without the seed) or the selection mixes profiles."""
     setups: dict[str, dict[str, list]] = {}
     for run in runs:
-        config = run.data.tags.get("idh.config", "?")
-        setups.setdefault(config, {}).setdefault(run.data.tags.get("idh.config_hash", "?"), []).append(run)
+        config = run.data.tags.get(CONFIG_TAG, "?")
+        setups.setdefault(config, {}).setdefault(run.data.tags.get(CONFIG_HASH_TAG, "?"), []).append(run)
     mixed = {c: h for c, h in setups.items() if len(h) > 1}
     if mixed:
         c, by_hash = next(iter(mixed.items()))
@@ -88,7 +89,7 @@ def one_setup_per_config(runs: list) -> dict[str, str]:
         counts = ", ".join(f"{h[:8]}: {len(rs)} run(s)" for h, rs in by_hash.items())
         raise UserInputError(f"the selected runs of {c} come from {len(by_hash)} setups ({counts}) that differ in "
                              f"{differ or 'their config hash only'}{more}; choose one with {pick}--study or --runs")
-    profiles = {run.data.tags.get("idh.profile", "?") for run in runs}
+    profiles = {run.data.tags.get(PROFILE_TAG, "?") for run in runs}
     if len(profiles) > 1:
         raise UserInputError(f"the selected runs mix profiles ({', '.join(sorted(profiles))}); choose one with "
                              f"--experiment idh-PROFILE, --study or --runs")
@@ -112,8 +113,8 @@ def histories(runs: list) -> pd.DataFrame:
             if key.startswith(REPORT_METRIC_PREFIXES):
                 rows += [(key, m.step, m.value) for m in c.get_metric_history(rid, key)]
         f = pd.DataFrame(rows, columns=["metric", "step", "value"])
-        f.insert(0, "seed", int(run.data.tags.get("idh.seed", -1)))
-        f.insert(0, "config", run.data.tags.get("idh.config", "?"))
+        f.insert(0, "seed", int(run.data.tags.get(SEED_TAG, -1)))
+        f.insert(0, "config", run.data.tags.get(CONFIG_TAG, "?"))
         f.insert(0, "run_id", rid)
         if run.info.status == "FINISHED":
             f.to_parquet(path, index=False)

@@ -24,6 +24,9 @@ TAG = "idh."
 SELECTED_CHECKPOINT, SELECTED_ITERATION, SELECTED_BY = TAG + "selected_checkpoint", TAG + "selected_iteration", TAG + "selected_by"
 WALKS = TAG + "walks"  # "yes" / "no": the end-of-run walk-check at the evaluation seeds
 SOURCE_RUN_ID = TAG + "source_run_id"  # on a run `lab results import` made: the exported run's id
+# what every run is tagged with (lab/train.py, lab/distill.py), read by reports, `lab runs` and sweeps
+CONFIG_TAG, SEED_TAG, PROFILE_TAG, KIND_TAG = TAG + "config", TAG + "seed", TAG + "profile", TAG + "kind"
+GIT_SHA_TAG, CONFIG_HASH_TAG, FAILURE_TAG, TRIAL_TAG = TAG + "git_sha", TAG + "config_hash", TAG + "failure", TAG + "trial"
 PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
 
 

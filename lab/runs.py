@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from lab import tracking
+from lab.run_record import CONFIG_TAG, PROFILE_TAG, SEED_TAG
 from trainers.names import ENV_STEPS_PER_S, episode_sum_key
 
 TRACKING = episode_sum_key("tracking_lin_vel")
@@ -22,8 +23,8 @@ def list_runs(experiment: str | None = None) -> list[dict]:
     for r in runs:
         iters = max((m.step for m in c.get_metric_history(r.info.run_id, ENV_STEPS_PER_S)), default=-1) + 1
         out.append({"run_id": r.info.run_id, "experiment": names[r.info.experiment_id],
-                    "config": r.data.tags.get("idh.config", "?"), "seed": r.data.tags.get("idh.seed", "?"),
-                    "profile": r.data.tags.get("idh.profile", "?"), "status": r.info.status,
+                    "config": r.data.tags.get(CONFIG_TAG, "?"), "seed": r.data.tags.get(SEED_TAG, "?"),
+                    "profile": r.data.tags.get(PROFILE_TAG, "?"), "status": r.info.status,
                     "iterations": iters, "tracking_lin_vel": r.data.metrics.get(TRACKING)})
     return out
 

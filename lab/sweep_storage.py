@@ -25,6 +25,7 @@ from pathlib import Path
 
 from lab import tracking
 from lab.paths import data_dir
+from lab.run_record import FAILURE_TAG, TRIAL_TAG
 from trainers.errors import UserInputError
 
 JOURNAL_SUFFIX = ".log"
@@ -159,9 +160,9 @@ def close_orphan_runs(study, study_name: str, experiment: str) -> int:
                          max_results=10000)
     closed = 0
     for r in runs:
-        trial = r.data.tags.get("idh.trial")
+        trial = r.data.tags.get(TRIAL_TAG)
         if trial is not None and trial not in running:
-            c.set_tag(r.info.run_id, "idh.failure", f"its sweep worker died; trial {trial} was re-queued")
+            c.set_tag(r.info.run_id, FAILURE_TAG, f"its sweep worker died; trial {trial} was re-queued")
             c.set_terminated(r.info.run_id, "KILLED")
             closed += 1
     return closed
