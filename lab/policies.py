@@ -12,7 +12,7 @@ from lab import tracking
 from lab.paths import data_dir
 from lab.config.overrides import apply_override
 from lab.config.rsl import to_rsl_rl
-from lab.run_record import load_run_config, selected_checkpoint_name
+from lab.run_record import artifact_checkpoints, load_run_config, selected_checkpoint_name
 from trainers.env.go2_env import GO2Env, base_frame, quat_to_rotmat
 from trainers.host import to_host
 from trainers.errors import UserInputError
@@ -28,8 +28,7 @@ def checkpoint_path(run_id: str, local_dir: str) -> str:
     path = None if selected else latest_checkpoint(local_dir)
     if path:
         return path
-    c = tracking.client()
-    names = [a.path for a in c.list_artifacts(run_id, "checkpoints") if a.path.endswith(".pt")]
+    names = artifact_checkpoints(run_id)
     if selected:
         names = [n for n in names if os.path.basename(n) == selected]
     if not names:
@@ -37,10 +36,9 @@ def checkpoint_path(run_id: str, local_dir: str) -> str:
             raise UserInputError(f"run {run_id!r}: its selected checkpoint {selected} is neither in {local_dir} "
                                  f"nor among its artifacts")
         raise UserInputError(f"run {run_id!r} has no checkpoint yet; let `lab train` save one (run.save_interval)")
-    latest = max(names, key=lambda n: int(os.path.basename(n)[6:-3]))
     cache = data_dir() / "cache" / "artifacts" / run_id  # kept: the next load of this run reads it from here
     cache.mkdir(parents=True, exist_ok=True)
-    return c.download_artifacts(run_id, latest, str(cache))
+    return tracking.client().download_artifacts(run_id, names[-1], str(cache))
 
 
 def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = (), checkpoint: str | None = None):

@@ -13,7 +13,7 @@ from lab.run_record import CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, P
 from reports.figures import curves_figure, real_robot_figure
 from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
-from reports.real_robot import CONFIG_LABELS, collect_logs, real_robot_cells, real_robot_robust_table, real_robot_table
+from reports.real_robot import CONFIG_LABELS, collect_logs, measure_logs, real_robot_robust_table, real_robot_table
 from reports.reward_table import reward_cells, reward_robust_table, reward_table
 from reports.robot_log import read
 from reports.tables import RENDERERS
@@ -75,10 +75,8 @@ def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, l
     if name in ("rewards", "rewards_iqm"):
         _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
         return render(reward_table(hist, last_k, pvalues) if name == "rewards" else reward_robust_table(hist, last_k))
-    if name == "real_robot_iqm":
-        return render(real_robot_robust_table(_logs(logs, source), torque_safe_frac, torque_rate_safe))
-    table, _ = real_robot_table(_logs(logs, source), torque_safe_frac, torque_rate_safe)
-    return render(table)
+    measured = measure_logs(_logs(logs, source), torque_safe_frac, torque_rate_safe)
+    return render(real_robot_robust_table(measured) if name == "real_robot_iqm" else real_robot_table(measured)[0])
 
 
 def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250,
@@ -130,31 +128,31 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     folder, ``source``: no store is involved then)."""
     logs = _logs(logs, source)
     runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
-    log_files = collect_logs(logs)
-    log_objs = {f: read(f) for f in log_files}
+    measured = measure_logs(logs)  # every log read once: both metric tables, the comparison, figure, manifest
     for config in CONFIG_LABELS:
-        if config not in {lg.meta.configuration for lg in log_objs.values()}:
+        if config not in measured.logs:
             raise UserInputError(f"no robot logs of configuration {config} in {', '.join(logs)}; make them with "
                                  f"`lab eval --run RUN_ID --out {logs[0]}/{config}.parquet`")
     written = []
     tables = {"rewards": reward_table(hist, last_k, pvalues=True), "rewards_iqm": reward_robust_table(hist, last_k),
-              "real_robot": real_robot_table(log_files)[0], "real_robot_iqm": real_robot_robust_table(log_files)}
+              "real_robot": real_robot_table(measured)[0], "real_robot_iqm": real_robot_robust_table(measured)}
+    md = {}
     for fmt, (render, ext) in RENDERERS.items():
         for name, table in tables.items():
-            written.append(_write(os.path.join(out_dir, f"{name}.{ext}"), render(table)))
+            text = render(table)
+            if fmt == "md":  # index.md shows them
+                md[name] = text
+            written.append(_write(os.path.join(out_dir, f"{name}.{ext}"), text))
     paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
         "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
             reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS)),
         "paper_real_robot": comparison_markdown("Table IV (robot logs)", comparison_rows(
-            real_robot_cells(log_files)[0], paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
+            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
     }
     for name, text in paper_md.items():
         written.append(_write(os.path.join(out_dir, f"{name}.md"), text))
     written += curves_figure(hist, os.path.join(out_dir, "curves"))
-    first = {}
-    for lg in log_objs.values():
-        first.setdefault(lg.meta.configuration, lg)
-    written += real_robot_figure(first, os.path.join(out_dir, "real_robot"))
+    written += real_robot_figure({c: lgs[0] for c, lgs in measured.logs.items()}, os.path.join(out_dir, "real_robot"))
     manifest = {
         "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
         "source": source.folder if source else tracking.redact(tracking.tracking_uri()),
@@ -165,17 +163,17 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                  for r in runs],
         "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id,
                   "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
-                 for f, lg in log_objs.items()],
+                 for c in measured.order for f, lg in zip(measured.files[c], measured.logs[c])],
     }
     written.append(_write(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
-    index = ["# Report", "", f"Runs: {len(runs)}; robot logs: {len(log_objs)} (details: [manifest.json](manifest.json)).",
-             "", "## Reward Improvements with Dynamics Reward", "", open(os.path.join(out_dir, "rewards.md")).read(),
+    index = ["# Report", "", f"Runs: {len(runs)}; robot logs: {sum(map(len, measured.files.values()))} (details: [manifest.json](manifest.json)).",
+             "", "## Reward Improvements with Dynamics Reward", "", md["rewards"],
              "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
-             open(os.path.join(out_dir, "rewards_iqm.md")).read(),
+             md["rewards_iqm"],
              "Also: [rewards_iqm.tex](rewards_iqm.tex), [rewards_iqm.csv](rewards_iqm.csv).", "",
-             "## Performance Metrics Comparison (robot logs)", "", open(os.path.join(out_dir, "real_robot.md")).read(),
+             "## Performance Metrics Comparison (robot logs)", "", md["real_robot"],
              "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
-             open(os.path.join(out_dir, "real_robot_iqm.md")).read(),
+             md["real_robot_iqm"],
              "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", "",
              "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",

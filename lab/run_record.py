@@ -85,3 +85,9 @@ def present_run(c, source_id: str) -> str | None:
     ids = [e.experiment_id for e in c.search_experiments()]
     found = c.search_runs(ids, filter_string=f"tags.`{SOURCE_RUN_ID}` = '{source_id}'", max_results=1) if ids else []
     return found[0].info.run_id if found else None
+
+
+def artifact_checkpoints(run_id: str) -> list[str]:
+    """The run's checkpoints among its MLflow artifacts (``checkpoints/model_<it>.pt``), by iteration."""
+    names = [a.path for a in tracking.client().list_artifacts(run_id, "checkpoints") if a.path.endswith(".pt")]
+    return sorted(names, key=lambda n: int(os.path.basename(n)[6:-3]))

@@ -29,7 +29,7 @@ from lab.config.io import config_hash, flatten, to_json
 from lab.config.rsl import to_rsl_rl
 from lab.config.schema import TrainConfig
 from lab.paths import runs_dir
-from lab.run_record import TAG, git_sha, load_run_config, package_versions
+from lab.run_record import TAG, artifact_checkpoints, git_sha, load_run_config, package_versions
 from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
@@ -211,8 +211,7 @@ def _checkpoint_from_artifacts(run_id: str, folder: str) -> str | None:
     import tempfile
 
     c = tracking.client()
-    names = [a.path for a in c.list_artifacts(run_id, "checkpoints") if a.path.endswith(".pt")]
-    for name in sorted(names, key=lambda n: int(os.path.basename(n)[6:-3]), reverse=True):
+    for name in reversed(artifact_checkpoints(run_id)):
         with tempfile.TemporaryDirectory(prefix="idh-ckpt-") as tmp:
             path = c.download_artifacts(run_id, name, tmp)
             try:

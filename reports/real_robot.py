@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import glob
 import os
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,54 +46,65 @@ def collect_logs(paths: list[str]) -> list[str]:
     return files
 
 
-def real_robot_robust_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
-                            torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> Table:
+@dataclass
+class MeasuredLogs:
+    """Robot logs read once, by configuration (the table's order), with each log's nine metrics."""
+
+    files: dict[str, list[str]]
+    logs: dict[str, list[RobotLog]]
+    metrics: dict[str, list[dict[str, float]]]
+    torque_safe_frac: float
+    torque_rate_safe: float
+
+    @property
+    def order(self) -> list[str]:
+        return list(self.logs)
+
+    def cells(self) -> list[Cells]:
+        """Each metric's per-log values by configuration: the cells of both tables and the paper comparison."""
+        return [Cells(m.label, m.higher_is_better, DECIMALS[m.key],
+                      {c: [v[m.key] for v in self.metrics[c]] for c in self.order}, m.unit, key=m.key) for m in METRICS]
+
+
+def measure_logs(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
+                 torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> MeasuredLogs:
+    """Read every log of ``paths`` (``collect_logs``) and compute its metrics (module doc)."""
+    found: dict[str, list[tuple[str, RobotLog]]] = {}
+    for f in collect_logs(paths):
+        log = read(f)
+        found.setdefault(log.meta.configuration, []).append((f, log))
+    order = [c for c in CONFIG_LABELS if c in found] + sorted(c for c in found if c not in CONFIG_LABELS)
+    return MeasuredLogs({c: [f for f, _ in found[c]] for c in order}, {c: [lg for _, lg in found[c]] for c in order},
+                        {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe)
+                             for _, lg in found[c]] for c in order}, torque_safe_frac, torque_rate_safe)
+
+
+def real_robot_robust_table(measured: MeasuredLogs) -> Table:
     """The metric table's cells as IQM and probability of improvement over the baseline (robust_table.py)."""
-    cells, order = real_robot_cells(paths, torque_safe_frac, torque_rate_safe)
-    return robust_table("Performance Metrics Comparison", cells, order, CONFIG_LABELS, "a log's metric")
+    return robust_table("Performance Metrics Comparison", measured.cells(), measured.order, CONFIG_LABELS,
+                        "a log's metric")
 
 
-def real_robot_cells(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
-                     torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> tuple[list[Cells], list[str]]:
-    """Each metric's per-log values by configuration (the cells of ``real_robot_table``) and the configurations
-    in the table's order."""
-    logs: dict[str, list[RobotLog]] = {}
-    for f in collect_logs(paths):
-        log = read(f)
-        logs.setdefault(log.meta.configuration, []).append(log)
-    order = [c for c in CONFIG_LABELS if c in logs] + sorted(c for c in logs if c not in CONFIG_LABELS)
-    per = {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe) for lg in logs[c]]
-           for c in order}
-    cells = [Cells(m.label, m.higher_is_better, DECIMALS[m.key], {c: [v[m.key] for v in per[c]] for c in order}, m.unit,
-                   key=m.key) for m in METRICS]
-    return cells, order
-
-
-def real_robot_table(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
-                     torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> tuple[Table, dict[str, list[str]]]:
+def real_robot_table(measured: MeasuredLogs) -> tuple[Table, dict[str, list[str]]]:
     """The table and the log files used per configuration."""
-    logs: dict[str, list[tuple[str, RobotLog]]] = {}
-    for f in collect_logs(paths):
-        log = read(f)
-        logs.setdefault(log.meta.configuration, []).append((f, log))
-    order = [c for c in CONFIG_LABELS if c in logs] + sorted(c for c in logs if c not in CONFIG_LABELS)
-    per_config = {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe)
-                      for _, lg in logs[c]] for c in order}
+    order = measured.order
     rows = []
-    for m in METRICS:
-        stats = [mean_ci([v[m.key] for v in per_config[c]]) for c in order]
-        rows.append(Row(m.label, [s[0] for s in stats], m.higher_is_better, DECIMALS[m.key],
-                        [(s[1], s[2]) for s in stats], m.unit))
-    steps = {c: sum(len(lg.frame) for _, lg in logs[c]) for c in order}
+    for cell in measured.cells():
+        stats = [mean_ci(cell.values[c]) for c in order]
+        rows.append(Row(cell.label, [s[0] for s in stats], cell.higher_is_better, cell.decimals,
+                        [(s[1], s[2]) for s in stats], cell.unit))
+    logs = measured.logs
+    steps = {c: sum(len(lg.frame) for lg in logs[c]) for c in order}
     limits = ", ".join(f"{v:g}" for v in sorted(set(np.round(TORQUE_LIMITS, 3))))
     counts = [f"{CONFIG_LABELS.get(c, c)}: {len(logs[c])} log{'s' if len(logs[c]) > 1 else ''}, {steps[c]} steps"
               for c in order]
     caption = (f"Performance metrics from robot logs, mean over logs per configuration, with a 95% t interval where "
                f"a column has two or more ({'; '.join(counts)}). "
                f"Bold best, underlined second; arrows give the better direction. Safe occupancy: every joint "
-               f"|tau| <= {torque_safe_frac:g} x its torque limit ({limits} N m) and |dtau/dt| <= {torque_rate_safe:g} N m/s "
+               f"|tau| <= {measured.torque_safe_frac:g} x its torque limit ({limits} N m) and |dtau/dt| <= "
+               f"{measured.torque_rate_safe:g} N m/s "
                f"(thresholds ours: the paper gives none). Energy = sum_t,j |tau dq| dt over each log, so it grows "
                f"with the log's length; the paper's energy / power ratios (1240 s, 945 s, 1023 s) match neither its "
                f"2 runs x 10,000 steps at 50 Hz (2 x 200 s) nor each other, so its magnitudes cannot be reproduced.")
     table = Table("Performance Metrics Comparison", [CONFIG_LABELS.get(c, c) for c in order], rows, caption)
-    return table, {c: [f for f, _ in logs[c]] for c in order}
+    return table, measured.files

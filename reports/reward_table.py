@@ -38,17 +38,23 @@ def _configs(vals: pd.DataFrame) -> list[str]:
     return configs + sorted(set(vals["config"]) - set(configs))
 
 
-def reward_cells(hist: pd.DataFrame, last_k: int = 100) -> tuple[list[Cells], list[str]]:
-    """Each row's run values per configuration (the rows of ``reward_table``) and the configurations."""
-    vals = run_values(hist, last_k)
-    configs = _configs(vals)
+def _cells(vals: pd.DataFrame, configs: list[str]) -> list[Cells]:
+    """One row per term in the paper's order (then r_dyn, then any shaping term that was on): each configuration's
+    run values."""
     cells = []
-    for term in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS):
+    for term in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS):  # shaping rows last, labelled as not the paper's
         per = {c: vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs}
         if term not in REWARD_TERMS and not any(per.values()):
             continue
         cells.append(Cells(PAPER_LABELS[term], True, DECIMALS.get(term, 3), per, key=term))
-    return cells, configs
+    return cells
+
+
+def reward_cells(hist: pd.DataFrame, last_k: int = 100) -> tuple[list[Cells], list[str]]:
+    """Each row's run values per configuration (the rows of ``reward_table``) and the configurations."""
+    vals = run_values(hist, last_k)
+    configs = _configs(vals)
+    return _cells(vals, configs), configs
 
 
 def reward_robust_table(hist: pd.DataFrame, last_k: int = 100) -> Table:
@@ -61,28 +67,22 @@ def reward_robust_table(hist: pd.DataFrame, last_k: int = 100) -> Table:
 
 def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -> Table:
     vals = run_values(hist, last_k)
-    configs = [c for c in CONFIG_LABELS if c in set(vals["config"])]
-    configs += sorted(set(vals["config"]) - set(configs))
+    configs = _configs(vals)
+    cells = _cells(vals, configs)
     rows = []
-    for term in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS):  # shaping rows last, labelled as not the paper's
-        per = [vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs]
-        if term not in REWARD_TERMS and not any(per):
-            continue
-        stats = [mean_ci(v) for v in per]
-        rows.append(Row(PAPER_LABELS[term], [s[0] for s in stats], higher_is_better=True,
-                        decimals=DECIMALS.get(term, 3), intervals=[(s[1], s[2]) for s in stats]))
+    for cell in cells:
+        stats = [mean_ci(cell.values[c]) for c in configs]
+        rows.append(Row(cell.label, [s[0] for s in stats], higher_is_better=True, decimals=cell.decimals,
+                        intervals=[(s[1], s[2]) for s in stats]))
     seeds = {c: sorted(set(vals[vals["config"] == c]["seed"])) for c in configs}
     notes = []
     if pvalues and "baseline" in configs:
-        base = [vals[(vals["term"] == t) & (vals["config"] == "baseline")]["value"].tolist()
-                for t in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS) if t in {_term_of(r.label) for r in rows}]
-        for row, b in zip(rows, base):
-            ps = [welch_p(vals[(vals["term"] == _term_of(row.label)) & (vals["config"] == c)]["value"].tolist(), b)
-                  for c in configs if c != "baseline"]
-            shown = [f"{CONFIG_LABELS.get(c, c)} {p:.3g}"
-                     for c, p in zip([c for c in configs if c != "baseline"], ps) if not math.isnan(p)]
+        others = [c for c in configs if c != "baseline"]
+        for cell in cells:
+            ps = [welch_p(cell.values[c], cell.values["baseline"]) for c in others]
+            shown = [f"{CONFIG_LABELS.get(c, c)} {p:.3g}" for c, p in zip(others, ps) if not math.isnan(p)]
             if shown:  # Welch needs two seeds a side
-                notes.append(f"Welch p vs baseline, {row.label}: " + ", ".join(shown))
+                notes.append(f"Welch p vs baseline, {cell.label}: " + ", ".join(shown))
     caption = (f"Reward Improvements with Dynamics Reward: a run's value is the mean over its last {last_k} "
                f"iterations of the iteration's mean episode sum (over the episodes that ended in that iteration, "
                f"each term's weighted sum of w_i dt r_i over the episode); mean over seeds, with a 95% t interval "
@@ -98,7 +98,3 @@ def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -
                   + "."))
     return Table("Reward Improvements with Dynamics Reward", [CONFIG_LABELS.get(c, c) for c in configs], rows,
                  caption, notes, row_header="Reward", arrows=False)
-
-
-def _term_of(label: str) -> str:
-    return next(t for t, lab in PAPER_LABELS.items() if lab == label)

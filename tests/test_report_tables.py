@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from reports import robot_log as RL
-from reports.real_robot import real_robot_table
+from reports.real_robot import measure_logs, real_robot_table
 from reports.stats import mean_ci, rank_marks, welch_p
 from reports.tables import Row, Table, latex_escape, to_csv, to_latex, to_markdown
 
@@ -69,7 +69,7 @@ def _log(config, scale, n=200, seed=0):
 def test_real_robot_table_from_logs(tmp_path):
     for i, (config, scale) in enumerate([("baseline", 1.5), ("with_aux", 1.0), ("no_aux", 1.2)] * 2):
         RL.write(_log(config, scale, seed=i), str(tmp_path / f"{config}_{i}.parquet"))
-    table, used = real_robot_table([str(tmp_path)])
+    table, used = real_robot_table(measure_logs([str(tmp_path)]))
     assert table.columns == ["Baseline", "Dynamics w/o Aux", "Dynamics w/ Aux"]
     assert [len(v) for v in used.values()] == [2, 2, 2]
     torque = next(r for r in table.rows if r.label == "Torque Mean")

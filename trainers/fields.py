@@ -9,6 +9,7 @@ a field whose values are checked there, or that may hold anything, says so with 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from dataclasses import dataclass
@@ -98,6 +99,7 @@ def _show(value) -> str:
     return str(list(value)) if isinstance(value, tuple) else repr(value)
 
 
+@functools.cache  # a class's annotations are evaluated once (typing.get_type_hints)
 def declarations(cls) -> dict[str, object]:
     """{field name: its declaration} of a dataclass type; a field without one maps to None."""
     hints = typing.get_type_hints(cls, include_extras=True)

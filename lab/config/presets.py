@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import torch
 
 from lab.config.overrides import apply_override
@@ -167,8 +169,10 @@ def check_walk_check(run) -> None:
 def validate(cfg: TrainConfig) -> None:
     """One line for a field outside its declaration (``trainers.fields``, beside each field) or settings that
     do not fit together."""
-    check_fields(cfg)
-    cfg.env.validate()
+    cfg.env.validate()  # its own fields' declarations first, then how they fit together
+    for section in dataclasses.fields(cfg):  # the other sections' declarations (ppo, policy, idh, run)
+        if section.name != "env":
+            check_fields(getattr(cfg, section.name), section.name + ".")
     check_device(cfg.run.device, "run.device")
     if cfg.env.backend == "warp":  # the env's tensors are warp's arrays: torch must reach that device too
         check_device(cfg.env.warp.device, "env.warp.device")
