@@ -21,7 +21,7 @@ from lab import tracking
 from lab.policies import load_policy
 from lab.run_record import TAG
 from trainers.env import observations as L
-from trainers.errors import UserInputError
+from trainers.errors import UserInputError, first_line
 from trainers.ppo.idh_actor import ExportedTeacher, action_rows
 from trainers.ppo.runner import load_weights
 from trainers.robot import constants as C
@@ -66,7 +66,7 @@ def load_student(run_id: str) -> tuple[Student, object, str]:
             student.trunk.load_state_dict(blob["trunk_state_dict"])
     except (RuntimeError, TypeError, AttributeError) as exc:
         raise UserInputError(f"run {run_id!r}: its student/encoder.pt does not fit its teacher's networks "
-                             f"({str(exc).splitlines()[0][:100]})") from None
+                             f"({first_line(exc, 100)})") from None
     student.eval()
     return student, cfg, teacher_run
 

@@ -31,13 +31,13 @@ from pathlib import Path
 from lab import sweep_storage
 from lab import tracking
 from lab.config.io import config_hash
+from lab.run_record import CONFIG_HASH_TAG, CONFIG_TAG, KIND_TAG, SEED_TAG, TAG
 from lab.config.schema import experiment_name
-from lab.paths import PROJECT_ROOT, data_dir
-from trainers.errors import UserInputError
+from lab.paths import PROJECT_ROOT
+from trainers.errors import UserInputError, first_line
 from trainers.names import episode_sum_key
 
 STUDIES_DIR = PROJECT_ROOT / "studies"
-TAG = "idh."
 
 
 @dataclass
@@ -300,9 +300,9 @@ def _reusable_run(cfg, spec: StudySpec) -> str | None:
     exp = c.get_experiment_by_name(cfg.run.experiment)
     if exp is None:
         return None
-    runs = c.search_runs([exp.experiment_id], f"tags.`idh.config` = '{cfg.run.config}' and tags.`idh.seed` = "
-                         f"'{cfg.run.seed}' and tags.`idh.config_hash` = '{config_hash(cfg)}' and tags.`idh.kind` = "
-                         f"'teacher' and attributes.status = 'FINISHED'", max_results=50)
+    runs = c.search_runs([exp.experiment_id], f"tags.`{CONFIG_TAG}` = '{cfg.run.config}' and tags.`{SEED_TAG}` = "
+                         f"'{cfg.run.seed}' and tags.`{CONFIG_HASH_TAG}` = '{config_hash(cfg)}' and tags.`{KIND_TAG}` "
+                         f"= 'teacher' and attributes.status = 'FINISHED'", max_results=50)
     free = [r for r in runs if TAG + "study" not in r.data.tags]
     return free[0].info.run_id if free else None
 
@@ -394,8 +394,7 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
         c.set_terminated(parent, "KILLED")
         raise _taken_over_error(trial, taken_over) from None
     except Exception as exc:  # divergence (TrainingDivergedError) or any other error: this trial FAILED, why in one line
-        text = str(exc).strip()
-        reason = (text.splitlines()[0] if text else type(exc).__name__)[:500]
+        reason = first_line(exc, 500)
         trial.set_user_attr("failure", reason)
         c.set_tag(parent, TAG + "failure", reason)
         c.set_terminated(parent, "FAILED")

@@ -34,7 +34,7 @@ from trainers.actuator.net import default_net_path
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.env.go2_env import GO2Env
 from trainers.eval.tracking import tracking_fraction
-from trainers.errors import UserInputError
+from trainers.errors import UserInputError, first_line
 from trainers.names import (
     ASSIST_KP,
     CLIPPED_FRACTION,
@@ -255,8 +255,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
                 _record_run(c, cfg, run_id, local)
             _train_run(c, cfg, run_id, local, skip, checkpoint, console)
     except Exception as exc:
-        text = str(exc).strip()
-        c.set_tag(run_id, TAG + "failure", (text.splitlines()[0] if text else type(exc).__name__)[:500])
+        c.set_tag(run_id, TAG + "failure", first_line(exc, 500))
         c.set_terminated(run_id, "FAILED")
         raise
     except BaseException:

@@ -70,11 +70,11 @@ def test_torn_or_foreign_files_are_one_line(tmp_path, content, needle):
 
 
 def test_a_long_error_is_cut_at_a_word_not_inside_one():
-    from trainers.ppo.runner import _first_line
+    from trainers.errors import first_line
 
     long = RuntimeError("PytorchStreamReader failed reading zip archive: failed finding central directory " * 3 + "\nmore")
-    line = _first_line(long)
+    line = first_line(long)
     assert len(line) <= 164 and line.endswith(" ...") and line[:-4] == line[:-4].rstrip()
     assert long.args[0].startswith(line[:-4])  # a prefix of the first line, ending where a word ends
     assert long.args[0][len(line) - 4] == " "
-    assert _first_line(RuntimeError("\x1b[31mshort\x1b[0m")) == "short" and _first_line(RuntimeError()) == "RuntimeError"
+    assert first_line(RuntimeError("\x1b[31mshort\x1b[0m")) == "short" and first_line(RuntimeError()) == "RuntimeError"

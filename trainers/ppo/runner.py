@@ -10,7 +10,6 @@ import contextlib
 import io
 import os
 import pickle
-import re
 import signal
 import zipfile
 from collections.abc import Callable
@@ -18,17 +17,8 @@ from collections.abc import Callable
 import torch
 
 from trainers.atomic import atomic_path
-from trainers.errors import UserInputError
+from trainers.errors import UserInputError, first_line
 from trainers.rsl_adapter import OnPolicyRunner
-
-
-def _first_line(exc: BaseException, limit: int = 160) -> str:
-    """The error's first line without colour codes, cut at a word boundary before ``limit`` characters."""
-    text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip()  # torch colours parts of its messages
-    if not text:
-        return type(exc).__name__
-    line = text.splitlines()[0]
-    return line if len(line) <= limit else line[:limit].rsplit(" ", 1)[0] + " ..."
 
 
 def load_weights(path: str, what: str = "checkpoint", writer: str = "`lab train`"):
@@ -44,10 +34,10 @@ def load_weights(path: str, what: str = "checkpoint", writer: str = "`lab train`
     try:
         return torch.load(path, weights_only=True, map_location="cpu")
     except pickle.UnpicklingError as exc:
-        raise UserInputError(f"{what} {path} holds more than weights and numbers ({_first_line(exc)}); "
+        raise UserInputError(f"{what} {path} holds more than weights and numbers ({first_line(exc)}); "
                              f"refusing to unpickle it: only load files written by {writer}") from None
     except (RuntimeError, EOFError, OSError) as exc:
-        raise UserInputError(f"{what} {path} cannot be read ({_first_line(exc)}); "
+        raise UserInputError(f"{what} {path} cannot be read ({first_line(exc)}); "
                              f"it is truncated or not a torch file") from None
 
 
