@@ -91,3 +91,18 @@ def test_report_names_the_missing_configuration(smoke_store, tmp_path):
                         str(logs)], env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 2 and "no robot logs of configuration no_aux" in p.stderr and "lab eval" in p.stderr
     assert p.stderr.count("\n") == 1 and not (tmp_path / "b").exists()
+
+
+def test_where_selects_runs_by_their_config_and_refuses_an_unknown_key(smoke_store, monkeypatch, capsys):
+    from lab.cli import main
+
+    data, _ = smoke_store
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["report", "--table", "rewards", "--last-k", "2", "--where", "idh.head=true", "--format", "csv"]) == 0
+    header = capsys.readouterr().out.splitlines()[0]
+    assert "Baseline" not in header and "Dynamics w/o Aux" in header and "Dynamics w/ Aux" in header  # no head: out
+    assert main(["report", "--table", "rewards", "--where", "run.nosuch=1"]) == 2
+    err = capsys.readouterr().err
+    assert "--where run.nosuch: no selected run records this key" in err and err.count("\n") == 1
+    assert main(["report", "--table", "rewards", "--where", "ppo.gamma=0.5"]) == 2
+    assert "no finished training run matches --where ppo.gamma=0.5" in capsys.readouterr().err

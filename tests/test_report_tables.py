@@ -95,3 +95,16 @@ def test_real_robot_bad_inputs(tmp_path, capsys):
 
     assert main(["report", "--table", "real_robot", "--logs", str(tmp_path / "empty")]) == 2
     assert "no robot logs" in capsys.readouterr().err
+
+
+def test_real_robot_iqm_table_from_the_cli(tmp_path, capsys):
+    from lab.cli import main
+
+    for i, (config, scale) in enumerate([("baseline", 1.5), ("with_aux", 1.0), ("no_aux", 1.2)] * 3):
+        RL.write(_log(config, scale, seed=i), str(tmp_path / f"{config}_{i}.parquet"))
+    assert main(["report", "--table", "real_robot_iqm", "--logs", str(tmp_path)]) == 0
+    md = capsys.readouterr().out
+    assert "| Metric | Baseline IQM | Dynamics w/o Aux IQM | Dynamics w/ Aux IQM | P(Dynamics w/o Aux better) |" in md
+    # with_aux's logs have the smallest torque scale: each of its 3 logs beats each baseline log (P = 1, interval too)
+    torque = next(line for line in md.splitlines() if line.startswith("| Torque Mean"))
+    assert torque.rstrip(" |").endswith("1.00 [1.00, 1.00]"), torque
