@@ -1,7 +1,7 @@
 """Replay benchmark: record a 1000-step rollout of one robot as .rrd; time and size of the recording.
 
 Trains a smoke-profile run in a temporary store for a policy, rolls it out (timed separately), then
-times `lab.replay.save` (geometry, poses, every series, blueprint). Run: `python benchmarks/bench_replay.py`.
+times `lab.replay.recording.save` (geometry, poses, every series, blueprint). Run: `python benchmarks/bench_replay.py`.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ def main(steps: int = 1000) -> None:
     os.environ["IDH_DATA_DIR"] = tempfile.mkdtemp(prefix="idh-bench-replay-")
     os.environ.pop("MLFLOW_TRACKING_URI", None)
     from lab.config.presets import resolve
-    from lab.replay import save
-    from lab.rollout import rollout
-    from lab.train import train
+    from lab.replay.recording import save
+    from lab.evaluation.rollout import rollout
+    from lab.training.train import train
 
     run_id = train(resolve("with_aux", "smoke", 0), console=False)
     t0 = time.time()

@@ -22,9 +22,9 @@ def main() -> None:
     os.environ.pop("MLFLOW_TRACKING_URI", None)
     from mlflow.entities import Metric
 
-    from lab import tracking
-    from lab.paths import data_dir
-    from lab.report import report_all
+    from lab.store import tracking
+    from lab.store.paths import data_dir
+    from lab.reporting.report import report_all
     from reports import robot_log as RL
     from trainers.names import DYNAMICS_TERM, REWARD_TERMS, episode_sum_key
 

@@ -1,6 +1,6 @@
 """Compare MuJoCo contact/solver options for the GO2 env: speed and contact realism, one table.
 
-For each option set: full env throughput under the benchmark's walking-like actions (lab.bench),
+For each option set: full env throughput under the benchmark's walking-like actions (lab.tools.bench),
 the mean speed of feet while in contact (sliding; lower is more realistic for rubber feet on ground)
 and their mean penetration (soft-contact depth). Run: `python benchmarks/contact_options.py [--envs N]`.
 """
@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from lab.bench import bench_env
+from lab.tools.bench import bench_env
 from trainers.robot.model import ContactOptions
 
 OPTION_SETS = {

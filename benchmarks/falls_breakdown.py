@@ -1,6 +1,6 @@
 """Which robots fall in `lab walk-check`'s falls rollout, when, and under which randomization draws.
 
-Rolls a run's checkpoint out exactly as the verdict's gait and falls rollout does (``lab.walk_check``:
+Rolls a run's checkpoint out exactly as the verdict's gait and falls rollout does (``lab.evaluation.walk_check``:
 ``--envs`` robots at env seed ``seed + 1`` from a stand, the protocol's commands, or with ``--commands
 training`` the run's own), records each robot's first fall (a termination that is not a time-out: policy step,
 seconds since its spawn, the command then) and compares the draws of the robots that fell with the rest:
@@ -22,10 +22,10 @@ import sys
 import numpy as np
 import torch
 
-from lab.evaluate import PROTOCOL
+from lab.evaluation.evaluate import PROTOCOL
 
 FALL_AGE_BINS_S = (0.0, 1.0, 2.0, 5.0, float("inf"))  # start-up falls (< 1-2 s) against falls while walking
-from lab.policies import load_policy
+from lab.evaluation.policies import load_policy
 from trainers.errors import UserInputError
 from trainers.host import to_host
 
@@ -46,8 +46,8 @@ def rollout(run_id: str | None, checkpoint: str | None, seed: int, envs: int, st
     fall of the rollout (what the verdict counts). ``policy_path``: an exported student instead of a run."""
     overrides = (f"env.seed={seed + 1}", *(PROTOCOL if commands == "protocol" else ()))
     if policy_path is not None:
-        from lab.evaluate import onnx_student
-        from lab.walk_check import env_for_check
+        from lab.evaluation.evaluate import onnx_student
+        from lab.evaluation.walk_check import env_for_check
 
         cfg, _, policy_for = onnx_student(policy_path)
         env = env_for_check(cfg, envs, seed + 1, PROTOCOL if commands == "protocol" else ())
@@ -99,7 +99,7 @@ def main() -> None:
             raise UserInputError("give a RUN_ID (with --checkpoint, optionally) or --policy DIR/policy.onnx")
         checkpoint = None
         if args.checkpoint:
-            from lab.run_record import load_run_config
+            from lab.store.run_record import load_run_config
 
             checkpoint = os.path.join(load_run_config(args.run_id)[1], args.checkpoint)
             if not os.path.isfile(checkpoint):

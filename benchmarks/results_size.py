@@ -47,8 +47,8 @@ def main() -> None:
         print(f"{os.path.basename(path)}: {table.num_rows} rows x {table.num_columns} columns; as written "
               f"{os.path.getsize(path) / 1e6:.2f} MB; " + ", ".join(f"{k} {v / 1e6:.2f} MB" for k, v in s.items()))
     if args.run:
-        from lab import tracking
-        from lab.results import _metrics_frame
+        from lab.store import tracking
+        from lab.store.results import _metrics_frame
 
         frame = _metrics_frame(tracking.client(), tracking.get_run(args.run))
         table = pa.Table.from_pandas(frame, preserve_index=False)

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import torch
 
-from lab.policies import load_policy
+from lab.evaluation.policies import load_policy
 from trainers.env.rewards import contact_point_slip
 from trainers.errors import UserInputError
 from trainers.host import to_host

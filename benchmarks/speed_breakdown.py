@@ -16,7 +16,7 @@ import sys
 
 import numpy as np
 
-from lab.walk_check import protocol_rollout_over_robots
+from lab.evaluation.walk_check import protocol_rollout_over_robots
 from trainers.errors import UserInputError
 
 

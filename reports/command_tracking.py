@@ -52,6 +52,13 @@ def tracks_commands(rows: list[dict[str, float]]) -> bool:
     return bool(rows) and all(abs(r["error"]) <= MAX_SPEED_ERROR and r["abs_vy"] <= MAX_LATERAL for r in rows)
 
 
+def log_walks(log: RobotLog) -> tuple[bool, int]:
+    """(walks on this log, its falls): every command tracked (``tracks_commands``) and no fall. One log's
+    verdict; the whole one (trot, falls over many robots) is `lab walk-check`'s."""
+    falls = int(log.frame.attrs.get("falls", 0))
+    return tracks_commands(command_tracking(log)) and falls == 0, falls
+
+
 def describe(rows: list[dict[str, float]]) -> str:
     """One line: 'cmd +0.60: vx +0.55 (err -0.05), |vy| 0.04 (drift +0.01); ...; tracks: yes'."""
     parts = [f"cmd {r['cmd_vx']:+.2f}: vx {r['base_vx']:+.2f} (err {r['error']:+.2f}), |vy| {r['abs_vy']:.2f} "

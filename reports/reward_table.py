@@ -1,7 +1,7 @@
 """The paper's "Reward Improvements with Dynamics Reward" table from training-metric histories.
 
 Input: a long table of metric points (columns run_id, config, seed, metric, step, value) as
-``lab.report_data`` fetches from MLflow. A run's value for a term = the mean of its
+``lab.reporting.report_data`` fetches from MLflow. A run's value for a term = the mean of its
 ``episode_sum/<term>`` over its last ``last_k`` logged iterations (default 100: the converged part
 of a 5000-iteration paper run; a shorter run uses what it has). A cell = mean over the seeds of a
 configuration with its 95% t interval; optionally Welch's p-value against the baseline.

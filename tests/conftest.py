@@ -39,7 +39,7 @@ def benchmark_script():
 def smoke_teacher(tmp_path_factory):
     """A finished with_aux training at the smoke profile in its own data dir: (run_id, data dir)."""
     from lab.config.presets import resolve
-    from lab.train import train
+    from lab.training.train import train
 
     data = tmp_path_factory.mktemp("smoke_teacher") / "data"
     old = os.environ.get("IDH_DATA_DIR")
@@ -62,8 +62,8 @@ def smoke_store(tmp_path_factory):
     """Smoke trainings of the three configurations and a 60-step robot log of each, made in-process
     (six CLI subprocesses cost ~25 s of imports here); the tests then read them through the CLI."""
     from lab.config.presets import resolve
-    from lab.evaluate import evaluate_run
-    from lab.train import train
+    from lab.evaluation.evaluate import evaluate_run
+    from lab.training.train import train
     from reports.robot_log import write
 
     data = tmp_path_factory.mktemp("report") / "data"  # one store for every module that reads it

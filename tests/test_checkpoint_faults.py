@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
 
 import pytest
 
-from lab import tracking
+from lab.store import tracking
 from trainers.ppo.runner import FAULT_ENV
 
 KEYS = ("perf/env_steps_per_s", "loss/surrogate", "reward/clipped_fraction")  # logged every iteration

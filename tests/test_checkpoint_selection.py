@@ -10,12 +10,12 @@ import re
 import pytest
 import torch
 
-from lab import checkpoint_selection as selection
-from lab import tracking
+from lab.training import checkpoint_selection as selection
+from lab.store import tracking
 from lab.config.presets import resolve
-from lab.policies import checkpoint_path, load_policy
-from lab.run_record import SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION, WALKS, load_run_config
-from lab.train import train
+from lab.evaluation.policies import checkpoint_path, load_policy
+from lab.store.run_record import SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION, WALKS, load_run_config
+from lab.training.train import train
 from trainers.errors import UserInputError
 from trainers.names import ENV_STEPS_PER_S
 from trainers.ppo.runner import checkpoints, read_checkpoint

@@ -124,7 +124,7 @@ def test_values_that_cannot_work_are_one_line_in_process(argv, message, lab_env,
 def test_export_refuses_a_crafted_student_encoder_in_one_line(smoke_teacher, monkeypatch, capsys, tmp_path):
     import torch
 
-    from lab import tracking
+    from lab.store import tracking
     from lab.cli import main
 
     run_id, data = smoke_teacher

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from reports import robot_log as RL
-from reports.command_tracking import command_tracking, describe, tracks_commands
+from reports.command_tracking import command_tracking, describe, log_walks, tracks_commands
 
 
 def _log(vx_forward: float, vx_back: float, vy: float | np.ndarray) -> RL.RobotLog:
@@ -49,3 +49,11 @@ def test_lateral_sway_counts_in_abs_vy_and_only_the_net_motion_in_drift():
     for r in rows:
         assert r["abs_vy"] == pytest.approx(0.11) and r["drift_vy"] == pytest.approx(0.04)
     assert not tracks_commands(rows)
+
+
+def test_a_log_walks_when_it_tracks_and_never_falls():
+    log = _log(0.62, -0.58, 0.03)
+    assert log_walks(log) == (True, 0)
+    log.frame.attrs["falls"] = 1  # one fall on an otherwise tracking log: does not walk
+    assert log_walks(log) == (False, 1)
+    assert log_walks(_log(0.6, -0.45, 0.0)) == (False, 0)  # slow backwards, no fall

@@ -20,10 +20,10 @@ def test_fallers_their_times_and_the_correlation_of_a_draw_with_falling(benchmar
 
 
 def test_a_rollout_on_a_smoke_teacher_has_the_verdicts_robots(benchmark_script, smoke_teacher, monkeypatch):
-    from lab.evaluate import PROTOCOL
-    from lab.policies import checkpoint_path
-    from lab.run_record import load_run_config
-    from lab.walk_check import env_for_check
+    from lab.evaluation.evaluate import PROTOCOL
+    from lab.evaluation.policies import checkpoint_path
+    from lab.store.run_record import load_run_config
+    from lab.evaluation.walk_check import env_for_check
 
     fb = benchmark_script("falls_breakdown")
     run_id, data = smoke_teacher

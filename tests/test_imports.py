@@ -6,7 +6,7 @@ from __future__ import annotations
 import ast
 import pathlib
 
-from lab.paths import PROJECT_ROOT
+from lab.store.paths import PROJECT_ROOT
 
 PACKAGES = ("lab", "trainers", "reports")
 
@@ -78,3 +78,13 @@ def test_trainers_and_reports_stay_in_their_layers():
         if name.startswith("reports"):
             bad = {i for i in imported if i.split(".")[0] in ("lab", "mlflow", "optuna")}
             assert not bad, (name, bad)
+
+
+def test_lab_is_grouped_in_rooms_each_saying_what_it_holds():
+    lab = PROJECT_ROOT / "lab"
+    assert sorted(f.name for f in lab.glob("*.py")) == ["__init__.py"]  # every module lives in a room
+    rooms = [d for d in lab.iterdir() if d.is_dir() and any(d.glob("*.py"))]
+    assert {d.name for d in rooms} >= {"cli", "store", "training", "evaluation", "sweep", "replay", "reporting"}
+    for room in rooms:
+        tree = ast.parse((room / "__init__.py").read_text())
+        assert ast.get_docstring(tree), f"lab/{room.name}/__init__.py says what the room holds"

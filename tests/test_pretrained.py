@@ -7,15 +7,15 @@ import os
 
 import pytest
 
-from lab import tracking
+from lab.store import tracking
 from lab.cli import main
 
 
 @pytest.fixture(scope="module")
 def shipped(smoke_teacher, tmp_path_factory):
     """A pretrained folder holding the smoke with_aux teacher and a tiny student of it, as results folders."""
-    from lab.distill import distill
-    from lab.results import export_results
+    from lab.training.distill import distill
+    from lab.store.results import export_results
     from trainers.student.dagger import DaggerConfig
 
     run_id, data = smoke_teacher
@@ -70,8 +70,8 @@ def test_unknown_names_and_a_missing_student_are_one_line(shipped, lab_env, monk
 
 
 def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch):
-    from lab.pretrained import available, pretrained_root
-    from lab.results import read_runs
+    from lab.store.pretrained import available, pretrained_root
+    from lab.store.results import read_runs
 
     monkeypatch.delenv("IDH_PRETRAINED_DIR", raising=False)  # the package's own folder
     assert "baseline" in available()  # shipped since the eighteenth session (lab/pretrained/baseline/COMMAND.txt)

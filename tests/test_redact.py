@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from lab.sweep import load_spec, open_storage
-from lab.tracking import redact, redact_text
+from lab.sweep.spec import load_spec
+from lab.sweep.study import open_storage
+from lab.store.tracking import redact, redact_text
 from trainers.errors import UserInputError
 
 

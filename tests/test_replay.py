@@ -11,9 +11,9 @@ import pytest
 from rerun.chunk import RrdReader
 
 from lab.config.presets import resolve
-from lab.replay import save
-from lab.rollout import rollout
-from lab.train import train
+from lab.replay.recording import save
+from lab.evaluation.rollout import rollout
+from lab.training.train import train
 
 
 def _chunks(path):
@@ -160,7 +160,7 @@ def _gait(phase_of_leg, steps=200, period=20):
 
 
 def test_contact_pattern_names_the_gaits_by_hand():
-    from lab.replay_check import contact_pattern
+    from lab.replay.check import contact_pattern
 
     trot = contact_pattern(_gait([0, 0.5, 0.5, 0]), rate_hz=50.0)  # FL+RR, then FR+RL
     assert trot["pattern"] == "trot"
@@ -178,7 +178,7 @@ def test_contact_pattern_names_the_gaits_by_hand():
 
 
 def test_check_reads_a_recording_back(smoke_teacher, tmp_path):
-    from lab.replay_check import check_recording
+    from lab.replay.check import check_recording
 
     run_id, _ = smoke_teacher
     traces, model, terrain = rollout([run_id], steps=200)

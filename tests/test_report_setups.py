@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from lab.report_data import one_setup_per_config
+from lab.reporting.report_data import one_setup_per_config
 from trainers.errors import UserInputError
 
 
@@ -35,7 +35,7 @@ def test_a_column_of_several_coefficient_sets_is_refused_with_the_list():
 
 
 def test_where_picks_one_setup_by_its_recorded_config():
-    from lab.report_data import filter_where
+    from lab.reporting.report_data import filter_where
 
     runs = [_run("with_aux", "bbbb2222"), _run("with_aux", "cccc3333", alpha="0.001"), _run("with_aux", "cccc3333",
                                                                                           alpha="0.001", seed=1)]
@@ -70,7 +70,7 @@ def test_the_reward_table_reads_each_run_up_to_its_selected_checkpoint():
 
     import pandas as pd
 
-    from lab.report import up_to_selection
+    from lab.reporting.report import up_to_selection
 
     hist = pd.DataFrame({"run_id": ["a"] * 10 + ["b"] * 10, "config": "baseline", "seed": 0,
                          "metric": "episode_sum/tracking_lin_vel", "step": list(range(10)) * 2,

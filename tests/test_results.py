@@ -9,17 +9,17 @@ import shutil
 import pytest
 import torch
 
-from lab import tracking
+from lab.store import tracking
 from lab.cli import main
-from lab.results import MANIFEST, ResultSet, export_results, import_results, runs_to_export, verify
-from lab.report import table_text
+from lab.store.results import MANIFEST, ResultSet, export_results, runs_to_export, verify
+from lab.reporting.report import table_text
 
 
 @pytest.fixture(scope="module")
 def exported(smoke_store, tmp_path_factory):
     """The smoke store's teachers plus a tiny student of the with_aux one, exported: (folder, store data dir,
     {run id: metric point count})."""
-    from lab.distill import distill
+    from lab.training.distill import distill
     from trainers.student.dagger import DaggerConfig
 
     data, _ = smoke_store
@@ -61,7 +61,7 @@ def test_the_folder_holds_each_run_and_a_manifest_of_every_file(exported):
 
 
 def test_report_from_a_folder_shows_the_exported_gait_of_each_configuration(exported, tmp_path):
-    from lab.report import report_all
+    from lab.reporting.report import report_all
 
     out, _, _ = exported
     source = ResultSet(str(out))
@@ -76,11 +76,11 @@ def test_report_from_a_folder_shows_the_exported_gait_of_each_configuration(expo
 
 
 def test_no_video_exports_no_gif_and_the_report_says_so_in_its_index(exported, tmp_path):
-    from lab.report import report_all
+    from lab.reporting.report import report_all
 
     import shutil
 
-    from lab.results import write_manifest
+    from lab.store.results import write_manifest
 
     out, _, _ = exported
     source = ResultSet(str(out))
@@ -100,7 +100,7 @@ def test_no_video_exports_no_gif_and_the_report_says_so_in_its_index(exported, t
 
 
 def test_export_no_video_writes_no_gif(smoke_store, tmp_path):
-    from lab.results import export_results, runs_to_export
+    from lab.store.results import export_results, runs_to_export
 
     data, _ = smoke_store
     old = os.environ.get("IDH_DATA_DIR")
@@ -135,7 +135,7 @@ def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_en
     assert main(["results", "import", str(out)]) == 0  # idempotent
     assert all("already in the store" in line for line in capsys.readouterr().out.splitlines())
     assert len(c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=100)) == len(points)
-    from lab.policies import load_policy
+    from lab.evaluation.policies import load_policy
 
     teacher = next(r for r in restored.values() if r.data.tags["idh.config"] == "with_aux"
                    and r.data.tags["idh.kind"] == "teacher")
@@ -172,7 +172,7 @@ class _Anything:
 
 def _pickle_with_its_sha(out, run):
     """A crafted policy.pt (an arbitrary pickled object) with a manifest rewritten to match it."""
-    from lab.results import write_manifest
+    from lab.store.results import write_manifest
 
     target = next(p for p in (run / "policy.pt", run / "student" / "encoder.pt") if p.exists())
     torch.save(_Anything(), target)  # a torch file whose pickle names a class: code it would import and run

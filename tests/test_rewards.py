@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from trainers.env import rewards as R
+from trainers.env.config import RewardConfig
 from trainers.names import ENV_TERMS, REWARD_TERMS
 
 
@@ -57,7 +58,7 @@ def test_two_sided_tracking_penalises_overspeed_and_drift():
     r = R.tracking_lin_vel_two_sided(state(commands=cmd, lin_vel_b=v), sigma=0.25)
     assert r[0] == pytest.approx(math.exp(-(0.04 + 0.09) / 0.25))  # exp(-0.52) = 0.5945
     assert r[1] == 1.0
-    terms = R.compute_terms(state(commands=cmd, lin_vel_b=v), 0.25, 0.25, 0.25, 0.1, "two_sided")
+    terms = R.compute_terms(state(commands=cmd, lin_vel_b=v), RewardConfig(lin_vel_form="two_sided"))
     assert terms["tracking_lin_vel"][0] == pytest.approx(math.exp(-0.52))
 
 
@@ -67,9 +68,10 @@ def test_two_sided_tracking_with_its_own_lateral_sigma():
     r = R.tracking_lin_vel_two_sided(state(commands=cmd, lin_vel_b=v), sigma=0.25, sigma_y=0.1)
     assert r[0] == pytest.approx(math.exp(-0.04 / 0.25 - 0.09 / 0.1))  # exp(-1.06) = 0.3465
     assert r[1] == 1.0
-    terms = R.compute_terms(state(commands=cmd, lin_vel_b=v), 0.25, 0.25, 0.25, 0.1, "two_sided", sigma_vy=0.1)
+    terms = R.compute_terms(state(commands=cmd, lin_vel_b=v),
+                             RewardConfig(lin_vel_form="two_sided", tracking_lateral_sigma=0.1))
     assert terms["tracking_lin_vel"][0] == pytest.approx(math.exp(-1.06))
-    saturating = R.compute_terms(state(commands=cmd, lin_vel_b=v), 0.25, 0.25, 0.25, 0.1, "saturating")
+    saturating = R.compute_terms(state(commands=cmd, lin_vel_b=v), RewardConfig())
     assert saturating["tracking_lin_vel"][0] == 1.0  # v_pr 0.8 >= 0.6: the paper's form pays in full
 
 
@@ -101,7 +103,7 @@ def test_penalty_terms_by_hand():
               q_des_prev2=qd2, foot_vel=feet_v, foot_contact=contact, collision_contacts=coll,
               projected_gravity=np.array([[0.1, -0.2, -0.97], [0, 0, -1]]), lin_vel_b=np.array([[0, 0, 0.3], [0] * 3]),
               ang_vel_b=np.array([[0.2, 0.1, 5.0], [0] * 3]), base_height=np.array([0.35, 0.25]))
-    t = R.compute_terms(s, 0.25, 0.25, 0.25, 0.1)
+    t = R.compute_terms(s, RewardConfig())
     np.testing.assert_allclose(t["orientation"], [0.01 + 0.04, 0])
     np.testing.assert_allclose(t["lin_vel_z"], [0.09, 0])
     np.testing.assert_allclose(t["ang_vel_xy"], [0.05, 0])
@@ -117,6 +119,23 @@ def test_penalty_terms_by_hand():
     np.testing.assert_allclose(t["smoothness_1"], [0.04, 0])
     np.testing.assert_allclose(t["smoothness_2"], [(0.3 - 0.2 + 0.2) ** 2, 0])
     assert set(t) == set(ENV_TERMS) and all(v.shape == (2,) for v in t.values())
+
+
+def test_compute_terms_skips_zero_weight_terms_and_reads_each_terms_parameters_from_the_config():
+    weights = R.resolve_weights({})  # the shaping terms are 0: not computed
+    s = state(base_height=np.array([0.35, 0.25]))
+    t = R.compute_terms(s, RewardConfig(base_height_target=0.45), weights)
+    assert tuple(t) == REWARD_TERMS  # the paper's 16, in its order
+    np.testing.assert_allclose(t["base_height"], [0.01, 0.04])  # (0.35 - 0.45)^2, (0.25 - 0.45)^2
+    t = R.compute_terms(s, RewardConfig(), {**weights, "base_height": 0.0, "feet_contact_slip": -1.0})
+    assert "base_height" not in t and "feet_contact_slip" in t
+
+
+def test_every_term_parameter_is_a_reward_config_field():
+    fields = set(RewardConfig.__dataclass_fields__)
+    for term in R.TERMS:
+        assert set(term.params.values()) <= fields, term.name
+    assert R.TERM_NAMES == ENV_TERMS and len(set(R.TERM_NAMES)) == len(R.TERMS)
 
 
 def test_feet_air_time_pays_touchdowns_after_the_target_only_while_commanded_to_move():

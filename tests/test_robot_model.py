@@ -148,7 +148,7 @@ def test_a_description_tuned_for_other_solver_options_stands_like_ours(tmp_path)
     """Menagerie-style contact values (soft foot solimp, margin 0.001, condim 1 on the body) are replaced in
     preparation: the same 16 randomized robots stand as ours do (as many episodes ended, within 5 mm of our
     mean base height, standing: a GO2 lying down has its base ~0.1 m up, the default pose ~0.25 m)."""
-    from lab.envcheck import env_check
+    from lab.tools.envcheck import env_check
 
     text = open(default_robot_xml()).read()
     text = text.replace('<geom group="3" friction="0.6 0.005 0.0001"/>',

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import torch
 
-from lab import tracking
-from lab.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
-from lab.export import ExportedStudent, export, load_student
+from lab.store import tracking
+from lab.training.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
+from lab.training.export import ExportedStudent, export, load_student
 from reports import robot_log as RL
 from trainers.errors import UserInputError
 from trainers.student.dagger import Dataset, DaggerConfig, History, distillation_loss
@@ -72,7 +72,7 @@ def test_history_window_starts_over_with_the_episode():
 
 @pytest.mark.parametrize("normalize", [True, False])
 def test_encoder_sees_the_history_through_the_teachers_normalizer(smoke_teacher, normalize):
-    from lab.policies import load_policy
+    from lab.evaluation.policies import load_policy
     from trainers.student.dagger import Student
 
     from rsl_rl.modules.normalization import EmpiricalNormalization
@@ -94,7 +94,7 @@ def test_encoder_sees_the_history_through_the_teachers_normalizer(smoke_teacher,
 @pytest.fixture(scope="module")
 def student_run(smoke_teacher):
     run_id, _ = smoke_teacher
-    from lab.policies import load_policy
+    from lab.evaluation.policies import load_policy
 
     _, _, _, runner = load_policy(run_id, 1)
     before = {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
@@ -184,9 +184,9 @@ def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_see
 
 def test_falls_breakdown_rolls_an_exported_student_out_on_the_verdicts_robots(benchmark_script, smoke_teacher,
                                                                               student_run, tmp_path, monkeypatch):
-    from lab.evaluate import PROTOCOL
-    from lab.run_record import load_run_config
-    from lab.walk_check import env_for_check
+    from lab.evaluation.evaluate import PROTOCOL
+    from lab.store.run_record import load_run_config
+    from lab.evaluation.walk_check import env_for_check
 
     fb = benchmark_script("falls_breakdown")
     run_id, data = smoke_teacher
@@ -210,7 +210,7 @@ def test_a_fine_tuned_trunk_is_what_the_export_runs_and_the_teacher_stays(smoke_
     student, _, _ = load_student(sid)
     trunk, teacher = student.trunk.state_dict(), student.teacher.mlp.state_dict()
     assert any(not torch.equal(trunk[k], teacher[k]) for k in teacher)  # the trunk trained...
-    from lab.policies import load_policy
+    from lab.evaluation.policies import load_policy
 
     fresh = load_policy(run_id, 1)[3].alg.get_policy().mlp.state_dict()
     assert all(torch.equal(teacher[k], fresh[k]) for k in fresh)  # ...the teacher did not

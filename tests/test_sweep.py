@@ -13,8 +13,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from lab import sweep as S
-from lab import sweep_storage, tracking
+from lab.sweep import driver as S
+from lab.sweep import storage as sweep_storage
+from lab.store import tracking
 
 def _postgres_up(host: str = "127.0.0.1", port: int = 5432) -> bool:
     import socket
@@ -160,7 +161,7 @@ def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env
 
 @pytest.mark.slow
 def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
-    from lab.paths import PROJECT_ROOT
+    from lab.store.paths import PROJECT_ROOT
 
     study_path_of["paper"] = str(PROJECT_ROOT / "studies" / "paper.toml")
     p = lab(["sweep", "--study", "paper", "--profile", "smoke", "--workers", "2", "--set", "run.gait_eval_steps=0",
@@ -178,7 +179,7 @@ def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
 @pytest.mark.slow
 def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_path, env):
     from lab.config.presets import resolve
-    from lab.train import train
+    from lab.training.train import train
 
     grid = tmp_path / "one_point.toml"
     grid.write_text('name = "one_point"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0, 1]\nkind = "grid"\n'
@@ -272,7 +273,7 @@ def test_diverging_trainings_fail_their_trials_and_the_study_exits_3(tmp_path, e
 def test_pruned_trial_stops_after_its_first_seed(tmp_path, env, monkeypatch):
     import optuna
 
-    from lab import sweep as S
+    from lab.sweep import driver as S
 
     name, path = study_file(tmp_path, trials=1)
     spec = S.load_spec(path)
@@ -292,7 +293,9 @@ def test_a_trial_failed_as_stale_stops_its_live_worker_before_the_next_seed(tmp_
     # would duplicate the retry's seeds, so run_trial stops before training anything
     from optuna.trial import TrialState
 
-    from lab.sweep import TrialTakenOver, create_study, enqueue_missing, load_spec, open_storage, run_trial
+    from lab.sweep.spec import load_spec
+    from lab.sweep.study import create_study, enqueue_missing, open_storage
+    from lab.sweep.trial import TrialTakenOver, run_trial
 
     name, path = study_file(tmp_path, trials=1)
     spec = load_spec(path)
@@ -311,22 +314,24 @@ def test_a_trial_failed_as_stale_stops_its_live_worker_before_the_next_seed(tmp_
 def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, monkeypatch):
     from optuna.trial import TrialState
 
-    import lab.train
-    from lab.sweep import TrialTakenOver, create_study, enqueue_missing, load_spec, open_storage, run_trial
+    import lab.training.train
+    from lab.sweep.spec import load_spec
+    from lab.sweep.study import create_study, enqueue_missing, open_storage
+    from lab.sweep.trial import TrialTakenOver, run_trial
 
     name, path = study_file(tmp_path, trials=1)
     spec = load_spec(path)
     study = create_study(spec, open_storage(f"{tmp_path}/journal.log", spec))
     enqueue_missing(study, spec, None)
     trial = study.ask()
-    real_train = lab.train.train
+    real_train = lab.training.train.train
 
     def train_then_go_stale(cfg, **kw):  # the other process fails the trial while seed 0 trains
         run_id = real_train(cfg, **kw)
         study.tell(trial.number, state=TrialState.FAIL)
         return run_id
 
-    monkeypatch.setattr(lab.train, "train", train_then_go_stale)
+    monkeypatch.setattr(lab.training.train, "train", train_then_go_stale)
     taken = []
     with pytest.raises(TrialTakenOver):
         run_trial(trial, spec, 0.0, taken)
@@ -346,7 +351,7 @@ def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, m
     ("pruner", 'kind = "hyperband"', "pruner.kind must be median or none, got 'hyperband'"),
 ])
 def test_a_bad_key_or_value_in_a_study_table_is_named(tmp_path, table, line, needle):
-    from lab.sweep import load_spec
+    from lab.sweep.spec import load_spec
     from trainers.errors import UserInputError
 
     bad = tmp_path / "bad.toml"
@@ -354,7 +359,7 @@ def test_a_bad_key_or_value_in_a_study_table_is_named(tmp_path, table, line, nee
     with pytest.raises(UserInputError) as err:
         load_spec(str(bad))
     assert needle in str(err.value) and "\n" not in str(err.value), str(err.value)
-    bad.write_text(f'name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\n')
+    bad.write_text('name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\n')
     assert load_spec(str(bad)).name == "x"  # the same file without the line is fine
 
 
@@ -419,7 +424,7 @@ def test_a_grid_study_queues_each_point_once_even_while_they_wait(tmp_path, env)
 
 
 def test_a_lease_is_held_while_its_worker_lives_and_free_after_kill_9(tmp_path, env):
-    code = ("import time; from lab.sweep_storage import WorkerLease; l = WorkerLease(); print(l.path, flush=True); "
+    code = ("import time; from lab.sweep.storage import WorkerLease; l = WorkerLease(); print(l.path, flush=True); "
             "time.sleep(60)")
     p = subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
     path = p.stdout.readline().strip()

@@ -11,9 +11,9 @@ import time
 import numpy as np
 import pytest
 
-from lab import tracking
+from lab.store import tracking
 from lab.config.presets import resolve
-from lab.train import train
+from lab.training.train import train
 from trainers.names import DYNAMICS_TERM, REWARD_TERMS, episode_sum_key
 
 
@@ -66,7 +66,7 @@ def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
 def test_stop_at_tracking_ends_the_run_at_the_first_iteration_that_reaches_it(store):
     """Smoke episodes last 0.3 s and start at random lengths, so iteration 0 already ends episodes; every
     tracking reward is > 0, so a threshold of 1e-6 is reached there and the 3-iteration run stops after it."""
-    from lab.bench_learn import time_to_tracking
+    from lab.evaluation.bench_learn import time_to_tracking
 
     run_id = train(resolve("baseline", "smoke", 0, ["run.stop_at_tracking=1e-6"]), console=False)
     c = tracking.client()
@@ -176,7 +176,7 @@ def test_diverged_training_stops_with_one_line_and_a_failed_run(store, setting):
 
 
 def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store, monkeypatch):
-    import lab.train as T
+    import lab.training.train as T
     from trainers.errors import UserInputError
 
     def broken_env(cfg):  # what a fault while building the env looks like, once the run exists

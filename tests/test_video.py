@@ -1,11 +1,11 @@
-"""lab/video.py: frames of a robot's states from MuJoCo's offscreen renderer, written as a looping GIF."""
+"""lab/replay/video.py: frames of a robot's states from MuJoCo's offscreen renderer, written as a looping GIF."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lab.video import GIF_FPS, ROBOT_RGBA, SIZE, render_frames, write_gif
+from lab.replay.video import GIF_FPS, ROBOT_RGBA, SIZE, render_frames, write_gif
 from trainers.errors import UserInputError
 
 
@@ -82,7 +82,7 @@ def test_any_lab_module_imported_first_leaves_mujoco_on_egl():
     import subprocess
     import sys
 
-    code = ("import lab.replay\nimport mujoco.rendering.classic.gl_context as g\nprint(g.GLContext.__module__)")
+    code = ("import lab.replay.recording\nimport mujoco.rendering.classic.gl_context as g\nprint(g.GLContext.__module__)")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == "mujoco.egl", out.stderr  # GLFW, mujoco's default, aborts without a display

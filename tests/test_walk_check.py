@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lab.evaluate import PROTOCOL
-from lab.policies import load_policy
-from lab.walk_check import (DRAWS, check_checkpoint, describe, first_walking_at_every_seed,
+from lab.evaluation.evaluate import PROTOCOL
+from lab.evaluation.policies import load_policy
+from lab.evaluation.walk_check import (DRAWS, check_checkpoint, describe, first_walking_at_every_seed,
                              protocol_rollout_over_robots, protocol_speed_over_robots, summarize_over_robots,
                              walk_check, walk_check_seeds)
-from lab.run_record import load_run_config
+from lab.store.run_record import load_run_config
 from trainers.ppo.runner import checkpoints
 
 
@@ -122,7 +122,7 @@ def test_protocol_rollout_returns_the_robots_draws_at_the_start(smoke_teacher, m
 
 
 def test_bench_learn_measures_a_run_at_every_evaluation_seed(smoke_teacher, monkeypatch):
-    from lab.bench_learn import measure
+    from lab.evaluation.bench_learn import measure
 
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
@@ -135,8 +135,8 @@ def test_bench_learn_measures_a_run_at_every_evaluation_seed(smoke_teacher, monk
 
 
 def test_the_protocol_rollout_reads_a_robot_as_lab_eval_does_and_several_robots_each_alike(smoke_teacher, monkeypatch):
-    from lab.evaluate import _rollout_log
-    from lab.walk_check import check_policy, env_for_check, protocol_rollout
+    from lab.evaluation.evaluate import _rollout_log
+    from lab.evaluation.walk_check import check_policy, env_for_check, protocol_rollout
     from reports.command_tracking import command_tracking
 
     run_id, data = smoke_teacher

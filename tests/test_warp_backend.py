@@ -132,7 +132,7 @@ def test_smoke_training_on_warp(config, tmp_path):
 
 
 def test_bench_env_measures_the_warp_backend():
-    from lab.bench import bench_env
+    from lab.tools.bench import bench_env
 
     out = bench_env(num_envs=8, seconds=1.0, backend="warp", device="cpu", progress=False, warmup_steps=2)
     assert (out["backend"], out["device"], out["shards"]) == ("warp", "cpu", 1)

@@ -1,58 +1,25 @@
-"""Names shared by the training core and the reports: reward terms and metric keys, defined once.
+"""Names shared by the training core and the reports: reward terms and metric keys.
 
-Reward terms are listed in the order of the paper's reward table ("Active Reward Function
-Components"); ``PAPER_LABELS`` gives the row names of its "Reward Improvements" table.
+The reward terms' names and row labels come from their one declaration, ``trainers.env.rewards.TERMS`` (in
+the order of the paper's reward table, "Active Reward Function Components"); ``PAPER_LABELS`` gives the row
+names of its "Reward Improvements" table.
 """
 
 from __future__ import annotations
 
-REWARD_TERMS: tuple[str, ...] = (
-    "tracking_lin_vel",
-    "tracking_ang_vel",
-    "orientation",
-    "lin_vel_z",
-    "ang_vel_xy",
-    "base_height",
-    "collision",
-    "feet_slip",
-    "torques",
-    "dof_pos_limits",
-    "dof_vel",
-    "dof_acc",
-    "power",
-    "action_rate",
-    "smoothness_1",
-    "smoothness_2",
-)
-SHAPING_TERMS: tuple[str, ...] = ("feet_air_time", "feet_contact_slip", "feet_clearance_speed")
+from trainers.env.rewards import TERMS
+
+REWARD_TERMS: tuple[str, ...] = tuple(t.name for t in TERMS if t.paper)  # the paper's 16, its table's order
+SHAPING_TERMS: tuple[str, ...] = tuple(t.name for t in TERMS if not t.paper)
 """Shaping terms outside the paper's table: weight 0 (off) unless a profile or ``--set
 env.rewards.weights.<term>=W`` sets one; reported as their own rows, marked as not the paper's."""
 ENV_TERMS: tuple[str, ...] = REWARD_TERMS + SHAPING_TERMS  # every term the env computes, in this order
 DYNAMICS_TERM = "dynamics"
 """The dynamics reward r_dyn = w_dyn * dt * ||tau_a - tau_p||^2, computed by the algorithm."""
 
-PAPER_LABELS: dict[str, str] = {
-    "tracking_lin_vel": "Tracking Linear Vel",
-    "tracking_ang_vel": "Tracking Angular Vel",
-    "orientation": "Orientation",
-    "lin_vel_z": "Linear Velocity Z",
-    "ang_vel_xy": "Angular Velocity XY",
-    "base_height": "Base Height",
-    "collision": "Collision",
-    "feet_slip": "Feet Slip",
-    "torques": "Torques",
-    "dof_pos_limits": "DOF Pos Limits",
-    "dof_vel": "DOF Velocity",
-    "dof_acc": "DOF Acceleration",
-    "power": "Power Consumption",
-    "action_rate": "Action Rate",
-    "smoothness_1": "Action Smoothness 1",
-    "smoothness_2": "Action Smoothness 2",
-    DYNAMICS_TERM: "Dynamics",
-    "feet_air_time": "Feet Air Time (shaping, not in the paper)",
-    "feet_contact_slip": "Feet Contact-Point Slip (shaping, not in the paper)",
-    "feet_clearance_speed": "Feet Clearance x Speed (shaping, not in the paper)",
-}
+PAPER_LABELS: dict[str, str] = {**{t.name: t.label for t in TERMS if t.paper}, DYNAMICS_TERM: "Dynamics",
+                                **{t.name: t.label for t in TERMS if not t.paper}}
+"""Row names of the reward table (the paper's "Reward Improvements" names for its terms)."""
 
 # Metric keys (slash-namespaced, as rsl-rl passes keys containing "/" through unchanged).
 EPISODE_SUM_PREFIX = "episode_sum/"  # + term: mean over finished episodes of the term's episode sum

@@ -13,7 +13,7 @@ from trainers.env.config import EnvConfig
 from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, OneOf, Range
 from trainers.ppo.dynamics import REWARD_REDUCTIONS
 
-EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/walk_check.py); selection never uses them
+EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/evaluation/walk_check.py); selection never uses them
 INFO_PROTOCOL_ROBOTS = 64  # robots of walk-check's many-robot protocol, shown beside the one-robot verdict (not part of it)
 CHECKPOINT_SELECTIONS = ("last", "validation")  # RunConfig.select_checkpoint
 LR_SCHEDULES = ("adaptive", "fixed")  # PPOConfig.schedule (rsl-rl's)
@@ -91,12 +91,12 @@ class RunConfig:
     experiment: Annotated[str, Checked("any MLflow experiment name")] = ""  # MLflow experiment; "" -> "idh-<profile>"
     collect_threads: Annotated[int, AT_LEAST_ONE] = 1  # torch threads while MuJoCo steps (2 slowed the loop: BENCHMARKS.md, "Environment throughput")
     update_threads: Annotated[int, AT_LEAST_ONE] = 2  # torch threads during the PPO update
-    # the end-of-run walk-check of the run's selected checkpoint at EVALUATION_SEEDS (lab/walk_check.py): the
+    # the end-of-run walk-check of the run's selected checkpoint at EVALUATION_SEEDS (lab/evaluation/walk_check.py): the
     # gait and falls rollout's policy steps (0: no end-of-run check), its robots and the protocol's policy steps
     gait_eval_steps: Annotated[int, NON_NEGATIVE] = 250
     gait_eval_envs: Annotated[int, AT_LEAST_ONE] = 256
     protocol_eval_steps: Annotated[int, AT_LEAST_ONE] = 1500
-    # which checkpoint is the run's policy (lab/checkpoint_selection.py): "last", or "validation": from the
+    # which checkpoint is the run's policy (lab/training/checkpoint_selection.py): "last", or "validation": from the
     # iteration the curricula end at, every validation_every-th iteration's checkpoint (and the last) is
     # walk-checked at validation_seed (never near EVALUATION_SEEDS) with validation_robots protocol robots at
     # once; the first that walks is the run's policy and the run stops there; else the best-scoring one

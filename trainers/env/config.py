@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Annotated
 
 from trainers.env.rewards import LIN_VEL_FORMS, resolve_weights
+from trainers.env.terminations import CONTACT_BODIES
 from trainers.env.terrain import TerrainConfig
 from trainers.errors import UserInputError
 from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, OneOf, Range, check_fields
@@ -18,7 +19,6 @@ from trainers.robot.model import ContactOptions, check_solimp, check_solref
 MATERIAL_COMBINES = ("average", "foot")  # RandomizationConfig.material_combine
 ACTUATORS = ("net", "pd", "plant")  # RobotConfig.actuator
 COMMAND_MODES = ("ranges", "protocol")  # CommandConfig.mode
-TERMINATIONS = ("base_thighs", "base")  # EnvConfig.terminate_on
 
 
 @dataclass
@@ -153,8 +153,8 @@ class EnvConfig:
     backend: Annotated[str, OneOf(BACKENDS)] = "batch"
     warp: WarpConfig = field(default_factory=WarpConfig)
     # what ends an episode besides a flip: "base_thighs" (a base or thigh contact) or "base" (a base contact
-    # only, as legged_gym and unitree_rl_gym); thigh contacts are penalised by the collision term either way
-    terminate_on: Annotated[str, OneOf(TERMINATIONS)] = "base_thighs"
+    # only, as legged_gym and unitree_rl_gym); see terminations.body_contact
+    terminate_on: Annotated[str, OneOf(CONTACT_BODIES)] = "base_thighs"
     sim: ContactOptions = field(default_factory=ContactOptions)
     robot: RobotConfig = field(default_factory=RobotConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)

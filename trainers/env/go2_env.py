@@ -39,6 +39,7 @@ from trainers.env.randomization import DomainRandomizer
 from trainers.env.rewards import StepState, air_time_step, compute_terms, resolve_weights
 from trainers.env.scene import compile_scene
 from trainers.env.sharded_batch import ShardedBatch
+from trainers.env import terminations as T
 from trainers.env.terrain import Terrain, TerrainCurriculum
 from trainers.errors import UserInputError
 from trainers.host import to_host
@@ -366,40 +367,85 @@ class GO2Env(VecEnv):
             self._net_done[k].set()  # an error here must not leave shard k+1 waiting forever
 
     def _post_physics(self) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        sd, S, dt = self.sensordata, self._sensor, self.dt
+        """After the substeps: the non-finite guard, the reward, the terminations, the resets of ended
+        episodes with their log, the observations."""
+        dt = self.dt
         tau_applied = self.tau.clone()  # before resets zero it: the label of this step's transition
-        # a row is finite iff its sum is: NaN and inf propagate through the sum (inf - inf is NaN); finite values
-        # would have to reach ~1e308 to overflow it, far past MuJoCo's own divergence reset (``unstable``)
-        finite = torch.isfinite(self.qpos.sum(1) + self.qvel.sum(1) + sd.sum(1))
-        bad = ~finite | torch.as_tensor(self.sim.unstable(), device=self.device)  # NaN/inf, or MuJoCo's own reset
-        n_bad = int(bad.sum())
-        if n_bad:  # a physics blow-up: park the state so no NaN reaches the batch's numbers
-            self.qpos[bad] = self._qpos0
-            self.qvel[bad] = 0.0
-            sd[bad] = 0.0
-            tau_applied[bad] = 0.0
+        bad, n_bad = self._park_non_finite(tau_applied)
         self._ep_len += 1
         self.commanded_distance += torch.linalg.vector_norm(self.commands.commands[:, :2], dim=1) * dt
         self.commands.step()
         kin = self._kinematics()
+        reward, unclipped = self._reward(self._step_state(kin), bad)
+        sd, S, rc = self.sensordata, self._sensor, self.cfg.rewards
+        contact = T.body_contact(S["base_contact"](sd), S["thigh_contact"](sd), rc.contact_force_threshold,
+                                 self.cfg.terminate_on)
+        flip = T.flipped(kin["g"])
+        timed_out = T.time_out(self._ep_len, self.max_episode_length)
+        done = ((contact | flip | bad) & ~timed_out) | timed_out | bad
+        log = {NAN_RESETS: float(n_bad)}
+        if rc.clip_total_at_zero:
+            log[CLIPPED_FRACTION] = float((unclipped < 0).double().mean())
+        self.nan_reset_total += n_bad
+        done_rows = torch.nonzero(done).squeeze(1)
+        if len(done_rows):
+            self._log_episodes(done_rows, T.exclusive_reasons(timed_out, contact, flip, bad), log)
+            walked = torch.linalg.vector_norm(self.qpos[done_rows, :2] - self.spawn_xy[done_rows], dim=1)
+            self.curriculum.update(done_rows, walked, self.commanded_distance[done_rows])
+            self._reset_envs(done_rows.cpu().numpy())
+            fresh = self._kinematics(done_rows)
+            for key, value in fresh.items():
+                kin[key][done_rows] = value
+        log[TERRAIN_LEVEL] = float(self.curriculum.level.double().mean())
+        log[PENALTY_SCALE] = self.penalty_scale
+        log[ASSIST_KP], log[ASSIST_KD] = self.assist_kp, self.assist_kd
+        log[DR_SCALE], log[COMMAND_SCALE] = self.randomizer.scale, self.commands.scale
+        self._obs = self._compute_observations(kin, tau_applied)
+        self.extras = {"time_outs": timed_out & ~bad, "log": log}
+        if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
+            self.extras[UNCLIPPED_REWARD] = unclipped.float()
+        return self._obs, reward.float(), done, self.extras
+
+    def _park_non_finite(self, tau_applied: Tensor) -> tuple[Tensor, int]:
+        """(N,) bool of envs whose physics blew up (NaN/inf, or MuJoCo's own divergence reset) and their count;
+        their state is parked at qpos0 so that no NaN reaches the batch's numbers."""
+        sd = self.sensordata
+        # a row is finite iff its sum is: NaN and inf propagate through the sum (inf - inf is NaN); finite values
+        # would have to reach ~1e308 to overflow it, far past MuJoCo's own divergence reset (``unstable``)
+        finite = torch.isfinite(self.qpos.sum(1) + self.qvel.sum(1) + sd.sum(1))
+        bad = ~finite | torch.as_tensor(self.sim.unstable(), device=self.device)
+        n_bad = int(bad.sum())
+        if n_bad:
+            self.qpos[bad] = self._qpos0
+            self.qvel[bad] = 0.0
+            sd[bad] = 0.0
+            tau_applied[bad] = 0.0
+        return bad, n_bad
+
+    def _step_state(self, kin: dict[str, Tensor]) -> StepState:
+        """What the reward terms read this step (advances the feet's air-time bookkeeping)."""
         air_time, first_contact, self.foot_air_time = air_time_step(self.foot_air_time, kin["foot_contact"],
-                                                                    self.foot_contact_prev, dt)
+                                                                    self.foot_contact_prev, self.dt)
         self.foot_contact_prev = kin["foot_contact"].clone()
-        state = StepState(
+        return StepState(
             lin_vel_b=kin["lin_vel_b"], ang_vel_b=kin["ang_vel_b"], projected_gravity=kin["g"],
             base_height=kin["base_height"], commands=self.commands.commands, q=kin["q"], dq=kin["dq"],
             dq_prev=self.dq_prev, tau=self.tau, actions=self.actions, actions_prev=self.actions_prev,
             q_des=self.q_des, q_des_prev=self.q_des_prev, q_des_prev2=self.q_des_prev2,
             foot_contact=kin["foot_contact"], foot_vel=kin["foot_vel"],
             collision_contacts=kin["collision_force"], soft_q_lower=self.soft_q_lower,
-            soft_q_upper=self.soft_q_upper, dt=dt, foot_air_time=air_time, foot_first_contact=first_contact,
+            soft_q_upper=self.soft_q_upper, dt=self.dt, foot_air_time=air_time, foot_first_contact=first_contact,
             foot_angvel=kin["foot_angvel"], foot_radius=self.foot_radius,
             foot_clearance=kin["foot_pos"][..., 2] - self.foot_radius - kin["foot_ground"])
+
+    def _reward(self, state: StepState, bad: Tensor) -> tuple[Tensor, Tensor]:
+        """(reward, unclipped) (N,): r = sum_i w_i dt r_i, penalties x the penalty scale, clipped at zero when
+        configured; adds every term's w_i dt r_i (full weights) to the episode sums. Terms of weight 0 are not
+        computed (their column is 0)."""
         rc = self.cfg.rewards
-        terms = compute_terms(state, rc.tracking_sigma, rc.tracking_ang_sigma, rc.base_height_target,
-                              rc.contact_force_threshold, rc.lin_vel_form, rc.air_time_target,
-                              rc.clearance_target, rc.tracking_lateral_sigma)
-        term_matrix = torch.stack([terms[t] for t in ENV_TERMS], 1)  # (N, 16 + shaping)
+        terms = compute_terms(state, rc, self.weights)
+        zeros = torch.zeros_like(state.commands[:, 0])
+        term_matrix = torch.stack([terms.get(t, zeros) for t in ENV_TERMS], 1)  # (N, 16 + shaping)
         term_matrix[bad] = 0.0
         weighted = term_matrix * self._w_dt  # r_i * w_i * dt
         self.episode_sums += weighted  # logged with the full weights, whatever the curriculum scale
@@ -408,47 +454,20 @@ class GO2Env(VecEnv):
             unclipped = (weighted * torch.where(self._is_penalty, self._w_dt.new_tensor(scale), 1.0)).sum(1)
         else:
             unclipped = weighted.sum(1)
-        reward = unclipped.clamp(min=0.0) if rc.clip_total_at_zero else unclipped
         self.last_terms = terms
-        threshold = rc.contact_force_threshold
-        contact = torch.linalg.vector_norm(S["base_contact"](sd), dim=1) > threshold
-        if self.cfg.terminate_on == "base_thighs":
-            contact |= (torch.linalg.vector_norm(S["thigh_contact"](sd), dim=2) > threshold).any(1)
-        flipped = kin["g"][:, 2] > 0.0
-        time_out = self._ep_len >= self.max_episode_length
-        terminated = (contact | flipped | bad) & ~time_out
-        done = terminated | time_out | bad
-        log = {NAN_RESETS: float(n_bad)}
-        if rc.clip_total_at_zero:
-            log[CLIPPED_FRACTION] = float((unclipped < 0).double().mean())
-        self.nan_reset_total += n_bad
-        done_rows = torch.nonzero(done).squeeze(1)
-        if len(done_rows):
-            for j, term in enumerate(ENV_TERMS):
-                if j < len(REWARD_TERMS) or self._w_dt[j] != 0:  # a shaping term is logged when it is on
-                    log[episode_sum_key(term)] = self.episode_sums[done_rows, j]
-            ep_len = self._ep_len[done_rows]
-            log[EPISODE_LENGTH] = ep_len.double() * dt
-            self._track_sum += float(self.episode_sums[done_rows, self._track_term].sum())
-            self._track_steps += float(ep_len.sum())
-            for reason, mask in (("time_out", time_out), ("contact", contact & ~time_out & ~bad),
-                                 ("flipped", flipped & ~contact & ~time_out & ~bad), ("nan", bad)):
-                log[TERMINATIONS_PREFIX + reason] = float(mask[done_rows].double().mean())
-            walked = torch.linalg.vector_norm(self.qpos[done_rows, :2] - self.spawn_xy[done_rows], dim=1)
-            self.curriculum.update(done_rows, walked, self.commanded_distance[done_rows])
-            self._reset_envs(done_rows.cpu().numpy())
-            fresh = self._kinematics(done_rows)
-            for key, value in fresh.items():
-                kin[key][done_rows] = value
-        log[TERRAIN_LEVEL] = float(self.curriculum.level.double().mean())
-        log[PENALTY_SCALE] = scale
-        log[ASSIST_KP], log[ASSIST_KD] = self.assist_kp, self.assist_kd
-        log[DR_SCALE], log[COMMAND_SCALE] = self.randomizer.scale, self.commands.scale
-        self._obs = self._compute_observations(kin, tau_applied)
-        self.extras = {"time_outs": time_out & ~bad, "log": log}
-        if rc.clip_total_at_zero:  # lets the algorithm add its own terms (r_dyn) before the clip
-            self.extras[UNCLIPPED_REWARD] = unclipped.float()
-        return self._obs, reward.float(), done, self.extras
+        return (unclipped.clamp(min=0.0) if rc.clip_total_at_zero else unclipped), unclipped
+
+    def _log_episodes(self, done_rows: Tensor, reasons: dict[str, Tensor], log: dict) -> None:
+        """Episode sums, lengths and ending reasons of the episodes that end now, into ``log``."""
+        for j, term in enumerate(ENV_TERMS):
+            if j < len(REWARD_TERMS) or self._w_dt[j] != 0:  # a shaping term is logged when it is on
+                log[episode_sum_key(term)] = self.episode_sums[done_rows, j]
+        ep_len = self._ep_len[done_rows]
+        log[EPISODE_LENGTH] = ep_len.double() * self.dt
+        self._track_sum += float(self.episode_sums[done_rows, self._track_term].sum())
+        self._track_steps += float(ep_len.sum())
+        for reason, mask in reasons.items():
+            log[TERMINATIONS_PREFIX + reason] = float(mask[done_rows].double().mean())
 
     # ---------------------------------------------------------------------------------- observations
     def _kinematics(self, rows=slice(None)) -> dict[str, Tensor]:

@@ -1,7 +1,9 @@
 """The 16 reward terms of the paper's reward table, as plain functions of the batched step state.
 
 Each term returns shape (num_envs,). The total reward is  r = sum_i w_i * dt * r_i  with the paper's
-weights w_i (``PAPER_WEIGHTS``, one table) and dt the policy period (0.02 s). The dynamics reward
+weights w_i and dt the policy period (0.02 s). Every term is declared once, in ``TERMS`` at the end of this
+file: its name, function, weight, row label and the ``RewardConfig`` fields its function reads; the names
+(``trainers.names``), the weight tables and ``compute_terms`` derive from it. The dynamics reward
 (``trainers.names.DYNAMICS_TERM``) is added by the algorithm, which owns the ID head's prediction.
 
 Torque tau is the torque applied over the policy step: the mean of the actuator's output over the
@@ -13,37 +15,13 @@ env keeps its state in float64 tensors, so the terms are float64.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 import torch
 from torch import Tensor
 
 from trainers.errors import UserInputError
-from trainers.names import ENV_TERMS, REWARD_TERMS, SHAPING_TERMS
-
-# w_i from the paper's table "Active Reward Function Components" (each is multiplied by dt).
-PAPER_WEIGHTS: dict[str, float] = {
-    "tracking_lin_vel": 1.0,
-    "tracking_ang_vel": 0.5,
-    "orientation": -5.0,
-    "lin_vel_z": -0.02,
-    "ang_vel_xy": -0.001,
-    "base_height": -30.0,
-    "collision": -5.0,
-    "feet_slip": -0.04,
-    "torques": -1e-4,
-    "dof_pos_limits": -10.0,
-    "dof_vel": -1e-4,
-    "dof_acc": -2.5e-7,
-    "power": -2e-5,
-    "action_rate": -0.01,
-    "smoothness_1": -0.1,
-    "smoothness_2": -0.1,
-}
-assert tuple(PAPER_WEIGHTS) == REWARD_TERMS
-# Shaping outside the paper's table (trainers.names.SHAPING_TERMS), off unless a profile sets a weight.
-SHAPING_WEIGHTS: dict[str, float] = {"feet_air_time": 0.0, "feet_contact_slip": 0.0, "feet_clearance_speed": 0.0}
-assert tuple(SHAPING_WEIGHTS) == SHAPING_TERMS
 
 
 @dataclass
@@ -104,6 +82,14 @@ def tracking_lin_vel_two_sided(s: StepState, sigma: float, sigma_y: float | None
 
 
 LIN_VEL_FORMS = ("saturating", "two_sided")  # RewardConfig.lin_vel_form
+
+
+def tracking_lin_vel_of_form(s: StepState, form: str, sigma: float, sigma_y: float | None) -> Tensor:
+    """The linear-velocity term of ``form`` (``LIN_VEL_FORMS``): ``tracking_lin_vel`` (saturating, the
+    paper's) or ``tracking_lin_vel_two_sided`` (with ``sigma_y``: None is sigma)."""
+    if form == "two_sided":
+        return tracking_lin_vel_two_sided(s, sigma, sigma_y)
+    return tracking_lin_vel(s, sigma)
 
 
 def tracking_ang_vel(s: StepState, sigma: float) -> Tensor:
@@ -228,44 +214,60 @@ def feet_clearance_speed(s: StepState, target: float) -> Tensor:
     return ((target - s.foot_clearance).abs() * speed).sum(1)
 
 
-def compute_terms(s: StepState, sigma_v: float, sigma_w: float, height_target: float,
-                  force_threshold: float, lin_vel_form: str = "saturating",
-                  air_time_target: float = 0.5, clearance_target: float = 0.08,
-                  sigma_vy: float | None = None) -> dict[str, Tensor]:
-    """Every term's raw value r_i (N,), keyed by ``ENV_TERMS`` (the paper's 16, then the shaping terms);
-    ``lin_vel_form`` picks the linear-velocity term (``LIN_VEL_FORMS``), ``sigma_vy`` the two-sided form's
-    lateral sigma (None: sigma_v)."""
-    if lin_vel_form == "two_sided":
-        lin_vel = tracking_lin_vel_two_sided(s, sigma_v, sigma_vy)
-    else:
-        lin_vel = tracking_lin_vel(s, sigma_v)
-    return {
-        "tracking_lin_vel": lin_vel,
-        "tracking_ang_vel": tracking_ang_vel(s, sigma_w),
-        "orientation": orientation_l2(s),
-        "lin_vel_z": lin_vel_z_l2(s),
-        "ang_vel_xy": ang_vel_xy_l2(s),
-        "base_height": base_height_l2(s, height_target),
-        "collision": collision_count(s, force_threshold),
-        "feet_slip": feet_slip_l2(s),
-        "torques": torques_l2(s),
-        "dof_pos_limits": dof_pos_limits_l1(s),
-        "dof_vel": dof_vel_l2(s),
-        "dof_acc": dof_acc_l2(s),
-        "power": power_l1(s),
-        "action_rate": action_rate_l2(s),
-        "smoothness_1": smoothness_1_l2(s),
-        "smoothness_2": smoothness_2_l2(s),
-        "feet_air_time": feet_air_time(s, air_time_target),
-        "feet_contact_slip": feet_contact_slip(s),
-        "feet_clearance_speed": feet_clearance_speed(s, clearance_target),
-    }
+@dataclass(frozen=True)
+class RewardTerm:
+    """One reward term: its share of the reward is  w * dt * func(s, **{kw: cfg.<field>})."""
+
+    name: str
+    func: Callable[..., Tensor]  # (StepState, **params) -> (N,) the raw term r_i
+    weight: float  # w_i before x dt: the paper's table ("Active Reward Function Components"); shaping: 0 (off)
+    label: str  # its row in the reward table (the paper's "Reward Improvements" names)
+    params: Mapping[str, str] = field(default_factory=dict)  # func keyword -> RewardConfig field
+    paper: bool = True  # False: shaping outside the paper's table, off unless a weight is set
+
+
+def _shaping(name: str, func: Callable[..., Tensor], label: str, **params: str) -> RewardTerm:
+    return RewardTerm(name, func, 0.0, f"{label} (shaping, not in the paper)", params, paper=False)
+
+
+# The paper's 16 terms in the order of its reward table, then the shaping terms (reported as their own rows).
+TERMS: tuple[RewardTerm, ...] = (
+    RewardTerm("tracking_lin_vel", tracking_lin_vel_of_form, 1.0, "Tracking Linear Vel",
+               {"form": "lin_vel_form", "sigma": "tracking_sigma", "sigma_y": "tracking_lateral_sigma"}),
+    RewardTerm("tracking_ang_vel", tracking_ang_vel, 0.5, "Tracking Angular Vel", {"sigma": "tracking_ang_sigma"}),
+    RewardTerm("orientation", orientation_l2, -5.0, "Orientation"),
+    RewardTerm("lin_vel_z", lin_vel_z_l2, -0.02, "Linear Velocity Z"),
+    RewardTerm("ang_vel_xy", ang_vel_xy_l2, -0.001, "Angular Velocity XY"),
+    RewardTerm("base_height", base_height_l2, -30.0, "Base Height", {"target": "base_height_target"}),
+    RewardTerm("collision", collision_count, -5.0, "Collision", {"threshold": "contact_force_threshold"}),
+    RewardTerm("feet_slip", feet_slip_l2, -0.04, "Feet Slip"),
+    RewardTerm("torques", torques_l2, -1e-4, "Torques"),
+    RewardTerm("dof_pos_limits", dof_pos_limits_l1, -10.0, "DOF Pos Limits"),
+    RewardTerm("dof_vel", dof_vel_l2, -1e-4, "DOF Velocity"),
+    RewardTerm("dof_acc", dof_acc_l2, -2.5e-7, "DOF Acceleration"),
+    RewardTerm("power", power_l1, -2e-5, "Power Consumption"),
+    RewardTerm("action_rate", action_rate_l2, -0.01, "Action Rate"),
+    RewardTerm("smoothness_1", smoothness_1_l2, -0.1, "Action Smoothness 1"),
+    RewardTerm("smoothness_2", smoothness_2_l2, -0.1, "Action Smoothness 2"),
+    _shaping("feet_air_time", feet_air_time, "Feet Air Time", target="air_time_target"),
+    _shaping("feet_contact_slip", feet_contact_slip, "Feet Contact-Point Slip"),
+    _shaping("feet_clearance_speed", feet_clearance_speed, "Feet Clearance x Speed", target="clearance_target"),
+)
+TERM_NAMES: tuple[str, ...] = tuple(t.name for t in TERMS)
+PAPER_WEIGHTS: dict[str, float] = {t.name: t.weight for t in TERMS if t.paper}
+SHAPING_WEIGHTS: dict[str, float] = {t.name: t.weight for t in TERMS if not t.paper}
+
+
+def compute_terms(s: StepState, cfg, weights: Mapping[str, float] | None = None) -> dict[str, Tensor]:
+    """The raw value r_i (N,) of every term, in ``TERMS`` order, with each function's parameters read from
+    ``cfg`` (a ``RewardConfig``); with ``weights``, terms of weight 0 are skipped (absent from the dict)."""
+    return {t.name: t.func(s, **{kw: getattr(cfg, f) for kw, f in t.params.items()}) for t in TERMS
+            if weights is None or weights[t.name] != 0}
 
 
 def resolve_weights(overrides: dict[str, float]) -> dict[str, float]:
-    """The paper's weights and the shaping weights (0) with ``overrides`` applied; unknown names raise
-    UserInputError."""
-    unknown = sorted(set(overrides) - set(ENV_TERMS))
+    """Every term's weight (``TERMS``) with ``overrides`` applied; unknown names raise UserInputError."""
+    unknown = sorted(set(overrides) - set(TERM_NAMES))
     if unknown:
-        raise UserInputError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(ENV_TERMS)}")
+        raise UserInputError(f"unknown reward term(s) {', '.join(unknown)}; known: {', '.join(TERM_NAMES)}")
     return {**PAPER_WEIGHTS, **SHAPING_WEIGHTS, **overrides}

@@ -1,0 +1,53 @@
+"""What several commands share: pretrained-policy flags, seed lists, the config flags."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from trainers.errors import UserInputError
+
+
+def quiet_third_party() -> None:
+    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+
+
+def int_list(text: str, flag: str) -> tuple[int, ...]:
+    """'0' or '0,1,2' -> (0,) or (0, 1, 2); anything else is a one-line error."""
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise UserInputError(f"{flag} takes integers separated by commas (e.g. 0,1,2), got {text!r}") from None
+    if len(set(values)) != len(values):
+        raise UserInputError(f"{flag} lists a seed twice: {text!r}")
+    return values
+
+
+def use_pretrained(args: argparse.Namespace) -> None:
+    """``--pretrained NAME [--student]`` (lab/store/pretrained.py) as the --run (or --policy) it stands for."""
+    if not args.pretrained:
+        if args.student:
+            raise UserInputError("--student goes with --pretrained NAME")
+        return
+    from lab.store.pretrained import pretrained
+
+    if args.run or args.policy:
+        raise UserInputError("--pretrained names the policy: leave out --run and --policy")
+    if args.student:
+        args.policy = pretrained(args.pretrained, student=True)
+    else:
+        args.run = pretrained(args.pretrained)
+
+
+def add_pretrained(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--pretrained", default=None, metavar="NAME", help="a policy shipped with the package "
+                   "(baseline, no_aux, with_aux: seed 0 of the cpu profile), imported into the store on first use")
+    p.add_argument("--student", action="store_true", help="with --pretrained: its distilled, exported student")
+
+
+def config_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default="with_aux", help="baseline | no_aux | with_aux")
+    p.add_argument("--profile", default="cpu", help="paper | cpu | cpu_plain | cpu_pd | demo | smoke (docs/training.md, profiles)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override, e.g. ppo.learning_rate=5e-4")
+    p.add_argument("--robot-xml", default=None, help="GO2 MJCF (config robot.xml)")

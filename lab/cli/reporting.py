@@ -1,0 +1,99 @@
+"""The commands `lab report` and `lab import-log`. Each: its arguments, then its handler."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from trainers.errors import UserInputError
+
+
+def report_arguments(p: argparse.ArgumentParser) -> None:
+    from lab.replay.video import GAIT_STEPS
+
+    p.add_argument("--table", choices=("rewards", "rewards_iqm", "real_robot", "real_robot_iqm"), default=None,
+                   help="a paper table (mean, 95%% t interval) or its _iqm form (IQM, bootstrap interval, "
+                        "probability of improvement over the baseline)")
+    p.add_argument("--figure", choices=("curves", "real_robot"), default=None)
+    p.add_argument("--all", action="store_true", help="every table and figure, index.md, manifest.json")
+    p.add_argument("--runs", nargs="+", metavar="RUN_ID", help="training runs (default: every finished one)")
+    p.add_argument("--experiment", default=None, help="only runs of this MLflow experiment (e.g. idh-cpu)")
+    p.add_argument("--study", default=None, help="only runs of this sweep study")
+    p.add_argument("--where", action="append", metavar="KEY=VALUE",
+                   help="only runs whose recorded config has this value (repeatable), e.g. run.iterations=400")
+    p.add_argument("--logs", nargs="+", metavar="DIR|FILE", help="robot logs (default: <data>/logs)")
+    p.add_argument("--from", dest="source", default=None, metavar="results/NAME",
+                   help="read runs and robot logs from a results folder (`lab results export`), not the MLflow store")
+    p.add_argument("--last-k", type=int, default=100, help="iterations averaged per run for the reward table")
+    p.add_argument("--pvalues", action="store_true", help="Welch p-values against the baseline")
+    p.add_argument("--format", choices=("latex", "md", "csv"), default="md")
+    p.add_argument("--out", default=None, help="folder to write into (default: print tables, figures to .)")
+    p.add_argument("--window", type=int, default=250, help="policy steps in the real-robot figure")
+    p.add_argument("--no-video", action="store_true", help="with --all: no gait GIFs")
+    p.add_argument("--video-steps", type=int, default=GAIT_STEPS,
+                   help="with --all: policy steps of each gait GIF rendered from the store (a results folder's are copied)")
+    p.add_argument("--torque-safe-frac", type=float, default=0.8, help="safe |tau| as a share of the limit")
+    p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
+
+
+def report_command(args: argparse.Namespace) -> int:
+    from lab.reporting import report
+
+    picked = sum(x is not None and x is not False for x in (args.table, args.figure, args.all or None))
+    if picked != 1:
+        raise UserInputError("choose one of --table rewards|rewards_iqm|real_robot|real_robot_iqm, --figure "
+                             "curves|real_robot, --all")
+    if args.last_k < 1:
+        raise UserInputError(f"--last-k must be >= 1 (iterations averaged per run), got {args.last_k}")
+    sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study, where=tuple(args.where or ()))
+    if args.source:
+        from lab.store.results import ResultSet
+
+        if args.experiment or args.logs:
+            raise UserInputError("--from reads the runs and robot logs of a results folder: leave out --experiment "
+                                 "and --logs (--runs and --study select among its runs)")
+        sel["source"] = ResultSet(args.source)
+    if args.all:
+        if not args.out:
+            raise UserInputError("--all needs --out DIR")
+        if args.video_steps < 1:
+            raise UserInputError(f"--video-steps must be >= 1, got {args.video_steps}")
+        result = report.report_all(args.out, logs=args.logs, last_k=args.last_k, videos=not args.no_video,
+                                   video_steps=args.video_steps, **sel)
+        print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
+        return 0
+    if args.figure:
+        paths = report.figure(args.figure, args.out or ".", logs=args.logs, window=args.window, **sel)
+        print("wrote " + ", ".join(paths))
+        return 0
+    text = report.table_text(args.table, args.format, logs=args.logs, last_k=args.last_k, pvalues=args.pvalues,
+                             torque_safe_frac=args.torque_safe_frac, torque_rate_safe=args.torque_rate_safe, **sel)
+    if args.out:
+        from reports.tables import RENDERERS
+
+        path = report._write(os.path.join(args.out, f"{args.table}.{RENDERERS[args.format][1]}"), text)
+        print(f"wrote {path}")
+    else:
+        print(text, end="")
+    return 0
+
+
+def import_log_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="a real GO2 log (CSV or Parquet) from the Unitree SDK's low-level state")
+    p.add_argument("--config", required=True, help="configuration the policy was trained with")
+    p.add_argument("--mapping", default="unitree", help="column mapping (see reports/import_unitree.py)")
+    p.add_argument("--map", action="append", metavar="KEY=COLUMN", help="override one mapping entry")
+    p.add_argument("--run-id", default="", help="training run of the deployed policy, if known")
+    p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
+
+
+def import_log_command(args: argparse.Namespace) -> int:
+    from reports.import_unitree import import_unitree, resolve_mapping
+    from reports.robot_log import write
+
+    if not args.out.endswith((".parquet", ".csv")):
+        raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
+    log = import_unitree(args.file, args.config, resolve_mapping(args.mapping, args.map or []), args.run_id)
+    write(log, args.out)
+    print(f"wrote {len(log.frame)} steps at {log.meta.rate_hz:.1f} Hz ({args.config}, real) to {args.out}")
+    return 0

@@ -1,0 +1,194 @@
+"""`lab report`: tables and figures from MLflow runs and robot logs; ``--all`` writes the whole bundle."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+from lab.store import tracking
+from lab.store.paths import data_dir
+from lab.reporting.report_data import filter_where, histories, one_setup_per_config, select_runs
+from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_ITERATION
+from reports.figures import curves_figure, real_robot_figure
+from reports import paper_values
+from reports.paper_comparison import comparison_markdown, comparison_rows
+from reports.real_robot import CONFIG_LABELS, collect_logs, measure_logs, real_robot_robust_table, real_robot_table
+from reports.reward_table import reward_cells, reward_robust_table, reward_table
+from reports.robot_log import read
+from reports.tables import RENDERERS
+from trainers.atomic import atomic_path
+from trainers.errors import UserInputError
+
+MAKE_RUNS = {"baseline": "make baseline", "no_aux": "make no_aux", "with_aux": "make with_aux"}
+
+
+def default_logs_dir() -> str:
+    return str(data_dir() / "logs")
+
+
+def _write(path: str, text: str) -> str:
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write(text)
+    return path
+
+
+def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, source=None, where=()):
+    """Finished teachers and their histories, from the store or from ``source`` (a ``lab.store.results.ResultSet``)."""
+    runs = source.select(run_ids, study) if source else select_runs(run_ids, experiment, study)
+    if runs and where:
+        runs = filter_where(runs, where)
+        if not runs:
+            raise UserInputError(f"no finished training run matches --where {' '.join(where)}")
+    if not runs:
+        raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
+                             "(or `lab train --config NAME`)")
+    setups = one_setup_per_config(runs)
+    hist = up_to_selection(source.histories(runs) if source else histories(runs), runs)
+    hist.attrs["setups"] = setups
+    if require_all:
+        for config in CONFIG_LABELS:
+            if config not in set(hist["config"]):
+                raise UserInputError(f"no finished runs of configuration {config}; make them with "
+                                     f"`{MAKE_RUNS[config]}` (or `lab train --config {config}`)")
+    return runs, hist
+
+
+def up_to_selection(hist, runs):
+    """Each run's history up to its selected checkpoint's iteration (tag ``idh.selected_iteration``, 1-based;
+    lab/training/checkpoint_selection.py): the reward table's last K iterations are the K before the run's policy.
+    Metrics logged after the selection at that iteration's step (the end-of-run walk-check) are kept."""
+    cut = {r.info.run_id: int(r.data.tags[SELECTED_ITERATION]) - 1 for r in runs if SELECTED_ITERATION in r.data.tags}
+    if not cut or hist.empty:
+        return hist
+    limit = hist["run_id"].map(cut)
+    return hist[limit.isna() | (hist["step"] <= limit)].reset_index(drop=True)
+
+
+def _logs(logs, source) -> list[str]:
+    return source.log_files() if source else (logs or [default_logs_dir()])
+
+
+def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
+               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None, where=()) -> str:
+    render, _ = RENDERERS[fmt]
+    if name in ("rewards", "rewards_iqm"):
+        _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
+        return render(reward_table(hist, last_k, pvalues) if name == "rewards" else reward_robust_table(hist, last_k))
+    measured = measure_logs(_logs(logs, source), torque_safe_frac, torque_rate_safe)
+    return render(real_robot_robust_table(measured) if name == "real_robot_iqm" else real_robot_table(measured)[0])
+
+
+def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250,
+           source=None, where=()) -> list[str]:
+    if name == "curves":
+        _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
+        return curves_figure(hist, os.path.join(out_dir, "curves"))
+    by_config = {}
+    for f in collect_logs(_logs(logs, source)):
+        log = read(f)
+        by_config.setdefault(log.meta.configuration, log)
+    return real_robot_figure(by_config, os.path.join(out_dir, "real_robot"), window)
+
+
+def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tuple[list[str], list[str]]:
+    """One GIF per configuration, ``gait_<config>.gif`` in ``out_dir``: its lowest seed's teacher on the paper's
+    protocol (``lab.replay.video.gait_gif``), rendered from the store's run, or copied from a results folder's
+    ``gait.gif``. Returns (files written, index lines)."""
+    import shutil
+
+    from lab.replay.video import GAIT_GIF, GAIT_STEPS, gait_gif
+
+    written, lines = [], []
+    for config in CONFIG_LABELS:
+        ours = sorted((r for r in runs if r.data.tags.get(CONFIG_TAG) == config),
+                      key=lambda r: int(r.data.tags.get(SEED_TAG, 0)))
+        if not ours:
+            continue
+        run, path = ours[0], os.path.join(out_dir, f"gait_{config}.gif")
+        label = f"{config} seed {run.data.tags.get(SEED_TAG)} ({run.info.run_id[:8]})"
+        if source is not None:
+            gif = os.path.join(source.folder, "runs", run.info.run_id, GAIT_GIF)
+            if not os.path.isfile(gif):
+                lines.append(f"- {label}: no {GAIT_GIF} in the results folder (exported with --no-video)")
+                continue
+            shutil.copyfile(gif, path)
+        else:
+            gait_gif(run.info.run_id, path, steps or GAIT_STEPS)
+        written.append(path)
+        lines.append(f"- {label}: ![{config}]({os.path.basename(path)})")
+    return written, lines
+
+
+def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
+               log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None,
+               where=()) -> dict:
+    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
+    gait GIF per configuration (``gait_videos``); logged to MLflow (not when the runs come from a results
+    folder, ``source``: no store is involved then)."""
+    logs = _logs(logs, source)
+    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
+    measured = measure_logs(logs)  # every log read once: both metric tables, the comparison, figure, manifest
+    for config in CONFIG_LABELS:
+        if config not in measured.logs:
+            raise UserInputError(f"no robot logs of configuration {config} in {', '.join(logs)}; make them with "
+                                 f"`lab eval --run RUN_ID --out {logs[0]}/{config}.parquet`")
+    written = []
+    tables = {"rewards": reward_table(hist, last_k, pvalues=True), "rewards_iqm": reward_robust_table(hist, last_k),
+              "real_robot": real_robot_table(measured)[0], "real_robot_iqm": real_robot_robust_table(measured)}
+    md = {}
+    for fmt, (render, ext) in RENDERERS.items():
+        for name, table in tables.items():
+            text = render(table)
+            if fmt == "md":  # index.md shows them
+                md[name] = text
+            written.append(_write(os.path.join(out_dir, f"{name}.{ext}"), text))
+    paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
+        "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
+            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS)),
+        "paper_real_robot": comparison_markdown("Table IV (robot logs)", comparison_rows(
+            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
+    }
+    for name, text in paper_md.items():
+        written.append(_write(os.path.join(out_dir, f"{name}.md"), text))
+    written += curves_figure(hist, os.path.join(out_dir, "curves"))
+    written += real_robot_figure({c: lgs[0] for c, lgs in measured.logs.items()}, os.path.join(out_dir, "real_robot"))
+    manifest = {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "source": source.folder if source else tracking.redact(tracking.tracking_uri()),
+        "last_k": last_k,
+        "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get(CONFIG_TAG),
+                  "seed": r.data.tags.get(SEED_TAG), "git_sha": r.data.tags.get(GIT_SHA_TAG),
+                  "config_hash": r.data.tags.get(CONFIG_HASH_TAG), "profile": r.data.tags.get(PROFILE_TAG)}
+                 for r in runs],
+        "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id,
+                  "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
+                 for c in measured.order for f, lg in zip(measured.files[c], measured.logs[c])],
+    }
+    written.append(_write(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
+    index = ["# Report", "", f"Runs: {len(runs)}; robot logs: {sum(map(len, measured.files.values()))} (details: [manifest.json](manifest.json)).",
+             "", "## Reward Improvements with Dynamics Reward", "", md["rewards"],
+             "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
+             md["rewards_iqm"],
+             "Also: [rewards_iqm.tex](rewards_iqm.tex), [rewards_iqm.csv](rewards_iqm.csv).", "",
+             "## Performance Metrics Comparison (robot logs)", "", md["real_robot"],
+             "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
+             md["real_robot_iqm"],
+             "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", "",
+             "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
+             "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
+             "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
+    if videos:
+        gifs, lines = gait_videos(runs, out_dir, source, video_steps)
+        written += gifs
+        index += ["## Gait (each configuration's lowest seed, the paper's protocol: 5 s at +0.6 m/s, 5 s at -0.6)",
+                  "", *lines, ""]
+    written.append(_write(os.path.join(out_dir, "index.md"), "\n".join(index)))
+    if log_to_mlflow and source is None:
+        c = tracking.client()
+        run = c.create_run(tracking.experiment_id("idh-reports"), run_name="report",
+                           tags={KIND_TAG: "report", "idh.runs": ",".join(r.info.run_id for r in runs)[:5000]})
+        c.log_artifacts(run.info.run_id, out_dir, "report")
+        c.set_terminated(run.info.run_id, "FINISHED")
+        manifest["mlflow_run_id"] = run.info.run_id
+    return {"written": written, "manifest": manifest}

@@ -1,0 +1,353 @@
+"""`lab results export / import`: runs as plain files that outlive the machine, and back into an MLflow store.
+
+A results folder (``results/NAME/``):
+- ``runs/<run_id>/run.json``: the run's experiment, name, status, times, tags and params;
+- ``runs/<run_id>/metrics.parquet``: every metric with every step (key, step, value, timestamp ms);
+- a teacher: ``config/resolved.json`` and ``config/versions.json`` (config, seed, git SHA in the tags, package
+  versions), ``policy.pt`` (the selected checkpoint's actor, observation normalizer included, without
+  critic or optimizer: a ``weights_only`` load), ``walk.json`` (its end-of-run walk-check and selection) and
+  ``logs/*.parquet``, the robot logs ``lab eval`` wrote for it (found by the run id in their metadata);
+- a student: ``student/encoder.pt`` and its export ``student/policy.onnx`` + ``student/policy.json``;
+- with ``video`` (the default): ``gait.gif`` (a teacher) or ``student/gait.gif``, the policy on the paper's
+  protocol for 10 s (``lab.replay.video.gait_gif``), which ``lab report --all --from`` shows;
+- ``manifest.json``: every file with its sha256 and size. Exporting into an existing folder adds or replaces
+  run folders and rewrites the manifest over all of them; a run folder is written beside its place and moved
+  in only when complete.
+``import_results`` checks every file against the manifest (and loads every tensor file ``weights_only``)
+before it writes anything, then creates each run not yet in the store (new MLflow ids; the exported id in
+the tag ``idh.source_run_id``; a student's teacher tags point at the imported teacher) with its params, tags,
+metric histories, status, a working folder holding resolved.json and the policy as its selected checkpoint,
+and copies the robot logs into the data folder. ``ResultSet`` reads a folder for ``lab report --from``: no
+MLflow store involved.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import pandas as pd
+import torch
+
+from lab.store import tracking
+from lab.store.paths import data_dir, runs_dir
+from lab.store.run_record import (
+    CONFIG_TAG, KIND_TAG, LOCAL_DIR_TAG, SEED_TAG, SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION,
+    SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG, WALKS, load_run_config, present_run,
+)
+from trainers.atomic import atomic_path, file_sha256
+from trainers.errors import UserInputError
+from trainers.ppo.runner import load_weights
+
+FORMAT = "idh-results/1"
+MANIFEST = "manifest.json"
+POLICY_FORMAT = "idh-policy/1"
+ROBOT_LOG_COMPRESSION = "zstd"  # BENCHMARKS.md, "Results export": the smallest of the encodings measured
+
+
+# ----------------------------------------------------------------------------------------------- export
+def runs_to_export(run_ids=None, study: str | None = None, experiment: str | None = None) -> list:
+    """The runs named, or a study's teachers (tag idh.study) with their students, or an experiment's runs."""
+    c = tracking.client()
+    if sum(x is not None and x != [] for x in (run_ids, study, experiment)) != 1:
+        raise UserInputError("give --run ID (one or more), --study NAME or --experiment NAME")
+    if run_ids:
+        return [tracking.get_run(r) for r in run_ids]
+    if experiment is not None:
+        exp = c.get_experiment_by_name(experiment)
+        if exp is None:
+            raise UserInputError(f"no MLflow experiment {experiment!r}; `lab runs` lists the runs")
+        runs = c.search_runs([exp.experiment_id], filter_string="tags.`idh.kind` != 'report'", max_results=5000)
+    else:
+        ids = [e.experiment_id for e in c.search_experiments()]
+        runs = c.search_runs(ids, filter_string=f"tags.`idh.study` = '{study}'", max_results=5000) if ids else []
+        teachers = {r.info.run_id for r in runs}
+        if ids and teachers:
+            runs += [s for s in c.search_runs(ids, filter_string="tags.`idh.kind` = 'student'", max_results=5000)
+                     if s.data.tags.get(TEACHER_TAG) in teachers]
+    runs = [r for r in runs if r.data.tags.get(KIND_TAG) in ("teacher", "student")]
+    if not runs:
+        raise UserInputError(f"no teacher or student runs in {'study ' + study if study else 'experiment ' + experiment}")
+    return runs
+
+
+def _metrics_frame(c, run) -> pd.DataFrame:
+    rows = [(key, m.step, m.value, m.timestamp) for key in sorted(run.data.metrics)
+            for m in c.get_metric_history(run.info.run_id, key)]
+    return pd.DataFrame(rows, columns=["key", "step", "value", "timestamp"]).astype(
+        {"key": str, "step": "int64", "value": "float64", "timestamp": "int64"})
+
+
+def _run_json(c, run) -> dict:
+    exp = c.get_experiment(run.info.experiment_id)
+    return {"format": FORMAT, "run_id": run.info.run_id, "experiment": exp.name, "run_name": run.info.run_name,
+            "status": run.info.status, "start_time": run.info.start_time, "end_time": run.info.end_time,
+            "tags": {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.")},
+            "params": dict(run.data.params)}
+
+
+def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
+    from lab.evaluation.policies import checkpoint_path
+    from reports.robot_log import read, write
+    from trainers.ppo.runner import read_checkpoint
+
+    rid = run.info.run_id
+    _, local = load_run_config(rid)
+    os.makedirs(os.path.join(folder, "config"))
+    for name in ("resolved.json", "versions.json"):
+        shutil.copy(os.path.join(local, name), os.path.join(folder, "config", name))
+    path = checkpoint_path(rid, local)
+    saved = read_checkpoint(path)
+    torch.save({"format": POLICY_FORMAT, "actor_state_dict": saved["actor_state_dict"], "iter": saved["iter"],
+                "checkpoint": os.path.basename(path), **({"curriculum": saved["curriculum"]} if "curriculum" in saved else {})},
+               os.path.join(folder, "policy.pt"))
+    m, t = run.data.metrics, run.data.tags
+    walk = {"walks": t.get(WALKS), "selected_checkpoint": os.path.basename(path),
+            **{k: t[k] for k in (SELECTED_ITERATION, SELECTED_BY) if k in t},
+            "metrics": {k: v for k, v in m.items() if k.startswith(("walk/", "gait/", "validation/"))}}
+    with open(os.path.join(folder, "walk.json"), "w") as f:
+        json.dump(walk, f, indent=2, sort_keys=True)
+    if video_steps:
+        from lab.replay.video import GAIT_GIF, gait_gif
+
+        gait_gif(rid, os.path.join(folder, GAIT_GIF), video_steps)
+    for logs_dir in logs_dirs:
+        for log_path in sorted(glob.glob(os.path.join(logs_dir, "*.parquet"))):
+            try:
+                log = read(log_path)
+            except UserInputError:
+                continue  # not a robot log of ours: not this run's
+            if log.meta.run_id == rid:
+                os.makedirs(os.path.join(folder, "logs"), exist_ok=True)
+                write(log, os.path.join(folder, "logs", os.path.basename(log_path)), compression=ROBOT_LOG_COMPRESSION)
+
+
+def _student_files(run, folder: str, video_steps: int) -> None:
+    from lab.training.export import export
+
+    c = tracking.client()
+    os.makedirs(os.path.join(folder, "student"))
+    with tempfile.TemporaryDirectory(prefix="idh-results-") as tmp:
+        shutil.copy(c.download_artifacts(run.info.run_id, "student/encoder.pt", tmp),
+                    os.path.join(folder, "student", "encoder.pt"))
+    export(run.info.run_id, os.path.join(folder, "student"))
+    if video_steps:
+        from lab.replay.video import GAIT_GIF, gait_gif
+
+        gait_gif(run.data.tags[TEACHER_TAG], os.path.join(folder, "student", GAIT_GIF), video_steps,
+                 student=os.path.join(folder, "student", "policy.onnx"))
+
+
+def write_manifest(out: str) -> dict:
+    """manifest.json over every file of the results folder ``out`` (sorted paths, sha256, bytes)."""
+    files = []
+    for root, _, names in os.walk(out):
+        for name in names:
+            path = os.path.join(root, name)
+            rel = os.path.relpath(path, out)
+            if rel != MANIFEST:
+                files.append({"file": rel, "sha256": file_sha256(path), "bytes": os.path.getsize(path)})
+    files.sort(key=lambda f: f["file"])
+    runs = sorted({f["file"].split("/")[1] for f in files if f["file"].startswith("runs/")})
+    manifest = {"format": FORMAT, "runs": runs, "bytes": sum(f["bytes"] for f in files), "files": files}
+    with atomic_path(os.path.join(out, MANIFEST)) as tmp, open(tmp, "w") as f:
+        json.dump(manifest, f, indent=1)
+    return manifest
+
+
+def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, video: bool = True,
+                   video_steps: int | None = None) -> dict:
+    """Write ``runs`` into the results folder ``out`` (module doc); return the manifest. ``video_steps``: the
+    GIFs' length in policy steps (default ``lab.replay.video.GAIT_STEPS``)."""
+    from lab.replay.video import GAIT_STEPS
+
+    video_steps = (video_steps or GAIT_STEPS) if video else 0
+    c = tracking.client()
+    logs_dirs = logs_dirs or [str(data_dir() / "logs")]
+    os.makedirs(os.path.join(out, "runs"), exist_ok=True)
+    for run in runs:
+        rid = run.info.run_id
+        final = os.path.join(out, "runs", rid)
+        staging = tempfile.mkdtemp(prefix=f".{rid}-", dir=os.path.join(out, "runs"))
+        try:
+            with open(os.path.join(staging, "run.json"), "w") as f:
+                json.dump(_run_json(c, run), f, indent=2, sort_keys=True)
+            _metrics_frame(c, run).to_parquet(os.path.join(staging, "metrics.parquet"), index=False,
+                                              compression="zstd")
+            if run.data.tags.get(KIND_TAG) == "teacher":
+                _teacher_files(run, staging, logs_dirs, video_steps)
+            else:
+                _student_files(run, staging, video_steps)
+            if os.path.isdir(final):
+                shutil.rmtree(final)
+            os.replace(staging, final)
+        finally:
+            if os.path.isdir(staging):
+                shutil.rmtree(staging)
+    return write_manifest(out)
+
+
+# ----------------------------------------------------------------------------------------------- verify
+def verify(folder: str) -> dict:
+    """The manifest of a results folder after checking every file it lists (present, size, sha256) and every
+    tensor file (``weights_only``); UserInputError with one line naming the first file that is not right."""
+    path = os.path.join(folder, MANIFEST)
+    if not os.path.isfile(path):
+        raise UserInputError(f"{folder!r} has no {MANIFEST}; export one with `lab results export ... --out {folder}`")
+    try:
+        with open(path) as f:
+            manifest = json.load(f)
+        files = manifest["files"]
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise UserInputError(f"{path} is not a results manifest (unreadable JSON or no file list)") from None
+    if manifest.get("format") != FORMAT:
+        raise UserInputError(f"{path}: format {manifest.get('format')!r}, this toolkit reads {FORMAT!r}")
+    for entry in files:
+        rel = entry["file"]
+        full = os.path.normpath(os.path.join(folder, rel))
+        if os.path.isabs(rel) or ".." in rel.split("/"):
+            raise UserInputError(f"{path} lists {rel!r}, a path outside the results folder; refusing it")
+        if not os.path.isfile(full):
+            raise UserInputError(f"{full} is listed in {MANIFEST} but missing; re-export or restore it")
+        if os.path.getsize(full) != entry["bytes"] or file_sha256(full) != entry["sha256"]:
+            raise UserInputError(f"{full} does not match its sha256 in {MANIFEST} (corrupt or changed); "
+                                 f"re-export it")
+        if full.endswith(".pt"):
+            load_weights(full, "results file", "`lab results export`")
+        if full.endswith(".parquet"):
+            import pyarrow.parquet as pq
+
+            try:
+                pq.read_metadata(full)
+            except Exception as exc:  # noqa: BLE001 - pyarrow's errors for a torn file vary
+                raise UserInputError(f"{full} is not a readable Parquet file ({str(exc)[:100]})") from None
+    return manifest
+
+
+# ----------------------------------------------------------------------------------------------- read
+@dataclass
+class ExportedRun:
+    folder: str
+    record: dict
+    metrics: pd.DataFrame = field(repr=False)
+
+    @property
+    def run_id(self) -> str:
+        return self.record["run_id"]
+
+    @property
+    def kind(self) -> str:
+        return self.record["tags"].get(KIND_TAG, "?")
+
+    def as_mlflow_run(self) -> SimpleNamespace:
+        """An object shaped like an MLflow Run (info / data with tags, params and latest metrics) for reports."""
+        latest = (self.metrics.sort_values(["step", "timestamp"]).groupby("key")["value"].last().to_dict()
+                  if len(self.metrics) else {})
+        info = SimpleNamespace(run_id=self.run_id, status=self.record["status"], run_name=self.record["run_name"])
+        return SimpleNamespace(info=info, data=SimpleNamespace(tags=self.record["tags"], params=self.record["params"],
+                                                                metrics=latest))
+
+
+def read_runs(folder: str) -> list[ExportedRun]:
+    """Every run of a verified results folder (teachers first)."""
+    verify(folder)
+    out = []
+    for run_dir in sorted(glob.glob(os.path.join(folder, "runs", "*"))):
+        if os.path.basename(run_dir).startswith("."):
+            continue
+        with open(os.path.join(run_dir, "run.json")) as f:
+            record = json.load(f)
+        out.append(ExportedRun(run_dir, record, pd.read_parquet(os.path.join(run_dir, "metrics.parquet"))))
+    return sorted(out, key=lambda r: (r.kind != "teacher", r.run_id))
+
+
+class ResultSet:
+    """A results folder as the reports' source (``lab report --from``): finished teachers, their metric
+    histories and the robot logs exported with them."""
+
+    def __init__(self, folder: str):
+        self.folder = folder
+        self.runs = read_runs(folder)
+
+    def select(self, run_ids=None, study: str | None = None) -> list:
+        chosen = [r for r in self.runs if r.kind == "teacher" and r.record["status"] == "FINISHED"
+                  and (not run_ids or r.run_id in run_ids) and (study is None or r.record["tags"].get(STUDY_TAG) == study)]
+        return [r.as_mlflow_run() for r in chosen]
+
+    def histories(self, runs: list) -> pd.DataFrame:
+        from lab.reporting.report_data import REPORT_METRIC_PREFIXES
+
+        by_id = {r.run_id: r for r in self.runs}
+        frames = []
+        for run in runs:
+            m = by_id[run.info.run_id].metrics
+            f = m[m["key"].str.startswith(REPORT_METRIC_PREFIXES)][["key", "step", "value"]].rename(columns={"key": "metric"})
+            f.insert(0, "seed", int(run.data.tags.get(SEED_TAG, -1)))
+            f.insert(0, "config", run.data.tags.get(CONFIG_TAG, "?"))
+            f.insert(0, "run_id", run.info.run_id)
+            frames.append(f)
+        cols = ["run_id", "config", "seed", "metric", "step", "value"]
+        return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
+
+    def log_files(self) -> list[str]:
+        return sorted(glob.glob(os.path.join(self.folder, "runs", "*", "logs", "*.parquet")))
+
+
+# ----------------------------------------------------------------------------------------------- import
+def import_results(folder: str) -> list[tuple[str, str, str]]:
+    """Restore a results folder's runs into the current store (module doc); (exported id, store id,
+    "imported" | "present") per run. Checks everything before it writes anything."""
+    from mlflow.entities import Metric, Param
+
+    runs = read_runs(folder)
+    c = tracking.client()
+    new_ids: dict[str, str] = {}
+    out = []
+    for run in runs:
+        present = present_run(c, run.run_id)
+        if present:
+            new_ids[run.run_id] = present
+            out.append((run.run_id, present, "present"))
+            continue
+        rec = run.record
+        tags = dict(rec["tags"])
+        tags[SOURCE_RUN_ID] = run.run_id
+        teacher = tags.get(TEACHER_TAG)
+        if teacher:
+            tags[TEACHER_TAG] = new_ids.get(teacher, teacher)
+            tags["mlflow.parentRunId"] = tags[TEACHER_TAG]
+        created = c.create_run(tracking.experiment_id(rec["experiment"]), run_name=rec["run_name"],
+                               start_time=rec["start_time"], tags={k: v for k, v in tags.items() if k != LOCAL_DIR_TAG})
+        rid = created.info.run_id
+        new_ids[run.run_id] = rid
+        params = [Param(k, v) for k, v in rec["params"].items()]
+        for i in range(0, len(params), 100):
+            c.log_batch(rid, params=params[i:i + 100])
+        metrics = [Metric(k, float(v), int(t), int(s)) for k, s, v, t in
+                   run.metrics[["key", "step", "value", "timestamp"]].itertuples(index=False)]
+        for i in range(0, len(metrics), 1000):
+            c.log_batch(rid, metrics=metrics[i:i + 1000])
+        if run.kind == "teacher":
+            local = runs_dir() / rid
+            local.mkdir(parents=True, exist_ok=True)
+            for name in ("resolved.json", "versions.json"):
+                shutil.copy(os.path.join(run.folder, "config", name), local / name)
+            saved = torch.load(os.path.join(run.folder, "policy.pt"), weights_only=True, map_location="cpu")
+            name = rec["tags"].get(SELECTED_CHECKPOINT) or saved["checkpoint"]
+            shutil.copy(os.path.join(run.folder, "policy.pt"), local / name)
+            c.set_tag(rid, SELECTED_CHECKPOINT, name)
+            c.set_tag(rid, LOCAL_DIR_TAG, str(local))
+            logs = data_dir() / "logs"
+            for log in glob.glob(os.path.join(run.folder, "logs", "*.parquet")):
+                logs.mkdir(parents=True, exist_ok=True)
+                shutil.copy(log, logs / os.path.basename(log))
+        else:
+            c.log_artifact(rid, os.path.join(run.folder, "student", "encoder.pt"), "student")
+        c.set_terminated(rid, rec["status"], rec["end_time"])
+        out.append((run.run_id, rid, "imported"))
+    return out

@@ -1,0 +1,126 @@
+"""A study file (``studies/*.toml``): its fields, and the checks that turn a bad one into one line."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lab.store.paths import PROJECT_ROOT
+from trainers.errors import UserInputError
+
+STUDIES_DIR = PROJECT_ROOT / "studies"
+
+
+@dataclass
+class StudySpec:
+    name: str
+    base_config: str
+    profile: str
+    seeds: list[int]
+    kind: str = "search"
+    trials: int = 10
+    points: list[str] = field(default_factory=list)
+    sampler: str = "tpe"
+    seed: int = 0
+    space: dict = field(default_factory=dict)
+    objective: dict = field(default_factory=dict)
+    pruner: dict = field(default_factory=dict)
+    fault: dict = field(default_factory=dict)
+    overrides: list[str] = field(default_factory=list)  # --set assignments for every training
+    description: str = ""
+    path: str = ""
+
+
+def study_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise UserInputError(f"study file {name_or_path!r} does not exist")
+        return p
+    p = STUDIES_DIR / f"{name_or_path}.toml"
+    if not p.is_file():
+        known = ", ".join(sorted(f.stem for f in STUDIES_DIR.glob("*.toml"))) or "none"
+        raise UserInputError(f"unknown study {name_or_path!r}; known: {known} (files in {STUDIES_DIR})")
+    return p
+
+
+def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
+    """Parse and check a study file; UserInputError with one line for any problem."""
+    from lab.config.presets import CONFIGURATIONS, PROFILES
+
+    path = study_path(name_or_path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"study file {path}: invalid TOML ({exc})") from None
+    known = set(StudySpec.__dataclass_fields__) - {"path"}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise UserInputError(f"study file {path}: unknown key(s) {', '.join(unknown)}")
+    missing = [k for k in ("name", "base_config", "profile", "seeds") if k not in raw]
+    if missing:
+        raise UserInputError(f"study file {path}: missing {', '.join(missing)}")
+    _check_tables(raw, path)
+    spec = StudySpec(**raw, path=str(path))
+    if profile:
+        spec.profile = profile
+    if spec.kind not in ("search", "grid"):
+        raise UserInputError(f"study file {path}: kind must be search or grid, got {spec.kind!r}")
+    if spec.profile not in PROFILES:
+        raise UserInputError(f"study file {path}: unknown profile {spec.profile!r}")
+    for c in [spec.base_config, *spec.points]:
+        if c not in CONFIGURATIONS:
+            raise UserInputError(f"study file {path}: unknown configuration {c!r}")
+    if not spec.seeds or not all(isinstance(s, int) for s in spec.seeds):
+        raise UserInputError(f"study file {path}: seeds must be a non-empty list of integers")
+    if spec.kind == "grid" and not spec.points:
+        raise UserInputError(f"study file {path}: a grid study needs points")
+    if spec.kind == "search":
+        for key in ("alpha_dyn", "w_dyn"):
+            r = spec.space.get(key, [0.0, 0.0])
+            if not (isinstance(r, list) and len(r) == 2 and all(_is_number(v) for v in r)):
+                raise UserInputError(f"study file {path}: space.{key} must be a range [low, high], got {r!r}")
+        lo, hi = spec.space.get("w_dyn", [-1e-1, -1e-4])
+        if not (lo < hi < 0):
+            raise UserInputError(f"study file {path}: space.w_dyn must be [low, high] with low < high < 0")
+        a_lo, a_hi = spec.space.get("alpha_dyn", [1e-5, 1e-2])
+        if not (0 < a_lo < a_hi):
+            raise UserInputError(f"study file {path}: space.alpha_dyn must be [low, high] with 0 < low < high")
+    return spec
+
+
+# The keys each table of a study file may hold and the type of each value (see studies/dyn_coeffs.toml).
+TABLE_KEYS: dict[str, dict[str, tuple[type, ...]]] = {
+    "space": {"alpha_dyn": (list,), "w_dyn": (list,), "alpha_zero_share": (bool,)},
+    "objective": {"efficiency_terms": (list,), "tracking_tolerance": (int, float), "baseline_tracking": (int, float, str),
+                  "last_k": (int,)},
+    "pruner": {"kind": (str,), "warmup_seeds": (int,), "startup_trials": (int,)},
+    "fault": {"heartbeat_s": (int,), "grace_s": (int,), "max_retry": (int,)},
+}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_tables(raw: dict, path: Path) -> None:
+    """Unknown keys and wrongly typed values in a study file's tables: UserInputError naming the key."""
+    for table, keys in TABLE_KEYS.items():
+        given = raw.get(table, {})
+        if not isinstance(given, dict):
+            raise UserInputError(f"study file {path}: [{table}] must be a table, got {given!r}")
+        for key, value in given.items():
+            if key not in keys:
+                raise UserInputError(f"study file {path}: unknown key {table}.{key}; known: {', '.join(keys)}")
+            types = keys[key]
+            if not isinstance(value, types) or (bool not in types and isinstance(value, bool)) \
+                    or (isinstance(value, float) and not math.isfinite(value)):
+                want = " or ".join(t.__name__ for t in types)
+                raise UserInputError(f"study file {path}: {table}.{key} must be {want}, got {value!r}")
+    if raw.get("objective", {}).get("baseline_tracking", "auto") not in ("auto",) and \
+            isinstance(raw["objective"]["baseline_tracking"], str):
+        raise UserInputError(f"study file {path}: objective.baseline_tracking must be \"auto\" or a number")
+    if raw.get("pruner", {}).get("kind", "median") not in ("median", "none"):
+        raise UserInputError(f"study file {path}: pruner.kind must be median or none, got {raw['pruner']['kind']!r}")

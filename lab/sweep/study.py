@@ -1,0 +1,57 @@
+"""The Optuna study of a spec: its storage, sampler and pruner, and the trials still to queue."""
+
+from __future__ import annotations
+
+from lab.sweep import storage as sweep_storage
+from lab.sweep.spec import StudySpec
+
+def open_storage(url: str | None, spec: StudySpec):
+    """The study's Optuna storage (``lab.sweep.storage``) with the study file's fault settings."""
+    f = spec.fault
+    return sweep_storage.open_storage(url, int(f.get("heartbeat_s", 60)), int(f.get("grace_s", 180)),
+                                int(f.get("max_retry", 3)))
+
+
+def _sampler(spec: StudySpec, worker: int = 0):
+    """The study's sampler; each worker seeds its own (same seed in every process would propose equal params)."""
+    import optuna
+
+    seed = spec.seed * 1000 + worker
+    if spec.sampler == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    return optuna.samplers.TPESampler(seed=seed, n_startup_trials=5)
+
+
+def _pruner(spec: StudySpec):
+    import optuna
+
+    p = spec.pruner
+    if p.get("kind", "median") == "none" or spec.kind == "grid":
+        return optuna.pruners.NopPruner()
+    return optuna.pruners.MedianPruner(n_startup_trials=int(p.get("startup_trials", 4)),
+                                       n_warmup_steps=int(p.get("warmup_seeds", 1)))
+
+
+def create_study(spec: StudySpec, storage, worker: int = 0):
+    import optuna
+
+    return optuna.create_study(study_name=spec.name, storage=storage, direction="maximize",
+                               sampler=_sampler(spec, worker), pruner=_pruner(spec), load_if_exists=True)
+
+
+def enqueue_missing(study, spec: StudySpec, trials: int | None) -> int:
+    """Queue the trials still needed (failed ones do not count); return how many were queued."""
+    from optuna.trial import TrialState
+
+    alive = [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL
+             and not t.user_attrs.get("skipped")]
+    if spec.kind == "grid":  # a WAITING trial has no params yet: its point is in its fixed_params
+        have = {t.params.get("config", t.system_attrs.get("fixed_params", {}).get("config")) for t in alive}
+        todo = [p for p in spec.points if p not in have]
+        for p in todo:
+            study.enqueue_trial({"config": p}, user_attrs={"queued": True})
+        return len(todo)
+    need = max(0, (trials or spec.trials) - len(alive))
+    for _ in range(need):
+        study.enqueue_trial({}, user_attrs={"queued": True})
+    return need

@@ -1,0 +1,2 @@
+"""Making policies: a teacher's training run and its checkpoint selection, a student's distillation and
+export, the actuator net's data and fit, the demo."""

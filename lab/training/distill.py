@@ -1,0 +1,121 @@
+"""`lab distill --teacher RUN_ID`: train a student by online DAgger as its own MLflow run, linked to the teacher.
+
+Logged: distill/action_mse and distill/latent_mse per iteration; student/tracking_lin_vel (mean episode
+sum of the student's own rollouts); at the end student/tracking_ratio = the student's mean per-step
+linear-velocity reward / the teacher's, both on the paper's command protocol with the same seed.
+Artifacts: student/encoder.pt (history encoder weights + sizes, and the fine-tuned trunk with train_trunk).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tempfile
+import time
+
+import torch
+
+from lab.store import tracking
+from lab.evaluation.policies import load_policy
+from lab.store.run_record import CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG, git_sha
+from trainers.errors import UserInputError
+from trainers.names import episode_sum_key
+from trainers.student.dagger import Dataset, DaggerConfig, History, Student, dagger_iteration
+
+ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
+ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
+STUDENT_TRACKING, TRACKING_RATIO = "student/tracking_lin_vel", "student/tracking_ratio"
+
+
+def _tracking_per_step(env, act, steps: int) -> float:
+    """Mean per-step tracking_lin_vel reward of ``act(obs)`` over ``steps`` policy steps (``act`` sees the env
+    before each step)."""
+    obs, total = env.get_observations(), 0.0
+    with torch.no_grad():
+        for _ in range(steps):
+            obs, _, _, _ = env.step(act(obs))
+            total += float(env.last_terms["tracking_lin_vel"].mean())
+    return total / steps
+
+
+def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
+            console: bool = True, threads: int = 0) -> str:
+    """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
+    MuJoCo to that many threads (to distil beside a training), 0 uses every core."""
+    cfg = cfg or DaggerConfig()
+    cfg.check()
+    if threads < 0:
+        raise UserInputError(f"--threads must be >= 0 (0: every core), got {threads}")
+    if threads:
+        torch.set_num_threads(threads)
+    env_threads = (f"env.nthread={threads}",) if threads else ()
+    num_envs = cfg.num_envs
+    episodes = (f"env.episode_length_s={cfg.episode_length_s}",) if cfg.episode_length_s else ()
+    env, _, tcfg, runner = load_policy(teacher_run, num_envs, (f"env.seed={seed}",) + env_threads + episodes)
+    torch.manual_seed(seed)
+    # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
+    env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
+    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history, cfg.train_trunk)
+    groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
+    if cfg.train_trunk:
+        groups.append({"params": student.trunk.parameters(), "lr": cfg.trunk_learning_rate})
+    opt = torch.optim.Adam(groups)
+    c = tracking.client()
+    exp = tracking.experiment_id(tcfg.run.experiment)
+    run_id = c.create_run(exp, run_name=f"student-{tcfg.run.config}-s{tcfg.run.seed}", tags={
+        KIND_TAG: "student", TEACHER_TAG: teacher_run, CONFIG_TAG: tcfg.run.config,
+        SEED_TAG: str(tcfg.run.seed), PROFILE_TAG: tcfg.run.profile, GIT_SHA_TAG: git_sha(),
+        "mlflow.parentRunId": teacher_run}).info.run_id
+    for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
+        c.log_param(run_id, f"distill.{k}", v)
+    obs = env.get_observations()
+    hist = History(num_envs, cfg.history, obs["policy"].shape[1])
+    hist.reset(torch.arange(num_envs), obs["policy"])
+    data = Dataset(cfg.buffer_iterations)
+    start = time.time()
+    try:
+        for it in range(cfg.iterations):
+            obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
+            metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"]}
+            track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
+            if track is not None:
+                metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
+            c.log_batch(run_id, metrics=[tracking.Metric(k, v, int(time.time() * 1000), it) for k, v in metrics.items()])
+            if console:
+                eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
+                print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
+                      f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
+        # student vs teacher on the same commands (protocol) and seed
+        protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
+        ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
+        teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
+        ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
+        h2 = History(16, cfg.history, ratio_env2.get_observations()["policy"].shape[1])
+
+        def student_act(o):  # the window starts over with each episode, as in training and in the export
+            h2.push(o["policy"])
+            fresh = torch.nonzero(ratio_env2.episode_length_buf == 0).flatten()
+            if len(fresh):
+                h2.reset(fresh, o["policy"])
+            return student(h2.buf.clone())
+
+        studentv = _tracking_per_step(ratio_env2, student_act, eval_steps)
+        c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
+        c.log_metric(run_id, "student/tracking_per_step", studentv)
+        c.log_metric(run_id, "teacher/tracking_per_step", teacher)
+        with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
+            path = os.path.join(folder, "encoder.pt")
+            torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
+                        "normalize_history": cfg.normalize_history,
+                        **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
+                        "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
+                        "teacher_run": teacher_run}, path)
+            c.log_artifact(run_id, path, "student")
+    except BaseException:
+        c.set_terminated(run_id, "KILLED")
+        raise
+    c.set_terminated(run_id, "FINISHED")
+    if console:
+        print(f"student run {run_id}: tracking {studentv:.4f} per step vs teacher {teacher:.4f} "
+              f"({100 * studentv / max(teacher, 1e-9):.0f}%)")
+    return run_id
