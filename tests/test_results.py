@@ -115,6 +115,20 @@ def test_export_no_video_writes_no_gif(smoke_store, tmp_path):
     assert verify(str(tmp_path / "nv"))["runs"] and not list((tmp_path / "nv").rglob("*.gif"))
 
 
+def test_a_robot_log_table_from_a_folder_without_logs_names_the_folder(smoke_store, tmp_path, lab_env, capsys):
+    data, _ = smoke_store
+    old = os.environ["IDH_DATA_DIR"]
+    os.environ["IDH_DATA_DIR"] = str(data)
+    try:  # exported without its robot logs (none in the folder searched)
+        runs = [r for r in runs_to_export(experiment="idh-smoke") if r.data.tags["idh.kind"] == "teacher"][:1]
+        export_results(runs, str(tmp_path / "nologs"), logs_dirs=[str(tmp_path)], video=False)
+    finally:
+        os.environ["IDH_DATA_DIR"] = old
+    assert main(["report", "--table", "real_robot", "--from", str(tmp_path / "nologs")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: results folder {tmp_path / 'nologs'} holds no robot logs") and "\n" not in err
+
+
 def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_env, capsys):
     out, points, tables = exported
     assert main(["results", "import", str(out)]) == 0  # into the empty store of lab_env

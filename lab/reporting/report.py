@@ -66,7 +66,14 @@ def up_to_selection(hist, runs):
 
 
 def _logs(logs, source) -> list[str]:
-    return source.log_files() if source else (logs or [default_logs_dir()])
+    """The robot logs to read: a results folder's (none: one line naming it), else --logs or <data>/logs."""
+    if source is None:
+        return logs or [default_logs_dir()]
+    files = source.log_files()
+    if not files:
+        raise UserInputError(f"results folder {source.folder} holds no robot logs (runs/*/logs/*.parquet); export "
+                             f"its runs after `lab eval --run RUN --out <data>/logs/NAME.parquet` wrote theirs")
+    return files
 
 
 def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
