@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Annotated, Literal
+
 import pytest
 
 from lab.config.presets import resolve
@@ -169,3 +171,21 @@ def test_a_model_that_parses_but_does_not_compile_is_refused_before_the_run(tmp_
                      str(tmp_path / "go2_missing_mesh.xml"))
     assert code == 2 and "does not compile" in err and "gone.stl" in err, err
     assert err.count("\n") == 1 and not (tmp_path / "data").exists()
+
+
+def test_a_literal_field_declares_its_choices_by_its_type_also_inside_annotated_or_optional():
+    @dataclasses.dataclass
+    class Example:
+        plain: Literal["a", "b"] = "a"
+        annotated: Annotated[Literal[1, 3], "note"] = 3
+        optional: Literal["x"] | None = None
+        free: str = ""
+
+    d = declarations(Example)
+    assert d["plain"] == OneOf(("a", "b")) and d["annotated"] == OneOf((1, 3)) and d["optional"] == OneOf(("x",))
+    assert d["free"] is None  # a str with no declaration stays undeclared
+    check_fields(Example(optional="x"))
+    with pytest.raises(UserInputError, match=r"^annotated must be one of 1, 3, got 2; set another value with"):
+        check_fields(Example(annotated=2))
+    with pytest.raises(UserInputError, match="plain must be one of a, b, got 'c'"):
+        check_fields(Example(plain="c"))

@@ -1,4 +1,5 @@
-"""What a config field may hold, declared beside the field: ``gamma: Annotated[float, Range(0, 1)] = 0.99``.
+"""What a config field may hold, declared beside the field: ``gamma: Annotated[float, Range(0, 1)] = 0.99``;
+a field of a ``Literal[...]`` type (``actuator: Actuator = "net"``) declares its choices by its type.
 
 Each declaration states a field's allowed values once; ``check_fields`` walks a whole (nested) dataclass
 config and raises one ``UserInputError`` naming the first key whose value breaks its declaration. Checks that
@@ -11,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import types
 import typing
 from dataclasses import dataclass
 
@@ -106,8 +108,18 @@ def declarations(cls) -> dict[str, object]:
     out = {}
     for f in dataclasses.fields(cls):
         meta = getattr(hints[f.name], "__metadata__", ())
-        out[f.name] = next((m for m in meta if isinstance(m, CONSTRAINTS)), None)
+        out[f.name] = next((m for m in meta if isinstance(m, CONSTRAINTS)), None) or _literal(hints[f.name])
     return out
+
+
+def _literal(hint) -> OneOf | None:
+    """A ``Literal[...]`` field (also inside ``Annotated`` or ``| None``) declares its choices itself."""
+    if typing.get_origin(hint) is typing.Annotated:
+        hint = typing.get_args(hint)[0]
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        options = [a for a in typing.get_args(hint) if a is not type(None)]
+        hint = options[0] if len(options) == 1 else hint
+    return OneOf(typing.get_args(hint)) if typing.get_origin(hint) is typing.Literal else None
 
 
 def check_fields(config, prefix: str = "") -> None:

@@ -7,18 +7,21 @@ turned into rsl-rl's dict in one place (``rsl.to_rsl_rl``).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Annotated
+from typing import Annotated, Literal, get_args
 
 from trainers.env.config import EnvConfig
-from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, OneOf, Range
-from trainers.ppo.dynamics import REWARD_REDUCTIONS
+from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, Range
+from trainers.ppo.dynamics import RewardReduction
 
 EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/evaluation/walk_check.py); selection never uses them
 INFO_PROTOCOL_ROBOTS = 64  # robots of walk-check's many-robot protocol, shown beside the one-robot verdict (not part of it)
-CHECKPOINT_SELECTIONS = ("last", "validation")  # RunConfig.select_checkpoint
-LR_SCHEDULES = ("adaptive", "fixed")  # PPOConfig.schedule (rsl-rl's)
+CheckpointSelection = Literal["last", "validation"]  # RunConfig.select_checkpoint
+CHECKPOINT_SELECTIONS: tuple = get_args(CheckpointSelection)
+LRSchedule = Literal["adaptive", "fixed"]  # PPOConfig.schedule (rsl-rl's)
+LR_SCHEDULES: tuple = get_args(LRSchedule)
 # PolicyConfig.activation: the names rsl-rl's resolve_nn_activation knows
-ACTIVATIONS = ("elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish", "identity")
+Activation = Literal["elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish", "identity"]
+ACTIVATIONS: tuple = get_args(Activation)
 
 
 
@@ -40,7 +43,7 @@ class PPOConfig:
     entropy_coef: Annotated[float, NON_NEGATIVE] = 0.01
     learning_rate: Annotated[float, POSITIVE] = 1e-3
     max_grad_norm: Annotated[float, POSITIVE] = 1.0
-    schedule: Annotated[str, OneOf(LR_SCHEDULES)] = "adaptive"
+    schedule: LRSchedule = "adaptive"
     desired_kl: Annotated[float, POSITIVE] = 0.01
     use_clipped_value_loss: Annotated[bool, FLAG] = True
     init_noise_std: Annotated[float, POSITIVE] = 1.0
@@ -62,7 +65,7 @@ class PolicyConfig:
     critic_hidden: Annotated[tuple[int, ...], AT_LEAST_ONE] = (512, 256, 128)
     encoder_hidden: Annotated[tuple[int, ...], AT_LEAST_ONE] = (256, 128)
     latent_dim: Annotated[int, AT_LEAST_ONE] = 16
-    activation: Annotated[str, OneOf(ACTIVATIONS)] = "elu"
+    activation: Activation = "elu"
     # empirical mean/std normalization of the actor's policy observations and privileged vector and of the
     # critic's input (rsl-rl's EmpiricalNormalization); exports and students carry the normalizers
     obs_normalization: Annotated[bool, FLAG] = False
@@ -78,7 +81,7 @@ class IDHConfig:
     # how the paper's r_dyn = w_dyn ||tau_a - tau_p||^2 is read (measured, BENCHMARKS.md "Walking teachers"):
     reward_inside_clip: Annotated[bool, FLAG] = False  # r_dyn joins the env terms before legged_gym's clip at zero, or after it
     reward_dt: Annotated[bool, FLAG] = True  # r_dyn carries the policy period dt like the other terms (the paper writes none)
-    reward_reduce: Annotated[str, OneOf(REWARD_REDUCTIONS)] = "mean"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm, "sum") or "mean"
+    reward_reduce: RewardReduction = "mean"  # ||tau_a - tau_p||^2 summed over the 12 joints (the norm, "sum") or "mean"
 
 
 @dataclass
@@ -100,7 +103,7 @@ class RunConfig:
     # iteration the curricula end at, every validation_every-th iteration's checkpoint (and the last) is
     # walk-checked at validation_seed (never near EVALUATION_SEEDS) with validation_robots protocol robots at
     # once; the first that walks is the run's policy and the run stops there; else the best-scoring one
-    select_checkpoint: Annotated[str, OneOf(CHECKPOINT_SELECTIONS)] = "last"
+    select_checkpoint: CheckpointSelection = "last"
     validation_seed: Annotated[int, NON_NEGATIVE] = 100
     # 16: a checkpoint passes only when every one of 16 robots tracks (3 let a 92%-of-robots policy through: BENCHMARKS.md, v23)
     validation_robots: Annotated[int, AT_LEAST_ONE] = 16

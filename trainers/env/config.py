@@ -5,26 +5,29 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Literal, get_args
 
-from trainers.env.rewards import LIN_VEL_FORMS, resolve_weights
-from trainers.env.terminations import CONTACT_BODIES
+from trainers.env.rewards import LinVelForm, resolve_weights
+from trainers.env.terminations import ContactBodies
 from trainers.env.terrain import TerrainConfig
 from trainers.errors import UserInputError
-from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, OneOf, Range, check_fields
+from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, Range, check_fields
 from trainers.robot import constants as C
 from trainers.actuator.net import load_net
 from trainers.robot.model import ContactOptions, check_solimp, check_solref
 
-MATERIAL_COMBINES = ("average", "foot")  # RandomizationConfig.material_combine
-ACTUATORS = ("net", "pd", "plant")  # RobotConfig.actuator
-COMMAND_MODES = ("ranges", "protocol")  # CommandConfig.mode
+MaterialCombine = Literal["average", "foot"]  # RandomizationConfig.material_combine
+MATERIAL_COMBINES: tuple = get_args(MaterialCombine)
+Actuator = Literal["net", "pd", "plant"]  # RobotConfig.actuator
+ACTUATORS: tuple = get_args(Actuator)
+CommandMode = Literal["ranges", "protocol"]  # CommandConfig.mode
+COMMAND_MODES: tuple = get_args(CommandMode)
 
 
 @dataclass
 class RobotConfig:
     xml: Annotated[str | None, Checked("a GO2 MJCF file; trainers.robot.model checks it when it compiles")] = None  # GO2 MJCF path; None: the model shipped in trainers/robot/go2.xml
-    actuator: Annotated[str, OneOf(ACTUATORS)] = "net"  # net (actuator network) | pd (plain PD) | plant (the reference plant itself)
+    actuator: Actuator = "net"  # net (actuator network) | pd (plain PD) | plant (the reference plant itself)
     actuator_net: Annotated[str | None, Checked("a net file of `lab actuator fit`; validate checks it exists")] = None  # path of a fitted net; None: the shipped net
     action_scale: Annotated[float, POSITIVE] = C.ACTION_SCALE  # q_des = q_default + action_scale * a
     clip_actions: Annotated[float, POSITIVE] = 100.0
@@ -38,7 +41,7 @@ class RobotConfig:
 
 @dataclass
 class CommandConfig:
-    mode: Annotated[str, OneOf(COMMAND_MODES)] = "ranges"  # ranges (legged_gym-style uniform draws) | protocol (the paper's fixed schedule)
+    mode: CommandMode = "ranges"  # ranges (legged_gym-style uniform draws) | protocol (the paper's fixed schedule)
     resample_s: Annotated[float, POSITIVE] = 10.0
     lin_vel_x: Annotated[tuple[float, float], Range(pair=True)] = (-1.0, 1.0)  # m/s
     lin_vel_y: Annotated[tuple[float, float], Range(pair=True)] = (-1.0, 1.0)  # m/s
@@ -61,7 +64,7 @@ class RewardConfig:
     # tracking_lin_vel's form: "saturating" (the paper's: 1 at or above the commanded speed along the
     # command) or "two_sided" (legged_gym's exp(-||v_cmd - v_xy||^2 / sigma), which also penalises overspeed
     # and lateral drift). See rewards.tracking_lin_vel.
-    lin_vel_form: Annotated[str, OneOf(LIN_VEL_FORMS)] = "saturating"
+    lin_vel_form: LinVelForm = "saturating"
     # the two-sided form's sigma for the lateral error e_y (None: tracking_sigma, legged_gym's); smaller
     # penalises a trot's lateral sway and drift harder than the forward speed error
     tracking_lateral_sigma: Annotated[float | None, POSITIVE] = None
@@ -92,7 +95,7 @@ class RandomizationConfig:
     # how a foot material meets the ground's (trainers/env/randomization.py): "average" = PhysX's default
     # combine, as in the paper's Isaac Gym (mu = (mu_foot + mu_ground) / 2, e = (e_foot + e_ground) / 2, with
     # legged_gym's terrain material mu 1, e 0); "foot" = the draw is the contact's coefficient itself
-    material_combine: Annotated[str, OneOf(MATERIAL_COMBINES)] = "average"
+    material_combine: MaterialCombine = "average"
     ground_friction: Annotated[float, NON_NEGATIVE] = 1.0
     ground_restitution: Annotated[float, Range(0, 1, high_open=True)] = 0.0
 
@@ -138,7 +141,8 @@ class WarpConfig:
     njmax: Annotated[int, AT_LEAST_ONE] = 128  # constraint rows preallocated per world
 
 
-BACKENDS = ("batch", "warp")
+Backend = Literal["batch", "warp"]
+BACKENDS: tuple = get_args(Backend)
 
 
 @dataclass
@@ -150,11 +154,11 @@ class EnvConfig:
     nthread: Annotated[int, NON_NEGATIVE] = 0  # MuJoCo threads; 0: one per core
     shards: Annotated[int, AT_LEAST_ONE] = 2  # Batch shards, each stepped by its own thread, staggered (see sharded_batch.py)
     # physics engine: "batch" (mujoco.batch.Batch on the CPU cores) or "warp" (MuJoCo Warp, env.warp)
-    backend: Annotated[str, OneOf(BACKENDS)] = "batch"
+    backend: Backend = "batch"
     warp: WarpConfig = field(default_factory=WarpConfig)
     # what ends an episode besides a flip: "base_thighs" (a base or thigh contact) or "base" (a base contact
     # only, as legged_gym and unitree_rl_gym); see terminations.body_contact
-    terminate_on: Annotated[str, OneOf(CONTACT_BODIES)] = "base_thighs"
+    terminate_on: ContactBodies = "base_thighs"
     sim: ContactOptions = field(default_factory=ContactOptions)
     robot: RobotConfig = field(default_factory=RobotConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import torch
 from torch import Tensor
@@ -81,7 +82,8 @@ def tracking_lin_vel_two_sided(s: StepState, sigma: float, sigma_y: float | None
     return torch.exp(-err[:, 0] ** 2 / sigma - err[:, 1] ** 2 / sigma_y)
 
 
-LIN_VEL_FORMS = ("saturating", "two_sided")  # RewardConfig.lin_vel_form
+LinVelForm = Literal["saturating", "two_sided"]  # RewardConfig.lin_vel_form
+LIN_VEL_FORMS: tuple = get_args(LinVelForm)
 
 
 def tracking_lin_vel_of_form(s: StepState, form: str, sigma: float, sigma_y: float | None) -> Tensor:

@@ -16,7 +16,7 @@ distance its commands asked for moves one level down (not below 0).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import Annotated, Literal, get_args
 
 import mujoco
 import numpy as np
@@ -30,13 +30,14 @@ from trainers.robot.model import ROBOT_GROUP_CONTYPE, TERRAIN_CONTYPE
 TERRAIN_TYPES = ("smooth_slope", "rough_slope", "stairs_up", "stairs_down", "discrete")
 # Column shares of the tile types, by name: the paper's "smooth and rough terrains with 10 levels of
 # progressive hardness" (slopes only), and legged_gym's default mix (60% stairs and obstacles).
-TERRAIN_KINDS = ("flat", "rough")  # TerrainConfig.kind
+TerrainKind = Literal["flat", "rough"]  # TerrainConfig.kind
+TERRAIN_KINDS: tuple = get_args(TerrainKind)
 TERRAIN_MIXES = {"paper": (0.5, 0.5, 0.0, 0.0, 0.0), "legged_gym": (0.1, 0.1, 0.35, 0.25, 0.2)}
 
 
 @dataclass
 class TerrainConfig:
-    kind: Annotated[str, OneOf(TERRAIN_KINDS)] = "flat"
+    kind: TerrainKind = "flat"
     levels: Annotated[int, AT_LEAST_ONE] = 10
     columns: Annotated[int, AT_LEAST_ONE] = 10
     tile_size: Annotated[float, POSITIVE] = 8.0  # m

@@ -7,6 +7,7 @@ tau_p: the ID head's prediction for the same state, (N, 12) [N m].
 from __future__ import annotations
 
 import torch
+from typing import Literal, get_args
 
 from trainers.errors import UserInputError
 
@@ -19,7 +20,8 @@ def check_coefficients(alpha_dyn: float, w_dyn: float) -> None:
         raise UserInputError(f"idh.w_dyn must be <= 0 (the dynamics reward is a penalty), got {w_dyn}")
 
 
-REWARD_REDUCTIONS = ("sum", "mean")
+RewardReduction = Literal["sum", "mean"]
+REWARD_REDUCTIONS: tuple = get_args(RewardReduction)
 
 
 def dynamics_reward(tau_a: torch.Tensor, tau_p: torch.Tensor, w_dyn: float, dt: float,

@@ -29,19 +29,21 @@ import math
 import os
 from dataclasses import dataclass
 from importlib import resources
-from typing import Annotated
+from typing import Annotated, Literal, get_args
 
 import mujoco
 import numpy as np
 
 from trainers.errors import UserInputError
-from trainers.fields import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, Checked, OneOf
+from trainers.fields import AT_LEAST_ONE, NON_NEGATIVE, POSITIVE, Checked
 from trainers.robot import constants as C
 
 ROBOT_GROUP_CONTYPE = 2  # robot geoms: contype 2, conaffinity 1
 TERRAIN_CONTYPE = 1  # terrain geom: contype 1, conaffinity 2 -> collides with robot only
-CONES = ("pyramidal", "elliptic")  # ContactOptions.cone
-CONDIMS = (1, 3, 4, 6)  # MuJoCo's contact dimensionalities (ContactOptions.foot_condim)
+Cone = Literal["pyramidal", "elliptic"]  # ContactOptions.cone
+CONES: tuple = get_args(Cone)
+Condim = Literal[1, 3, 4, 6]  # MuJoCo's contact dimensionalities (ContactOptions.foot_condim)
+CONDIMS: tuple = get_args(Condim)
 
 
 class RobotModelError(UserInputError):
@@ -129,11 +131,11 @@ class ContactOptions:
     """
 
     timestep: Annotated[float, POSITIVE] = 0.005
-    cone: Annotated[str, OneOf(CONES)] = "elliptic"
+    cone: Cone = "elliptic"
     impratio: Annotated[float, POSITIVE] = 1.0
     iterations: Annotated[int, AT_LEAST_ONE] = 10
     ls_iterations: Annotated[int, AT_LEAST_ONE] = 10
-    foot_condim: Annotated[int, OneOf(CONDIMS)] = 3
+    foot_condim: Condim = 3
     # MuJoCo's defaults, on every robot geom: (dmin, dmax, width, midpoint, power), checked by check_solimp
     solimp: Annotated[tuple[float, ...], Checked("check_solimp")] = (0.9, 0.95, 0.001, 0.5, 2.0)
     # (timeconst s, damping ratio) > 0, or MuJoCo's direct form (-stiffness, -damping) < 0
