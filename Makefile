@@ -20,12 +20,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
+# Two test processes, a module each at a time (--dist loadfile: a module's fixtures stay in one process);
+# TEST_WORKERS=0 runs the suite in this process.
+TEST_WORKERS ?= 2
+
 test: setup
-	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q --durations=12 -m "not warp"
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q --durations=12 -m "not warp" -n $(TEST_WORKERS) --dist loadfile
 
 # The edit loop: everything but the end-to-end tests marked slow (pyproject.toml's markers).
 test-fast: setup
-	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q -x -m "not warp and not slow"
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q -x -m "not warp and not slow" -n $(TEST_WORKERS) --dist loadfile
 
 # The MuJoCo Warp backend against the batch backend on warp's CPU device (issue 14): installs the GPU extra
 # (mujoco-warp, warp-lang; no CUDA needed) and keeps warp's compiled kernels in data/warp-cache (the first

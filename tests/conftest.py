@@ -35,9 +35,10 @@ def benchmark_script():
     return _load_benchmark
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def smoke_teacher(tmp_path_factory):
-    """A finished with_aux training at the smoke profile in its own data dir: (run_id, data dir)."""
+    """A finished with_aux training at the smoke profile in its own data dir, one per test process (shared by
+    every module: tests add runs to its store, never change its run): (run_id, data dir)."""
     from lab.config.presets import resolve
     from lab.training.train import train
 
