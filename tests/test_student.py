@@ -233,3 +233,14 @@ def test_distill_leaves_no_temporary_folder(smoke_teacher, monkeypatch, tmp_path
     distill(run_id, DaggerConfig(iterations=1, num_envs=2, steps=2, epochs=1, minibatches=1), eval_steps=2,
             console=False)
     assert [p for p in os.listdir(tmp_path) if p.startswith("idh-")] == []
+
+
+def test_dagger_config_applies_the_settings_then_the_flags():
+    from lab.training.distill import dagger_config
+
+    cfg = dagger_config(["iterations=50", "train_trunk=false", "trunk_learning_rate=3e-5"], num_envs=64)
+    assert (cfg.iterations, cfg.num_envs, cfg.train_trunk, cfg.trunk_learning_rate) == (50, 64, False, 3e-5)
+    assert dagger_config(["iterations=50"], iterations=7).iterations == 7  # the flag wins over --set
+    assert dagger_config() == DaggerConfig()
+    with pytest.raises(UserInputError, match="--set beta=1: lab distill's settings are iterations"):
+        dagger_config(["beta=1"])

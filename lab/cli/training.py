@@ -5,7 +5,6 @@ generate|fit`. Each: its arguments, then its handler.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 
@@ -63,22 +62,9 @@ def distill_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def distill_command(args: argparse.Namespace) -> int:
-    from lab.training.distill import distill
-    from trainers.student.dagger import DaggerConfig
+    from lab.training.distill import dagger_config, distill
 
-    from lab.config.overrides import apply_override
-
-    cfg = DaggerConfig()
-    names = [f.name for f in dataclasses.fields(DaggerConfig)]
-    for assignment in args.set or ():
-        if assignment.split("=", 1)[0].strip() not in names:
-            raise UserInputError(f"--set {assignment}: lab distill's settings are {', '.join(names)}")
-        apply_override(cfg, assignment)
-    if args.iterations is not None:
-        cfg.iterations = args.iterations
-    if args.envs is not None:
-        cfg.num_envs = args.envs
-    distill(args.teacher, cfg, args.seed, threads=args.threads)
+    distill(args.teacher, dagger_config(args.set or (), args.iterations, args.envs), args.seed, threads=args.threads)
     return 0
 
 

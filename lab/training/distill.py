@@ -38,6 +38,24 @@ def _tracking_per_step(env, act, steps: int) -> float:
     return total / steps
 
 
+def dagger_config(assignments=(), iterations: int | None = None, num_envs: int | None = None) -> DaggerConfig:
+    """`lab distill`'s settings: the defaults, then each ``KEY=VALUE`` of ``assignments`` (a DaggerConfig field;
+    another name is one line listing them), then ``iterations`` / ``num_envs`` where given."""
+    from lab.config.overrides import apply_override
+
+    cfg = DaggerConfig()
+    names = [f.name for f in dataclasses.fields(DaggerConfig)]
+    for assignment in assignments:
+        if assignment.split("=", 1)[0].strip() not in names:
+            raise UserInputError(f"--set {assignment}: lab distill's settings are {', '.join(names)}")
+        apply_override(cfg, assignment)
+    if iterations is not None:
+        cfg.iterations = iterations
+    if num_envs is not None:
+        cfg.num_envs = num_envs
+    return cfg
+
+
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
             console: bool = True, threads: int = 0) -> str:
     """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
