@@ -14,7 +14,7 @@ def test_three_first_processes_on_a_fresh_data_dir_share_one_store_and_experimen
     # without the creation lock two of three such processes died in MLflow's alembic migration (2 tries of 2)
     env = {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "MLFLOW_DISABLE_TELEMETRY": "true"}
     env.pop("MLFLOW_TRACKING_URI", None)
-    code = "from lab import tracking; print(tracking.experiment_id('idh-first'))"
+    code = "from lab.store import tracking; print(tracking.experiment_id('idh-first'))"
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True) for _ in range(3)]
     outs = [p.communicate(timeout=300) for p in procs]
