@@ -382,7 +382,7 @@ class GO2Env(VecEnv):
                                  self.cfg.terminate_on)
         flip = T.flipped(kin["g"])
         timed_out = T.time_out(self._ep_len, self.max_episode_length)
-        done = ((contact | flip | bad) & ~timed_out) | timed_out | bad
+        done = contact | flip | timed_out | bad  # a time-out ends the episode too (not a failure)
         log = {NAN_RESETS: float(n_bad)}
         if rc.clip_total_at_zero:
             log[CLIPPED_FRACTION] = float((unclipped < 0).double().mean())
