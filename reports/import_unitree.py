@@ -46,8 +46,10 @@ def resolve_mapping(name: str, overrides: list[str] = ()) -> dict[str, str]:
     return mapping
 
 
-def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_id: str = "") -> RL.RobotLog:
-    """Read a Unitree-style CSV/Parquet log and return it in the robot-log schema (validated)."""
+def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_id: str = "",
+                   policy: str = "student") -> RL.RobotLog:
+    """Read a Unitree-style CSV/Parquet log of the ``policy`` on the robot and return it in the robot-log schema
+    (validated)."""
     if os.path.isdir(path):
         raise UserInputError(f"log {path!r} is a folder; give one log file (.csv or .parquet)")
     if not os.path.isfile(path):
@@ -88,6 +90,7 @@ def import_unitree(path: str, configuration: str, mapping: dict[str, str], run_i
     if len(dt) == 0 or (dt <= 0).any():
         bad = int(np.argmax(dt <= 0)) + 1 if len(dt) else 0
         raise UserInputError(f"log {path!r}: time is not increasing at data row {bad + 1}")
-    meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="real", rate_hz=float(1.0 / np.median(dt)))
+    meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="real", rate_hz=float(1.0 / np.median(dt)),
+                      policy=policy)
     RL.validate(frame, meta, repr(path))
     return RL.RobotLog(meta, frame)

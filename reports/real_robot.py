@@ -66,13 +66,23 @@ class MeasuredLogs:
                       {c: [v[m.key] for v in self.metrics[c]] for c in self.order}, m.unit, key=m.key) for m in METRICS]
 
 
+def policies_of(paths: list[str]) -> set[str]:
+    """The ``policy`` values (teacher, student, "" unrecorded) of the logs of ``paths``."""
+    return {read(f).meta.policy for f in collect_logs(paths)}
+
+
 def measure_logs(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
-                 torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE) -> MeasuredLogs:
-    """Read every log of ``paths`` (``collect_logs``) and compute its metrics (module doc)."""
+                 torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE, policy: str | None = None) -> MeasuredLogs:
+    """Read every log of ``paths`` (``collect_logs``), or only those the ``policy`` (teacher | student) drove, and
+    compute its metrics (module doc)."""
     found: dict[str, list[tuple[str, RobotLog]]] = {}
     for f in collect_logs(paths):
         log = read(f)
-        found.setdefault(log.meta.configuration, []).append((f, log))
+        if policy is None or log.meta.policy == policy:
+            found.setdefault(log.meta.configuration, []).append((f, log))
+    if not found:
+        raise UserInputError(f"no robot logs of a {policy} in {', '.join(paths)}; write them with `lab eval "
+                             f"{'--run TEACHER_RUN' if policy == 'teacher' else '--policy DIR/policy.onnx'} --out ...`")
     order = [c for c in CONFIG_LABELS if c in found] + sorted(c for c in found if c not in CONFIG_LABELS)
     return MeasuredLogs({c: [f for f, _ in found[c]] for c in order}, {c: [lg for _, lg in found[c]] for c in order},
                         {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe)

@@ -7,8 +7,9 @@ Columns (joint order FL, FR, RL, RR x hip, thigh, calf, names from ``trainers.ro
 - ``cmd_vx``, ``cmd_vy`` [m/s], ``cmd_wz`` [rad/s];
 - optional ``base_vx``, ``base_vy``, ``base_vz`` [m/s] (base frame).
 Metadata: ``configuration`` (baseline | no_aux | with_aux | any name), ``run_id``, ``source`` (sim | real),
-``rate_hz``. Parquet keeps it in the file's key-value metadata; a CSV carries it as a first line
-``# {json}``.
+``rate_hz``, ``policy`` (teacher | student: which policy drove the robot; empty where unknown, e.g. a log
+written before the field existed or a real robot's converted without it). Parquet keeps it in the file's
+key-value metadata; a CSV carries it as a first line ``# {json}``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from trainers.errors import UserInputError
 from trainers.robot import constants as C
 
 SCHEMA = "idh-robot-log/1"
+POLICIES = ("teacher", "student", "")  # LogMeta.policy; "" = not recorded
 JOINT_FIELDS = ("q", "dq", "q_des", "tau")
 COMMAND_COLUMNS = ("cmd_vx", "cmd_vy", "cmd_wz")
 BASE_VELOCITY_COLUMNS = ("base_vx", "base_vy", "base_vz")
@@ -45,6 +47,7 @@ class LogMeta:
     run_id: str = ""
     source: str = "sim"  # sim | real
     rate_hz: float = 50.0
+    policy: str = ""  # POLICIES: the teacher (privileged observations) or the deployed student
 
 
 @dataclass
@@ -70,6 +73,8 @@ def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
                              f"(schema {SCHEMA}, see reports/robot_log.py)")
     if meta.source not in ("sim", "real"):
         raise UserInputError(f"robot log {name}: source must be sim or real, got {meta.source!r}")
+    if meta.policy not in POLICIES:
+        raise UserInputError(f"robot log {name}: policy must be teacher, student or empty, got {meta.policy!r}")
     if not meta.rate_hz or meta.rate_hz <= 0:
         raise UserInputError(f"robot log {name}: rate_hz must be > 0")
     cols = REQUIRED + [c for c in BASE_VELOCITY_COLUMNS if c in frame.columns]
@@ -132,7 +137,8 @@ def read(path: str) -> RobotLog:
                              "write it with `lab eval` or convert it with `lab import-log`")
     try:
         log_meta = LogMeta(configuration=str(meta["configuration"]), run_id=str(meta.get("run_id", "")),
-                           source=str(meta.get("source", "sim")), rate_hz=float(meta["rate_hz"]))
+                           source=str(meta.get("source", "sim")), rate_hz=float(meta["rate_hz"]),
+                           policy=str(meta.get("policy", "")))
     except (KeyError, TypeError, ValueError):
         raise UserInputError(f"robot log {path!r}: metadata needs configuration and rate_hz") from None
     validate(frame, log_meta, repr(path))

@@ -58,6 +58,21 @@ def lab_env(tmp_path, monkeypatch):
     return {**os.environ, "IDH_DATA_DIR": str(tmp_path / "data"), "PYTHONUNBUFFERED": "1"}
 
 
+@pytest.fixture()
+def lab_main(lab_env, capsys):
+    """``lab_main(*args)``: `lab ARGS` in this process (``lab.cli.main``) on lab_env's fresh data dir; returns
+    (exit code, stdout, stderr). A `lab` subprocess spends 4-8 s on imports here, so error paths run in-process;
+    ``test_cli.py`` keeps one real process to show the exit status and the single stderr line."""
+    from lab.cli import main
+
+    def run(*args):
+        code = main([str(a) for a in args])
+        captured = capsys.readouterr()
+        return code, captured.out, captured.err
+
+    return run
+
+
 @pytest.fixture(scope="session")
 def smoke_store(tmp_path_factory):
     """Smoke trainings of the three configurations and a 60-step robot log of each, made in-process

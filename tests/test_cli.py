@@ -70,10 +70,17 @@ def test_actuator_generate_then_fit(tmp_path):
     (("replay", "--check", "/no/such.rrd"), "no such file"),
     (("replay", "--check", "/no/such.rrd", "--run", "abc"), "--check reads a recording: give it alone"),
 ])
-def test_bad_actuator_input_is_one_line(args, needle):
-    proc = lab(*args)
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and needle in proc.stderr and proc.stderr.startswith("error: ")
+def test_bad_actuator_input_is_one_line(lab_main, args, needle):
+    code, _, err = lab_main(*args)
+    assert code == 2
+    assert err.count("\n") == 1 and needle in err and err.startswith("error: ")
+
+
+def test_a_real_lab_process_exits_2_with_one_stderr_line_on_bad_input():
+    # the in-process error tests call lab.cli.main; this one shows what a shell sees
+    proc = lab("walk-check", "--run", "anything", "--seed", "1,1")
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr == "error: --seed lists a seed twice: '1,1'\n", proc.stderr
 
 
 NO_CUDA = pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has a CUDA device")
@@ -86,19 +93,17 @@ NO_CUDA = pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="th
     (("--device", "mps"), "run.device 'mps': only cpu and cuda[:N] are supported"),
     (("--device", "gpu0"), "run.device 'gpu0' is not a device name; use cpu, cuda or cuda:N"),
 ])
-def test_a_device_the_machine_lacks_is_one_line_before_any_run(args, needle, tmp_path):
+def test_a_device_the_machine_lacks_is_one_line_before_any_run(lab_main, args, needle, tmp_path):
     # refused while resolving the config: no MLflow store or run folder is made
-    env = {**__import__("os").environ, "IDH_DATA_DIR": str(tmp_path / "data")}
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--config", "baseline", "--profile", "smoke",
-                           *args], capture_output=True, text=True, timeout=120, env=env)
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and needle in proc.stderr and proc.stderr.startswith("error: ")
+    code, _, err = lab_main("train", "--config", "baseline", "--profile", "smoke", *args)
+    assert code == 2
+    assert err.count("\n") == 1 and needle in err and err.startswith("error: ")
     assert not (tmp_path / "data").exists()
 
 
-def test_resume_refuses_a_new_device():
-    proc = lab("train", "--resume", "abc", "--device", "cpu")
-    assert proc.returncode == 2 and "drop --set/--robot-xml/--device" in proc.stderr
+def test_resume_refuses_a_new_device(lab_main):
+    code, _, err = lab_main("train", "--resume", "abc", "--device", "cpu")
+    assert code == 2 and "drop --set/--robot-xml/--device" in err
 
 
 @pytest.mark.parametrize("argv, message", [

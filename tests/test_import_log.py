@@ -34,7 +34,7 @@ def test_sdk_motor_order_is_mapped_by_name(tmp_path):
     # project order FL, FR, RL, RR: FL hip is SDK motor 3, FR hip motor 0, RL motors 9-11, RR motors 6-8
     assert q.tolist() == [3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8]
     assert log.joints("tau")[0, 0] == -3 and log.joints("q_des")[0, 3] == 0.5
-    assert log.meta.source == "real" and log.meta.rate_hz == pytest.approx(50.0)
+    assert log.meta.source == "real" and log.meta.rate_hz == pytest.approx(50.0) and log.meta.policy == "student"
     assert log.frame["time"].iloc[0] == 0.0
 
 
@@ -53,10 +53,10 @@ def _run(*args):
                           timeout=120)
 
 
-def test_cli_writes_a_schema_log_and_rejects_bad_ones(tmp_path):
+def test_cli_writes_a_schema_log_and_rejects_bad_ones(tmp_path, lab_main):
     src, out = tmp_path / "go2.csv", tmp_path / "real.parquet"
     _unitree_csv(src)
-    proc = _run(str(src), "--config", "no_aux", "--mapping", "unitree", "--out", str(out))
+    proc = _run(str(src), "--config", "no_aux", "--mapping", "unitree", "--out", str(out))  # one real process
     assert proc.returncode == 0, proc.stderr
     assert RL.read(str(out)).meta.configuration == "no_aux"
     bad = pd.read_csv(src)
@@ -66,11 +66,11 @@ def test_cli_writes_a_schema_log_and_rejects_bad_ones(tmp_path):
         ("time.csv", bad.assign(timestamp=bad["timestamp"].to_numpy()[::-1]), "time is not increasing"),
     ]:
         frame.to_csv(tmp_path / name, index=False)
-        proc = _run(str(tmp_path / name), "--config", "no_aux", "--out", str(tmp_path / f"{name}.parquet"))
-        assert proc.returncode == 2 and needle in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+        code, _, err = lab_main("import-log", tmp_path / name, "--config", "no_aux", "--out", tmp_path / f"{name}.parquet")
+        assert code == 2 and needle in err and err.count("\n") == 1, err
         assert not (tmp_path / f"{name}.parquet").exists()
-    proc = _run(str(src), "--config", "x", "--map", "speed=v", "--out", str(out))
-    assert proc.returncode == 2 and "--map 'speed=v'" in proc.stderr
+    code, _, err = lab_main("import-log", src, "--config", "x", "--map", "speed=v", "--out", out)
+    assert code == 2 and "--map 'speed=v'" in err
 
 
 def test_header_only_text_cells_and_oversize_logs_are_one_line(tmp_path, monkeypatch):

@@ -25,8 +25,9 @@ def shipped(smoke_teacher, tmp_path_factory):
     try:
         sid = distill(run_id, DaggerConfig(iterations=1, num_envs=4, steps=4, epochs=1, minibatches=2),
                       eval_steps=10, console=False)
-        export_results([tracking.get_run(run_id), tracking.get_run(sid)], str(root / "with_aux"))
-        export_results([tracking.get_run(run_id)], str(root / "baseline"))  # a teacher alone
+        # GIFs of 10 policy steps: the shipped ones show 500 (rendering 500 costs ~15 s each here)
+        export_results([tracking.get_run(run_id), tracking.get_run(sid)], str(root / "with_aux"), video_steps=10)
+        export_results([tracking.get_run(run_id)], str(root / "baseline"), video_steps=10)  # a teacher alone
     finally:
         os.environ["IDH_DATA_DIR"] = old if old is not None else ""
         if old is None:

@@ -71,21 +71,18 @@ def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path, monkeypatch, 
     run_id, data = smoke_teacher
     env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
     log = tmp_path / "log.parquet"
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run_id, "--steps", "20", "--out", str(log)],
-                       env=env, capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
+    from lab.cli import main  # in-process where no viewer state is involved (a CLI start costs 4-8 s here)
+
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["eval", "--run", run_id, "--steps", "20", "--out", str(log)]) == 0
     p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", "--log", str(log), "--save", str(tmp_path / "l.rrd")],
                        env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     chunks = _chunks(tmp_path / "l.rrd")
     assert len(_column(next(v for k, v in chunks.items() if k.endswith("/FL_calf")), "Transform3D:translation")) == 20
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "replay", "--run", "feedfacecafe"], env=env,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2 and "no MLflow run" in p.stderr and p.stderr.count("\n") == 1, p.stderr
-    from lab.cli import main  # the same error path in-process (a CLI start costs ~4 s here)
-
-    monkeypatch.setenv("IDH_DATA_DIR", str(data))
-    for args, needle in [(["--log", str(tmp_path / "none.parquet")], "does not exist"),
+    capsys.readouterr()
+    for args, needle in [(["--run", "feedfacecafe"], "no MLflow run"),
+                         (["--log", str(tmp_path / "none.parquet")], "does not exist"),
                          (["--run", run_id, "--save", str(tmp_path / "x.txt")], "use a .rrd file name")]:
         assert main(["replay", *args]) == 2
         err = capsys.readouterr().err
@@ -93,16 +90,18 @@ def test_replay_from_a_log_and_bad_inputs(smoke_teacher, tmp_path, monkeypatch, 
 
 
 @pytest.mark.slow
-def test_serve_web_binds_localhost_only(smoke_teacher, tmp_path):
+def test_serve_web_binds_localhost_only(smoke_teacher, tmp_path, monkeypatch):
     import signal
     import time
+
+    from lab.cli import main
 
     _, data = smoke_teacher
     log = tmp_path / "log.parquet"
     env = {**os.environ, "IDH_DATA_DIR": str(data), "HOME": str(tmp_path)}
     run_id = smoke_teacher[0]
-    assert subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run_id, "--steps", "10", "--out", str(log)],
-                          env=env, capture_output=True, timeout=300).returncode == 0
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["eval", "--run", run_id, "--steps", "10", "--out", str(log)]) == 0
     port = 9000 + os.getpid() % 500
     p = subprocess.Popen([sys.executable, "-m", "lab.cli", "replay", "--log", str(log), "--serve-web", "--port",
                           str(port)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)

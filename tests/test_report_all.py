@@ -106,3 +106,32 @@ def test_where_selects_runs_by_their_config_and_refuses_an_unknown_key(smoke_sto
     assert "--where run.nosuch: no selected run records this key" in err and err.count("\n") == 1
     assert main(["report", "--table", "rewards", "--where", "ppo.gamma=0.5"]) == 2
     assert "no finished training run matches --where ppo.gamma=0.5" in capsys.readouterr().err
+
+
+def test_with_students_logs_beside_the_teachers_the_metric_tables_are_the_students_and_the_teachers_follow(
+        smoke_store, tmp_path, monkeypatch):
+    from lab.reporting.report import report_all
+    from reports import robot_log as RL
+
+    data, _ = smoke_store
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for config in ("baseline", "no_aux", "with_aux"):  # each teacher's 60-step log, and a "student" log of 40 steps
+        teacher = RL.read(str(data / "logs" / f"{config}.parquet"))
+        RL.write(teacher, str(logs / f"{config}.parquet"))
+        student = RL.RobotLog(RL.LogMeta(config, f"student-{config}", "sim", teacher.meta.rate_hz, "student"),
+                              teacher.frame.iloc[:40].reset_index(drop=True))
+        RL.write(student, str(logs / f"{config}_student.parquet"))
+    out = tmp_path / "bundle"
+    result = report_all(str(out), logs=[str(logs)], last_k=2, log_to_mlflow=False, videos=False)
+    students, teachers = (out / "real_robot.md").read_text(), (out / "real_robot_teachers.md").read_text()
+    assert "Dynamics w/ Aux: 1 log, 40 steps" in students and "Dynamics w/ Aux: 1 log, 60 steps" in teachers
+    assert "Table IV (robot logs of the students)" in (out / "paper_real_robot.md").read_text()
+    index = (out / "index.md").read_text()
+    assert index.index("(robot logs (students))") < index.index("(robot logs of the teachers)")
+    assert sorted(lg["policy"] for lg in result["manifest"]["logs"]) == ["student"] * 3 + ["teacher"] * 3
+    (logs / "no_aux_student.parquet").unlink()  # a configuration without its student's log: one line, not a mix
+    with pytest.raises(Exception, match="no robot logs of a no_aux student"):
+        report_all(str(tmp_path / "b2"), logs=[str(logs)], last_k=2, log_to_mlflow=False, videos=False)
+    assert not (tmp_path / "b2").exists()

@@ -108,3 +108,29 @@ def test_real_robot_iqm_table_from_the_cli(tmp_path, capsys):
     # with_aux's logs have the smallest torque scale: each of its 3 logs beats each baseline log (P = 1, interval too)
     torque = next(line for line in md.splitlines() if line.startswith("| Torque Mean"))
     assert torque.rstrip(" |").endswith("1.00 [1.00, 1.00]"), torque
+
+
+def test_logs_carry_the_policy_that_drove_them_and_the_table_takes_one_kind(tmp_path, capsys):
+    from lab.cli import main
+    from trainers.errors import UserInputError
+
+    for i, config in enumerate(("baseline", "with_aux")):
+        teacher = _log(config, 1.0, seed=i)
+        teacher.meta.policy = "teacher"
+        RL.write(teacher, str(tmp_path / f"{config}.parquet"))
+    student = _log("with_aux", 2.0, n=120, seed=5)
+    student.meta.policy = "student"
+    RL.write(student, str(tmp_path / "with_aux_student.parquet"))
+    assert RL.read(str(tmp_path / "with_aux_student.parquet")).meta.policy == "student"
+    assert [len(v) for v in measure_logs([str(tmp_path)]).logs.values()] == [1, 2]  # every log: with_aux pools two
+    only = measure_logs([str(tmp_path)], policy="student")
+    assert list(only.logs) == ["with_aux"] and len(only.logs["with_aux"][0].frame) == 120
+    assert main(["report", "--table", "real_robot", "--logs", str(tmp_path), "--policy", "teacher"]) == 0
+    assert "Baseline: 1 log, 200 steps; Dynamics w/ Aux: 1 log, 200 steps" in capsys.readouterr().out
+    (tmp_path / "with_aux_student.parquet").unlink()
+    with pytest.raises(UserInputError, match=r"no robot logs of a student in .*lab eval --policy DIR/policy.onnx"):
+        measure_logs([str(tmp_path)], policy="student")
+    student.meta.policy = "robot"
+    with pytest.raises(UserInputError, match="policy must be teacher, student or empty, got 'robot'"):
+        RL.write(student, str(tmp_path / "bad.parquet"))
+    assert not (tmp_path / "bad.parquet").exists()

@@ -11,8 +11,10 @@ import torch
 
 from lab.store import tracking
 from lab.cli import main
+from trainers.errors import UserInputError
 from lab.store.results import MANIFEST, ResultSet, export_results, runs_to_export, verify
 from lab.reporting.report import table_text
+from reports import robot_log as RL
 
 
 @pytest.fixture(scope="module")
@@ -33,10 +35,16 @@ def exported(smoke_store, tmp_path_factory):
             distill(teacher.info.run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2),
                     eval_steps=10, console=False)
             runs = runs_to_export(experiment="idh-smoke")
-        export_results(runs, str(out), video_steps=10)
+        student = next(r for r in runs if r.data.tags["idh.kind"] == "student")
+        student_logs = out.parent / "student_logs"  # a log the student drove (`lab eval --policy` writes such)
+        student_logs.mkdir(exist_ok=True)
+        log = RL.read(str(data / "logs" / "with_aux.parquet"))
+        log.meta.run_id, log.meta.policy = student.info.run_id, "student"
+        RL.write(log, str(student_logs / "with_aux_student.parquet"))
+        export_results(runs, str(out), logs_dirs=[str(data / "logs"), str(student_logs)], video_steps=10)
         points = {r.info.run_id: sum(len(tracking.client().get_metric_history(r.info.run_id, k)) for k in r.data.metrics)
                   for r in runs}
-        tables = {name: table_text(name, "csv") for name in ("rewards", "real_robot")}
+        tables = {"rewards": table_text("rewards", "csv"), "real_robot": table_text("real_robot", "csv", policy="teacher")}
     finally:
         os.environ["IDH_DATA_DIR"] = old if old is not None else ""
         if old is None:
@@ -58,6 +66,8 @@ def test_the_folder_holds_each_run_and_a_manifest_of_every_file(exported):
     assert "optimizer_state_dict" not in policy
     assert (student / "student" / "policy.onnx").is_file() and (student / "student" / "encoder.pt").is_file()
     assert (teacher / "gait.gif").is_file() and (student / "student" / "gait.gif").is_file()
+    assert [RL.read(str(p)).meta.policy for p in (student / "logs").glob("*.parquet")] == ["student"]
+    assert {RL.read(str(p)).meta.policy for p in (teacher / "logs").glob("*.parquet")} == {"teacher"}
 
 
 def test_report_from_a_folder_shows_the_exported_gait_of_each_configuration(exported, tmp_path):
@@ -65,7 +75,10 @@ def test_report_from_a_folder_shows_the_exported_gait_of_each_configuration(expo
 
     out, _, _ = exported
     source = ResultSet(str(out))
-    result = report_all(str(tmp_path / "r"), source=source, log_to_mlflow=False, last_k=2)
+    with pytest.raises(UserInputError, match="no robot logs of a baseline student in .*report one kind with --policy teacher"):
+        report_all(str(tmp_path / "r"), source=source, log_to_mlflow=False, last_k=2)  # with_aux's student only
+    result = report_all(str(tmp_path / "r"), source=source, log_to_mlflow=False, last_k=2, policy="teacher")
+    assert "## Performance Metrics Comparison (robot logs (teachers))" in (tmp_path / "r" / "index.md").read_text()
     teachers = {}
     for r in sorted((r for r in source.runs if r.kind == "teacher"), key=lambda r: -int(r.record["tags"]["idh.seed"])):
         teachers[r.record["tags"]["idh.config"]] = r  # each configuration's lowest seed
@@ -89,12 +102,13 @@ def test_no_video_exports_no_gif_and_the_report_says_so_in_its_index(exported, t
     for gif in quiet.rglob("gait.gif"):
         gif.unlink()
     write_manifest(str(quiet))
-    result = report_all(str(tmp_path / "r"), source=ResultSet(str(quiet)), log_to_mlflow=False, last_k=2)
+    result = report_all(str(tmp_path / "r"), source=ResultSet(str(quiet)), log_to_mlflow=False, last_k=2,
+                        policy="teacher")
     index = (tmp_path / "r" / "index.md").read_text()
     assert not list((tmp_path / "r").glob("gait_*.gif")) and not any(p.endswith(".gif") for p in result["written"])
     for config in ("baseline", "no_aux", "with_aux"):
         assert f"- {config} seed " in index and "no gait.gif in the results folder (exported with --no-video)" in index
-    none = report_all(str(tmp_path / "r2"), source=source, log_to_mlflow=False, last_k=2, videos=False)
+    none = report_all(str(tmp_path / "r2"), source=source, log_to_mlflow=False, last_k=2, videos=False, policy="teacher")
     assert "## Gait" not in (tmp_path / "r2" / "index.md").read_text() and not any(
         p.endswith(".gif") for p in none["written"])
 
@@ -144,8 +158,14 @@ def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_en
     assert restored[student.data.tags["idh.source_run_id"]] is student
     assert student.data.tags["idh.teacher"] in {r.info.run_id for r in restored.values()}  # the imported teacher
     for name, text in tables.items():
-        assert table_text(name, "csv") == text  # from the restored store
-        assert table_text(name, "csv", source=ResultSet(str(out))) == text  # from the files, no store
+        policy = {"policy": "teacher"} if name == "real_robot" else {}
+        assert table_text(name, "csv", **policy) == text  # from the restored store
+        assert table_text(name, "csv", source=ResultSet(str(out)), **policy) == text  # from the files, no store
+    for source in ({}, {"source": ResultSet(str(out))}):  # the student's log came back too, labelled its own
+        students = table_text("real_robot", "md", policy="student", **source)
+        header = next(line for line in students.splitlines() if line.startswith("| Metric"))
+        assert "Dynamics w/ Aux" in header and "Baseline" not in header, students
+        assert "Dynamics w/ Aux: 1 log, 60 steps" in students
     assert main(["results", "import", str(out)]) == 0  # idempotent
     assert all("already in the store" in line for line in capsys.readouterr().out.splitlines())
     assert len(c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=100)) == len(points)

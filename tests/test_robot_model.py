@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 
 import mujoco
 import numpy as np
@@ -119,16 +117,15 @@ def test_missing_joint_and_foot_named_in_one_error(tmp_path):
     assert "FL_hip_joint" not in msg
 
 
-def test_cli_bad_robot_xml_is_one_line(tmp_path):
+def test_cli_bad_robot_xml_is_one_line(tmp_path, lab_main):
     bad = tmp_path / "broken.xml"
     bad.write_text("<mujoco><worldbody>")
     for path in (str(bad), str(tmp_path / "missing.xml")):
-        proc = subprocess.run([sys.executable, "-m", "lab.cli", "env", "check", "--robot-xml", path],
-                              capture_output=True, text=True, timeout=120)
-        assert proc.returncode == 2
-        lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("error: robot model"), proc.stderr
-        assert proc.stdout == ""
+        code, out, err = lab_main("env", "check", "--robot-xml", path)
+        assert code == 2
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: robot model"), err
+        assert out == ""
 
 
 def test_a_folder_or_an_xml_error_is_named_in_full(tmp_path):

@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -138,25 +136,28 @@ def test_onnx_export_parity_and_no_torque_output(student_run, tmp_path):
     assert json.loads((tmp_path / "policy.json").read_text())["q_des"].startswith("default_joint_pos")
 
 
-def test_sim2sim_log_passes_the_schema(smoke_teacher, student_run, tmp_path):
+def test_sim2sim_log_passes_the_schema(smoke_teacher, student_run, tmp_path, monkeypatch):
+    from lab.cli import main
+
     run_id, data = smoke_teacher
     sid, _ = student_run
     export(sid, str(tmp_path / "exp"))
-    env = {**os.environ, "IDH_DATA_DIR": str(data)}
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--policy", str(tmp_path / "exp" / "policy.onnx"),
-                        "--steps", "30", "--out", str(tmp_path / "s2s.parquet")], env=env, capture_output=True,
-                       text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["eval", "--policy", str(tmp_path / "exp" / "policy.onnx"), "--steps", "30", "--out",
+                 str(tmp_path / "s2s.parquet")]) == 0
     log = RL.read(str(tmp_path / "s2s.parquet"))
     assert len(log.frame) == 30 and log.meta.run_id == sid and log.meta.source == "sim"
+    assert log.meta.policy == "student"  # the teachers' logs say teacher (test_results.py)
 
 
-def test_bad_teacher_run_is_one_line(smoke_teacher):
+def test_bad_teacher_run_is_one_line(smoke_teacher, monkeypatch, capsys):
+    from lab.cli import main
+
     _, data = smoke_teacher
-    env = {**os.environ, "IDH_DATA_DIR": str(data)}
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "distill", "--teacher", "deadbeef00"], env=env,
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and "no MLflow run 'deadbeef00'" in p.stderr and p.stderr.count("\n") == 1
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["distill", "--teacher", "deadbeef00"]) == 2
+    err = capsys.readouterr().err
+    assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
 
 
 def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_seed(smoke_teacher, student_run,

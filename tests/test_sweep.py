@@ -54,6 +54,12 @@ sampler = "random"
 alpha_dyn = [1e-5, 1e-2]
 w_dyn = [-1e-1, -1e-4]
 """ + FAULT_TABLES
+# where the scheduler, not the training, is under test: each seed a stand-in run of SECONDS (lab/sweep/stand_in.py)
+STAND_IN = """
+[trainer]
+kind = "stand_in"
+seconds = {seconds}
+"""
 
 
 @pytest.fixture()
@@ -61,10 +67,11 @@ def env(lab_env):
     return lab_env
 
 
-def study_file(tmp_path, trials=2, name=None, overrides=()):
+def study_file(tmp_path, trials=2, name=None, overrides=(), stand_in_s=None):
     name = name or f"tiny_{uuid.uuid4().hex[:8]}"
     path = tmp_path / f"{name}.toml"
-    path.write_text(TINY.format(name=name, trials=trials, overrides=list(overrides)).replace("'", '"'))
+    text = TINY.format(name=name, trials=trials, overrides=list(overrides)).replace("'", '"')
+    path.write_text(text + ("" if stand_in_s is None else STAND_IN.format(seconds=stand_in_s)))
     return name, str(path)
 
 
@@ -73,12 +80,14 @@ def lab(args, env, timeout=600, **kw):
                           timeout=timeout, **kw)
 
 
-def finished_children(study):
+def finished_children(study, stand_in=False):
+    """The study's FINISHED seed runs: its trainings, or (``stand_in``) its stand-in runs in their own experiment."""
     c = tracking.client()
-    exp = c.get_experiment_by_name("idh-smoke")
+    exp = c.get_experiment_by_name("idh-smoke-stand-in" if stand_in else "idh-smoke")
     if exp is None:  # the sweep has not created it yet
         return []
-    runs = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{study}' and tags.`idh.kind` = 'teacher'",
+    kind = "stand_in" if stand_in else "teacher"
+    runs = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{study}' and tags.`idh.kind` = '{kind}'",
                          max_results=1000)
     return [r for r in runs if r.info.status == "FINISHED"]
 
@@ -95,8 +104,8 @@ def trial_states(study, env, storage=None):
 study_path_of: dict[str, str] = {}
 
 
-def check_exactly_once(study, n_trials, seeds=(0, 1)):
-    kids = finished_children(study)
+def check_exactly_once(study, n_trials, seeds=(0, 1), stand_in=False):
+    kids = finished_children(study, stand_in)
     keys = [(r.data.tags["idh.params_hash"], r.data.tags["idh.seed"]) for r in kids]
     assert len(keys) == len(set(keys)) == n_trials * len(seeds), keys
     for r in kids:
@@ -104,11 +113,10 @@ def check_exactly_once(study, n_trials, seeds=(0, 1)):
     return kids
 
 
-# the journal storage's two workers are covered by the paper grid and the kill -9 tests below
 @pytest.mark.slow
-@pytest.mark.parametrize("storage", [POSTGRES])
+@pytest.mark.parametrize("storage", [None, POSTGRES])
 def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
-    name, path = study_file(tmp_path, trials=3)
+    name, path = study_file(tmp_path, trials=3, stand_in_s=1)
     study_path_of[name] = path
     args = ["sweep", "--study", path, "--workers", "2"] + (["--storage", storage] if storage else [])
     p = lab(args, env)
@@ -117,9 +125,9 @@ def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
     complete = [t for t in s["trials"] if t["state"] == "COMPLETE"]
     assert len(complete) == 3 and all(t["seeds_done"] == [0, 1] for t in complete)
     assert s["best"] is not None
-    check_exactly_once(name, 3)
+    check_exactly_once(name, 3, stand_in=True)
     c = tracking.client()
-    exp = c.get_experiment_by_name("idh-smoke")
+    exp = c.get_experiment_by_name("idh-smoke-stand-in")
     parents = c.search_runs([exp.experiment_id], f"tags.`idh.study` = '{name}' and tags.`idh.kind` = 'trial'")
     assert len(parents) == 3 and all("idh.param.w_dyn" in r.data.tags for r in parents)
 
@@ -131,10 +139,9 @@ def _children_of(pid):
 
 @pytest.mark.slow
 def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env):
-    # 15 iterations (~4 s a seed on the AMD box) keep the second seed of trial 0 training while the test (polling
-    # every 0.2 s) notices the first one finished; with the smoke profile's 3 (~1 s) CI once killed the worker
-    # between trials, so nothing went stale
-    name, path = study_file(tmp_path, trials=2, overrides=["run.iterations=15"])
+    # 4-s stand-in seeds keep the second seed of trial 0 running while the test (polling every 0.2 s) notices
+    # the first one finished; with ~1-s seeds CI once killed the worker between trials, so nothing went stale
+    name, path = study_file(tmp_path, trials=2, stand_in_s=4)
     study_path_of[name] = path
     parent = subprocess.Popen([sys.executable, "-m", "lab.cli", "sweep", "--study", path, "--workers", "1"], env=env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -142,35 +149,54 @@ def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env
     killed = False
     while time.time() < deadline and not killed:  # kill the worker once the first seed of a trial is done
         time.sleep(0.2)
-        if len(finished_children(name)) >= 1:
+        if len(finished_children(name, stand_in=True)) >= 1:
             for pid in _children_of(parent.pid):
                 os.kill(pid, signal.SIGKILL)
                 killed = True
     assert killed
-    assert len(finished_children(name)) == 1, "the worker finished its trial before the kill: the test lost its race"
+    assert len(finished_children(name, stand_in=True)) == 1, "the worker finished its trial before the kill"
     parent.wait(timeout=600)
     assert parent.returncode == 0, parent.stdout.read()[-3000:]
     s = trial_states(name, env)
     states = [t["state"] for t in s["trials"]]
     assert states.count("COMPLETE") == 2 and "FAIL" in states  # the stale trial failed, its retry completed
-    check_exactly_once(name, 2)
+    check_exactly_once(name, 2, stand_in=True)
 
 
 @pytest.mark.slow
 def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
     from lab.store.paths import PROJECT_ROOT
 
-    study_path_of["paper"] = str(PROJECT_ROOT / "studies" / "paper.toml")
-    p = lab(["sweep", "--study", "paper", "--profile", "smoke", "--workers", "2", "--set", "run.gait_eval_steps=0",
-             "--set", "run.iterations=1"], env,
-            timeout=900)
+    paper = tmp_path / "paper.toml"  # the shipped grid, each seed a stand-in: the schedule is under test
+    paper.write_text((PROJECT_ROOT / "studies" / "paper.toml").read_text() + STAND_IN.format(seconds=0.5))
+    study_path_of["paper"] = str(paper)
+    p = lab(["sweep", "--study", str(paper), "--profile", "smoke", "--workers", "2"], env, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
-    kids = finished_children("paper")
+    kids = finished_children("paper", stand_in=True)
     assert len(kids) == 15
     pairs = {(k.data.tags["idh.config"], k.data.tags["idh.seed"]) for k in kids}
     assert pairs == {(c, str(s)) for c in ("baseline", "no_aux", "with_aux") for s in range(5)}
-    again = lab(["sweep", "--study", "paper", "--profile", "smoke"], env)
-    assert again.returncode == 0 and len(finished_children("paper")) == 15  # every point once, none twice
+    again = lab(["sweep", "--study", str(paper), "--profile", "smoke"], env)
+    assert again.returncode == 0 and len(finished_children("paper", stand_in=True)) == 15  # once each, none twice
+
+
+def test_stand_in_seeds_score_by_their_distance_from_with_aux_and_stay_out_of_the_trainings(tmp_path, env, capsys):
+    from lab.cli import main
+
+    grid = tmp_path / "two_points.toml"
+    grid.write_text('name = "two_points"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0, 1]\nkind = "grid"\n'
+                    'points = ["no_aux", "with_aux"]\n' + FAULT_TABLES + STAND_IN.format(seconds=0))
+    assert main(["sweep", "--study", str(grid), "--json"]) == 0
+    import json
+
+    s = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    value = {t["params"]["config"]: t["value"] for t in s["trials"]}
+    # score = -d - 0.001 * 3 terms * seed, averaged over seeds 0 and 1: -d - 0.0015. with_aux sits at the optimum
+    # (d = 0); no_aux (alpha 0 -> 1e-6, w -5e-4): d = log10(3e-4 / 1e-6) + log10(1e-2 / 5e-4) = 2.4771 + 1.3010
+    assert value["with_aux"] == pytest.approx(-0.0015, abs=1e-9)
+    assert value["no_aux"] == pytest.approx(-3.7781 - 0.0015, abs=1e-4)
+    assert len(finished_children("two_points", stand_in=True)) == 4
+    assert finished_children("two_points") == [] and tracking.client().get_experiment_by_name("idh-smoke") is None
 
 
 @pytest.mark.slow
@@ -204,22 +230,22 @@ def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_
     (["sweep", "--study", "dyn_coeffs", "--storage", "/no/such/dir/j.log"], "folder /no/such/dir does not exist"),
     (["sweep", "status", "--study", "dyn_coeffs"], "has not been started"),
 ])
-def test_bad_study_input_is_one_line(tmp_path, env, args, needle):
-    p = lab(args, env, timeout=120)
-    assert p.returncode == 2 and needle in p.stderr and p.stderr.count("\n") == 1, p.stderr
-    assert "secret" not in p.stderr
+def test_bad_study_input_is_one_line(tmp_path, lab_main, args, needle):
+    code, _, err = lab_main(*args)
+    assert code == 2 and needle in err and err.count("\n") == 1, err
+    assert "secret" not in err
     if args[1] == "status":  # asking about a study must not create its storage
         assert not (tmp_path / "data" / "optuna" / "journal.log").exists()
 
 
-def test_bad_study_file(tmp_path, env):
+def test_bad_study_file(tmp_path, lab_main):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\nkind = "grid"\n')
-    p = lab(["sweep", "--study", str(bad)], env, timeout=120)
-    assert p.returncode == 2 and "a grid study needs points" in p.stderr
+    code, _, err = lab_main("sweep", "--study", bad)
+    assert code == 2 and "a grid study needs points" in err
     bad.write_text("name = [")
-    p = lab(["sweep", "--study", str(bad)], env, timeout=120)
-    assert p.returncode == 2 and "invalid TOML" in p.stderr and p.stderr.count("\n") == 1
+    code, _, err = lab_main("sweep", "--study", bad)
+    assert code == 2 and "invalid TOML" in err and err.count("\n") == 1
     assert not (tmp_path / "data" / "optuna").exists()
 
 
@@ -346,6 +372,9 @@ def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, m
     ("objective", "tracking_tolerance = nan", "objective.tracking_tolerance must be int or float, got nan"),
     ("objective", 'baseline_tracking = "best"', 'objective.baseline_tracking must be "auto" or a number'),
     ("pruner", 'kind = "hyperband"', "pruner.kind must be median or none, got 'hyperband'"),
+    ("trainer", 'kind = "fake"', "trainer.kind must be ppo or stand_in, got 'fake'"),
+    ("trainer", "seconds = -1", "trainer.seconds must be >= 0, got -1"),
+    ("trainer", "wait = 1", "unknown key trainer.wait; known: kind, seconds"),
 ])
 def test_a_bad_key_or_value_in_a_study_table_is_named(tmp_path, table, line, needle):
     from lab.sweep.spec import load_spec

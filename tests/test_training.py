@@ -155,12 +155,13 @@ def test_sigterm_marks_the_run_killed(store):
     (["train", "--set", "ppo.learning_rate=fast"], "expected float"),
     (["train", "--resume", "0123456789abcdef"], "no MLflow run"),
 ])
-def test_bad_training_input_is_one_line(store, args, needle):
-    env = {**os.environ, "IDH_DATA_DIR": str(store)}
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", *args], env=env, capture_output=True, text=True,
-                          timeout=120)
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.startswith("error: ") and needle in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+def test_bad_training_input_is_one_line(store, monkeypatch, capsys, args, needle):
+    from lab.cli import main
+
+    monkeypatch.setenv("IDH_DATA_DIR", str(store))
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and needle in err and err.count("\n") == 1, err
     assert not (store / "runs").exists() or not any((store / "runs").iterdir())
 
 

@@ -22,6 +22,9 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--where", action="append", metavar="KEY=VALUE",
                    help="only runs whose recorded config has this value (repeatable), e.g. run.iterations=400")
     p.add_argument("--logs", nargs="+", metavar="DIR|FILE", help="robot logs (default: <data>/logs)")
+    p.add_argument("--policy", choices=("teacher", "student"), default=None,
+                   help="only the robot logs this policy drove (default: every log; --all with both kinds: the "
+                        "students' metric tables, the teachers' beside them)")
     p.add_argument("--from", dest="source", default=None, metavar="results/NAME",
                    help="read runs and robot logs from a results folder (`lab results export`), not the MLflow store")
     p.add_argument("--last-k", type=int, default=100, help="iterations averaged per run for the reward table")
@@ -59,15 +62,17 @@ def report_command(args: argparse.Namespace) -> int:
         if args.video_steps < 1:
             raise UserInputError(f"--video-steps must be >= 1, got {args.video_steps}")
         result = report.report_all(args.out, logs=args.logs, last_k=args.last_k, videos=not args.no_video,
-                                   video_steps=args.video_steps, **sel)
+                                   video_steps=args.video_steps, policy=args.policy, **sel)
         print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
         return 0
     if args.figure:
-        paths = report.figure(args.figure, args.out or ".", logs=args.logs, window=args.window, **sel)
+        paths = report.figure(args.figure, args.out or ".", logs=args.logs, window=args.window, policy=args.policy,
+                              **sel)
         print("wrote " + ", ".join(paths))
         return 0
     text = report.table_text(args.table, args.format, logs=args.logs, last_k=args.last_k, pvalues=args.pvalues,
-                             torque_safe_frac=args.torque_safe_frac, torque_rate_safe=args.torque_rate_safe, **sel)
+                             torque_safe_frac=args.torque_safe_frac, torque_rate_safe=args.torque_rate_safe,
+                             policy=args.policy, **sel)
     if args.out:
         from reports.tables import RENDERERS
 
@@ -84,6 +89,8 @@ def import_log_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mapping", default="unitree", help="column mapping (see reports/import_unitree.py)")
     p.add_argument("--map", action="append", metavar="KEY=COLUMN", help="override one mapping entry")
     p.add_argument("--run-id", default="", help="training run of the deployed policy, if known")
+    p.add_argument("--policy", choices=("student", "teacher"), default="student",
+                   help="the policy on the robot (default student: the deployed one, observations only)")
     p.add_argument("--out", required=True, help="robot log to write (.parquet or .csv)")
 
 
@@ -93,7 +100,8 @@ def import_log_command(args: argparse.Namespace) -> int:
 
     if not args.out.endswith((".parquet", ".csv")):
         raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
-    log = import_unitree(args.file, args.config, resolve_mapping(args.mapping, args.map or []), args.run_id)
+    log = import_unitree(args.file, args.config, resolve_mapping(args.mapping, args.map or []), args.run_id,
+                         args.policy)
     write(log, args.out)
     print(f"wrote {len(log.frame)} steps at {log.meta.rate_hz:.1f} Hz ({args.config}, real) to {args.out}")
     return 0

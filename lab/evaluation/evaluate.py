@@ -58,7 +58,7 @@ def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool 
     cfg = evaluation_config(load_run_config(run_id)[0], seed, overrides, robot_xml)
     label = condition_label(overrides, robot_xml)
     return _rollout_log(GO2Env(cfg.env), policy, steps, " ".join(filter(None, (cfg.run.config, label))), run_id,
-                        progress)
+                        progress, "teacher")
 
 
 def onnx_student(policy_path: str):
@@ -113,11 +113,12 @@ def evaluate_onnx(policy_path: str, steps: int = 10000, seed: int = 0, progress:
     cfg, meta, policy_for = onnx_student(policy_path)
     env = GO2Env(evaluation_config(cfg, seed, overrides, robot_xml).env)
     label = " ".join(filter(None, (meta["configuration"], condition_label(overrides, robot_xml))))
-    return _rollout_log(env, policy_for(env), steps, label, meta["student_run"], progress)
+    return _rollout_log(env, policy_for(env), steps, label, meta["student_run"], progress, "student")
 
 
-def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool) -> RL.RobotLog:
-    """Step ``act`` for ``steps`` policy steps and log robot 0."""
+def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress: bool,
+                 policy: str) -> RL.RobotLog:
+    """Step ``act`` (the ``policy``: teacher or student) for ``steps`` policy steps and log robot 0."""
     obs = env.get_observations()
     rows = {k: np.empty((steps, 12)) for k in RL.JOINT_FIELDS}
     cmd, base_v = np.empty((steps, 3)), np.empty((steps, 3))
@@ -140,7 +141,7 @@ def _rollout_log(env, act, steps: int, configuration: str, run_id: str, progress
         data[c] = cmd[:, i]
     for i, c in enumerate(RL.BASE_VELOCITY_COLUMNS):
         data[c] = base_v[:, i]
-    meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="sim", rate_hz=1.0 / env.dt)
+    meta = RL.LogMeta(configuration=configuration, run_id=run_id, source="sim", rate_hz=1.0 / env.dt, policy=policy)
     frame = pd.DataFrame(data)
     frame.attrs["falls"] = falls  # resets of the robot on the way (not written to the file)
     return RL.RobotLog(meta, frame)

@@ -13,9 +13,8 @@ from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_
 from reports.figures import curves_figure, real_robot_figure
 from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
-from reports.real_robot import CONFIG_LABELS, collect_logs, measure_logs, real_robot_robust_table, real_robot_table
+from reports.real_robot import CONFIG_LABELS, measure_logs, policies_of, real_robot_robust_table, real_robot_table
 from reports.reward_table import reward_cells, reward_robust_table, reward_table
-from reports.robot_log import read
 from reports.tables import RENDERERS
 from trainers.atomic import atomic_path
 from trainers.errors import UserInputError
@@ -77,25 +76,24 @@ def _logs(logs, source) -> list[str]:
 
 
 def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None, where=()) -> str:
+               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None, where=(),
+               policy: str | None = None) -> str:
     render, _ = RENDERERS[fmt]
     if name in ("rewards", "rewards_iqm"):
         _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
         return render(reward_table(hist, last_k, pvalues) if name == "rewards" else reward_robust_table(hist, last_k))
-    measured = measure_logs(_logs(logs, source), torque_safe_frac, torque_rate_safe)
+    measured = measure_logs(_logs(logs, source), torque_safe_frac, torque_rate_safe, policy)
     return render(real_robot_robust_table(measured) if name == "real_robot_iqm" else real_robot_table(measured)[0])
 
 
 def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, logs=None, window=250,
-           source=None, where=()) -> list[str]:
+           source=None, where=(), policy: str | None = None) -> list[str]:
     if name == "curves":
         _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
         return curves_figure(hist, os.path.join(out_dir, "curves"))
-    by_config = {}
-    for f in collect_logs(_logs(logs, source)):
-        log = read(f)
-        by_config.setdefault(log.meta.configuration, log)
-    return real_robot_figure(by_config, os.path.join(out_dir, "real_robot"), window)
+    measured = measure_logs(_logs(logs, source), policy=policy)
+    return real_robot_figure({c: lgs[0] for c, lgs in measured.logs.items()}, os.path.join(out_dir, "real_robot"),
+                             window)
 
 
 def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tuple[list[str], list[str]]:
@@ -129,20 +127,31 @@ def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tu
 
 def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
                log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None,
-               where=()) -> dict:
+               where=(), policy: str | None = None) -> dict:
     """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
     gait GIF per configuration (``gait_videos``); logged to MLflow (not when the runs come from a results
-    folder, ``source``: no store is involved then)."""
+    folder, ``source``: no store is involved then). The metric tables and the paper comparison come from the
+    logs of ``policy``; left None, from every log, or where both teachers' and students' logs are present
+    (the paper's study), from the students' (what the paper measured), with the teachers' tables beside."""
     logs = _logs(logs, source)
     runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
-    measured = measure_logs(logs)  # every log read once: both metric tables, the comparison, figure, manifest
+    split = policy is None and {"teacher", "student"} <= policies_of(logs)
+    measured = measure_logs(logs, policy="student" if split else policy)  # the tables, comparison, figure
+    teachers = measure_logs(logs, policy="teacher") if split else None
     for config in CONFIG_LABELS:
+        if config not in measured.logs and split:
+            raise UserInputError(f"no robot logs of a {config} student in {', '.join(logs)} (its teachers have "
+                                 f"some); make them with `lab eval --policy DIR/policy.onnx --out "
+                                 f"{logs[0]}/{config}_student.parquet`, or report one kind with --policy teacher")
         if config not in measured.logs:
             raise UserInputError(f"no robot logs of configuration {config} in {', '.join(logs)}; make them with "
                                  f"`lab eval --run RUN_ID --out {logs[0]}/{config}.parquet`")
     written = []
     tables = {"rewards": reward_table(hist, last_k, pvalues=True), "rewards_iqm": reward_robust_table(hist, last_k),
               "real_robot": real_robot_table(measured)[0], "real_robot_iqm": real_robot_robust_table(measured)}
+    if teachers is not None:
+        tables.update(real_robot_teachers=real_robot_table(teachers)[0],
+                      real_robot_teachers_iqm=real_robot_robust_table(teachers))
     md = {}
     for fmt, (render, ext) in RENDERERS.items():
         for name, table in tables.items():
@@ -153,7 +162,8 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
         "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
             reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS)),
-        "paper_real_robot": comparison_markdown("Table IV (robot logs)", comparison_rows(
+        "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if split else
+                                                "Table IV (robot logs)", comparison_rows(
             measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
     }
     for name, text in paper_md.items():
@@ -168,21 +178,29 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                   "seed": r.data.tags.get(SEED_TAG), "git_sha": r.data.tags.get(GIT_SHA_TAG),
                   "config_hash": r.data.tags.get(CONFIG_HASH_TAG), "profile": r.data.tags.get(PROFILE_TAG)}
                  for r in runs],
-        "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id,
+        "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id, "policy": lg.meta.policy,
                   "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
-                 for c in measured.order for f, lg in zip(measured.files[c], measured.logs[c])],
+                 for m in filter(None, (measured, teachers))
+                 for c in m.order for f, lg in zip(m.files[c], m.logs[c])],
     }
     written.append(_write(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
-    index = ["# Report", "", f"Runs: {len(runs)}; robot logs: {sum(map(len, measured.files.values()))} (details: [manifest.json](manifest.json)).",
+    whose = " (students)" if split else f" ({policy}s)" if policy else ""
+    index = ["# Report", "",
+             f"Runs: {len(runs)}; robot logs: {len(manifest['logs'])} (details: [manifest.json](manifest.json)).",
              "", "## Reward Improvements with Dynamics Reward", "", md["rewards"],
              "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
              md["rewards_iqm"],
              "Also: [rewards_iqm.tex](rewards_iqm.tex), [rewards_iqm.csv](rewards_iqm.csv).", "",
-             "## Performance Metrics Comparison (robot logs)", "", md["real_robot"],
+             f"## Performance Metrics Comparison (robot logs{whose})", "", md["real_robot"],
              "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
              md["real_robot_iqm"],
-             "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", "",
-             "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
+             "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", ""]
+    if teachers is not None:
+        index += ["## Performance Metrics Comparison (robot logs of the teachers)", "", md["real_robot_teachers"],
+                  "Also: [real_robot_teachers.tex](real_robot_teachers.tex), [real_robot_teachers.csv]"
+                  "(real_robot_teachers.csv).", "", md["real_robot_teachers_iqm"], "Also: [real_robot_teachers_iqm.tex]"
+                  "(real_robot_teachers_iqm.tex), [real_robot_teachers_iqm.csv](real_robot_teachers_iqm.csv).", ""]
+    index += ["## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
              "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
     if videos:

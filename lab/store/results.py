@@ -7,7 +7,8 @@ A results folder (``results/NAME/``):
   versions), ``policy.pt`` (the selected checkpoint's actor, observation normalizer included, without
   critic or optimizer: a ``weights_only`` load), ``walk.json`` (its end-of-run walk-check and selection) and
   ``logs/*.parquet``, the robot logs ``lab eval`` wrote for it (found by the run id in their metadata);
-- a student: ``student/encoder.pt`` and its export ``student/policy.onnx`` + ``student/policy.json``;
+- a student: ``student/encoder.pt``, its export ``student/policy.onnx`` + ``student/policy.json`` and the robot
+  logs ``lab eval --policy`` wrote for it (``logs/*.parquet``, the same way);
 - with ``video`` (the default): ``gait.gif`` (a teacher) or ``student/gait.gif``, the policy on the paper's
   protocol for 10 s (``lab.replay.video.gait_gif``), which ``lab report --all --from`` shows;
 - ``manifest.json``: every file with its sha256 and size. Exporting into an existing folder adds or replaces
@@ -16,9 +17,9 @@ A results folder (``results/NAME/``):
 ``import_results`` checks every file against the manifest (and loads every tensor file ``weights_only``)
 before it writes anything, then creates each run not yet in the store (new MLflow ids; the exported id in
 the tag ``idh.source_run_id``; a student's teacher tags point at the imported teacher) with its params, tags,
-metric histories, status, a working folder holding resolved.json and the policy as its selected checkpoint,
-and copies the robot logs into the data folder. ``ResultSet`` reads a folder for ``lab report --from``: no
-MLflow store involved.
+metric histories, status, a teacher's working folder holding resolved.json and the policy as its selected
+checkpoint, and copies every run's robot logs into the data folder. ``ResultSet`` reads a folder for
+``lab report --from``: no MLflow store involved.
 """
 
 from __future__ import annotations
@@ -93,7 +94,6 @@ def _run_json(c, run) -> dict:
 
 def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
     from lab.evaluation.policies import checkpoint_path
-    from reports.robot_log import read, write
     from trainers.ppo.runner import read_checkpoint
 
     rid = run.info.run_id
@@ -116,18 +116,25 @@ def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> 
         from lab.replay.video import GAIT_GIF, gait_gif
 
         gait_gif(rid, os.path.join(folder, GAIT_GIF), video_steps)
+    _copy_logs(rid, folder, logs_dirs)
+
+
+def _copy_logs(run_id: str, folder: str, logs_dirs: list[str]) -> None:
+    """The robot logs of ``logs_dirs`` that ``run_id`` drove (their metadata's run id) into ``folder``/logs."""
+    from reports.robot_log import read, write
+
     for logs_dir in logs_dirs:
         for log_path in sorted(glob.glob(os.path.join(logs_dir, "*.parquet"))):
             try:
                 log = read(log_path)
             except UserInputError:
                 continue  # not a robot log of ours: not this run's
-            if log.meta.run_id == rid:
+            if log.meta.run_id == run_id:
                 os.makedirs(os.path.join(folder, "logs"), exist_ok=True)
                 write(log, os.path.join(folder, "logs", os.path.basename(log_path)), compression=ROBOT_LOG_COMPRESSION)
 
 
-def _student_files(run, folder: str, video_steps: int) -> None:
+def _student_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
     from lab.training.export import export
 
     c = tracking.client()
@@ -141,6 +148,7 @@ def _student_files(run, folder: str, video_steps: int) -> None:
 
         gait_gif(run.data.tags[TEACHER_TAG], os.path.join(folder, "student", GAIT_GIF), video_steps,
                  student=os.path.join(folder, "student", "policy.onnx"))
+    _copy_logs(run.info.run_id, folder, logs_dirs)
 
 
 def write_manifest(out: str) -> dict:
@@ -182,7 +190,7 @@ def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, vid
             if run.data.tags.get(KIND_TAG) == "teacher":
                 _teacher_files(run, staging, logs_dirs, video_steps)
             else:
-                _student_files(run, staging, video_steps)
+                _student_files(run, staging, logs_dirs, video_steps)
             if os.path.isdir(final):
                 shutil.rmtree(final)
             os.replace(staging, final)
@@ -342,12 +350,12 @@ def import_results(folder: str) -> list[tuple[str, str, str]]:
             shutil.copy(os.path.join(run.folder, "policy.pt"), local / name)
             c.set_tag(rid, SELECTED_CHECKPOINT, name)
             c.set_tag(rid, LOCAL_DIR_TAG, str(local))
-            logs = data_dir() / "logs"
-            for log in glob.glob(os.path.join(run.folder, "logs", "*.parquet")):
-                logs.mkdir(parents=True, exist_ok=True)
-                shutil.copy(log, logs / os.path.basename(log))
         else:
             c.log_artifact(rid, os.path.join(run.folder, "student", "encoder.pt"), "student")
+        logs = data_dir() / "logs"
+        for log in glob.glob(os.path.join(run.folder, "logs", "*.parquet")):
+            logs.mkdir(parents=True, exist_ok=True)
+            shutil.copy(log, logs / os.path.basename(log))
         c.set_terminated(rid, rec["status"], rec["end_time"])
         out.append((run.run_id, rid, "imported"))
     return out

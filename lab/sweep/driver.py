@@ -6,7 +6,6 @@ import multiprocessing as mp
 import os
 import time
 
-from lab.config.schema import experiment_name
 from lab.store import tracking
 from lab.sweep import storage as sweep_storage
 from lab.sweep.objective import baseline_tracking, check_points
@@ -20,24 +19,24 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
     """A worker process: take queued trials until none is left; dies with its parent."""
     sweep_storage.die_with_parent(parent_pid)
     os.environ.update(env)
-    import torch
-
-    from trainers.ppo.idh_ppo import TrainingDivergedError
-
-    torch.set_num_threads(1)
     lease = sweep_storage.WorkerLease()
     spec = load_spec(spec_path, profile)
     spec.overrides = list(overrides)
+    if not spec.stand_in:  # a stand-in worker never imports torch
+        import torch
+
+        torch.set_num_threads(1)
     study = create_study(spec, open_storage(url, spec), worker + 1 + os.getpid() % 997 * 10)
     base_track = baseline_tracking(spec) if spec.kind == "search" else 0.0
     from optuna.trial import TrialState
 
     taken_over: list[int] = []
     while study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
-        # any error fails only its trial (run_trial prints why; `lab sweep status` shows it) and the worker goes on
+        # any error (a TrainingDivergedError or another) fails only its trial (run_trial prints why; `lab sweep
+        # status` shows it) and the worker goes on
         try:
             study.optimize(lambda t: run_trial(t, spec, base_track, taken_over, lease), n_trials=1,
-                           catch=(TrainingDivergedError, Exception))
+                           catch=(Exception,))
         except ValueError:  # Optuna cannot tell a trial another process already failed
             if not taken_over:
                 raise
@@ -47,7 +46,7 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
 def recover(study, spec: StudySpec, journal: bool, progress: bool = True) -> list[int]:
     """Fail and re-queue the trials whose workers died; end their MLflow runs KILLED; return the trials."""
     reaped = sweep_storage.reap_orphans(study, journal, int(spec.fault.get("max_retry", 3)))
-    closed = sweep_storage.close_orphan_runs(study, spec.name, experiment_name(spec.profile))
+    closed = sweep_storage.close_orphan_runs(study, spec.name, spec.experiment)
     if progress and (reaped or closed):
         print(f"study {spec.name}: trial(s) {reaped} lost their worker and were re-queued; {closed} MLflow run(s) "
               "ended KILLED", flush=True)
@@ -68,7 +67,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     journal = sweep_storage.is_journal(url)
     st = open_storage(url, spec)
     study = create_study(spec, st)  # once, in the parent (concurrent creation of a new RDB store races)
-    tracking.experiment_id(experiment_name(spec.profile))  # create the MLflow store here: workers racing to migrate it fail
+    tracking.experiment_id(spec.experiment)  # create the MLflow store here: workers racing to migrate it fail
     if spec.kind == "search":
         baseline_tracking(spec)  # fail early, in one line, before any worker starts
     recover(study, spec, journal, progress)  # a previous parent or its workers were killed
@@ -100,7 +99,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
                     beaten.add(t.number)
             time.sleep(float(spec.fault.get("grace_s", 180)) + 1)
             fail_stale_trials(study)
-    sweep_storage.close_orphan_runs(study, spec.name, experiment_name(spec.profile))
+    sweep_storage.close_orphan_runs(study, spec.name, spec.experiment)
     return status(spec.name, url, spec)
 
 

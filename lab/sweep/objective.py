@@ -6,7 +6,6 @@ import hashlib
 import json
 import math
 
-from lab.config.schema import experiment_name
 from lab.store import tracking
 from lab.store.run_record import CONFIG_TAG
 from lab.sweep.spec import StudySpec
@@ -78,7 +77,7 @@ def baseline_tracking(spec: StudySpec) -> float:
     if value != "auto":
         return float(value)
     c = tracking.client()
-    exp = c.get_experiment_by_name(experiment_name(spec.profile))
+    exp = c.get_experiment_by_name(spec.experiment)
     runs = c.search_runs([exp.experiment_id], f"tags.`{CONFIG_TAG}` = 'baseline' and attributes.status = 'FINISHED'") \
         if exp else []
     if not runs:

@@ -7,10 +7,13 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from lab.config.schema import experiment_name
 from lab.store.paths import PROJECT_ROOT
 from trainers.errors import UserInputError
 
 STUDIES_DIR = PROJECT_ROOT / "studies"
+TRAINERS = ("ppo", "stand_in")  # [trainer] kind: real trainings, or lab/sweep/stand_in.py's runs with no env step
+STAND_IN_EXPERIMENT_SUFFIX = "-stand-in"  # stand-in runs live beside, never among, the profile's trainings
 
 
 @dataclass
@@ -29,8 +32,18 @@ class StudySpec:
     pruner: dict = field(default_factory=dict)
     fault: dict = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)  # --set assignments for every training
+    trainer: dict = field(default_factory=dict)  # kind = "ppo" (default) | "stand_in", seconds (a stand-in seed)
     description: str = ""
     path: str = ""
+
+    @property
+    def stand_in(self) -> bool:
+        return self.trainer.get("kind", "ppo") == "stand_in"
+
+    @property
+    def experiment(self) -> str:
+        """The MLflow experiment of the study's runs: the profile's (``idh-PROFILE``), or ``idh-PROFILE-stand-in``."""
+        return experiment_name(self.profile) + (STAND_IN_EXPERIMENT_SUFFIX if self.stand_in else "")
 
 
 def study_path(name_or_path: str) -> Path:
@@ -98,6 +111,7 @@ TABLE_KEYS: dict[str, dict[str, tuple[type, ...]]] = {
                   "last_k": (int,)},
     "pruner": {"kind": (str,), "warmup_seeds": (int,), "startup_trials": (int,)},
     "fault": {"heartbeat_s": (int,), "grace_s": (int,), "max_retry": (int,)},
+    "trainer": {"kind": (str,), "seconds": (int, float)},
 }
 
 
@@ -124,3 +138,8 @@ def _check_tables(raw: dict, path: Path) -> None:
         raise UserInputError(f"study file {path}: objective.baseline_tracking must be \"auto\" or a number")
     if raw.get("pruner", {}).get("kind", "median") not in ("median", "none"):
         raise UserInputError(f"study file {path}: pruner.kind must be median or none, got {raw['pruner']['kind']!r}")
+    trainer = raw.get("trainer", {})
+    if trainer.get("kind", "ppo") not in TRAINERS:
+        raise UserInputError(f"study file {path}: trainer.kind must be {' or '.join(TRAINERS)}, got {trainer['kind']!r}")
+    if trainer.get("seconds", 0) < 0:
+        raise UserInputError(f"study file {path}: trainer.seconds must be >= 0, got {trainer['seconds']!r}")

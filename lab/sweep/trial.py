@@ -3,18 +3,18 @@
 from __future__ import annotations
 
 from lab.config.io import config_hash
-from lab.config.schema import experiment_name
 from lab.store import tracking
 from lab.store.run_record import (CONFIG_HASH_TAG, CONFIG_TAG, FAILURE_TAG, KIND_TAG, PARAM_TAG_PREFIX,
                                   PARAMS_HASH_TAG, SEED_TAG, STUDY_TAG, TRIAL_PARENT_TAG, TRIAL_TAG)
 from lab.sweep import storage as sweep_storage
 from lab.sweep.objective import _seed_metrics, params_hash, score, suggest
 from lab.sweep.spec import StudySpec
+from lab.sweep.stand_in import STAND_IN_SECONDS, stand_in_train
 from trainers.errors import first_line
 
 def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
     c = tracking.client()
-    exp = c.get_experiment_by_name(experiment_name(spec.profile))
+    exp = c.get_experiment_by_name(spec.experiment)
     if exp is None:
         return None
     runs = c.search_runs([exp.experiment_id], f"tags.`{STUDY_TAG}` = '{spec.name}' and tags.`{PARAMS_HASH_TAG}` = '{phash}'"
@@ -72,7 +72,6 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
     import optuna
 
     from lab.config.presets import resolve
-    from lab.training.train import train
 
     if not trial.user_attrs.get("queued"):
         trial.set_user_attr("skipped", True)
@@ -84,7 +83,7 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
     phash = params_hash(spec, point)
     trial.set_user_attr("params_hash", phash)
     c = tracking.client()
-    exp = tracking.experiment_id(experiment_name(spec.profile))
+    exp = tracking.experiment_id(spec.experiment)
     tags = {STUDY_TAG: spec.name, TRIAL_TAG: str(trial.number), PARAMS_HASH_TAG: phash,
             **{PARAM_TAG_PREFIX + k: str(v) for k, v in point.items()}}
     parent = c.create_run(exp, run_name=f"{spec.name}-trial{trial.number}",
@@ -101,14 +100,18 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
             child = _find_child(spec, phash, seed)
             if child is None:
                 cfg = resolve(point["config"], spec.profile, seed, overrides)
-                child = _reusable_run(cfg, spec)
                 child_tags = {**tags, SEED_TAG: str(seed), "mlflow.parentRunId": parent, TRIAL_PARENT_TAG: parent}
-                if child is not None:  # trained already, outside any study: it joins this one instead of a rerun
+                if spec.stand_in:  # a study's plumbing under test: no env step (lab/sweep/stand_in.py)
+                    child = stand_in_train(cfg, spec.experiment, child_tags,
+                                           float(spec.trainer.get("seconds", STAND_IN_SECONDS)), terms)
+                elif (child := _reusable_run(cfg, spec)) is not None:  # trained outside any study: it joins this one
                     for key, value in child_tags.items():
                         c.set_tag(child, key, value)
                     print(f"trial {trial.number}: seed {seed} reuses run {child} (the same setup, trained outside "
                           f"the study)", flush=True)
                 else:
+                    from lab.training.train import train
+
                     child = train(cfg, console=False, tags=child_tags)
             metrics.append(_seed_metrics(child, last_k, terms))
             trial.set_user_attr("seeds_done", spec.seeds[:i + 1])

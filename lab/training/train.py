@@ -276,7 +276,7 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
     _seed_everything(cfg.run.seed + (skip + 1 if resume else 0))
     torch.set_num_threads(cfg.run.collect_threads)
     env = GO2Env(cfg.env)
-    writer = {"class_name": "lab.store.tracking:MlflowLogWriter", "run_id": run_id, "skip_through": skip}
+    writer = {"class_name": "lab.store.log_writer:MlflowLogWriter", "run_id": run_id, "skip_through": skip}
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints its model summaries
         runner = IDHRunner(env, to_rsl_rl(cfg, logger=writer), log_dir=local, device=cfg.run.device)
     start = runner.resume_from(checkpoint) if checkpoint else 0
