@@ -265,6 +265,16 @@ def test_a_sweep_refuses_what_its_trainings_would_before_anything_exists(tmp_pat
     assert not (tmp_path / "data").exists()  # no study store, no MLflow store, no worker
 
 
+def test_a_student_stage_setting_distill_would_refuse_is_one_line_before_anything_exists(tmp_path, lab_main):
+    grid = tmp_path / "bad_student.toml"
+    grid.write_text(STUDENT_GRID.format(name="bad_student", results=tmp_path / "r").replace(
+        '"iterations=1"', '"beta_start=1.5"'))
+    code, _, err = lab_main("sweep", "--study", grid)
+    assert code == 2 and err.count("\n") == 1, err
+    assert "study bad_student [student] distill: distill beta_start must lie in [0, 1]" in err
+    assert not (tmp_path / "data").exists() and not (tmp_path / "r").exists()
+
+
 def test_a_search_space_corner_outside_the_config_is_refused(tmp_path, env, capsys):
     from lab.cli import main
 
@@ -375,6 +385,8 @@ def test_a_trial_failed_as_stale_mid_seed_stops_after_that_seed(tmp_path, env, m
     ("trainer", 'kind = "fake"', "trainer.kind must be ppo or stand_in, got 'fake'"),
     ("trainer", "seconds = -1", "trainer.seconds must be >= 0, got -1"),
     ("trainer", "wait = 1", "unknown key trainer.wait; known: kind, seconds"),
+    ("student", "eval_runs = 0", "student.eval_runs must be >= 1, got 0"),
+    ("student", "distill = [1]", "student.distill lists KEY=VALUE strings (lab distill --set), got [1]"),
 ])
 def test_a_bad_key_or_value_in_a_study_table_is_named(tmp_path, table, line, needle):
     from lab.sweep.spec import load_spec
@@ -399,3 +411,59 @@ def test_status_table_keeps_a_gap_after_a_wide_seeds_cell():
     assert lines[2].endswith("[0, 1, 2, 3, 4]  config=baseline")
     assert lines[3].endswith("[]               config=with_aux")
     assert lines[1].index("params") == lines[2].index("config=") == lines[3].index("config=")
+
+
+STUDENT_GRID = """
+name = "{name}"
+base_config = "with_aux"
+profile = "smoke"
+seeds = [0]
+kind = "grid"
+points = ["with_aux"]
+overrides = ["run.gait_eval_steps=0", "run.iterations=2"]
+results = "{results}"
+[student]
+distill = ["iterations=1", "num_envs=4", "steps=4", "epochs=1", "minibatches=2"]
+eval_runs = 1
+eval_steps = 20
+check_eval_steps = 100
+check_gait_envs = 2
+""" + FAULT_TABLES
+
+
+@pytest.mark.slow
+def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and_after_an_import(
+        tmp_path, lab_main, monkeypatch):
+    from reports import robot_log as RL
+
+    results = tmp_path / "results"
+    grid = tmp_path / "students.toml"
+    grid.write_text(STUDENT_GRID.format(name="students", results=results))
+    assert lab_main("sweep", "--study", grid)[0] == 0
+    c = tracking.client()
+    runs = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.study` = 'students'")
+    by_kind = {r.data.tags["idh.kind"]: r for r in runs if r.data.tags["idh.kind"] != "trial"}
+    teacher, student = by_kind["teacher"], by_kind["student"]
+    assert student.data.tags["idh.teacher"] == teacher.info.run_id and student.data.tags["idh.walks"] in ("yes", "no")
+    assert [m.step for m in c.get_metric_history(student.info.run_id, "walk/seeds_walked")] == [0]
+    logs = tmp_path / "data" / "logs"
+    made = {p.name: RL.read(str(p)).meta for p in logs.glob("*.parquet")}
+    assert sorted(made) == ["with_aux_s0_student_e0.parquet", "with_aux_s0_teacher_e0.parquet"]
+    assert made["with_aux_s0_student_e0.parquet"].policy == "student"
+    assert made["with_aux_s0_student_e0.parquet"].run_id == student.info.run_id
+    assert made["with_aux_s0_teacher_e0.parquet"].policy == "teacher"
+    exported = {p.name for p in (results / "runs").iterdir()}
+    assert exported == {teacher.info.run_id, student.info.run_id}
+    assert (results / "runs" / student.info.run_id / "logs" / "with_aux_s0_student_e0.parquet").is_file()
+    stamps = {p: p.stat().st_mtime_ns for p in [*logs.iterdir(), *results.rglob("*")] if p.is_file()}
+    assert lab_main("sweep", "--study", grid)[0] == 0  # again: nothing left to do, nothing redone
+    again = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
+    assert len(again) == 2 and {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    # a new machine: an empty store, the committed results imported, the same command
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "new"))
+    assert lab_main("results", "import", results)[0] == 0
+    assert lab_main("sweep", "--study", grid)[0] == 0
+    moved = c.search_runs([tracking.client().get_experiment_by_name("idh-smoke").experiment_id],
+                          "tags.`idh.kind` != 'trial'")
+    assert sorted(r.data.tags["idh.kind"] for r in moved) == ["student", "teacher"]  # the imported two, no new one
+    assert {p.name for p in (results / "runs").iterdir()} == exported

@@ -67,10 +67,10 @@ def runs_to_export(run_ids=None, study: str | None = None, experiment: str | Non
     else:
         ids = [e.experiment_id for e in c.search_experiments()]
         runs = c.search_runs(ids, filter_string=f"tags.`idh.study` = '{study}'", max_results=5000) if ids else []
-        teachers = {r.info.run_id for r in runs}
-        if ids and teachers:
+        tagged = {r.info.run_id for r in runs}  # the study's teachers, and students its student stage tagged
+        if ids and tagged:
             runs += [s for s in c.search_runs(ids, filter_string="tags.`idh.kind` = 'student'", max_results=5000)
-                     if s.data.tags.get(TEACHER_TAG) in teachers]
+                     if s.data.tags.get(TEACHER_TAG) in tagged and s.info.run_id not in tagged]
     runs = [r for r in runs if r.data.tags.get(KIND_TAG) in ("teacher", "student")]
     if not runs:
         raise UserInputError(f"no teacher or student runs in {'study ' + study if study else 'experiment ' + experiment}")

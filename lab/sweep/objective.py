@@ -47,6 +47,13 @@ def check_points(spec: StudySpec) -> None:
             raise UserInputError(f"study {spec.name} ({config}): {exc}") from None
     if cfg is not None:
         cfg.env.check_files()
+    if spec.student is not None:  # the distillation settings, as `lab distill --set` would refuse them
+        from lab.training.distill import dagger_config
+
+        try:
+            dagger_config(spec.student.get("distill", [])).check()
+        except UserInputError as exc:
+            raise UserInputError(f"study {spec.name} [student] distill: {exc}") from None
 
 
 def params_hash(spec: StudySpec, point: dict) -> str:

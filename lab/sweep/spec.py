@@ -33,6 +33,8 @@ class StudySpec:
     fault: dict = field(default_factory=dict)
     overrides: list[str] = field(default_factory=list)  # --set assignments for every training
     trainer: dict = field(default_factory=dict)  # kind = "ppo" (default) | "stand_in", seconds (a stand-in seed)
+    student: dict | None = None  # [student]: each seed's student, verdict and robot logs (lab/sweep/student_stage.py)
+    results: str = ""  # a results folder each finished teacher and student is exported into ("": none)
     description: str = ""
     path: str = ""
 
@@ -77,6 +79,8 @@ def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
         raise UserInputError(f"study file {path}: missing {', '.join(missing)}")
     _check_tables(raw, path)
     spec = StudySpec(**raw, path=str(path))
+    if spec.results and not Path(spec.results).is_absolute():  # a results folder names a place in the project
+        spec.results = str(PROJECT_ROOT / spec.results)
     if profile:
         spec.profile = profile
     if spec.kind not in ("search", "grid"):
@@ -112,6 +116,8 @@ TABLE_KEYS: dict[str, dict[str, tuple[type, ...]]] = {
     "pruner": {"kind": (str,), "warmup_seeds": (int,), "startup_trials": (int,)},
     "fault": {"heartbeat_s": (int,), "grace_s": (int,), "max_retry": (int,)},
     "trainer": {"kind": (str,), "seconds": (int, float)},
+    "student": {"distill": (list,), "eval_runs": (int,), "eval_steps": (int,), "check_eval_steps": (int,),
+                "check_gait_envs": (int,)},
 }
 
 
@@ -143,3 +149,11 @@ def _check_tables(raw: dict, path: Path) -> None:
         raise UserInputError(f"study file {path}: trainer.kind must be {' or '.join(TRAINERS)}, got {trainer['kind']!r}")
     if trainer.get("seconds", 0) < 0:
         raise UserInputError(f"study file {path}: trainer.seconds must be >= 0, got {trainer['seconds']!r}")
+    for key, value in raw.get("student", {}).items():
+        if key == "distill" and not all(isinstance(a, str) and "=" in a for a in value):
+            raise UserInputError(f"study file {path}: student.distill lists KEY=VALUE strings (lab distill --set), "
+                                 f"got {value!r}")
+        if key != "distill" and value < 1:
+            raise UserInputError(f"study file {path}: student.{key} must be >= 1, got {value!r}")
+    if not isinstance(raw.get("results", ""), str):
+        raise UserInputError(f"study file {path}: results must be a folder name (a string), got {raw['results']!r}")

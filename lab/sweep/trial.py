@@ -10,6 +10,7 @@ from lab.sweep import storage as sweep_storage
 from lab.sweep.objective import _seed_metrics, params_hash, score, suggest
 from lab.sweep.spec import StudySpec
 from lab.sweep.stand_in import STAND_IN_SECONDS, stand_in_train
+from lab.sweep.student_stage import export_missing, run_student_stage
 from trainers.errors import first_line
 
 def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
@@ -18,7 +19,8 @@ def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
     if exp is None:
         return None
     runs = c.search_runs([exp.experiment_id], f"tags.`{STUDY_TAG}` = '{spec.name}' and tags.`{PARAMS_HASH_TAG}` = '{phash}'"
-                         f" and tags.`{SEED_TAG}` = '{seed}' and attributes.status = 'FINISHED'", max_results=1)
+                         f" and tags.`{SEED_TAG}` = '{seed}' and tags.`{KIND_TAG}` != 'student'"
+                         " and attributes.status = 'FINISHED'", max_results=1)
     return runs[0].info.run_id if runs else None
 
 
@@ -98,9 +100,9 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
         for i, seed in enumerate(spec.seeds):
             _check_not_taken_over(trial, taken_over)
             child = _find_child(spec, phash, seed)
+            child_tags = {**tags, SEED_TAG: str(seed), "mlflow.parentRunId": parent, TRIAL_PARENT_TAG: parent}
             if child is None:
                 cfg = resolve(point["config"], spec.profile, seed, overrides)
-                child_tags = {**tags, SEED_TAG: str(seed), "mlflow.parentRunId": parent, TRIAL_PARENT_TAG: parent}
                 if spec.stand_in:  # a study's plumbing under test: no env step (lab/sweep/stand_in.py)
                     child = stand_in_train(cfg, spec.experiment, child_tags,
                                            float(spec.trainer.get("seconds", STAND_IN_SECONDS)), terms)
@@ -113,6 +115,12 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
                     from lab.training.train import train
 
                     child = train(cfg, console=False, tags=child_tags)
+            if not spec.stand_in:  # the seed's student, verdict and robot logs; its exports (student_stage.py)
+                if spec.student is not None:
+                    _check_not_taken_over(trial, taken_over)
+                    run_student_stage(child, spec, child_tags)
+                else:
+                    export_missing([child], spec)
             metrics.append(_seed_metrics(child, last_k, terms))
             trial.set_user_attr("seeds_done", spec.seeds[:i + 1])
             running = score(metrics, spec, base_track)

@@ -1,0 +1,121 @@
+"""A study seed's work after its teacher (the study file's ``[student]`` table): the paper's deployed policy and
+the robot logs its Table IV is computed from.
+
+For a finished teacher T of configuration C and seed S:
+1. its student: the FINISHED student run of T, or `lab distill --teacher T` with ``[student] distill`` (DaggerConfig
+   assignments, lab distill's ``--set``; none: its defaults), tagged into the study;
+2. its export, ``<data>/export/<student run>/policy.onnx`` (`lab export`), and its verdict: `lab walk-check
+   --policy` at the evaluation seeds, recorded on the student run (tag ``idh.walks``, metrics ``walk/...``);
+3. the robot logs of the paper's protocol, ``eval_runs`` runs of ``eval_steps`` policy steps at evaluation
+   seeds 0, 1, ...: the student's through onnxruntime (`lab eval --policy`) and the teacher's (`lab eval --run`),
+   ``<data>/logs/C_sS_{student,teacher}_eK.parquet``;
+4. with the study's ``results`` folder: `lab results export` of the teacher and the student.
+Each step is skipped when what it makes exists (the student run, the export, the tag, the log file, the run's
+folder in the results folder, under its exported id after `lab results import`): a rerun of the same `lab sweep`,
+on this machine or a new one after an import, does exactly the missing work.
+"""
+
+from __future__ import annotations
+
+import os
+
+from lab.store import tracking
+from lab.store.paths import data_dir
+from lab.store.run_record import KIND_TAG, SOURCE_RUN_ID, TEACHER_TAG, WALKS
+from lab.sweep.spec import StudySpec
+
+STUDENT_DEFAULTS = {"distill": [], "eval_runs": 2, "eval_steps": 10000, "check_eval_steps": 1500,
+                    "check_gait_envs": 256}
+
+
+def setting(spec: StudySpec, key: str):
+    """A ``[student]`` value of the study file, or its default (STUDENT_DEFAULTS)."""
+    return spec.student.get(key, STUDENT_DEFAULTS[key])
+
+
+def student_of(teacher_id: str) -> str | None:
+    """The FINISHED student run distilled from ``teacher_id``, if any."""
+    c = tracking.client()
+    exp = c.get_run(teacher_id).info.experiment_id
+    runs = c.search_runs([exp], f"tags.`{KIND_TAG}` = 'student' and tags.`{TEACHER_TAG}` = '{teacher_id}' and "
+                                "attributes.status = 'FINISHED'", max_results=1)
+    return runs[0].info.run_id if runs else None
+
+
+def log_path(config: str, seed: int, policy: str, eval_seed: int) -> str:
+    return str(data_dir() / "logs" / f"{config}_s{seed}_{policy}_e{eval_seed}.parquet")
+
+
+def _exported_id(run) -> str:
+    """The id a run has in a results folder: its own, or the one it was imported from."""
+    return run.data.tags.get(SOURCE_RUN_ID, run.info.run_id)
+
+
+def _record_verdict(student_id: str, rows: list[dict]) -> None:
+    """The exported student's walk-check on its run: seeds walked, each seed's gait (step = the seed), the tag."""
+    from lab.training.checkpoint_selection import WALK_SEEDS_WALKED
+
+    c = tracking.client()
+    walked = sum(bool(r["walks"]) for r in rows)
+    c.log_metric(student_id, WALK_SEEDS_WALKED, walked)
+    for row in rows:
+        for key, value in row["gait"].items():
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                c.log_metric(student_id, f"gait/{key}", float(value), step=int(row["seed"]))
+    c.set_tag(student_id, WALKS, "yes" if rows and walked == len(rows) else "no")
+
+
+def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], progress: bool = True) -> str:
+    """Steps 1-4 of the module doc for the finished teacher ``teacher_id``; return the student run id."""
+    from lab.evaluation.evaluate import evaluate_onnx, evaluate_run
+    from lab.evaluation.walk_check import walk_check_onnx
+    from lab.training.distill import dagger_config, distill
+    from lab.training.export import export
+    from reports.robot_log import write
+
+    def say(text: str) -> None:
+        if progress:
+            print(f"student stage of {teacher_id[:8]}: {text}", flush=True)
+
+    c = tracking.client()
+    student = student_of(teacher_id)
+    if student is None:
+        say("distilling")
+        student = distill(teacher_id, dagger_config(setting(spec, "distill")), console=False)
+    for key, value in tags.items():
+        if key not in ("mlflow.parentRunId",):  # a student's parent is its teacher
+            c.set_tag(student, key, value)
+    onnx = os.path.join(data_dir(), "export", student, "policy.onnx")
+    if not os.path.isfile(onnx):
+        export(student, os.path.dirname(onnx))
+    if WALKS not in c.get_run(student).data.tags:
+        say("walk-check of the exported student")
+        _record_verdict(student, walk_check_onnx(onnx, eval_steps=setting(spec, "check_eval_steps"),
+                                                 gait_envs=setting(spec, "check_gait_envs")))
+    teacher_run = c.get_run(teacher_id)
+    config, seed = teacher_run.data.tags["idh.config"], int(teacher_run.data.tags["idh.seed"])
+    for k in range(setting(spec, "eval_runs")):
+        for policy, make in (("teacher", lambda s: evaluate_run(teacher_id, setting(spec, "eval_steps"), s, False)),
+                             ("student", lambda s: evaluate_onnx(onnx, setting(spec, "eval_steps"), s, False))):
+            path = log_path(config, seed, policy, k)
+            if not os.path.isfile(path):
+                say(f"robot log {os.path.basename(path)}")
+                os.makedirs(os.path.dirname(path), exist_ok=True)
+                write(make(k), path)
+    export_missing([teacher_id, student], spec, progress)
+    return student
+
+
+def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -> None:
+    """`lab results export` of each run not yet in the study's ``results`` folder (none set: nothing)."""
+    from lab.store.results import export_results
+
+    if not spec.results:
+        return
+    c = tracking.client()
+    for run_id in run_ids:
+        run = c.get_run(run_id)
+        if not os.path.isdir(os.path.join(spec.results, "runs", _exported_id(run))):
+            if progress:
+                print(f"exporting {run_id[:8]} to {spec.results}", flush=True)
+            export_results([run], spec.results, logs_dirs=[str(data_dir() / "logs")])
