@@ -15,42 +15,41 @@ def lab(*args, timeout=300):
     return subprocess.run([sys.executable, "-m", "lab.cli", *args], capture_output=True, text=True, timeout=timeout)
 
 
-def test_env_check_prints_dims_mass_and_height():
-    proc = lab("env", "check", "--envs", "4")
-    assert proc.returncode == 0, proc.stderr
-    out = proc.stdout
+def test_env_check_prints_dims_mass_and_height(lab_main):
+    code, out, err = lab_main("env", "check", "--envs", "4")
+    assert code == 0, err
     assert "policy 42, privileged 79, critic 121" in out
     assert "total mass         15.2064 kg" in out
     height = float(out.split("mean base height")[1].split("m")[0])
     assert 0.15 < height < 0.35
 
 
-def test_env_check_json_on_rough_terrain():
-    proc = lab("env", "check", "--envs", "4", "--terrain", "rough", "--json")
-    assert proc.returncode == 0, proc.stderr
-    info = json.loads(proc.stdout)
+def test_env_check_json_on_rough_terrain(lab_main):
+    code, out, err = lab_main("env", "check", "--envs", "4", "--terrain", "rough", "--json")
+    assert code == 0, err
+    info = json.loads(out)
     assert info["terrain"] == "rough" and info["obs_dim"] == 42 and info["nmesh"] == 0
     assert info["total_mass_kg"] == pytest.approx(15.2064, abs=1e-3)
 
 
-def test_bench_env_last_line_is_json_with_the_documented_keys():
-    proc = lab("bench", "env", "--envs", "16", "--seconds", "1", "--json")
-    assert proc.returncode == 0, proc.stderr
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
+def test_bench_env_last_line_is_json_with_the_documented_keys(lab_main):
+    code, out, err = lab_main("bench", "env", "--envs", "16", "--seconds", "1", "--json")
+    assert code == 0, err
+    result = json.loads(out.strip().splitlines()[-1])
     for key in ("raw_physics_env_steps_per_s", "env_steps_per_s", "ratio", "peak_rss_mb", "num_envs",
                 "terrain", "threads"):
         assert key in result
     assert result["num_envs"] == 16 and 0 < result["ratio"] <= 1.5 and result["env_steps_per_s"] > 0
 
 
-def test_actuator_generate_then_fit(tmp_path):
+def test_actuator_generate_then_fit(tmp_path, lab_main):
     log, net = tmp_path / "plant.parquet", tmp_path / "net.pt"
-    proc = lab("actuator", "generate", "--out", str(log), "--seconds", "8", "--envs", "6", "--seed", "3")
-    assert proc.returncode == 0, proc.stderr
-    assert "wrote 9600 rows" in proc.stdout  # 8 s x 200 Hz x 6 robots
-    proc = lab("actuator", "fit", "--log", str(log), "--out", str(net), "--epochs", "4")
-    assert proc.returncode == 0, proc.stderr
-    r2 = [float(line.split()[-1]) for line in proc.stdout.splitlines() if line.endswith(tuple("0123456789"))
+    code, out, err = lab_main("actuator", "generate", "--out", log, "--seconds", "8", "--envs", "6", "--seed", "3")
+    assert code == 0, err
+    assert "wrote 9600 rows" in out  # 8 s x 200 Hz x 6 robots
+    code, out, err = lab_main("actuator", "fit", "--log", log, "--out", net, "--epochs", "4")
+    assert code == 0, err
+    r2 = [float(line.split()[-1]) for line in out.splitlines() if line.endswith(tuple("0123456789"))
           and "_joint" in line]
     assert len(r2) == 12 and min(r2) > 0.9
     meta = load_net(str(net)).meta

@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
@@ -53,12 +51,14 @@ def test_curves_figure_has_four_panels(tmp_path):
 
 
 @pytest.mark.slow
-def test_report_all_bundle(smoke_store, tmp_path):
+def test_report_all_bundle(smoke_store, tmp_path, monkeypatch, capsys):
+    from lab.cli import main
+
     data, env = smoke_store
     out = tmp_path / "bundle"
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--all", "--out", str(out), "--last-k", "2",
-                        "--video-steps", "10"], env=env, capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stderr
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["report", "--all", "--out", str(out), "--last-k", "2", "--video-steps", "10"]) == 0, \
+        capsys.readouterr().err
     names = set(os.listdir(out))
     assert {"rewards.tex", "rewards.md", "rewards.csv", "real_robot.tex", "real_robot.md", "real_robot.csv",
             "curves.png", "curves.pdf", "real_robot.png", "real_robot.pdf", "index.md", "manifest.json",
@@ -81,16 +81,19 @@ def test_report_all_bundle(smoke_store, tmp_path):
         assert frames.shape[1:] == (240, 320, 3) and f"![{config}](gait_{config}.gif)" in index
 
 
-def test_report_names_the_missing_configuration(smoke_store, tmp_path):
+def test_report_names_the_missing_configuration(smoke_store, tmp_path, monkeypatch, capsys):
+    from lab.cli import main
+
     data, env = smoke_store
     logs = tmp_path / "logs"
     logs.mkdir()
     for name in ("baseline", "with_aux"):
         (logs / f"{name}.parquet").write_bytes((data / "logs" / f"{name}.parquet").read_bytes())
-    p = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--all", "--out", str(tmp_path / "b"), "--logs",
-                        str(logs)], env=env, capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2 and "no robot logs of configuration no_aux" in p.stderr and "lab eval" in p.stderr
-    assert p.stderr.count("\n") == 1 and not (tmp_path / "b").exists()
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    assert main(["report", "--all", "--out", str(tmp_path / "b"), "--logs", str(logs)]) == 2
+    err = capsys.readouterr().err
+    assert "no robot logs of configuration no_aux" in err and "lab eval" in err
+    assert err.count("\n") == 1 and not (tmp_path / "b").exists()
 
 
 def test_where_selects_runs_by_their_config_and_refuses_an_unknown_key(smoke_store, monkeypatch, capsys):

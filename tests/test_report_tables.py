@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -66,7 +64,7 @@ def _log(config, scale, n=200, seed=0):
     return RL.RobotLog(RL.LogMeta(config, f"run-{config}-{seed}", "sim", 50.0), pd.DataFrame(data))
 
 
-def test_real_robot_table_from_logs(tmp_path):
+def test_real_robot_table_from_logs(tmp_path, capsys):
     for i, (config, scale) in enumerate([("baseline", 1.5), ("with_aux", 1.0), ("no_aux", 1.2)] * 2):
         RL.write(_log(config, scale, seed=i), str(tmp_path / f"{config}_{i}.parquet"))
     table, used = real_robot_table(measure_logs([str(tmp_path)]))
@@ -78,20 +76,21 @@ def test_real_robot_table_from_logs(tmp_path):
     assert all(not math.isnan(lo) for lo, _ in torque.intervals)
     assert "0.8 x its torque limit (23.7, 45.43 N m)" in table.caption
     assert "Dynamics w/ Aux: 2 logs," in table.caption
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--table", "real_robot", "--logs", str(tmp_path),
-                           "--format", "latex", "--out", str(tmp_path / "out")], capture_output=True, text=True,
-                          timeout=120)
-    assert proc.returncode == 0, proc.stderr
+    from lab.cli import main
+
+    assert main(["report", "--table", "real_robot", "--logs", str(tmp_path), "--format", "latex", "--out",
+                 str(tmp_path / "out")]) == 0, capsys.readouterr().err
     tex = (tmp_path / "out" / "real_robot.tex").read_text()
     assert "Safe Occupancy Zone [\\%] $\\uparrow$" in tex and "\\toprule" in tex
 
 
 def test_real_robot_bad_inputs(tmp_path, capsys):
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "report", "--table", "real_robot", "--logs",
-                           str(tmp_path / "none")], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "neither a file nor a folder" in proc.stderr and proc.stderr.count("\n") == 1
+    from lab.cli import main  # in-process (a CLI start costs 4-8 s here; test_cli.py keeps one real process)
+
+    assert main(["report", "--table", "real_robot", "--logs", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert "neither a file nor a folder" in err and err.count("\n") == 1
     (tmp_path / "empty").mkdir()
-    from lab.cli import main  # the same error path in-process (a CLI start costs ~4 s here)
 
     assert main(["report", "--table", "real_robot", "--logs", str(tmp_path / "empty")]) == 2
     assert "no robot logs" in capsys.readouterr().err

@@ -113,8 +113,9 @@ def check_exactly_once(study, n_trials, seeds=(0, 1), stand_in=False):
     return kids
 
 
+# the journal storage's two workers: the paper grid below (two workers) and the kill tests
 @pytest.mark.slow
-@pytest.mark.parametrize("storage", [None, POSTGRES])
+@pytest.mark.parametrize("storage", [POSTGRES])
 def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
     name, path = study_file(tmp_path, trials=3, stand_in_s=1)
     study_path_of[name] = path

@@ -99,7 +99,7 @@ def _signal_at(proc, progress: str, sig) -> str | None:
 
 
 @pytest.mark.slow
-def test_resume_after_kill_gives_a_continuous_history(store):
+def test_resume_after_kill_gives_a_continuous_history(store, monkeypatch, capsys):
     env = {**os.environ, "IDH_DATA_DIR": str(store), "PYTHONUNBUFFERED": "1"}
     curricula = ["--set", "env.curriculum.dr_scale_start=0", "--set", "env.curriculum.dr_iterations=[2,12]",
                  "--set", "env.curriculum.assist_kp=10", "--set", "env.curriculum.assist_iterations=[0,10]",
@@ -112,10 +112,12 @@ def test_resume_after_kill_gives_a_continuous_history(store):
     c = tracking.client()
     logged = [m.step for m in c.get_metric_history(run_id, "perf/env_steps_per_s")]
     assert logged and max(logged) < 13
-    done = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run_id], env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert "resuming at iteration" in done.stdout
+    from lab.cli import main  # the kill needs a real process; the resume and the listing do not
+
+    monkeypatch.setenv("IDH_DATA_DIR", str(store))
+    capsys.readouterr()
+    assert main(["train", "--resume", run_id]) == 0
+    assert "resuming at iteration" in capsys.readouterr().out
     for key in ("perf/env_steps_per_s", "loss/surrogate", "loss/dynamics"):
         steps = sorted(m.step for m in c.get_metric_history(run_id, key))
         assert steps == list(range(14)), (key, steps)
@@ -129,10 +131,10 @@ def test_resume_after_kill_gives_a_continuous_history(store):
     np.testing.assert_allclose(history("curriculum/dr_scale"), np.clip((iterations - 2) / 10, 0, 1), atol=1e-6)
     np.testing.assert_allclose(history("curriculum/assist_kp"), np.clip(10 * (1 - iterations / 10), 0, None), atol=1e-5)
     np.testing.assert_allclose(history("curriculum/command_scale"), np.minimum(1.0, 0.5 + 0.1 * iterations), atol=1e-6)
-    listing = subprocess.run([sys.executable, "-m", "lab.cli", "runs"], env=env, capture_output=True, text=True,
-                             timeout=120)
-    assert listing.returncode == 0 and run_id in listing.stdout and "FINISHED" in listing.stdout
-    row = next(line for line in listing.stdout.splitlines() if run_id in line)
+    assert main(["runs"]) == 0
+    listing = capsys.readouterr().out
+    assert run_id in listing and "FINISHED" in listing
+    row = next(line for line in listing.splitlines() if run_id in line)
     assert "with_aux" in row and "smoke" in row and " 14 " in row
 
 
@@ -166,17 +168,17 @@ def test_bad_training_input_is_one_line(store, monkeypatch, capsys, args, needle
 
 
 @pytest.mark.parametrize("setting", ["ppo.learning_rate=1e30", "idh.w_dyn=-1e30"])
-def test_diverged_training_stops_with_one_line_and_a_failed_run(store, setting):
-    env = {**os.environ, "IDH_DATA_DIR": str(store)}
-    proc = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--profile", "smoke", "--set", setting,
-                           "--set", "run.iterations=5"], env=env, capture_output=True, text=True, timeout=180)
-    assert proc.returncode == 3, proc.stdout + proc.stderr
-    assert proc.stderr.startswith("error: ") and "diverged" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+def test_diverged_training_stops_with_one_line_and_a_failed_run(store, capsys, setting):
+    from lab.cli import main  # in this process; a real process exits 3 the same way (test_sweep's diverging study)
+
+    assert main(["train", "--profile", "smoke", "--set", setting, "--set", "run.iterations=5"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "diverged" in err and err.count("\n") == 1, err
     run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
     assert run.info.status == "FAILED"
 
 
-def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store, monkeypatch):
+def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store, monkeypatch, capsys):
     import lab.training.train as T
     from trainers.errors import UserInputError
 
@@ -186,17 +188,19 @@ def test_an_error_after_the_run_exists_ends_it_failed_with_the_reason(store, mon
     monkeypatch.setattr(T, "GO2Env", broken_env)
     with pytest.raises(UserInputError, match="a stand-in fault"):
         train(resolve("with_aux", "smoke", 0), console=False)
-    env = {**os.environ, "IDH_DATA_DIR": str(store)}
+    from lab.cli import main
+
+    monkeypatch.undo()  # the real env again, for the commands below
+    monkeypatch.setenv("IDH_DATA_DIR", str(store))
     run = tracking.client().search_runs([tracking.experiment_id("idh-smoke")])[0]
     assert run.info.status == "FAILED"
     assert run.data.tags["idh.failure"] == "the env could not be built: a stand-in fault"  # its first line
-    again = subprocess.run([sys.executable, "-m", "lab.cli", "train", "--resume", run.info.run_id], env=env,
-                           capture_output=True, text=True, timeout=180)
-    assert again.returncode == 2 and "no readable checkpoint" in again.stderr
-    evaluated = subprocess.run([sys.executable, "-m", "lab.cli", "eval", "--run", run.info.run_id, "--steps", "10",
-                                "--out", str(store / "x.parquet")], env=env, capture_output=True, text=True, timeout=180)
-    assert evaluated.returncode == 2 and "is FAILED, not FINISHED" in evaluated.stderr
-    assert "--allow-unfinished" in evaluated.stderr and not (store / "x.parquet").exists()
+    capsys.readouterr()
+    assert main(["train", "--resume", run.info.run_id]) == 2
+    assert "no readable checkpoint" in capsys.readouterr().err
+    assert main(["eval", "--run", run.info.run_id, "--steps", "10", "--out", str(store / "x.parquet")]) == 2
+    err = capsys.readouterr().err
+    assert "is FAILED, not FINISHED" in err and "--allow-unfinished" in err and not (store / "x.parquet").exists()
 
 
 def test_resuming_a_finished_run_is_a_no_op(store):
