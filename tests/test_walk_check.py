@@ -143,7 +143,8 @@ def test_the_protocol_rollout_reads_a_robot_as_lab_eval_does_and_several_robots_
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     _, policy, cfg, _ = load_policy(run_id, 1)
     one = protocol_rollout(env_for_check(cfg, 1, 5, PROTOCOL), policy, 120)[0][0]
-    assert one == command_tracking(_rollout_log(env_for_check(cfg, 1, 5, PROTOCOL), policy, 120, "x", "", False))
+    logged = _rollout_log(env_for_check(cfg, 1, 5, PROTOCOL), policy, 120, "x", "", False, "teacher")
+    assert one == command_tracking(logged)
     row = check_policy(cfg, lambda env: policy, 5, 120, 2, 10, protocol_robots=3)
     assert row["protocol_robots"] == 3 and row["speed_robots"][0]["robots"] == 3
     assert row["speed"] != one  # other draws: an env draws each parameter for all its robots in turn
