@@ -255,3 +255,22 @@ def test_the_encoding_benchmark_measures_each_codec_and_the_lossy_float32(benchm
     assert set(s) == {"snappy", "zstd", "gzip", "zstd_float32"}
     # 1000 random float64 values are ~8 kB of entropy: float32 halves what no codec can squeeze
     assert s["zstd_float32"] < s["zstd"] and s["zstd"] > 8000
+
+
+def test_a_pages_generated_blocks_are_filled_from_a_folder_and_checked_both_ways(exported, tmp_path, lab_main):
+    out, _, _ = exported
+    page = tmp_path / "RESULTS.md"
+    page.write_text("# Results\n\nTyped prose.\n\n<!-- lab report: paper_rewards -->\n<!-- /lab report -->\n")
+    report = ["report", "--all", "--from", out, "--out", tmp_path / "bundle", "--last-k", "2", "--no-video",
+              "--policy", "teacher"]
+    code, _, err = lab_main(*report, "--check-md", page)
+    assert code == 1 and "block(s) paper_rewards differ from the report of" in err and err.count("\n") == 1, err
+    assert lab_main(*report, "--update-md", page)[0] == 0
+    text = page.read_text()
+    assert (tmp_path / "bundle" / "paper_rewards.md").read_text() in text and text.startswith("# Results\n\nTyped prose.")
+    code, stdout, _ = lab_main(*report, "--check-md", page)
+    assert code == 0 and "every generated block equals the report" in stdout
+    page.write_text(text.replace("| Action Rate |", "| Action Rate (typed) |"))
+    assert lab_main(*report, "--check-md", page)[0] == 1
+    code, _, err = lab_main("report", "--table", "rewards", "--from", out, "--check-md", page)
+    assert code == 2 and "add --all --out DIR" in err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 from trainers.errors import UserInputError
 
@@ -33,6 +34,10 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="folder to write into (default: print tables, figures to .)")
     p.add_argument("--window", type=int, default=250, help="policy steps in the real-robot figure")
     p.add_argument("--no-video", action="store_true", help="with --all: no gait GIFs")
+    p.add_argument("--update-md", metavar="PAGE.md", default=None,
+                   help="with --all: fill the page's generated blocks (<!-- lab report: NAME -->) with the tables")
+    p.add_argument("--check-md", metavar="PAGE.md", default=None,
+                   help="with --all: exit 1 naming the page's blocks that differ from the tables (nothing written)")
     p.add_argument("--video-steps", type=int, default=GAIT_STEPS,
                    help="with --all: policy steps of each gait GIF rendered from the store (a results folder's are copied)")
     p.add_argument("--torque-safe-frac", type=float, default=0.8, help="safe |tau| as a share of the limit")
@@ -46,6 +51,8 @@ def report_command(args: argparse.Namespace) -> int:
     if picked != 1:
         raise UserInputError("choose one of --table rewards|rewards_iqm|real_robot|real_robot_iqm, --figure "
                              "curves|real_robot, --all")
+    if (args.update_md or args.check_md) and not args.all:
+        raise UserInputError("--update-md and --check-md fill or check a page from the bundle: add --all --out DIR")
     if args.last_k < 1:
         raise UserInputError(f"--last-k must be >= 1 (iterations averaged per run), got {args.last_k}")
     sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study, where=tuple(args.where or ()))
@@ -61,10 +68,16 @@ def report_command(args: argparse.Namespace) -> int:
             raise UserInputError("--all needs --out DIR")
         if args.video_steps < 1:
             raise UserInputError(f"--video-steps must be >= 1, got {args.video_steps}")
+        page = args.update_md or args.check_md
+        if args.update_md and args.check_md:
+            raise UserInputError("give --update-md or --check-md, not both")
+        if page and not os.path.isfile(page):
+            raise UserInputError(f"{page!r} does not exist; write the page with its block markers first "
+                                 "(reports/generated_blocks.py)")
         result = report.report_all(args.out, logs=args.logs, last_k=args.last_k, videos=not args.no_video,
                                    video_steps=args.video_steps, policy=args.policy, **sel)
         print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
-        return 0
+        return _page_blocks(page, bool(args.update_md), result["written"], args.source) if page else 0
     if args.figure:
         paths = report.figure(args.figure, args.out or ".", logs=args.logs, window=args.window, policy=args.policy,
                               **sel)
@@ -80,6 +93,28 @@ def report_command(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
     else:
         print(text, end="")
+    return 0
+
+
+def _page_blocks(page: str, update: bool, written: list[str], source: str | None) -> int:
+    """Fill (``update``) or check the generated blocks of ``page`` against the bundle's Markdown tables."""
+    from lab.reporting.report import _write
+    from reports.generated_blocks import fill, stale
+
+    tables = {os.path.splitext(os.path.basename(p))[0]: open(p).read() for p in written
+              if p.endswith(".md") and os.path.basename(p) != "index.md"}
+    text = open(page).read()
+    if update:
+        _write(page, fill(text, tables, page))
+        print(f"updated the generated blocks of {page}")
+        return 0
+    differ = stale(text, tables, page)
+    if differ:
+        print(f"error: {page}: block(s) {', '.join(differ)} differ from the report"
+              f"{' of ' + source if source else ''}; regenerate them with `lab report --all ... --update-md {page}`",
+              file=sys.stderr)
+        return 1
+    print(f"{page}: every generated block equals the report")
     return 0
 
 
