@@ -138,3 +138,19 @@ def test_with_students_logs_beside_the_teachers_the_metric_tables_are_the_studen
     with pytest.raises(Exception, match="no robot logs of a no_aux student"):
         report_all(str(tmp_path / "b2"), logs=[str(logs)], last_k=2, log_to_mlflow=False, videos=False)
     assert not (tmp_path / "b2").exists()
+
+
+def test_the_captions_name_the_teachers_that_do_not_walk():
+    from types import SimpleNamespace
+
+    from lab.reporting.report import walk_note
+
+    def run(config, seed, rid, walks):
+        tags = {"idh.config": config, "idh.seed": str(seed), **({"idh.walks": walks} if walks else {})}
+        return SimpleNamespace(info=SimpleNamespace(run_id=rid), data=SimpleNamespace(tags=tags))
+
+    walking = [run("baseline", 0, "a" * 32, "yes"), run("with_aux", 1, "b" * 32, "yes")]
+    assert walk_note(walking) == ""
+    both = walking + [run("with_aux", 3, "c" * 32, "no"), run("baseline", 3, "d" * 32, "no"), run("no_aux", 0, "e", None)]
+    assert walk_note(both) == (" Teachers that do not walk at the evaluation seeds (idh.walks = no), counted in their "
+                               "columns: 2 of 5, Baseline seed 3 (dddddddd), Dynamics w/ Aux seed 3 (cccccccc).")

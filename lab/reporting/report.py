@@ -9,7 +9,8 @@ import time
 from lab.store import tracking
 from lab.store.paths import data_dir
 from lab.reporting.report_data import filter_where, histories, one_setup_per_config, select_runs
-from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_ITERATION
+from lab.store.run_record import (CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG,
+                                  SELECTED_ITERATION, WALKS)
 from reports.figures import curves_figure, real_robot_figure
 from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
@@ -53,6 +54,23 @@ def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, sou
     return runs, hist
 
 
+def walk_note(runs) -> str:
+    """The caption sentence naming the teachers whose end-of-run walk-check says they do not walk (tag
+    ``idh.walks`` = no): kept in their configuration's cells, never averaged in silently ("" when every one walks)."""
+    failed = sorted((r.data.tags.get(CONFIG_TAG, "?"), int(r.data.tags.get(SEED_TAG, -1)), r.info.run_id)
+                    for r in runs if r.data.tags.get(WALKS) == "no")
+    if not failed:
+        return ""
+    named = ", ".join(f"{CONFIG_LABELS.get(c, c)} seed {s} ({rid[:8]})" for c, s, rid in failed)
+    return (f" Teachers that do not walk at the evaluation seeds (idh.walks = no), counted in their columns: "
+            f"{len(failed)} of {len(runs)}, {named}.")
+
+
+def _noted(table, note: str):
+    table.caption += note
+    return table
+
+
 def up_to_selection(hist, runs):
     """Each run's history up to its selected checkpoint's iteration (tag ``idh.selected_iteration``, 1-based;
     lab/training/checkpoint_selection.py): the reward table's last K iterations are the K before the run's policy.
@@ -80,8 +98,9 @@ def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, l
                policy: str | None = None) -> str:
     render, _ = RENDERERS[fmt]
     if name in ("rewards", "rewards_iqm"):
-        _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
-        return render(reward_table(hist, last_k, pvalues) if name == "rewards" else reward_robust_table(hist, last_k))
+        runs, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
+        table = reward_table(hist, last_k, pvalues) if name == "rewards" else reward_robust_table(hist, last_k)
+        return render(_noted(table, walk_note(runs)))
     measured = measure_logs(_logs(logs, source), torque_safe_frac, torque_rate_safe, policy)
     return render(real_robot_robust_table(measured) if name == "real_robot_iqm" else real_robot_table(measured)[0])
 
@@ -152,6 +171,8 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     if teachers is not None:
         tables.update(real_robot_teachers=real_robot_table(teachers)[0],
                       real_robot_teachers_iqm=real_robot_robust_table(teachers))
+    note = walk_note(runs)
+    tables = {name: _noted(table, note) for name, table in tables.items()}
     md = {}
     for fmt, (render, ext) in RENDERERS.items():
         for name, table in tables.items():
