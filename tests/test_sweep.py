@@ -423,6 +423,7 @@ kind = "grid"
 points = ["with_aux"]
 overrides = ["run.gait_eval_steps=0", "run.iterations=2"]
 results = "{results}"
+results_video_steps = 10
 [student]
 distill = ["iterations=1", "num_envs=4", "steps=4", "epochs=1", "minibatches=2"]
 eval_runs = 1

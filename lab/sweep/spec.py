@@ -35,6 +35,7 @@ class StudySpec:
     trainer: dict = field(default_factory=dict)  # kind = "ppo" (default) | "stand_in", seconds (a stand-in seed)
     student: dict | None = None  # [student]: each seed's student, verdict and robot logs (lab/sweep/student_stage.py)
     results: str = ""  # a results folder each finished teacher and student is exported into ("": none)
+    results_video_steps: int = -1  # policy steps of each exported run's gait GIF: -1 the export's default, 0 none
     description: str = ""
     path: str = ""
 
@@ -155,5 +156,9 @@ def _check_tables(raw: dict, path: Path) -> None:
                                  f"got {value!r}")
         if key != "distill" and value < 1:
             raise UserInputError(f"study file {path}: student.{key} must be >= 1, got {value!r}")
+    steps = raw.get("results_video_steps", -1)
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < -1:
+        raise UserInputError(f"study file {path}: results_video_steps must be an integer >= 0 (0: no GIF), got "
+                             f"{steps!r}")
     if not isinstance(raw.get("results", ""), str):
         raise UserInputError(f"study file {path}: results must be a folder name (a string), got {raw['results']!r}")

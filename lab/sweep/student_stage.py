@@ -118,4 +118,6 @@ def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -
         if not os.path.isdir(os.path.join(spec.results, "runs", _exported_id(run))):
             if progress:
                 print(f"exporting {run_id[:8]} to {spec.results}", flush=True)
-            export_results([run], spec.results, logs_dirs=[str(data_dir() / "logs")])
+            steps = spec.results_video_steps
+            export_results([run], spec.results, logs_dirs=[str(data_dir() / "logs")], video=steps != 0,
+                           video_steps=steps if steps > 0 else None)
