@@ -66,23 +66,29 @@ class MeasuredLogs:
                       {c: [v[m.key] for v in self.metrics[c]] for c in self.order}, m.unit, key=m.key) for m in METRICS]
 
 
-def policies_of(paths: list[str]) -> set[str]:
-    """The ``policy`` values (teacher, student, "" unrecorded) of the logs of ``paths``."""
-    return {read(f).meta.policy for f in collect_logs(paths)}
+def read_logs(paths: list[str]) -> list[tuple[str, RobotLog]]:
+    """Every log of ``paths`` (``collect_logs``), read and validated once: (file, log) pairs."""
+    return [(f, read(f)) for f in collect_logs(paths)]
+
+
+def logs_of(pairs: list[tuple[str, RobotLog]], policy: str | None, paths: list[str]) -> list[tuple[str, RobotLog]]:
+    """The (file, log) ``pairs`` the ``policy`` (teacher | student; None: any) drove; UserInputError naming
+    ``paths`` when there are none."""
+    chosen = [(f, log) for f, log in pairs if policy is None or log.meta.policy == policy]
+    if not chosen:
+        raise UserInputError(f"no robot logs of a {policy} in {', '.join(paths)}; write them with `lab eval "
+                             f"{'--run TEACHER_RUN' if policy == 'teacher' else '--policy DIR/policy.onnx'} --out ...`")
+    return chosen
 
 
 def measure_logs(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE_FRAC,
-                 torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE, policy: str | None = None) -> MeasuredLogs:
-    """Read every log of ``paths`` (``collect_logs``), or only those the ``policy`` (teacher | student) drove, and
-    compute its metrics (module doc)."""
+                 torque_rate_safe: float = DEFAULT_TORQUE_RATE_SAFE, policy: str | None = None,
+                 pairs: list[tuple[str, RobotLog]] | None = None) -> MeasuredLogs:
+    """Every log of ``paths`` (``collect_logs``), or only those the ``policy`` (teacher | student) drove, and its
+    metrics (module doc). ``pairs``: ``read_logs(paths)`` when the caller has read them already."""
     found: dict[str, list[tuple[str, RobotLog]]] = {}
-    for f in collect_logs(paths):
-        log = read(f)
-        if policy is None or log.meta.policy == policy:
-            found.setdefault(log.meta.configuration, []).append((f, log))
-    if not found:
-        raise UserInputError(f"no robot logs of a {policy} in {', '.join(paths)}; write them with `lab eval "
-                             f"{'--run TEACHER_RUN' if policy == 'teacher' else '--policy DIR/policy.onnx'} --out ...`")
+    for f, log in logs_of(read_logs(paths) if pairs is None else pairs, policy, paths):
+        found.setdefault(log.meta.configuration, []).append((f, log))
     order = [c for c in CONFIG_LABELS if c in found] + sorted(c for c in found if c not in CONFIG_LABELS)
     return MeasuredLogs({c: [f for f, _ in found[c]] for c in order}, {c: [lg for _, lg in found[c]] for c in order},
                         {c: [log_metrics(lg, torque_safe_frac=torque_safe_frac, torque_rate_safe=torque_rate_safe)

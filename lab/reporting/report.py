@@ -14,7 +14,8 @@ from lab.store.run_record import (CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND
 from reports.figures import curves_figure, real_robot_figure
 from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
-from reports.real_robot import CONFIG_LABELS, measure_logs, policies_of, real_robot_robust_table, real_robot_table
+from reports.real_robot import (CONFIG_LABELS, logs_of, measure_logs, read_logs, real_robot_robust_table,
+                                real_robot_table)
 from reports.reward_table import reward_cells, reward_robust_table, reward_table
 from reports.tables import RENDERERS
 from trainers.atomic import atomic_path
@@ -110,9 +111,11 @@ def figure(name: str, out_dir: str, run_ids=None, experiment=None, study=None, l
     if name == "curves":
         _, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
         return curves_figure(hist, os.path.join(out_dir, "curves"))
-    measured = measure_logs(_logs(logs, source), policy=policy)
-    return real_robot_figure({c: lgs[0] for c, lgs in measured.logs.items()}, os.path.join(out_dir, "real_robot"),
-                             window)
+    paths = _logs(logs, source)
+    by_config = {}
+    for _, log in logs_of(read_logs(paths), policy, paths):
+        by_config.setdefault(log.meta.configuration, log)
+    return real_robot_figure(by_config, os.path.join(out_dir, "real_robot"), window)
 
 
 def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tuple[list[str], list[str]]:
@@ -154,9 +157,10 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     (the paper's study), from the students' (what the paper measured), with the teachers' tables beside."""
     logs = _logs(logs, source)
     runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
-    split = policy is None and {"teacher", "student"} <= policies_of(logs)
-    measured = measure_logs(logs, policy="student" if split else policy)  # the tables, comparison, figure
-    teachers = measure_logs(logs, policy="teacher") if split else None
+    pairs = read_logs(logs)  # every log read once: the metric tables, the comparison, the figure, the manifest
+    split = policy is None and {"teacher", "student"} <= {log.meta.policy for _, log in pairs}
+    measured = measure_logs(logs, policy="student" if split else policy, pairs=pairs)
+    teachers = measure_logs(logs, policy="teacher", pairs=pairs) if split else None
     for config in CONFIG_LABELS:
         if config not in measured.logs and split:
             raise UserInputError(f"no robot logs of a {config} student in {', '.join(logs)} (its teachers have "

@@ -21,7 +21,7 @@ import os
 
 from lab.store import tracking
 from lab.store.paths import data_dir
-from lab.store.run_record import KIND_TAG, SOURCE_RUN_ID, TEACHER_TAG, WALKS
+from lab.store.run_record import CONFIG_TAG, KIND_TAG, SEED_TAG, SOURCE_RUN_ID, TEACHER_TAG, WALKS
 from lab.sweep.spec import StudySpec
 
 STUDENT_DEFAULTS = {"distill": [], "eval_runs": 2, "eval_steps": 10000, "check_eval_steps": 1500,
@@ -52,16 +52,20 @@ def _exported_id(run) -> str:
 
 
 def _record_verdict(student_id: str, rows: list[dict]) -> None:
-    """The exported student's walk-check on its run: seeds walked, each seed's gait (step = the seed), the tag."""
-    from lab.training.checkpoint_selection import WALK_SEEDS_WALKED
+    """The exported student's walk-check on its run, in one batch: seeds walked, each seed's gait (step = the
+    seed), the tag (the teacher's end-of-run check, lab/training/checkpoint_selection.py, logs its first seed's)."""
+    import time
 
-    c = tracking.client()
+    from lab.training.checkpoint_selection import WALK_SEEDS_WALKED
+    from trainers.names import GAIT_PREFIX
+
     walked = sum(bool(r["walks"]) for r in rows)
-    c.log_metric(student_id, WALK_SEEDS_WALKED, walked)
-    for row in rows:
-        for key, value in row["gait"].items():
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                c.log_metric(student_id, f"gait/{key}", float(value), step=int(row["seed"]))
+    now = int(time.time() * 1000)
+    metrics = [tracking.Metric(WALK_SEEDS_WALKED, float(walked), now, 0)]
+    metrics += [tracking.Metric(GAIT_PREFIX + key, float(value), now, int(row["seed"])) for row in rows
+                for key, value in row["gait"].items() if isinstance(value, (int, float)) and not isinstance(value, bool)]
+    c = tracking.client()
+    c.log_batch(student_id, metrics=metrics)
     c.set_tag(student_id, WALKS, "yes" if rows and walked == len(rows) else "no")
 
 
@@ -83,7 +87,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
         say("distilling")
         student = distill(teacher_id, dagger_config(setting(spec, "distill")), console=False)
     for key, value in tags.items():
-        if key not in ("mlflow.parentRunId",):  # a student's parent is its teacher
+        if key != "mlflow.parentRunId":  # a student's parent is its teacher
             c.set_tag(student, key, value)
     onnx = os.path.join(data_dir(), "export", student, "policy.onnx")
     if not os.path.isfile(onnx):
@@ -93,7 +97,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
         _record_verdict(student, walk_check_onnx(onnx, eval_steps=setting(spec, "check_eval_steps"),
                                                  gait_envs=setting(spec, "check_gait_envs")))
     teacher_run = c.get_run(teacher_id)
-    config, seed = teacher_run.data.tags["idh.config"], int(teacher_run.data.tags["idh.seed"])
+    config, seed = teacher_run.data.tags[CONFIG_TAG], int(teacher_run.data.tags[SEED_TAG])
     for k in range(setting(spec, "eval_runs")):
         for policy, make in (("teacher", lambda s: evaluate_run(teacher_id, setting(spec, "eval_steps"), s, False)),
                              ("student", lambda s: evaluate_onnx(onnx, setting(spec, "eval_steps"), s, False))):
