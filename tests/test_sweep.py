@@ -469,3 +469,35 @@ def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and
                           "tags.`idh.kind` != 'trial'")
     assert sorted(r.data.tags["idh.kind"] for r in moved) == ["student", "teacher"]  # the imported two, no new one
     assert {p.name for p in (results / "runs").iterdir()} == exported
+
+
+@pytest.mark.parametrize("line, needle", [
+    ("results_video_seeds = 0", "results_video_seeds lists the seeds whose exports carry a gait GIF (e.g. [0]), got 0"),
+    ('results_video_seeds = ["0"]', "results_video_seeds lists the seeds whose exports carry a gait GIF"),
+    ("results_video_steps = -2", "results_video_steps must be an integer >= 0 (0: no GIF; -1 or unset"),
+])
+def test_a_bad_results_video_setting_is_named(tmp_path, line, needle):
+    from lab.sweep.spec import load_spec
+    from trainers.errors import UserInputError
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(f'name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\n{line}\n')
+    with pytest.raises(UserInputError) as err:
+        load_spec(str(bad))
+    assert needle in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def test_only_the_listed_seeds_exports_carry_a_gait_gif(tmp_path):
+    from lab.sweep.spec import load_spec
+    from lab.sweep.student_stage import carries_video
+
+    def spec(extra: str):
+        path = tmp_path / "s.toml"
+        path.write_text(f'name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0, 1]\n{extra}\n')
+        return load_spec(str(path))
+
+    listed = spec("results_video_seeds = [0]")
+    assert carries_video(listed, 0) and not carries_video(listed, 1)
+    assert carries_video(spec(""), 0) and carries_video(spec(""), 1)  # unset: every seed
+    assert not carries_video(spec("results_video_steps = 0\nresults_video_seeds = [0]"), 0)  # 0 steps: none
+    assert load_spec("studies/paper.toml").results_video_seeds == [0]

@@ -36,6 +36,7 @@ class StudySpec:
     student: dict | None = None  # [student]: each seed's student, verdict and robot logs (lab/sweep/student_stage.py)
     results: str = ""  # a results folder each finished teacher and student is exported into ("": none)
     results_video_steps: int = -1  # policy steps of each exported run's gait GIF: -1 the export's default, 0 none
+    results_video_seeds: list[int] | None = None  # the seeds whose exports carry a GIF (None: every seed)
     description: str = ""
     path: str = ""
 
@@ -158,7 +159,12 @@ def _check_tables(raw: dict, path: Path) -> None:
             raise UserInputError(f"study file {path}: student.{key} must be >= 1, got {value!r}")
     steps = raw.get("results_video_steps", -1)
     if not isinstance(steps, int) or isinstance(steps, bool) or steps < -1:
-        raise UserInputError(f"study file {path}: results_video_steps must be an integer >= 0 (0: no GIF), got "
-                             f"{steps!r}")
+        raise UserInputError(f"study file {path}: results_video_steps must be an integer >= 0 (0: no GIF; -1 or "
+                             f"unset: the export's default), got {steps!r}")
+    video_seeds = raw.get("results_video_seeds")
+    if video_seeds is not None and (not isinstance(video_seeds, list) or not all(
+            isinstance(x, int) and not isinstance(x, bool) for x in video_seeds)):
+        raise UserInputError(f"study file {path}: results_video_seeds lists the seeds whose exports carry a gait GIF "
+                             f"(e.g. [0]), got {video_seeds!r}")
     if not isinstance(raw.get("results", ""), str):
         raise UserInputError(f"study file {path}: results must be a folder name (a string), got {raw['results']!r}")

@@ -110,6 +110,12 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     return student
 
 
+def carries_video(spec: StudySpec, seed: int) -> bool:
+    """Whether the export of a run of ``seed`` renders its gait GIF (``results_video_steps`` not 0, and ``seed``
+    among ``results_video_seeds`` when the study lists them: one GIF per configuration is what a report shows)."""
+    return spec.results_video_steps != 0 and (spec.results_video_seeds is None or seed in spec.results_video_seeds)
+
+
 def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -> None:
     """`lab results export` of each run not yet in the study's ``results`` folder (none set: nothing)."""
     from lab.store.results import export_results
@@ -123,5 +129,6 @@ def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -
             if progress:
                 print(f"exporting {run_id[:8]} to {spec.results}", flush=True)
             steps = spec.results_video_steps
-            export_results([run], spec.results, logs_dirs=[str(data_dir() / "logs")], video=steps != 0,
+            export_results([run], spec.results, logs_dirs=[str(data_dir() / "logs")],
+                           video=carries_video(spec, int(run.data.tags.get(SEED_TAG, -1))),
                            video_steps=steps if steps > 0 else None)
