@@ -1,8 +1,9 @@
 """Bytes of a robot log (and a run's metric history) per Parquet encoding: how `lab results export` chose its own.
 
-For each robot log given: the file as `lab eval` wrote it, then the same table re-encoded with snappy, zstd
-and gzip (lossless), and zstd with float32 columns (lossy: values change in the 8th digit, so a report from
-them would not equal the original cell for cell). With ``--run RUN_ID`` also the run's metric history as
+For each robot log given: the file as it was written, then the same table re-encoded with snappy, zstd
+and gzip (lossless), zstd with BYTE_STREAM_SPLIT float columns (``zstd_split``, lossless), and both again with
+float32 columns (``*_float32``: what `reports.robot_log.write` stores since 2026-12-20, as the GO2's SDK reports
+its joint states; from a float64 log, values change in the 8th digit). With ``--run RUN_ID`` also the run's metric history as
 `lab results export` writes it (key, step, value, timestamp) under each codec.
 Run: `python benchmarks/results_size.py LOG.parquet [LOG2.parquet ...] [--run RUN_ID]`
 """
@@ -19,9 +20,11 @@ import pyarrow.parquet as pq
 CODECS = ("snappy", "zstd", "gzip")
 
 
-def encoded_bytes(table: pa.Table, codec: str) -> int:
+def encoded_bytes(table: pa.Table, codec: str, split: bool = False) -> int:
     buf = io.BytesIO()
-    pq.write_table(table, buf, compression=codec)
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)] if split else False
+    pq.write_table(table, buf, compression=codec, use_byte_stream_split=floats,
+                   use_dictionary=[f.name for f in table.schema if f.name not in floats] if split else True)
     return buf.tell()
 
 
@@ -32,7 +35,9 @@ def as_float32(table: pa.Table) -> pa.Table:
 
 def sizes(table: pa.Table) -> dict[str, int]:
     out = {codec: encoded_bytes(table, codec) for codec in CODECS}
+    out["zstd_split"] = encoded_bytes(table, "zstd", split=True)
     out["zstd_float32"] = encoded_bytes(as_float32(table), "zstd")
+    out["zstd_split_float32"] = encoded_bytes(as_float32(table), "zstd", split=True)
     return out
 
 

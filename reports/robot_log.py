@@ -94,21 +94,36 @@ def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
                              f"fixed rate {meta.rate_hz:g} Hz")
 
 
-def write(log: RobotLog, path: str, compression: str = "snappy") -> None:
-    """Write .parquet (with ``compression``, pyarrow's codec name) or .csv atomically."""
+def stored_frame(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` as a log file holds it: every measurement column float32, ``time`` float64.
+
+    float32 is what the GO2 reports (the Unitree SDK's LowState: q, dq, tau_est are float32), so a simulated
+    log carries no more digits than a real one; it holds q to ~1e-7 rad, far below any metric's 3 decimals.
+    ``time`` stays float64 (float32 steps of 0.02 s drift by ~1e-5 s at 200 s)."""
+    return frame.astype({c: np.float32 for c in frame.columns if c != "time"})
+
+
+def write(log: RobotLog, path: str, compression: str = "zstd") -> None:
+    """Write .parquet (``compression``: pyarrow's codec name) or .csv atomically, as ``stored_frame``.
+
+    Parquet float columns use BYTE_STREAM_SPLIT (each value's bytes regrouped by significance before the
+    codec): on a 10,000-step log with zstd 1.66 MB against 2.78 MB plain (BENCHMARKS.md, "Results export")."""
     validate(log.frame, log.meta, path)
     if not path.endswith((".parquet", ".csv")):
         raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file name")
     meta = {"schema": SCHEMA, **asdict(log.meta)}
+    frame = stored_frame(log.frame)
     with atomic_path(path) as tmp:
         if path.endswith(".parquet"):
-            table = pa.Table.from_pandas(log.frame, preserve_index=False)
+            table = pa.Table.from_pandas(frame, preserve_index=False)
             table = table.replace_schema_metadata({**(table.schema.metadata or {}), b"idh": json.dumps(meta).encode()})
-            pq.write_table(table, tmp, compression=compression)
+            floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+            pq.write_table(table, tmp, compression=compression, use_byte_stream_split=floats,
+                           use_dictionary=[f.name for f in table.schema if f.name not in floats])
         else:
             with open(tmp, "w") as f:
                 f.write("# " + json.dumps(meta) + "\n")
-                log.frame.to_csv(f, index=False)
+                frame.to_csv(f, index=False)
 
 
 def read(path: str) -> RobotLog:
@@ -141,5 +156,6 @@ def read(path: str) -> RobotLog:
                            policy=str(meta.get("policy", "")))
     except (KeyError, TypeError, ValueError):
         raise UserInputError(f"robot log {path!r}: metadata needs configuration and rate_hz") from None
+    frame = frame.astype({c: np.float64 for c in frame.columns if pd.api.types.is_float_dtype(frame[c])})
     validate(frame, log_meta, repr(path))
-    return RobotLog(log_meta, frame)
+    return RobotLog(log_meta, frame)  # float64 in memory (the metrics' sums), whatever the file stored

@@ -252,9 +252,12 @@ def test_the_encoding_benchmark_measures_each_codec_and_the_lossy_float32(benchm
     assert [f.type for f in small.schema] == [pa.float32(), pa.float32(), pa.int64()]  # ints kept
     assert small.schema.metadata == {b"idh": b"{}"}  # the robot log's metadata kept
     s = rs.sizes(table)
-    assert set(s) == {"snappy", "zstd", "gzip", "zstd_float32"}
+    assert set(s) == {"snappy", "zstd", "gzip", "zstd_split", "zstd_float32", "zstd_split_float32"}
     # 1000 random float64 values are ~8 kB of entropy: float32 halves what no codec can squeeze
     assert s["zstd_float32"] < s["zstd"] and s["zstd"] > 8000
+    # a smooth signal's high bytes repeat: regrouped by significance (BYTE_STREAM_SPLIT) the codec finds them
+    smooth = pa.table({"q": np.sin(np.arange(10000) * 0.02)})
+    assert rs.sizes(smooth)["zstd_split"] < 0.8 * rs.sizes(smooth)["zstd"]
 
 
 def test_a_pages_generated_blocks_are_filled_from_a_folder_and_checked_both_ways(exported, tmp_path, lab_main):

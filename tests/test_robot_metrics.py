@@ -60,8 +60,17 @@ def test_roundtrip_keeps_data_and_metadata(tmp_path, ext):
     RL.write(log, path)
     back = RL.read(path)
     assert back.meta == log.meta
-    np.testing.assert_allclose(back.frame[RL.REQUIRED].to_numpy(), log.frame[RL.REQUIRED].to_numpy())
-    assert log_metrics(back) == pytest.approx(log_metrics(log))
+    # stored as float32 (a relative rounding of at most 2^-24), plus for CSV the float32's shortest decimal
+    # read back as float64 (at most 2^-24 more); time exact, and float64 in memory either way
+    np.testing.assert_allclose(back.frame[RL.REQUIRED].to_numpy(), log.frame[RL.REQUIRED].to_numpy(), rtol=2 ** -23)
+    np.testing.assert_array_equal(back.frame["time"], log.frame["time"])
+    assert set(back.frame.dtypes) == {np.dtype("float64")}
+    assert log_metrics(back) == pytest.approx(log_metrics(log), rel=1e-5)
+    if ext == "parquet":
+        import pyarrow.parquet as pq
+
+        stored = {f.name: str(f.type) for f in pq.read_schema(path)}
+        assert stored.pop("time") == "double" and set(stored.values()) == {"float"}
 
 
 def test_bad_logs_one_line_each(tmp_path):

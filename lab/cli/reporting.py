@@ -89,7 +89,7 @@ def report_command(args: argparse.Namespace) -> int:
     if args.out:
         from reports.tables import RENDERERS
 
-        path = report._write(os.path.join(args.out, f"{args.table}.{RENDERERS[args.format][1]}"), text)
+        path = report.write_text(os.path.join(args.out, f"{args.table}.{RENDERERS[args.format][1]}"), text)
         print(f"wrote {path}")
     else:
         print(text, end="")
@@ -98,14 +98,14 @@ def report_command(args: argparse.Namespace) -> int:
 
 def _page_blocks(page: str, update: bool, written: list[str], source: str | None) -> int:
     """Fill (``update``) or check the generated blocks of ``page`` against the bundle's Markdown tables."""
-    from lab.reporting.report import _write
+    from lab.reporting.report import write_text
     from reports.generated_blocks import fill, stale
 
     tables = {os.path.splitext(os.path.basename(p))[0]: open(p).read() for p in written
               if p.endswith(".md") and os.path.basename(p) != "index.md"}
     text = open(page).read()
     if update:
-        _write(page, fill(text, tables, page))
+        write_text(page, fill(text, tables, page))
         print(f"updated the generated blocks of {page}")
         return 0
     differ = stale(text, tables, page)

@@ -8,7 +8,9 @@ import time
 
 from lab.store import tracking
 from lab.store.paths import data_dir
+from lab.config.schema import EVALUATION_SEEDS
 from lab.reporting.report_data import filter_where, histories, one_setup_per_config, select_runs
+from lab.reporting.study_rows import store_students, study_rows
 from lab.store.run_record import (CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG,
                                   SELECTED_ITERATION, WALKS)
 from reports.figures import curves_figure, real_robot_figure
@@ -17,6 +19,7 @@ from reports.paper_comparison import comparison_markdown, comparison_rows
 from reports.real_robot import (CONFIG_LABELS, logs_of, measure_logs, read_logs, real_robot_robust_table,
                                 real_robot_table)
 from reports.reward_table import reward_cells, reward_robust_table, reward_table
+from reports.study_runs import study_runs_csv, study_runs_markdown
 from reports.tables import RENDERERS
 from trainers.atomic import atomic_path
 from trainers.errors import UserInputError
@@ -28,7 +31,7 @@ def default_logs_dir() -> str:
     return str(data_dir() / "logs")
 
 
-def _write(path: str, text: str) -> str:
+def write_text(path: str, text: str) -> str:
     with atomic_path(path) as tmp, open(tmp, "w") as f:
         f.write(text)
     return path
@@ -45,14 +48,23 @@ def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, sou
         raise UserInputError("no finished training runs found; make them with `make baseline no_aux with_aux` "
                              "(or `lab train --config NAME`)")
     setups = one_setup_per_config(runs)
-    hist = up_to_selection(source.histories(runs) if source else histories(runs), runs)
+    full = source.histories(runs) if source else histories(runs)
+    hist = up_to_selection(full, runs)
     hist.attrs["setups"] = setups
+    hist.attrs["iterations"] = iterations_trained(full)
     if require_all:
         for config in CONFIG_LABELS:
             if config not in set(hist["config"]):
                 raise UserInputError(f"no finished runs of configuration {config}; make them with "
                                      f"`{MAKE_RUNS[config]}` (or `lab train --config {config}`)")
     return runs, hist
+
+
+def iterations_trained(hist) -> dict[str, int]:
+    """Each run's iterations trained, ``train/mean_reward``'s last step + 1 (logged once an iteration, 0-based),
+    from its whole history (the iterations after a selected checkpoint count: they were paid for)."""
+    rewards = hist[hist["metric"] == "train/mean_reward"]
+    return {rid: int(step) + 1 for rid, step in rewards.groupby("run_id")["step"].max().items()}
 
 
 def walk_note(runs) -> str:
@@ -183,7 +195,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
             text = render(table)
             if fmt == "md":  # index.md shows them
                 md[name] = text
-            written.append(_write(os.path.join(out_dir, f"{name}.{ext}"), text))
+            written.append(write_text(os.path.join(out_dir, f"{name}.{ext}"), text))
     paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
         "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
             reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS)),
@@ -191,8 +203,12 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                                                 "Table IV (robot logs)", comparison_rows(
             measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
     }
+    rows = study_rows(runs, source.students() if source else store_students({r.info.run_id for r in runs}),
+                      hist.attrs["iterations"])
+    paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS)
     for name, text in paper_md.items():
-        written.append(_write(os.path.join(out_dir, f"{name}.md"), text))
+        written.append(write_text(os.path.join(out_dir, f"{name}.md"), text))
+    written.append(write_text(os.path.join(out_dir, "study_runs.csv"), study_runs_csv(rows)))
     written += curves_figure(hist, os.path.join(out_dir, "curves"))
     written += real_robot_figure({c: lgs[0] for c, lgs in measured.logs.items()}, os.path.join(out_dir, "real_robot"))
     manifest = {
@@ -208,7 +224,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                  for m in filter(None, (measured, teachers))
                  for c in m.order for f, lg in zip(m.files[c], m.logs[c])],
     }
-    written.append(_write(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
+    written.append(write_text(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
     whose = " (students)" if split else f" ({policy}s)" if policy else ""
     index = ["# Report", "",
              f"Runs: {len(runs)}; robot logs: {len(manifest['logs'])} (details: [manifest.json](manifest.json)).",
@@ -225,7 +241,8 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                   "Also: [real_robot_teachers.tex](real_robot_teachers.tex), [real_robot_teachers.csv]"
                   "(real_robot_teachers.csv).", "", md["real_robot_teachers_iqm"], "Also: [real_robot_teachers_iqm.tex]"
                   "(real_robot_teachers_iqm.tex), [real_robot_teachers_iqm.csv](real_robot_teachers_iqm.csv).", ""]
-    index += ["## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
+    index += ["## Runs", "", paper_md["study_runs"], "Also: [study_runs.csv](study_runs.csv).", "",
+              "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
              "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
              "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
     if videos:
@@ -233,7 +250,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
         written += gifs
         index += ["## Gait (each configuration's lowest seed, the paper's protocol: 5 s at +0.6 m/s, 5 s at -0.6)",
                   "", *lines, ""]
-    written.append(_write(os.path.join(out_dir, "index.md"), "\n".join(index)))
+    written.append(write_text(os.path.join(out_dir, "index.md"), "\n".join(index)))
     if log_to_mlflow and source is None:
         c = tracking.client()
         run = c.create_run(tracking.experiment_id("idh-reports"), run_name="report",

@@ -48,7 +48,6 @@ from trainers.ppo.runner import load_weights
 FORMAT = "idh-results/1"
 MANIFEST = "manifest.json"
 POLICY_FORMAT = "idh-policy/1"
-ROBOT_LOG_COMPRESSION = "zstd"  # BENCHMARKS.md, "Results export": the smallest of the encodings measured
 
 
 # ----------------------------------------------------------------------------------------------- export
@@ -131,7 +130,7 @@ def _copy_logs(run_id: str, folder: str, logs_dirs: list[str]) -> None:
                 continue  # not a robot log of ours: not this run's
             if log.meta.run_id == run_id:
                 os.makedirs(os.path.join(folder, "logs"), exist_ok=True)
-                write(log, os.path.join(folder, "logs", os.path.basename(log_path)), compression=ROBOT_LOG_COMPRESSION)
+                write(log, os.path.join(folder, "logs", os.path.basename(log_path)))
 
 
 def _student_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
@@ -256,7 +255,8 @@ class ExportedRun:
         """An object shaped like an MLflow Run (info / data with tags, params and latest metrics) for reports."""
         latest = (self.metrics.sort_values(["step", "timestamp"]).groupby("key")["value"].last().to_dict()
                   if len(self.metrics) else {})
-        info = SimpleNamespace(run_id=self.run_id, status=self.record["status"], run_name=self.record["run_name"])
+        info = SimpleNamespace(run_id=self.run_id, status=self.record["status"], run_name=self.record["run_name"],
+                               start_time=self.record["start_time"], end_time=self.record["end_time"])
         return SimpleNamespace(info=info, data=SimpleNamespace(tags=self.record["tags"], params=self.record["params"],
                                                                 metrics=latest))
 
@@ -286,6 +286,10 @@ class ResultSet:
         chosen = [r for r in self.runs if r.kind == "teacher" and r.record["status"] == "FINISHED"
                   and (not run_ids or r.run_id in run_ids) and (study is None or r.record["tags"].get(STUDY_TAG) == study)]
         return [r.as_mlflow_run() for r in chosen]
+
+    def students(self) -> list:
+        """The folder's finished students, shaped like MLflow runs."""
+        return [r.as_mlflow_run() for r in self.runs if r.kind == "student" and r.record["status"] == "FINISHED"]
 
     def histories(self, runs: list) -> pd.DataFrame:
         from lab.reporting.report_data import REPORT_METRIC_PREFIXES

@@ -21,7 +21,8 @@ import os
 
 from lab.store import tracking
 from lab.store.paths import data_dir
-from lab.store.run_record import CONFIG_TAG, KIND_TAG, SEED_TAG, SOURCE_RUN_ID, TEACHER_TAG, WALKS
+from lab.store.run_record import (CONFIG_TAG, KIND_TAG, SEED_TAG, SOURCE_RUN_ID, TEACHER_TAG, WALK_SEEDS_WALKED,
+                                  WALKS)
 from lab.sweep.spec import StudySpec
 
 STUDENT_DEFAULTS = {"distill": [], "eval_runs": 2, "eval_steps": 10000, "check_eval_steps": 1500,
@@ -56,7 +57,6 @@ def _record_verdict(student_id: str, rows: list[dict]) -> None:
     seed), the tag (the teacher's end-of-run check, lab/training/checkpoint_selection.py, logs its first seed's)."""
     import time
 
-    from lab.training.checkpoint_selection import WALK_SEEDS_WALKED
     from trainers.names import GAIT_PREFIX
 
     walked = sum(bool(r["walks"]) for r in rows)

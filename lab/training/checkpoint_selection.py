@@ -27,13 +27,12 @@ import torch
 
 from lab.store import tracking
 from lab.config.schema import EVALUATION_SEEDS, TrainConfig
-from lab.store.run_record import SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION, WALKS
+from lab.store.run_record import SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION, WALK_SEEDS_WALKED, WALKS
 from lab.evaluation.walk_check import check_policy, describe
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.names import GAIT_PREFIX
 
 VALIDATION_SCORE = "validation/score"  # at a validated checkpoint's iteration (module doc)
-WALK_SEEDS_WALKED = "walk/seeds_walked"  # the end-of-run check: evaluation seeds at which the policy walks
 
 
 class CheckpointSelected(Exception):

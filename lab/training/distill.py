@@ -17,14 +17,15 @@ import torch
 
 from lab.store import tracking
 from lab.evaluation.policies import load_policy
-from lab.store.run_record import CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG, git_sha
+from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG, TRACKING_RATIO,
+                                  git_sha)
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
 from trainers.student.dagger import Dataset, DaggerConfig, History, Student, dagger_iteration
 
 ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
 ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
-STUDENT_TRACKING, TRACKING_RATIO = "student/tracking_lin_vel", "student/tracking_ratio"
+STUDENT_TRACKING = "student/tracking_lin_vel"
 
 
 def _tracking_per_step(env, act, steps: int) -> float:

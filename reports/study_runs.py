@@ -1,0 +1,103 @@
+"""The study's runs, one row per configuration and seed: teacher and student, each one's verdict and cost.
+
+What a reader of a study wants before its averages: which seeds exist, which teachers and students walk at
+the evaluation seeds (tag ``idh.walks``, metric ``walk/seeds_walked``), the iteration whose policy is the
+teacher, and what each run took. Cost is counted two ways:
+
+- wall minutes: MLflow's run time, end - start, on whichever box ran it with whatever ran beside it;
+- env steps: a teacher's ``iterations x env.num_envs x ppo.num_steps_per_env`` (every iteration trained, the ones
+  after its selected checkpoint too), a student's ``distill.iterations x distill.num_envs x distill.steps``.
+
+The rows are gathered from a store or a results folder by ``lab.reporting.study_rows``; this module renders them.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+
+@dataclass(frozen=True)
+class StudyRow:
+    config: str
+    seed: int
+    teacher: str
+    iteration: int | None  # the teacher's policy (selected checkpoint), 1-based; None: the last
+    iterations: int  # trained
+    teacher_walks: str  # "yes" | "no" | "" (never checked)
+    teacher_seeds_walked: float
+    teacher_minutes: float
+    teacher_env_steps: int
+    student: str = ""  # "" when none was made
+    student_walks: str = ""
+    student_seeds_walked: float = math.nan
+    student_tracking: float = math.nan  # its protocol tracking over its teacher's
+    student_minutes: float = math.nan
+    student_env_steps: int = 0
+
+
+def teacher_env_steps(iterations: int, num_envs: int, steps_per_env: int) -> int:
+    """Env steps a PPO teacher collected: iterations x robots x steps per robot and iteration."""
+    return iterations * num_envs * steps_per_env
+
+
+def student_env_steps(iterations: int, num_envs: int, steps: int) -> int:
+    """Observations a DAgger student learned from: iterations x robots x steps per iteration."""
+    return iterations * num_envs * steps
+
+
+def _verdict(walks: str, seeds_walked: float, n_seeds: int) -> str:
+    if not walks:
+        return "not checked"
+    n = "" if math.isnan(seeds_walked) else f" ({int(seeds_walked)}/{n_seeds})"
+    return f"**{walks}**{n}" if walks == "no" else walks + n
+
+
+def _num(v: float, fmt: str) -> str:
+    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+
+HEADER = ["Configuration", "Seed", "Teacher", "Policy at iteration", "Teacher walks", "Teacher min",
+          "Teacher env steps (M)", "Student", "Student walks", "Student tracking vs teacher", "Student min",
+          "Student env steps (M)"]
+
+
+def summary(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
+    """One sentence: how many teachers and students walk, and the study's total cost."""
+    made = [r for r in rows if r.student]
+    walking_t = sum(r.teacher_walks == "yes" for r in rows)
+    walking_s = sum(r.student_walks == "yes" for r in made)
+    t_min = sum(r.teacher_minutes for r in rows if not math.isnan(r.teacher_minutes))
+    s_min = sum(r.student_minutes for r in made if not math.isnan(r.student_minutes))
+    return (f"Teachers that walk at evaluation seeds {', '.join(map(str, eval_seeds))}: {walking_t} of {len(rows)}; students: "
+            f"{walking_s} of {len(made)} made. Wall time {t_min / 60:.1f} h of teachers and {s_min / 60:.1f} h of "
+            f"students (MLflow run time, on the boxes that ran them); {sum(r.teacher_env_steps for r in rows) / 1e6:.1f} "
+            f"M env steps of PPO, {sum(r.student_env_steps for r in made) / 1e6:.1f} M of DAgger.")
+
+
+def _cells(r: StudyRow, short: bool, n_seeds: int) -> list[str]:
+    ident = (lambda i: i[:8]) if short else (lambda i: i)
+    return [r.config, str(r.seed), ident(r.teacher), "" if r.iteration is None else str(r.iteration),
+            _verdict(r.teacher_walks, r.teacher_seeds_walked, n_seeds) if short else r.teacher_walks,
+            _num(r.teacher_minutes, ".1f"), _num(r.teacher_env_steps / 1e6, ".2f"),
+            ident(r.student) if r.student else ("not made" if short else ""),
+            (_verdict(r.student_walks, r.student_seeds_walked, n_seeds) if r.student else "") if short else r.student_walks,
+            _num(r.student_tracking * 100, ".0f") + ("%" if short and not math.isnan(r.student_tracking) else ""),
+            _num(r.student_minutes, ".1f"), _num(r.student_env_steps / 1e6, ".2f") if r.student else ""]
+
+
+def study_runs_markdown(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
+    """The table, then ``summary``; a walk verdict reads "yes (3/3)": the evaluation seeds it walks at."""
+    lines = ["**The study's runs** (one row per configuration and seed; run ids as in the results folder)", "",
+             "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
+    lines += ["| " + " | ".join(_cells(r, True, len(eval_seeds))) + " |" for r in rows]
+    return "\n".join(lines + ["", summary(rows, eval_seeds), ""])
+
+
+def study_runs_csv(rows: list[StudyRow]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(HEADER)
+    w.writerows(_cells(r, False, 0) for r in rows)
+    return buf.getvalue()

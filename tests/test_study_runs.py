@@ -1,0 +1,57 @@
+"""The study's per-run table: each teacher with its student, their verdicts and costs, counted by hand."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+from lab.reporting.study_rows import study_rows
+from reports.study_runs import study_runs_csv, study_runs_markdown
+
+
+def run(rid, tags, params, metrics=None, start=0, end=None):
+    return SimpleNamespace(info=SimpleNamespace(run_id=rid, start_time=start, end_time=end),
+                           data=SimpleNamespace(tags=tags, params=params, metrics=metrics or {}))
+
+
+TEACHER_PARAMS = {"env.num_envs": "768", "ppo.num_steps_per_env": "24"}
+STUDENT_PARAMS = {"distill.iterations": "200", "distill.num_envs": "256", "distill.steps": "24"}
+
+
+def teachers_and_students():
+    walking = run("t" * 32, {"idh.config": "with_aux", "idh.seed": "0", "idh.walks": "yes",
+                             "idh.selected_iteration": "281"}, TEACHER_PARAMS, {"walk/seeds_walked": 3.0},
+                  start=1_000, end=1_000 + 30 * 60_000)
+    falling = run("f" * 32, {"idh.config": "baseline", "idh.seed": "3", "idh.walks": "no",
+                             "idh.selected_iteration": "361"}, TEACHER_PARAMS, {"walk/seeds_walked": 2.0},
+                  start=0, end=45 * 60_000)
+    old = run("o" * 32, {"idh.teacher": "t" * 32, "idh.walks": "no"}, STUDENT_PARAMS, start=5, end=10)
+    student = run("s" * 32, {"idh.teacher": "t" * 32, "idh.walks": "yes"}, STUDENT_PARAMS,
+                  {"walk/seeds_walked": 3.0, "student/tracking_ratio": 0.99}, start=100, end=100 + 12 * 60_000)
+    return [walking, falling], [student, old]
+
+
+def test_each_teacher_gets_its_newest_student_and_the_costs_counted_by_hand():
+    teachers, students = teachers_and_students()
+    rows = study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400})
+    assert [(r.config, r.seed) for r in rows] == [("baseline", 3), ("with_aux", 0)]  # configuration order, then seed
+    falling, walking = rows
+    # 400 iterations x 768 robots x 24 steps (the iterations after its selection at 361 were paid for too)
+    assert falling.teacher_env_steps == 400 * 768 * 24 == 7_372_800 and falling.iteration == 361
+    assert walking.teacher_minutes == 30.0 and falling.teacher_minutes == 45.0
+    assert walking.student == "s" * 32  # the later of its two students
+    assert walking.student_env_steps == 200 * 256 * 24 == 1_228_800 and walking.student_minutes == 12.0
+    assert falling.student == "" and math.isnan(falling.student_minutes)
+
+
+def test_the_table_marks_a_failure_and_counts_walkers_both_ways():
+    teachers, students = teachers_and_students()
+    md = study_runs_markdown(study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400}), (0, 1, 2))
+    lines = md.splitlines()
+    assert lines[4].startswith("| baseline | 3 | ffffffff | 361 | **no** (2/3) | 45.0 | 7.37 | not made |")
+    assert lines[5] == "| with_aux | 0 | tttttttt | 281 | yes (3/3) | 30.0 | 5.18 | ssssssss | yes (3/3) | 99% | 12.0 | 1.23 |"
+    # 281 x 768 x 24 = 5,179,392 and 400 x 768 x 24 = 7,372,800: 12.55 M of PPO; 1.23 M of DAgger; 75 min = 1.2 h
+    assert ("Teachers that walk at evaluation seeds 0, 1, 2: 1 of 2; students: 1 of 1 made. Wall time 1.2 h of "
+            "teachers and 0.2 h of students") in md and "12.6 M env steps of PPO, 1.2 M of DAgger." in md
+    csv = study_runs_csv(study_rows(teachers[1:], [], {"f" * 32: 400})).splitlines()
+    assert csv[1] == f"baseline,3,{'f' * 32},361,no,45.0,7.37,,,,,"
