@@ -8,7 +8,7 @@ SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test test-fast test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net clean $(CONFIGS)
+.PHONY: setup test test-fast test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net results-page results-check results-mini clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -30,6 +30,17 @@ test: setup
 # The edit loop: everything but the end-to-end tests marked slow (pyproject.toml's markers).
 test-fast: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m pytest -q -x -m "not warp and not slow" -n $(TEST_WORKERS) --dist loadfile
+
+# RESULTS.md from the committed study: regenerate its numbers (and results/cpu-paper/report), or check them
+# (exit 1 naming each block that differs from the report of results/cpu-paper).
+RESULTS_FROM = --all --from results/cpu-paper
+results-page: setup
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report $(RESULTS_FROM) --out results/cpu-paper/report --update-md RESULTS.md
+results-check: setup
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report $(RESULTS_FROM) --out $$(mktemp -d) --no-video --check-md RESULTS.md
+# RESULTS.md's test fixture: the study's pipeline at smoke scale (tests/data/make_results_mini.py, ~2 min)
+results-mini: setup
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) tests/data/make_results_mini.py
 
 # The MuJoCo Warp backend against the batch backend on warp's CPU device (issue 14): installs the GPU extra
 # (mujoco-warp, warp-lang; no CUDA needed) and keeps warp's compiled kernels in data/warp-cache (the first

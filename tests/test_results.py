@@ -231,6 +231,21 @@ def test_a_damaged_folder_is_refused_with_one_line_and_nothing_imported(exported
     assert message in capsys.readouterr().err
 
 
+def test_the_manifest_covers_the_runs_not_a_report_or_an_export_in_progress_beside_them(exported, tmp_path):
+    from lab.store.results import write_manifest
+
+    out, _, _ = exported
+    folder = tmp_path / "copy"
+    shutil.copytree(out, folder)
+    (folder / "report").mkdir()
+    (folder / "report" / "index.md").write_text("# Report\n")  # `lab report --all --from F --out F/report`
+    (folder / "runs" / ".abc-staging").mkdir()
+    (folder / "runs" / ".abc-staging" / "run.json").write_text("{}")  # an export's half-written folder
+    assert write_manifest(str(folder))["files"] == json.load(open(out / MANIFEST))["files"]
+    (folder / "report" / "index.md").write_text("# Report, regenerated\n")
+    verify(str(folder))  # a regenerated report leaves the folder's runs as they were
+
+
 def test_a_folder_without_a_manifest_and_bad_selections_are_one_line(tmp_path, lab_env, capsys):
     assert main(["results", "import", str(tmp_path)]) == 2
     assert "has no manifest.json" in capsys.readouterr().err

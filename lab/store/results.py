@@ -151,14 +151,15 @@ def _student_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> 
 
 
 def write_manifest(out: str) -> dict:
-    """manifest.json over every file of the results folder ``out`` (sorted paths, sha256, bytes)."""
+    """manifest.json over every file of the runs of the results folder ``out`` (``runs/*/``, sorted paths,
+    sha256, bytes); not a staging folder of an export in progress (``runs/.ID-*``), nor what else lives beside
+    ``runs/``, e.g. the report `lab report --all --from out --out out/report` regenerates."""
     files = []
-    for root, _, names in os.walk(out):
+    for root, dirs, names in os.walk(os.path.join(out, "runs")):
+        dirs[:] = [d for d in dirs if not d.startswith(".")]
         for name in names:
             path = os.path.join(root, name)
-            rel = os.path.relpath(path, out)
-            if rel != MANIFEST:
-                files.append({"file": rel, "sha256": file_sha256(path), "bytes": os.path.getsize(path)})
+            files.append({"file": os.path.relpath(path, out), "sha256": file_sha256(path), "bytes": os.path.getsize(path)})
     files.sort(key=lambda f: f["file"])
     runs = sorted({f["file"].split("/")[1] for f in files if f["file"].startswith("runs/")})
     manifest = {"format": FORMAT, "runs": runs, "bytes": sum(f["bytes"] for f in files), "files": files}

@@ -1,0 +1,48 @@
+"""RESULTS.md's numbers are generated, never typed: its blocks, filled from a committed study folder, equal the
+report of that folder on any machine. The fixture is the paper study's pipeline at smoke scale
+(tests/data/results-mini, `make results-mini`); the whole study is `make results-check`'s."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+
+from reports.generated_blocks import block_names
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+_spec = importlib.util.spec_from_file_location("make_results_mini", os.path.join(HERE, "data", "make_results_mini.py"))
+mini = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(mini)
+
+
+def test_the_committed_page_equals_the_report_of_the_committed_study_folder(lab_main, tmp_path):
+    code, out, err = lab_main("report", "--all", *mini.REPORT, "--out", tmp_path / "report", "--check-md", mini.PAGE)
+    assert code == 0 and "every generated block equals the report" in out, err
+
+
+def test_a_number_typed_over_in_the_page_is_named(lab_main, tmp_path):
+    page = open(mini.PAGE).read()
+    block = page.index("<!-- lab report: paper_rewards -->")
+    row = page.index("| Action Rate", block)
+    cell = page.index("|", row + 2)  # the paper's value, the first cell after the label
+    typed = tmp_path / "page.md"
+    typed.write_text(page[:cell + 1] + " 1.0 |" + page[page.index("|", cell + 1) + 1:])
+    code, _, err = lab_main("report", "--all", *mini.REPORT, "--out", tmp_path / "report", "--check-md", typed)
+    assert code == 1 and "block(s) paper_rewards differ from the report of" in err
+
+
+def test_the_fixture_page_checks_every_block_of_results_md():
+    results = block_names(open(os.path.join(mini.ROOT, "RESULTS.md")).read())
+    assert results == block_names(open(mini.PAGE).read())
+    assert {"study_runs", "paper_rewards", "paper_real_robot", "rewards", "real_robot", "real_robot_teachers"} <= set(results)
+
+
+def test_the_fixture_holds_the_pipeline_of_the_paper_study_at_smoke_scale():
+    from lab.store.results import read_runs
+
+    runs = read_runs(mini.FOLDER)
+    kinds = sorted((r.record["tags"]["idh.config"], r.record["tags"]["idh.seed"], r.kind) for r in runs)
+    assert kinds == sorted((c, s, k) for c in ("baseline", "no_aux", "with_aux") for s in ("0", "1")
+                           for k in ("teacher", "student"))
+    logs = [sorted(os.listdir(os.path.join(r.folder, "logs"))) for r in runs]
+    assert len(logs) == 12 and all(len(files) == 2 for files in logs)  # each run: its 2 protocol logs
