@@ -38,9 +38,9 @@ results-page: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report $(RESULTS_FROM) --out results/cpu-paper/report --update-md RESULTS.md
 results-check: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report $(RESULTS_FROM) --out $$(mktemp -d) --no-video --check-md RESULTS.md
-# RESULTS.md's test fixture: the study's pipeline at smoke scale (tests/data/make_results_mini.py, ~2 min)
+# RESULTS.md's test fixture: the study's pipeline at smoke scale (tests/fixtures/make_results_mini.py, ~2 min)
 results-mini: setup
-	MLFLOW_DISABLE_TELEMETRY=true $(PY) tests/data/make_results_mini.py
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) tests/fixtures/make_results_mini.py
 
 # The MuJoCo Warp backend against the batch backend on warp's CPU device (issue 14): installs the GPU extra
 # (mujoco-warp, warp-lang; no CUDA needed) and keeps warp's compiled kernels in data/warp-cache (the first

@@ -1,6 +1,6 @@
 """RESULTS.md's numbers are generated, never typed: its blocks, filled from a committed study folder, equal the
 report of that folder on any machine. The fixture is the paper study's pipeline at smoke scale
-(tests/data/results-mini, `make results-mini`); the whole study is `make results-check`'s."""
+(tests/fixtures/results-mini, `make results-mini`); the whole study is `make results-check`'s."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import os
 from reports.generated_blocks import block_names
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-_spec = importlib.util.spec_from_file_location("make_results_mini", os.path.join(HERE, "data", "make_results_mini.py"))
+_spec = importlib.util.spec_from_file_location("make_results_mini", os.path.join(HERE, "fixtures", "make_results_mini.py"))
 mini = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(mini)
 
