@@ -94,7 +94,9 @@ def test_last_selects_the_last_and_validation_leaves_the_training_unchanged(lab_
 
 def test_the_end_of_run_check_says_walks_when_every_evaluation_seed_walks(lab_env, monkeypatch):
     def fake(cfg, policy_for, seed=0, *args, training_gait=False, **kwargs):
-        row = {"walks": seed != 1 or cfg.run.seed == 0, "gait": {"falls_per_env_minute": 0.0}}
+        row = {"walks": seed != 1 or cfg.run.seed == 0, "gait": {"falls_per_env_minute": 0.0},
+               "speed": [{"cmd_vx": 0.6, "base_vx": 0.55 + 0.01 * seed, "abs_vy": 0.02},
+                         {"cmd_vx": -0.6, "base_vx": -0.47, "abs_vy": 0.04}]}
         if training_gait:
             row["training_gait"] = {"falls_per_env_minute": 0.5, "stance_slip_m_s": 0.1, "trots": 1.0}
         return row
@@ -106,6 +108,10 @@ def test_the_end_of_run_check_says_walks_when_every_evaluation_seed_walks(lab_en
     metrics = tracking.get_run(misses).data.metrics
     assert metrics[selection.WALK_SEEDS_WALKED] == 2
     assert metrics["walk/training_commands/falls_per_env_minute"] == 0.5
+    # the verdict's numbers, one step per evaluation seed: by how much each speed passed or failed
+    forward = tracking.client().get_metric_history(misses, "walk/protocol/forward_vx")
+    assert sorted((m.step, round(m.value, 6)) for m in forward) == [(0, 0.55), (1, 0.56), (2, 0.57)]
+    assert metrics["walk/protocol/backward_vx"] == -0.47 and metrics["walk/protocol/backward_abs_vy"] == 0.04
 
 
 @pytest.mark.parametrize("overrides, message", [

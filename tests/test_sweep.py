@@ -448,6 +448,8 @@ def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and
     teacher, student = by_kind["teacher"], by_kind["student"]
     assert student.data.tags["idh.teacher"] == teacher.info.run_id and student.data.tags["idh.walks"] in ("yes", "no")
     assert [m.step for m in c.get_metric_history(student.info.run_id, "walk/seeds_walked")] == [0]
+    # the verdict's speeds at each evaluation seed (step = the seed; 100 steps: 2 s, the forward command only)
+    assert sorted(m.step for m in c.get_metric_history(student.info.run_id, "walk/protocol/forward_vx")) == [0, 1, 2]
     logs = tmp_path / "data" / "logs"
     made = {p.name: RL.read(str(p)).meta for p in logs.glob("*.parquet")}
     assert sorted(made) == ["with_aux_s0_student_e0.parquet", "with_aux_s0_teacher_e0.parquet"]

@@ -78,6 +78,21 @@ def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], see
     return out
 
 
+PROTOCOL_PREFIX = "walk/protocol/"  # metrics of a verdict's protocol rollout, one step per evaluation seed
+
+
+def speed_metrics(row: dict) -> dict[str, float]:
+    """A ``check_policy`` row's protocol speeds as metrics (``PROTOCOL_PREFIX`` + forward|backward + _vx or
+    _abs_vy: the settled mean base vx and mean |vy| of the one robot for the +/- command): the verdict's
+    numbers, so a run's record says by how much a speed passed or failed."""
+    out = {}
+    for r in row["speed"]:
+        direction = "forward" if r["cmd_vx"] > 0 else "backward" if r["cmd_vx"] < 0 else "standing"
+        out[f"{PROTOCOL_PREFIX}{direction}_vx"] = float(r["base_vx"])
+        out[f"{PROTOCOL_PREFIX}{direction}_abs_vy"] = float(r["abs_vy"])
+    return out
+
+
 def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
                      gait_steps: int = 250, seed: int = 0, protocol_robots: int = 0) -> dict:
     """``check_policy`` of a run's checkpoint. With ``protocol_robots`` > 0 the row also carries

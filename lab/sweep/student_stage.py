@@ -53,10 +53,11 @@ def _exported_id(run) -> str:
 
 
 def _record_verdict(student_id: str, rows: list[dict]) -> None:
-    """The exported student's walk-check on its run, in one batch: seeds walked, each seed's gait (step = the
-    seed), the tag (the teacher's end-of-run check, lab/training/checkpoint_selection.py, logs its first seed's)."""
+    """The exported student's walk-check on its run, in one batch: seeds walked, each seed's gait and protocol
+    speeds (``walk_check.speed_metrics``; step = the seed), the tag (the teacher's end-of-run check, lab/training/checkpoint_selection.py, logs its first seed's)."""
     import time
 
+    from lab.evaluation.walk_check import speed_metrics
     from trainers.names import GAIT_PREFIX
 
     walked = sum(bool(r["walks"]) for r in rows)
@@ -64,6 +65,8 @@ def _record_verdict(student_id: str, rows: list[dict]) -> None:
     metrics = [tracking.Metric(WALK_SEEDS_WALKED, float(walked), now, 0)]
     metrics += [tracking.Metric(GAIT_PREFIX + key, float(value), now, int(row["seed"])) for row in rows
                 for key, value in row["gait"].items() if isinstance(value, (int, float)) and not isinstance(value, bool)]
+    metrics += [tracking.Metric(key, value, now, int(row["seed"])) for row in rows
+                for key, value in speed_metrics(row).items()]
     c = tracking.client()
     c.log_batch(student_id, metrics=metrics)
     c.set_tag(student_id, WALKS, "yes" if rows and walked == len(rows) else "no")

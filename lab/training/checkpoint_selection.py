@@ -28,7 +28,7 @@ import torch
 from lab.store import tracking
 from lab.config.schema import EVALUATION_SEEDS, TrainConfig
 from lab.store.run_record import SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION, WALK_SEEDS_WALKED, WALKS
-from lab.evaluation.walk_check import check_policy, describe
+from lab.evaluation.walk_check import check_policy, describe, speed_metrics
 from trainers.env.curriculum import last_ramp_iteration
 from trainers.names import GAIT_PREFIX
 
@@ -140,7 +140,9 @@ def end_of_run_check(cfg: TrainConfig, runner, run_id: str, local: str, iteratio
     metrics.update({"walk/training_commands/" + k: v for k, v in rows[0]["training_gait"].items()
                     if k in ("falls_per_env_minute", "stance_slip_m_s", "trots")})
     now = int(time.time() * 1000)
-    c.log_batch(run_id, metrics=[tracking.Metric(k, float(v), now, iteration) for k, v in metrics.items()])
+    batch = [tracking.Metric(k, float(v), now, iteration) for k, v in metrics.items()]
+    batch += [tracking.Metric(k, v, now, row["seed"]) for row in rows for k, v in speed_metrics(row).items()]
+    c.log_batch(run_id, metrics=batch)
     c.set_tag(run_id, WALKS, "yes" if walked == len(rows) else "no")
     if console:
         for row in rows:
