@@ -46,3 +46,31 @@ def test_the_fixture_holds_the_pipeline_of_the_paper_study_at_smoke_scale():
                            for k in ("teacher", "student"))
     logs = [sorted(os.listdir(os.path.join(r.folder, "logs"))) for r in runs]
     assert len(logs) == 12 and all(len(files) == 2 for files in logs)  # each run: its 2 protocol logs
+
+
+def test_git_ignores_no_file_that_a_committed_results_folder_lists():
+    """A fresh clone must hold every file of a committed study (a `logs/` rule once kept its robot logs out)."""
+    import glob
+    import json
+    import shutil
+    import subprocess
+
+    import pytest
+
+    if shutil.which("git") is None or not os.path.isdir(os.path.join(mini.ROOT, ".git")) and not os.path.isfile(
+            os.path.join(mini.ROOT, ".git")):
+        pytest.skip("not a git checkout")
+    manifests = [*glob.glob(os.path.join(mini.ROOT, "results", "*", "manifest.json")),
+                 *glob.glob(os.path.join(mini.ROOT, "lab", "pretrained", "*", "manifest.json")),
+                 os.path.join(mini.FOLDER, "manifest.json")]
+    listed = [os.path.relpath(os.path.join(os.path.dirname(m), f["file"]), mini.ROOT)
+              for m in manifests for f in json.load(open(m))["files"]]
+    assert any("/logs/" in p for p in listed)  # the robot logs are among them
+
+    def ignored(paths):
+        out = subprocess.run(["git", "check-ignore", "--no-index", "--stdin"], cwd=mini.ROOT, input="\n".join(paths),
+                             capture_output=True, text=True)
+        return out.stdout.split()
+
+    assert ignored(["data/runs/x/model_1.pt", "logs/queue.log"]) == ["data/runs/x/model_1.pt", "logs/queue.log"]
+    assert ignored(listed) == []
