@@ -1,7 +1,11 @@
 """The paper's "Performance Metrics Comparison on Real Robot" table from robot logs.
 
-Each log gives the nine metrics (robot_metrics.py); a configuration's cell is the mean over its logs,
-with a 95% t interval when it has two or more. Columns in the paper's order (baseline, no_aux,
+Each log gives the nine metrics (robot_metrics.py). The unit of a configuration's sample is the policy, not
+the log: the logs one policy drove (the same ``run_id`` in their metadata; the paper's protocol is 2 runs of one
+policy) are averaged into one value, and a cell is the mean over the configuration's policies, with a 95% t
+interval when it has two or more. Two logs of one seed's policy are repeated measurements of one sample, and
+counting them as two would give a single-seed comparison an interval it does not have. A log without a run id
+(a real robot's, converted without one) is its own policy. Columns in the paper's order (baseline, no_aux,
 with_aux), then any other configuration names found, alphabetically.
 """
 
@@ -60,10 +64,20 @@ class MeasuredLogs:
     def order(self) -> list[str]:
         return list(self.logs)
 
+    def policies(self, config: str) -> list[list[int]]:
+        """The configuration's logs grouped by the policy that drove them (indices into its logs; module doc)."""
+        groups: dict[str, list[int]] = {}
+        for i, log in enumerate(self.logs[config]):
+            groups.setdefault(log.meta.run_id or f"log {i}", []).append(i)
+        return list(groups.values())
+
     def cells(self) -> list[Cells]:
-        """Each metric's per-log values by configuration: the cells of both tables and the paper comparison."""
+        """Each metric's per-policy values (the mean of its logs) by configuration: the cells of both tables and
+        the paper comparison."""
+        groups = {c: self.policies(c) for c in self.order}
         return [Cells(m.label, m.higher_is_better, DECIMALS[m.key],
-                      {c: [v[m.key] for v in self.metrics[c]] for c in self.order}, m.unit, key=m.key) for m in METRICS]
+                      {c: [float(np.mean([self.metrics[c][i][m.key] for i in g])) for g in groups[c]]
+                       for c in self.order}, m.unit, key=m.key) for m in METRICS]
 
 
 def read_logs(paths: list[str]) -> list[tuple[str, RobotLog]]:
@@ -98,7 +112,7 @@ def measure_logs(paths: list[str], torque_safe_frac: float = DEFAULT_TORQUE_SAFE
 def real_robot_robust_table(measured: MeasuredLogs) -> Table:
     """The metric table's cells as IQM and probability of improvement over the baseline (robust_table.py)."""
     return robust_table("Performance Metrics Comparison", measured.cells(), measured.order, CONFIG_LABELS,
-                        "a log's metric")
+                        "a policy's metric (the mean of its logs)")
 
 
 def real_robot_table(measured: MeasuredLogs) -> tuple[Table, dict[str, list[str]]]:
@@ -112,10 +126,13 @@ def real_robot_table(measured: MeasuredLogs) -> tuple[Table, dict[str, list[str]
     logs = measured.logs
     steps = {c: sum(len(lg.frame) for lg in logs[c]) for c in order}
     limits = ", ".join(f"{v:g}" for v in sorted(set(np.round(TORQUE_LIMITS, 3))))
-    counts = [f"{CONFIG_LABELS.get(c, c)}: {len(logs[c])} log{'s' if len(logs[c]) > 1 else ''}, {steps[c]} steps"
-              for c in order]
-    caption = (f"Performance metrics from robot logs, mean over logs per configuration, with a 95% t interval where "
-               f"a column has two or more ({'; '.join(counts)}). "
+    def counted(c: str) -> str:
+        n, k = len(measured.policies(c)), len(logs[c])
+        return f"{CONFIG_LABELS.get(c, c)}: {n} polic{'ies' if n > 1 else 'y'}, {k} log{'s' if k > 1 else ''}, {steps[c]} steps"
+
+    caption = (f"Performance metrics from robot logs: each policy's logs averaged, then the mean over a "
+               f"configuration's policies with a 95% t interval where a column has two or more "
+               f"({'; '.join(counted(c) for c in order)}). "
                f"Bold best, underlined second; arrows give the better direction. Safe occupancy: every joint "
                f"|tau| <= {measured.torque_safe_frac:g} x its torque limit ({limits} N m) and |dtau/dt| <= "
                f"{measured.torque_rate_safe:g} N m/s "

@@ -129,7 +129,7 @@ def test_with_students_logs_beside_the_teachers_the_metric_tables_are_the_studen
     out = tmp_path / "bundle"
     result = report_all(str(out), logs=[str(logs)], last_k=2, log_to_mlflow=False, videos=False)
     students, teachers = (out / "real_robot.md").read_text(), (out / "real_robot_teachers.md").read_text()
-    assert "Dynamics w/ Aux: 1 log, 40 steps" in students and "Dynamics w/ Aux: 1 log, 60 steps" in teachers
+    assert "Dynamics w/ Aux: 1 policy, 1 log, 40 steps" in students and "Dynamics w/ Aux: 1 policy, 1 log, 60 steps" in teachers
     assert "Table IV (robot logs of the students)" in (out / "paper_real_robot.md").read_text()
     index = (out / "index.md").read_text()
     assert index.index("(robot logs (students))") < index.index("(robot logs of the teachers)")

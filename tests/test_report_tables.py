@@ -75,7 +75,7 @@ def test_real_robot_table_from_logs(tmp_path, capsys):
     assert table.marks()[1] == ["", "second", "best"]
     assert all(not math.isnan(lo) for lo, _ in torque.intervals)
     assert "0.8 x its torque limit (23.7, 45.43 N m)" in table.caption
-    assert "Dynamics w/ Aux: 2 logs," in table.caption
+    assert "Dynamics w/ Aux: 2 policies, 2 logs," in table.caption  # run-with_aux-1 and -4: two policies
     from lab.cli import main
 
     assert main(["report", "--table", "real_robot", "--logs", str(tmp_path), "--format", "latex", "--out",
@@ -125,7 +125,7 @@ def test_logs_carry_the_policy_that_drove_them_and_the_table_takes_one_kind(tmp_
     only = measure_logs([str(tmp_path)], policy="student")
     assert list(only.logs) == ["with_aux"] and len(only.logs["with_aux"][0].frame) == 120
     assert main(["report", "--table", "real_robot", "--logs", str(tmp_path), "--policy", "teacher"]) == 0
-    assert "Baseline: 1 log, 200 steps; Dynamics w/ Aux: 1 log, 200 steps" in capsys.readouterr().out
+    assert "Baseline: 1 policy, 1 log, 200 steps; Dynamics w/ Aux: 1 policy, 1 log, 200 steps" in capsys.readouterr().out
     (tmp_path / "with_aux_student.parquet").unlink()
     with pytest.raises(UserInputError, match=r"no robot logs of a student in .*lab eval --policy DIR/policy.onnx"):
         measure_logs([str(tmp_path)], policy="student")

@@ -165,7 +165,7 @@ def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_en
         students = table_text("real_robot", "md", policy="student", **source)
         header = next(line for line in students.splitlines() if line.startswith("| Metric"))
         assert "Dynamics w/ Aux" in header and "Baseline" not in header, students
-        assert "Dynamics w/ Aux: 1 log, 60 steps" in students
+        assert "Dynamics w/ Aux: 1 policy, 1 log, 60 steps" in students
     assert main(["results", "import", str(out)]) == 0  # idempotent
     assert all("already in the store" in line for line in capsys.readouterr().out.splitlines())
     assert len(c.search_runs([e.experiment_id for e in c.search_experiments()], max_results=100)) == len(points)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -104,3 +106,29 @@ def test_failed_write_leaves_no_file_and_keeps_the_old_one(tmp_path):
             open(tmp, "w").write("half")
             raise RuntimeError("writer died")
     assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_a_configurations_sample_is_its_policies_each_the_mean_of_its_logs():
+    from types import SimpleNamespace
+
+    from reports.real_robot import MeasuredLogs, real_robot_table
+    from reports.robot_metrics import METRICS
+
+    def log(run_id):
+        return SimpleNamespace(meta=SimpleNamespace(run_id=run_id), frame=pd.DataFrame({"time": np.arange(10) * 0.02}))
+
+    def metrics(v):
+        return {m.key: v for m in METRICS}
+
+    # baseline: policy "a" logged twice (1.0, 3.0) and policy "b" once (5.0); no_aux: one policy logged twice;
+    # with_aux: two logs without a run id (a real robot's, converted without one): two policies
+    logs = {"baseline": [log("a"), log("b"), log("a")], "no_aux": [log("c"), log("c")], "with_aux": [log(""), log("")]}
+    values = {"baseline": [1.0, 5.0, 3.0], "no_aux": [2.0, 4.0], "with_aux": [6.0, 8.0]}
+    measured = MeasuredLogs({c: [f"{c}{i}" for i in range(len(v))] for c, v in logs.items()}, logs,
+                            {c: [metrics(v) for v in vs] for c, vs in values.items()}, 0.8, 300.0)
+    cell = measured.cells()[0]
+    assert cell.values == {"baseline": [2.0, 5.0], "no_aux": [3.0], "with_aux": [6.0, 8.0]}
+    table, _ = real_robot_table(measured)
+    assert table.rows[0].values[:2] == [3.5, 3.0]  # the mean of the policies, not of the 3 logs (3.0)
+    assert math.isnan(table.rows[0].intervals[1][0])  # one policy: no interval, however many logs it has
+    assert "Baseline: 2 policies, 3 logs, 30 steps; Dynamics w/o Aux: 1 policy, 2 logs, 20 steps" in table.caption
