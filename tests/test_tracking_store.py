@@ -21,3 +21,34 @@ def test_three_first_processes_on_a_fresh_data_dir_share_one_store_and_experimen
     assert [p.returncode for p in procs] == [0, 0, 0], [err[-1500:] for _, err in outs]
     ids = {out.strip() for out, _ in outs}
     assert len(ids) == 1, ids  # one experiment, not one per process
+
+
+def test_a_run_is_absent_only_when_mlflow_says_so_not_when_the_store_fails():
+    from types import SimpleNamespace
+
+    import pytest
+    from mlflow.exceptions import MlflowException
+    from mlflow.protos.databricks_pb2 import INTERNAL_ERROR, RESOURCE_DOES_NOT_EXIST
+
+    from lab.store.run_record import present_run
+
+    class Store:
+        def __init__(self, error):
+            self.error = error
+
+        def get_run(self, run_id):
+            raise self.error
+
+        def search_experiments(self):
+            return [SimpleNamespace(experiment_id="1")]
+
+        def search_runs(self, ids, filter_string, max_results):
+            assert "idh.source_run_id" in filter_string
+            return [SimpleNamespace(info=SimpleNamespace(run_id="imported"))] if "known" in filter_string else []
+
+    missing = MlflowException("Run with id=x not found", error_code=RESOURCE_DOES_NOT_EXIST)
+    assert present_run(Store(missing), "known") == "imported"  # absent itself: the run a results import made of it
+    assert present_run(Store(missing), "other") is None
+    locked = MlflowException("(sqlite3.OperationalError) database is locked", error_code=INTERNAL_ERROR)
+    with pytest.raises(MlflowException, match="database is locked"):  # not "not in this store"
+        present_run(Store(locked), "known")

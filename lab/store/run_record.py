@@ -85,10 +85,13 @@ def store_id(source_id: str) -> str | None:
 
 def present_run(c, source_id: str) -> str | None:
     """The store's run for an exported id (``c``: an MLflow client): the run itself, or one imported from it."""
+    from mlflow.exceptions import MlflowException
+
     try:
         return c.get_run(source_id).info.run_id
-    except Exception:  # noqa: BLE001 - MLflow raises its own error types for an unknown id
-        pass
+    except MlflowException as exc:  # only "no such run" means absent: a locked or unreachable store is an error
+        if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
+            raise
     ids = [e.experiment_id for e in c.search_experiments()]
     found = c.search_runs(ids, filter_string=f"tags.`{SOURCE_RUN_ID}` = '{source_id}'", max_results=1) if ids else []
     return found[0].info.run_id if found else None
