@@ -52,3 +52,27 @@ def test_a_run_is_absent_only_when_mlflow_says_so_not_when_the_store_fails():
     locked = MlflowException("(sqlite3.OperationalError) database is locked", error_code=INTERNAL_ERROR)
     with pytest.raises(MlflowException, match="database is locked"):  # not "not in this store"
         present_run(Store(locked), "known")
+
+
+def test_a_run_records_its_commit_dirty_only_when_code_differs_not_results(tmp_path, monkeypatch):
+    import subprocess
+
+    from lab.store import run_record
+
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    (tmp_path / "lab").mkdir()
+    (tmp_path / "results" / "study").mkdir(parents=True)
+    (tmp_path / "lab" / "code.py").write_text("x = 1\n")
+    (tmp_path / "results" / "study" / "manifest.json").write_text("{}\n")
+    git("init", "-q")
+    git("add", "-A")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c")
+    monkeypatch.setattr(run_record, "PROJECT_ROOT", tmp_path)
+    head = run_record.git_sha()
+    assert len(head) == 40
+    (tmp_path / "results" / "study" / "manifest.json").write_text('{"runs": 1}\n')  # a study exporting as it runs
+    assert run_record.git_sha() == head
+    (tmp_path / "lab" / "code.py").write_text("x = 2\n")
+    assert run_record.git_sha() == head + "+dirty"

@@ -37,12 +37,17 @@ STUDY_TAG, PARAMS_HASH_TAG, TRIAL_PARENT_TAG, PARAM_TAG_PREFIX = (TAG + "study",
 PACKAGES = ("torch", "mujoco", "rsl-rl-lib", "numpy", "mlflow", "optuna", "rerun-sdk", "pandas", "idh-lab")
 
 
+RESULTS_DIR = "results"  # committed runs (`lab results export`): data a study writes as it goes, not code
+
+
 def git_sha() -> str:
-    """HEAD of the project checkout, with '+dirty' when tracked files differ; 'unknown' outside git."""
+    """HEAD of the project checkout, with '+dirty' when tracked files outside ``results/`` differ (a study
+    exporting into results/ as it runs changes no code); 'unknown' outside git."""
     try:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, capture_output=True, text=True,
                              timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_ROOT,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                f":(exclude){RESULTS_DIR}"], cwd=PROJECT_ROOT,
                                capture_output=True, text=True, timeout=10).stdout.strip()
         return sha + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
