@@ -107,7 +107,8 @@ def write(log: RobotLog, path: str, compression: str = "zstd") -> None:
     """Write .parquet (``compression``: pyarrow's codec name) or .csv atomically, as ``stored_frame``.
 
     Parquet float columns use BYTE_STREAM_SPLIT (each value's bytes regrouped by significance before the
-    codec): on a 10,000-step log with zstd 1.66 MB against 2.78 MB plain (BENCHMARKS.md, "Results export")."""
+    codec): a 10,000-step float32 log under zstd is 1.68 MB against 2.78 MB plain (BENCHMARKS.md, "Results
+    export")."""
     validate(log.frame, log.meta, path)
     if not path.endswith((".parquet", ".csv")):
         raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file name")

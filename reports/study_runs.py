@@ -18,6 +18,7 @@ import io
 import math
 from dataclasses import dataclass
 
+
 @dataclass(frozen=True)
 class StudyRow:
     config: str
@@ -37,14 +38,10 @@ class StudyRow:
     student_env_steps: int = 0
 
 
-def teacher_env_steps(iterations: int, num_envs: int, steps_per_env: int) -> int:
-    """Env steps a PPO teacher collected: iterations x robots x steps per robot and iteration."""
-    return iterations * num_envs * steps_per_env
-
-
-def student_env_steps(iterations: int, num_envs: int, steps: int) -> int:
-    """Observations a DAgger student learned from: iterations x robots x steps per iteration."""
-    return iterations * num_envs * steps
+def env_steps(iterations: int, robots: int, steps_per_iteration: int) -> int:
+    """Env steps a run collected: iterations x robots x steps per robot and iteration (PPO's rollout, or the
+    DAgger iteration's acting steps)."""
+    return iterations * robots * steps_per_iteration
 
 
 def _verdict(walks: str, seeds_walked: float, n_seeds: int) -> str:

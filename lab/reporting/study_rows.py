@@ -8,7 +8,7 @@ from lab.store import tracking
 from lab.store.run_record import (CONFIG_TAG, KIND_TAG, SEED_TAG, SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO,
                                   WALK_SEEDS_WALKED, WALKS)
 from reports.real_robot import CONFIG_LABELS
-from reports.study_runs import StudyRow, student_env_steps, teacher_env_steps
+from reports.study_runs import StudyRow, env_steps
 
 
 def store_students(teacher_ids: set[str]) -> list:
@@ -45,13 +45,13 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
                    iteration=int(tags[SELECTED_ITERATION]) if SELECTED_ITERATION in tags else None, iterations=n,
                    teacher_walks=tags.get(WALKS, ""),
                    teacher_seeds_walked=t.data.metrics.get(WALK_SEEDS_WALKED, math.nan), teacher_minutes=_minutes(t),
-                   teacher_env_steps=teacher_env_steps(n, _int(t, "env.num_envs"), _int(t, "ppo.num_steps_per_env")))
+                   teacher_env_steps=env_steps(n, _int(t, "env.num_envs"), _int(t, "ppo.num_steps_per_env")))
         s = newest.get(rid)
         if s is not None:
             row.update(student=s.info.run_id, student_walks=s.data.tags.get(WALKS, ""),
                        student_seeds_walked=s.data.metrics.get(WALK_SEEDS_WALKED, math.nan),
                        student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan), student_minutes=_minutes(s),
-                       student_env_steps=student_env_steps(_int(s, "distill.iterations"), _int(s, "distill.num_envs"),
-                                                           _int(s, "distill.steps")))
+                       student_env_steps=env_steps(_int(s, "distill.iterations"), _int(s, "distill.num_envs"),
+                                                   _int(s, "distill.steps")))
         rows.append(StudyRow(**row))
     return rows

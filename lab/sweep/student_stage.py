@@ -54,7 +54,8 @@ def _exported_id(run) -> str:
 
 def _record_verdict(student_id: str, rows: list[dict]) -> None:
     """The exported student's walk-check on its run, in one batch: seeds walked, each seed's gait and protocol
-    speeds (``walk_check.speed_metrics``; step = the seed), the tag (the teacher's end-of-run check, lab/training/checkpoint_selection.py, logs its first seed's)."""
+    speeds (``walk_check.speed_metrics``; step = the seed), the tag (the teacher's end-of-run check,
+    lab/training/checkpoint_selection.py, logs its first seed's gait)."""
     import time
 
     from lab.evaluation.walk_check import speed_metrics
