@@ -176,6 +176,37 @@ def test_export_import_report_equals_the_original_cell_for_cell(exported, lab_en
     load_policy(teacher.info.run_id)  # eval, walk-check and distill load an imported teacher's policy
 
 
+def test_a_run_imported_elsewhere_and_exported_again_keeps_its_id_in_every_file(exported, lab_env, tmp_path):
+    """A new machine: import (new store ids), a robot log made there, export again. Every id in the new folder is
+    the first export's: folder names, run.json, the student's teacher tag and policy.json, each log's run id."""
+    from lab.evaluation.evaluate import evaluate_run
+    from lab.store.results import import_results, is_exported
+
+    out, points, _ = exported
+    ids = {source: store for source, store, _ in import_results(str(out))}
+    assert set(ids) == set(points) and not set(ids.values()) & set(points)  # the store's ids are new ones
+    c = tracking.client()
+    runs = [c.get_run(store) for store in ids.values()]
+    teacher = next(r for r in runs if r.data.tags["idh.kind"] == "teacher" and r.data.tags["idh.config"] == "with_aux")
+    student = next(r for r in runs if r.data.tags["idh.kind"] == "student")
+    source = {v: k for k, v in ids.items()}
+    logs = tmp_path / "data" / "logs"
+    RL.write(evaluate_run(teacher.info.run_id, 20, progress=False), str(logs / "new_here.parquet"))
+    assert RL.read(str(logs / "new_here.parquet")).meta.run_id == teacher.info.run_id  # the store's id here
+    assert not is_exported(teacher, str(out), [str(logs)])  # the folder lacks that log: a re-export is due
+    assert is_exported(student, str(out), [str(logs)])  # its imported log is listed (found by its exported id)
+    again = tmp_path / "again"
+    export_results(runs, str(again), logs_dirs=[str(logs)], video=False)
+    assert sorted(os.listdir(again / "runs")) == sorted(points)  # the exported ids, not the store's
+    tid, sid = source[teacher.info.run_id], source[student.info.run_id]
+    record = json.load(open(again / "runs" / sid / "run.json"))
+    assert record["run_id"] == sid and record["tags"]["idh.teacher"] == tid and "idh.source_run_id" not in record["tags"]
+    policy = json.load(open(again / "runs" / sid / "student" / "policy.json"))
+    assert (policy["student_run"], policy["teacher_run"]) == (sid, tid)
+    assert RL.read(str(again / "runs" / tid / "logs" / "new_here.parquet")).meta.run_id == tid
+    assert is_exported(teacher, str(again), [str(logs)])
+
+
 def _damaged(exported, tmp_path, how) -> str:
     out = tmp_path / "copy"
     shutil.copytree(exported[0], out)

@@ -467,10 +467,45 @@ def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and
     monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "new"))
     assert lab_main("results", "import", results)[0] == 0
     assert lab_main("sweep", "--study", grid)[0] == 0
-    moved = c.search_runs([tracking.client().get_experiment_by_name("idh-smoke").experiment_id],
-                          "tags.`idh.kind` != 'trial'")
+    c = tracking.client()  # the new machine's store
+    moved = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
     assert sorted(r.data.tags["idh.kind"] for r in moved) == ["student", "teacher"]  # the imported two, no new one
     assert {p.name for p in (results / "runs").iterdir()} == exported
+
+
+@pytest.mark.slow
+def test_a_teacher_is_committed_before_its_student_stage_and_a_new_machine_finishes_the_seed(
+        tmp_path, lab_main, monkeypatch):
+    """The session ends during the student stage: the trained teacher is in the results folder already. On a new
+    machine (an empty store, the folder imported) the same sweep trains nothing, makes the student, and exports
+    the teacher again with its robot logs, into its own folder (the same id)."""
+    import json
+
+    from reports import robot_log as RL
+
+    results = tmp_path / "results"
+    grid = tmp_path / "cut.toml"
+    grid.write_text(STUDENT_GRID.format(name="cut", results=results))
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "export").write_text("")  # the stage's `lab export` of the student fails: it ends there
+    lab_main("sweep", "--study", grid)
+    c = tracking.client()
+    teacher = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` = 'teacher'")[0]
+    tid = teacher.info.run_id
+    manifest = json.load(open(results / "manifest.json"))
+    assert manifest["runs"] == [tid] and not any("/logs/" in f["file"] for f in manifest["files"])
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "new"))
+    assert lab_main("results", "import", results)[0] == 0
+    assert lab_main("sweep", "--study", grid)[0] == 0
+    c = tracking.client()  # the new machine's store
+    runs = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
+    assert sorted(r.data.tags["idh.kind"] for r in runs) == ["student", "teacher"]  # the teacher not trained again
+    student = next(r for r in runs if r.data.tags["idh.kind"] == "student")
+    assert next(r for r in runs if r.data.tags["idh.kind"] == "teacher").data.tags["idh.source_run_id"] == tid
+    assert sorted(json.load(open(results / "manifest.json"))["runs"]) == sorted([tid, student.info.run_id])
+    log = RL.read(str(results / "runs" / tid / "logs" / "with_aux_s0_teacher_e0.parquet"))
+    assert log.meta.run_id == tid and log.meta.policy == "teacher"  # made here, under the id it was exported as
+    assert json.load(open(results / "runs" / student.info.run_id / "run.json"))["tags"]["idh.teacher"] == tid
 
 
 @pytest.mark.parametrize("line, needle", [

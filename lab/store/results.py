@@ -14,6 +14,11 @@ A results folder (``results/NAME/``):
 - ``manifest.json``: every file with its sha256 and size. Exporting into an existing folder adds or replaces
   run folders and rewrites the manifest over all of them; a run folder is written beside its place and moved
   in only when complete.
+A run keeps one id in every results folder and on every machine (``exported_id``): the id it was first exported
+under, which `lab results import` records on the run it makes (tag ``idh.source_run_id``). An export writes the
+folder, ``run.json``'s id, a student's teacher tag, its ``policy.json`` run ids and the run id in each of its
+robot logs' metadata under those ids, so a run imported on a new machine and exported again (e.g. with the robot
+logs made there) replaces its own folder rather than adding a second copy under a new name.
 ``import_results`` checks every file against the manifest (and loads every tensor file ``weights_only``)
 before it writes anything, then creates each run not yet in the store (new MLflow ids; the exported id in
 the tag ``idh.source_run_id``; a student's teacher tags point at the imported teacher) with its params, tags,
@@ -83,12 +88,32 @@ def _metrics_frame(c, run) -> pd.DataFrame:
         {"key": str, "step": "int64", "value": "float64", "timestamp": "int64"})
 
 
+def exported_id(run) -> str:
+    """The id ``run`` (an MLflow run) has in results folders: the one it was imported from (tag
+    ``idh.source_run_id``), else its own (module doc)."""
+    return run.data.tags.get(SOURCE_RUN_ID, run.info.run_id)
+
+
+def _exported_id_of(c, run_id: str) -> str:
+    """``exported_id`` of the store's run ``run_id``; ``run_id`` itself when the store has no such run."""
+    from mlflow.exceptions import MlflowException
+
+    try:
+        return exported_id(c.get_run(run_id))
+    except MlflowException as exc:
+        if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
+            raise
+        return run_id
+
+
 def _run_json(c, run) -> dict:
     exp = c.get_experiment(run.info.experiment_id)
-    return {"format": FORMAT, "run_id": run.info.run_id, "experiment": exp.name, "run_name": run.info.run_name,
+    tags = {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.") and k != SOURCE_RUN_ID}
+    if TEACHER_TAG in tags:
+        tags[TEACHER_TAG] = _exported_id_of(c, tags[TEACHER_TAG])
+    return {"format": FORMAT, "run_id": exported_id(run), "experiment": exp.name, "run_name": run.info.run_name,
             "status": run.info.status, "start_time": run.info.start_time, "end_time": run.info.end_time,
-            "tags": {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.")},
-            "params": dict(run.data.params)}
+            "tags": tags, "params": dict(run.data.params)}
 
 
 def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
@@ -115,22 +140,35 @@ def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> 
         from lab.replay.video import GAIT_GIF, gait_gif
 
         gait_gif(rid, os.path.join(folder, GAIT_GIF), video_steps)
-    _copy_logs(rid, folder, logs_dirs)
+    _copy_logs(run, folder, logs_dirs)
 
 
-def _copy_logs(run_id: str, folder: str, logs_dirs: list[str]) -> None:
-    """The robot logs of ``logs_dirs`` that ``run_id`` drove (their metadata's run id) into ``folder``/logs."""
-    from reports.robot_log import read, write
+def run_logs(run, logs_dirs: list[str]) -> dict[str, str]:
+    """The robot logs of ``logs_dirs`` that ``run`` drove: file name -> path, found by the run id in their
+    metadata (the store's id, or the exported one of a log that came with an import); not a robot log: skipped."""
+    from reports.robot_log import read
 
+    ids, out = {run.info.run_id, exported_id(run)}, {}
     for logs_dir in logs_dirs:
         for log_path in sorted(glob.glob(os.path.join(logs_dir, "*.parquet"))):
             try:
                 log = read(log_path)
             except UserInputError:
                 continue  # not a robot log of ours: not this run's
-            if log.meta.run_id == run_id:
-                os.makedirs(os.path.join(folder, "logs"), exist_ok=True)
-                write(log, os.path.join(folder, "logs", os.path.basename(log_path)))
+            if log.meta.run_id in ids:
+                out[os.path.basename(log_path)] = log_path
+    return out
+
+
+def _copy_logs(run, folder: str, logs_dirs: list[str]) -> None:
+    """``run_logs`` into ``folder``/logs, each carrying the run's exported id."""
+    from reports.robot_log import read, write
+
+    for name, log_path in run_logs(run, logs_dirs).items():
+        log = read(log_path)
+        log.meta.run_id = exported_id(run)
+        os.makedirs(os.path.join(folder, "logs"), exist_ok=True)
+        write(log, os.path.join(folder, "logs", name))
 
 
 def _student_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> None:
@@ -141,13 +179,29 @@ def _student_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> 
     with tempfile.TemporaryDirectory(prefix="idh-results-") as tmp:
         shutil.copy(c.download_artifacts(run.info.run_id, "student/encoder.pt", tmp),
                     os.path.join(folder, "student", "encoder.pt"))
-    export(run.info.run_id, os.path.join(folder, "student"))
+    meta = export(run.info.run_id, os.path.join(folder, "student"))
+    meta.update(student_run=exported_id(run), teacher_run=_exported_id_of(c, meta["teacher_run"]))
+    with open(os.path.join(folder, "student", "policy.json"), "w") as f:
+        json.dump(meta, f, indent=2)
     if video_steps:
         from lab.replay.video import GAIT_GIF, gait_gif
 
         gait_gif(run.data.tags[TEACHER_TAG], os.path.join(folder, "student", GAIT_GIF), video_steps,
                  student=os.path.join(folder, "student", "policy.onnx"))
-    _copy_logs(run.info.run_id, folder, logs_dirs)
+    _copy_logs(run, folder, logs_dirs)
+
+
+def is_exported(run, out: str, logs_dirs: list[str]) -> bool:
+    """Whether the results folder ``out``'s manifest lists ``run`` (under ``exported_id``) with every robot log
+    ``logs_dirs`` holds of it: false for a run never exported, one exported before its logs were made, or one
+    whose folder was moved in but whose manifest write was cut off."""
+    try:
+        with open(os.path.join(out, MANIFEST)) as f:
+            listed = {entry["file"] for entry in json.load(f)["files"]}
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
+        return False
+    rel = f"runs/{exported_id(run)}"
+    return f"{rel}/run.json" in listed and all(f"{rel}/logs/{name}" in listed for name in run_logs(run, logs_dirs))
 
 
 def write_manifest(out: str) -> dict:
@@ -179,7 +233,7 @@ def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, vid
     logs_dirs = logs_dirs or [str(data_dir() / "logs")]
     os.makedirs(os.path.join(out, "runs"), exist_ok=True)
     for run in runs:
-        rid = run.info.run_id
+        rid = exported_id(run)
         final = os.path.join(out, "runs", rid)
         staging = tempfile.mkdtemp(prefix=f".{rid}-", dir=os.path.join(out, "runs"))
         try:
@@ -325,6 +379,7 @@ def import_results(folder: str) -> list[tuple[str, str, str]]:
         present = present_run(c, run.run_id)
         if present:
             new_ids[run.run_id] = present
+            _restore_logs(run)  # this copy may carry logs the present one (e.g. from another folder) lacked
             out.append((run.run_id, present, "present"))
             continue
         rec = run.record
@@ -332,7 +387,7 @@ def import_results(folder: str) -> list[tuple[str, str, str]]:
         tags[SOURCE_RUN_ID] = run.run_id
         teacher = tags.get(TEACHER_TAG)
         if teacher:
-            tags[TEACHER_TAG] = new_ids.get(teacher, teacher)
+            tags[TEACHER_TAG] = new_ids.get(teacher) or present_run(c, teacher) or teacher
             tags["mlflow.parentRunId"] = tags[TEACHER_TAG]
         created = c.create_run(tracking.experiment_id(rec["experiment"]), run_name=rec["run_name"],
                                start_time=rec["start_time"], tags={k: v for k, v in tags.items() if k != LOCAL_DIR_TAG})
@@ -357,10 +412,16 @@ def import_results(folder: str) -> list[tuple[str, str, str]]:
             c.set_tag(rid, LOCAL_DIR_TAG, str(local))
         else:
             c.log_artifact(rid, os.path.join(run.folder, "student", "encoder.pt"), "student")
-        logs = data_dir() / "logs"
-        for log in glob.glob(os.path.join(run.folder, "logs", "*.parquet")):
-            logs.mkdir(parents=True, exist_ok=True)
-            shutil.copy(log, logs / os.path.basename(log))
+        _restore_logs(run)
         c.set_terminated(rid, rec["status"], rec["end_time"])
         out.append((run.run_id, rid, "imported"))
     return out
+
+
+def _restore_logs(run: ExportedRun) -> None:
+    """An exported run's robot logs into the data folder's logs/, where none of that name is yet."""
+    logs = data_dir() / "logs"
+    for log in glob.glob(os.path.join(run.folder, "logs", "*.parquet")):
+        if not (logs / os.path.basename(log)).exists():
+            logs.mkdir(parents=True, exist_ok=True)
+            shutil.copy(log, logs / os.path.basename(log))

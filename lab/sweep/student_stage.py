@@ -9,10 +9,11 @@ For a finished teacher T of configuration C and seed S:
 3. the robot logs of the paper's protocol, ``eval_runs`` runs of ``eval_steps`` policy steps at evaluation
    seeds 0, 1, ...: the student's through onnxruntime (`lab eval --policy`) and the teacher's (`lab eval --run`),
    ``<data>/logs/C_sS_{student,teacher}_eK.parquet``;
-4. with the study's ``results`` folder: `lab results export` of the teacher and the student.
-Each step is skipped when what it makes exists (the student run, the export, the tag, the log file, the run's
-folder in the results folder, under its exported id after `lab results import`): a rerun of the same `lab sweep`,
-on this machine or a new one after an import, does exactly the missing work.
+4. with the study's ``results`` folder: `lab results export` of the teacher (again: the trial exported it when
+   it was trained, before its robot logs existed) and the student (``export_missing``).
+Each step is skipped when what it makes exists (the student run, the export, the tag, the log file, the run in
+the results folder's manifest with every log of it, under its exported id after `lab results import`): a rerun
+of the same `lab sweep`, on this machine or a new one after an import, does exactly the missing work.
 """
 
 from __future__ import annotations
@@ -21,8 +22,7 @@ import os
 
 from lab.store import tracking
 from lab.store.paths import data_dir
-from lab.store.run_record import (CONFIG_TAG, KIND_TAG, SEED_TAG, SOURCE_RUN_ID, TEACHER_TAG, WALK_SEEDS_WALKED,
-                                  WALKS)
+from lab.store.run_record import CONFIG_TAG, KIND_TAG, SEED_TAG, TEACHER_TAG, WALK_SEEDS_WALKED, WALKS
 from lab.sweep.spec import StudySpec
 
 STUDENT_DEFAULTS = {"distill": [], "eval_runs": 2, "eval_steps": 10000, "check_eval_steps": 1500,
@@ -45,11 +45,6 @@ def student_of(teacher_id: str) -> str | None:
 
 def log_path(config: str, seed: int, policy: str, eval_seed: int) -> str:
     return str(data_dir() / "logs" / f"{config}_s{seed}_{policy}_e{eval_seed}.parquet")
-
-
-def _exported_id(run) -> str:
-    """The id a run has in a results folder: its own, or the one it was imported from."""
-    return run.data.tags.get(SOURCE_RUN_ID, run.info.run_id)
 
 
 def _record_verdict(student_id: str, rows: list[dict]) -> None:
@@ -121,18 +116,22 @@ def carries_video(spec: StudySpec, seed: int) -> bool:
 
 
 def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -> None:
-    """`lab results export` of each run not yet in the study's ``results`` folder (none set: nothing)."""
-    from lab.store.results import export_results
+    """`lab results export` of each run the study's ``results`` folder does not yet hold complete (none set:
+    nothing): one never exported, or one exported before robot logs of it were made
+    (``lab.store.results.is_exported``). A trial exports its teacher as soon as it is trained and again, with
+    its robot logs, after the student stage: a session cut off in between loses only the student's work."""
+    from lab.store.results import export_results, is_exported
 
     if not spec.results:
         return
     c = tracking.client()
+    logs_dirs = [str(data_dir() / "logs")]
     for run_id in run_ids:
         run = c.get_run(run_id)
-        if not os.path.isdir(os.path.join(spec.results, "runs", _exported_id(run))):
+        if not is_exported(run, spec.results, logs_dirs):
             if progress:
                 print(f"exporting {run_id[:8]} to {spec.results}", flush=True)
             steps = spec.results_video_steps
-            export_results([run], spec.results, logs_dirs=[str(data_dir() / "logs")],
+            export_results([run], spec.results, logs_dirs=logs_dirs,
                            video=carries_video(spec, int(run.data.tags.get(SEED_TAG, -1))),
                            video_steps=steps if steps > 0 else None)

@@ -115,12 +115,11 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
                     from lab.training.train import train
 
                     child = train(cfg, console=False, tags=child_tags)
-            if not spec.stand_in:  # the seed's student, verdict and robot logs; its exports (student_stage.py)
+            if not spec.stand_in:  # the teacher's export now; the seed's student, verdict, robot logs (student_stage.py)
+                export_missing([child], spec)
                 if spec.student is not None:
                     _check_not_taken_over(trial, taken_over)
                     run_student_stage(child, spec, child_tags)
-                else:
-                    export_missing([child], spec)
             metrics.append(_seed_metrics(child, last_k, terms))
             trial.set_user_attr("seeds_done", spec.seeds[:i + 1])
             running = score(metrics, spec, base_track)
