@@ -15,7 +15,7 @@ from lab.training.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
 from lab.training.export import ExportedStudent, export, load_student
 from reports import robot_log as RL
 from trainers.errors import UserInputError
-from trainers.student.dagger import Dataset, DaggerConfig, History, distillation_loss
+from trainers.student.dagger import Dataset, DaggerConfig, History, Student, distillation_loss
 
 
 def test_distillation_loss_by_hand():
@@ -39,6 +39,8 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
 @pytest.mark.parametrize("field, value, message", [
     ("beta_start", -0.1, "beta_start must lie in [0, 1]"), ("num_envs", 0, "num_envs must be an integer >= 1"),
     ("learning_rate", 1.0, "learning_rate must lie in (0, 1)"), ("minibatches", 100, "exceeds the samples"),
+    ("select_checkpoint", "best", "select_checkpoint must be one of validation, last, got 'best'"),
+    ("validation_every", 0, "validation_every must be an integer >= 1"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4)
@@ -245,3 +247,89 @@ def test_dagger_config_applies_the_settings_then_the_flags():
     assert dagger_config() == DaggerConfig()
     with pytest.raises(UserInputError, match="--set beta=1: lab distill's settings are iterations"):
         dagger_config(["beta=1"])
+
+
+def test_a_student_is_validated_from_its_first_due_iteration_every_kth_and_at_the_last():
+    from lab.training.student_selection import is_due
+
+    assert [i for i in range(1, 201) if is_due(i, 200, 60, 20)] == [60, 80, 100, 120, 140, 160, 180, 200]
+    assert [i for i in range(1, 71) if is_due(i, 70, 60, 20)] == [60, 70]  # the last, off the grid
+    assert [i for i in range(1, 3) if is_due(i, 2, 60, 20)] == [2]  # fewer iterations than validation_from
+
+
+def _teacher_actor(run_id: str):
+    from lab.evaluation.policies import load_policy
+
+    return load_policy(run_id, 1)[3].alg.get_policy()
+
+
+def test_the_first_student_that_walks_is_chosen_else_the_latest_of_the_best_score(smoke_teacher):
+    from lab.store.run_record import load_run_config
+    from lab.training.student_selection import StudentSelection
+
+    cfg, _ = load_run_config(smoke_teacher[0])
+    cfg.run.validation_robots = 3  # a full score of 3 tracking robots + trots + few falls = 5
+    student = Student(_teacher_actor(smoke_teacher[0]), 8)
+    sel = StudentSelection(cfg)
+
+    def weights():
+        return student.encoder.head[0].bias.clone()
+
+    assert sel.offer(59, 3, student) is False
+    with torch.no_grad():
+        student.encoder.head[0].bias += 1.0
+    at_79 = weights()
+    assert sel.offer(79, 4, student) is False  # the best so far
+    with torch.no_grad():
+        student.encoder.head[0].bias += 1.0
+    assert sel.offer(99, 2, student) is False  # worse: not kept
+    iteration, reason = sel.restore(student)
+    assert iteration == 79 and "none walks at seed 100, 3 protocol robots; the latest of the best score (4 of 5)" in reason
+    torch.testing.assert_close(weights(), at_79, rtol=0, atol=0)  # the chosen student's weights are back
+    assert sel.offer(119, 4, student) is False  # a tie: the later one
+    assert sel.restore(student)[0] == 119
+    assert sel.offer(139, 5, student) is True  # walks: DAgger stops here
+    assert sel.restore(student) == (139, "validation: the first DAgger iteration that walks at seed 100, 3 protocol robots")
+
+
+def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_teacher):
+    run_id, _ = smoke_teacher
+    small = dict(iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2)
+    sid = distill(run_id, DaggerConfig(**small, select_checkpoint="validation", validation_from=2, validation_every=5),
+                  eval_steps=5, console=False)
+    c = tracking.client()
+    scores = c.get_metric_history(sid, "validation/score")
+    assert sorted(m.step for m in scores) == [1, 2]  # after iterations 2 (validation_from) and 3 (the last)
+    tags = c.get_run(sid).data.tags
+    best = max(scores, key=lambda m: (m.value, m.step))
+    assert tags["idh.selected_iteration"] == str(best.step + 1) and tags["idh.selected_by"].startswith("validation: ")
+    last = distill(run_id, DaggerConfig(**small), eval_steps=5, console=False,
+                   tags={"idh.study": "s"})  # a study's tags from the student run's creation
+    assert c.get_run(last).data.tags["idh.study"] == "s"
+    assert c.get_metric_history(last, "validation/score") == []
+    assert (c.get_run(last).data.tags["idh.selected_iteration"], c.get_run(last).data.tags["idh.selected_by"]) == ("3", "last")
+
+
+def test_validation_runs_the_student_as_the_verdict_runs_its_onnx_export(smoke_teacher, student_run, tmp_path,
+                                                                         monkeypatch):
+    """The same robots, the same steps: the torch student of validation and its ONNX export act alike, windows
+    started over at each robot's spawn and after its falls (smoke episodes end every 15 steps)."""
+    from lab.evaluation.evaluate import onnx_student
+    from lab.evaluation.walk_check import env_for_check
+    from lab.store.run_record import load_run_config
+    from lab.training.student_selection import student_policy_for
+
+    run_id, data = smoke_teacher
+    sid, _ = student_run
+    export(sid, str(tmp_path))
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    cfg, _ = load_run_config(run_id)
+    student, _, _ = load_student(sid)
+    _, _, onnx_for = onnx_student(str(tmp_path / "policy.onnx"))
+    env = env_for_check(cfg, 3, 0)
+    torch_act, onnx_act = student_policy_for(student, 100)(env), onnx_for(env)
+    obs = env.get_observations()
+    for _ in range(40):
+        a, b = torch_act(obs), onnx_act(obs)
+        assert (a - b).abs().max() <= 1e-5
+        obs, _, _, _ = env.step(a)

@@ -57,7 +57,8 @@ POLICY_FORMAT = "idh-policy/1"
 
 # ----------------------------------------------------------------------------------------------- export
 def runs_to_export(run_ids=None, study: str | None = None, experiment: str | None = None) -> list:
-    """The runs named, or a study's teachers (tag idh.study) with their students, or an experiment's runs."""
+    """The runs named, or a study's finished teachers (tag idh.study) with their students, or an experiment's
+    finished teachers and students."""
     c = tracking.client()
     if sum(x is not None and x != [] for x in (run_ids, study, experiment)) != 1:
         raise UserInputError("give --run ID (one or more), --study NAME or --experiment NAME")
@@ -75,7 +76,8 @@ def runs_to_export(run_ids=None, study: str | None = None, experiment: str | Non
         if ids and tagged:
             runs += [s for s in c.search_runs(ids, filter_string="tags.`idh.kind` = 'student'", max_results=5000)
                      if s.data.tags.get(TEACHER_TAG) in tagged and s.info.run_id not in tagged]
-    runs = [r for r in runs if r.data.tags.get(KIND_TAG) in ("teacher", "student")]
+    # a study's or an experiment's finished policies: a run cut off (KILLED, RUNNING) has no policy to export
+    runs = [r for r in runs if r.data.tags.get(KIND_TAG) in ("teacher", "student") and r.info.status == "FINISHED"]
     if not runs:
         raise UserInputError(f"no teacher or student runs in {'study ' + study if study else 'experiment ' + experiment}")
     return runs

@@ -81,13 +81,13 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
             print(f"student stage of {teacher_id[:8]}: {text}", flush=True)
 
     c = tracking.client()
+    tags = {k: v for k, v in tags.items() if k != "mlflow.parentRunId"}  # a student's parent is its teacher
     student = student_of(teacher_id)
     if student is None:
         say("distilling")
-        student = distill(teacher_id, dagger_config(setting(spec, "distill")), console=False)
-    for key, value in tags.items():
-        if key != "mlflow.parentRunId":  # a student's parent is its teacher
-            c.set_tag(student, key, value)
+        student = distill(teacher_id, dagger_config(setting(spec, "distill")), console=False, tags=tags)
+    for key, value in tags.items():  # a student found FINISHED (e.g. by `lab distill`) joins the study too
+        c.set_tag(student, key, value)
     onnx = os.path.join(data_dir(), "export", student, "policy.onnx")
     if not os.path.isfile(onnx):
         export(student, os.path.dirname(onnx))

@@ -1,7 +1,9 @@
 """`lab distill --teacher RUN_ID`: train a student by online DAgger as its own MLflow run, linked to the teacher.
 
 Logged: distill/action_mse and distill/latent_mse per iteration; student/tracking_lin_vel (mean episode
-sum of the student's own rollouts); at the end student/tracking_ratio = the student's mean per-step
+sum of the student's own rollouts); with ``select_checkpoint = "validation"`` validation/score
+at each validated iteration and the chosen one in the tags idh.selected_iteration / idh.selected_by
+(lab/training/student_selection.py), distill/iterations_run; at the end student/tracking_ratio = the student's mean per-step
 linear-velocity reward / the teacher's, both on the paper's command protocol with the same seed.
 Artifacts: student/encoder.pt (history encoder weights + sizes, and the fine-tuned trunk with train_trunk).
 """
@@ -17,13 +19,17 @@ import torch
 
 from lab.store import tracking
 from lab.evaluation.policies import load_policy
-from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG, TRACKING_RATIO,
-                                  git_sha)
+from lab.evaluation.walk_check import describe
+from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY, SELECTED_ITERATION,
+                                  TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
+from lab.training.checkpoint_selection import VALIDATION_SCORE
+from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
 from trainers.student.dagger import Dataset, DaggerConfig, History, Student, dagger_iteration
 
 ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
+ITERATIONS_RUN = "distill/iterations_run"  # DAgger iterations done (fewer than configured when validation stops it)
 ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
 STUDENT_TRACKING = "student/tracking_lin_vel"
 
@@ -58,9 +64,10 @@ def dagger_config(assignments=(), iterations: int | None = None, num_envs: int |
 
 
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
-            console: bool = True, threads: int = 0) -> str:
+            console: bool = True, threads: int = 0, tags: dict[str, str] | None = None) -> str:
     """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
-    MuJoCo to that many threads (to distil beside a training), 0 uses every core."""
+    MuJoCo to that many threads (to distil beside a training), 0 uses every core. ``tags``: more tags for the
+    student run from its creation (a study's, so that a sweep finding it RUNNING after a kill can end it)."""
     cfg = cfg or DaggerConfig()
     cfg.check()
     if threads < 0:
@@ -84,15 +91,18 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     run_id = c.create_run(exp, run_name=f"student-{tcfg.run.config}-s{tcfg.run.seed}", tags={
         KIND_TAG: "student", TEACHER_TAG: teacher_run, CONFIG_TAG: tcfg.run.config,
         SEED_TAG: str(tcfg.run.seed), PROFILE_TAG: tcfg.run.profile, GIT_SHA_TAG: git_sha(),
-        "mlflow.parentRunId": teacher_run}).info.run_id
+        "mlflow.parentRunId": teacher_run, **(tags or {})}).info.run_id
     for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
         c.log_param(run_id, f"distill.{k}", v)
     obs = env.get_observations()
     hist = History(num_envs, cfg.history, obs["policy"].shape[1])
     hist.reset(torch.arange(num_envs), obs["policy"])
     data = Dataset(cfg.buffer_iterations)
+    judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
+    selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
     start = time.time()
     try:
+        last = cfg.iterations - 1
         for it in range(cfg.iterations):
             obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
             metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"]}
@@ -104,6 +114,21 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
                 print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
                       f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
+            if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
+                row = validate_student(student, cfg.history, judge_cfg)
+                c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
+                if console:
+                    print("validation: " + describe({"iteration": it + 1, **row}) +
+                          f"  score {row['score']}/{selection.full}", flush=True)
+                if selection.offer(it, row["score"], student):
+                    last = it
+                    break
+        chosen, reason = selection.restore(student) if selection is not None else (last, "last")
+        for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
+            c.set_tag(run_id, key, value)
+        c.log_metric(run_id, ITERATIONS_RUN, last + 1)
+        if console:
+            print(f"selected student: DAgger iteration {chosen + 1} ({reason})", flush=True)
         # student vs teacher on the same commands (protocol) and seed
         protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
         ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)

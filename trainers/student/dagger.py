@@ -91,6 +91,9 @@ class Student(torch.nn.Module):
         return self.policy(history[:, -1], self.encode(history))
 
 
+SELECT_CHECKPOINT = ("validation", "last")  # DaggerConfig.select_checkpoint
+
+
 @dataclass
 class DaggerConfig:
     """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
@@ -113,11 +116,17 @@ class DaggerConfig:
     latent_weight: float = 1.0  # c in ||a - a_hat||^2 + c ||l - l_hat||^2 (1: the paper's loss)
     train_trunk: bool = True  # fine-tune the policy trunk too (the teacher's stays frozen and labels)
     trunk_learning_rate: float = 1e-4
+    # which iteration's student is the result (lab/training/student_selection.py): "last", or "validation": the
+    # student walk-checked after iteration validation_from, every validation_every-th after it and the last, at
+    # its teacher's validation seed; the first that walks there (DAgger stops), else the best-scoring
+    select_checkpoint: str = "last"
+    validation_from: int = 60
+    validation_every: int = 20
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
         ints = {"iterations": 1, "num_envs": 1, "steps": 1, "epochs": 1, "minibatches": 1, "history": 1,
-                "beta_iterations": 0, "buffer_iterations": 1}
+                "beta_iterations": 0, "buffer_iterations": 1, "validation_from": 1, "validation_every": 1}
         for name, low in ints.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -132,6 +141,9 @@ class DaggerConfig:
             raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
         if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
             raise UserInputError(f"distill beta_start must lie in [0, 1] (a probability), got {self.beta_start!r}")
+        if self.select_checkpoint not in SELECT_CHECKPOINT:
+            raise UserInputError(f"distill select_checkpoint must be one of {', '.join(SELECT_CHECKPOINT)}, got "
+                                 f"{self.select_checkpoint!r}")
         if self.minibatches > self.num_envs * self.steps:
             raise UserInputError(f"distill minibatches ({self.minibatches}) exceeds the samples of an iteration "
                                  f"(num_envs x steps = {self.num_envs * self.steps})")
