@@ -6,7 +6,8 @@ teacher, and what each run took. Cost is counted two ways:
 
 - wall minutes: MLflow's run time, end - start, on whichever box ran it with whatever ran beside it;
 - env steps: a teacher's ``iterations x env.num_envs x ppo.num_steps_per_env`` (every iteration trained, the ones
-  after its selected checkpoint too), a student's ``distill.iterations x distill.num_envs x distill.steps``.
+  after its selected checkpoint too), a student's DAgger iterations run (``distill/iterations_run``; its
+  ``distill.iterations`` where that was not recorded) ``x distill.num_envs x distill.steps``.
 
 The rows are gathered from a store or a results folder by ``lab.reporting.study_rows``; this module renders them.
 """

@@ -55,3 +55,10 @@ def test_the_table_marks_a_failure_and_counts_walkers_both_ways():
             "teachers and 0.2 h of students") in md and "12.6 M env steps of PPO, 1.2 M of DAgger." in md
     csv = study_runs_csv(study_rows(teachers[1:], [], {"f" * 32: 400})).splitlines()
     assert csv[1] == f"baseline,3,{'f' * 32},361,no,45.0,7.37,,,,,"
+
+
+def test_a_student_that_validation_stopped_early_counts_the_iterations_it_ran():
+    teacher = run("t" * 32, {"idh.config": "no_aux", "idh.seed": "1", "idh.walks": "yes"}, TEACHER_PARAMS)
+    early = run("s" * 32, {"idh.teacher": "t" * 32, "idh.walks": "yes"}, STUDENT_PARAMS, {"distill/iterations_run": 80.0})
+    (row,) = study_rows([teacher], [early], {"t" * 32: 241})
+    assert row.student_env_steps == 80 * 256 * 24 == 491_520  # not its 200 configured iterations

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from lab.store import tracking
-from lab.store.run_record import (CONFIG_TAG, KIND_TAG, SEED_TAG, SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO,
+from lab.store.run_record import (CONFIG_TAG, ITERATIONS_RUN, KIND_TAG, SEED_TAG, SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO,
                                   WALK_SEEDS_WALKED, WALKS)
 from reports.real_robot import CONFIG_LABELS
 from reports.study_runs import StudyRow, env_steps
@@ -27,6 +27,13 @@ def _minutes(run) -> float:
 
 def _int(run, key: str) -> int:
     return int(float(run.data.params[key]))
+
+
+def _student_iterations(run) -> int:
+    """DAgger iterations a student ran: ``distill/iterations_run`` (validation may stop it early), else (a student
+    distilled before that metric existed) its ``distill.iterations``."""
+    ran = run.data.metrics.get(ITERATIONS_RUN)
+    return int(ran) if ran is not None else _int(run, "distill.iterations")
 
 
 def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> list[StudyRow]:
@@ -51,7 +58,7 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
             row.update(student=s.info.run_id, student_walks=s.data.tags.get(WALKS, ""),
                        student_seeds_walked=s.data.metrics.get(WALK_SEEDS_WALKED, math.nan),
                        student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan), student_minutes=_minutes(s),
-                       student_env_steps=env_steps(_int(s, "distill.iterations"), _int(s, "distill.num_envs"),
+                       student_env_steps=env_steps(_student_iterations(s), _int(s, "distill.num_envs"),
                                                    _int(s, "distill.steps")))
         rows.append(StudyRow(**row))
     return rows

@@ -25,6 +25,8 @@ SELECTED_CHECKPOINT, SELECTED_ITERATION, SELECTED_BY = TAG + "selected_checkpoin
 WALKS = TAG + "walks"  # "yes" / "no": the end-of-run walk-check at the evaluation seeds
 WALK_SEEDS_WALKED = "walk/seeds_walked"  # metric: the evaluation seeds at which the end-of-run check says it walks
 TRACKING_RATIO = "student/tracking_ratio"  # metric: a student's protocol tracking over its teacher's (lab distill)
+# metric: DAgger iterations a student ran (fewer than its param distill.iterations when validation stopped it)
+ITERATIONS_RUN = "distill/iterations_run"
 SOURCE_RUN_ID = TAG + "source_run_id"  # on a run `lab results import` made: the exported run's id
 # what every run is tagged with (lab/training/train.py, lab/training/distill.py), read by reports, `lab runs` and sweeps
 CONFIG_TAG, SEED_TAG, PROFILE_TAG, KIND_TAG = TAG + "config", TAG + "seed", TAG + "profile", TAG + "kind"

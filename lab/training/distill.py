@@ -20,8 +20,8 @@ import torch
 from lab.store import tracking
 from lab.evaluation.policies import load_policy
 from lab.evaluation.walk_check import describe
-from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY, SELECTED_ITERATION,
-                                  TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
+from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
+                                  SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
 from lab.training.checkpoint_selection import VALIDATION_SCORE
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
@@ -29,7 +29,6 @@ from trainers.names import episode_sum_key
 from trainers.student.dagger import Dataset, DaggerConfig, History, Student, dagger_iteration
 
 ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
-ITERATIONS_RUN = "distill/iterations_run"  # DAgger iterations done (fewer than configured when validation stops it)
 ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
 STUDENT_TRACKING = "student/tracking_lin_vel"
 
