@@ -538,3 +538,23 @@ def test_only_the_listed_seeds_exports_carry_a_gait_gif(tmp_path):
     assert carries_video(spec(""), 0) and carries_video(spec(""), 1)  # unset: every seed
     assert not carries_video(spec("results_video_steps = 0\nresults_video_seeds = [0]"), 0)  # 0 steps: none
     assert load_spec("studies/paper.toml").results_video_seeds == [0]
+
+
+def test_a_worker_imports_up_front_every_module_a_trial_imports_on_its_way(tmp_path):
+    """A module a trial first imports at its student stage, hours in, would be read from the checkout as it is
+    then: every function-level import of the trial and its student stage is done when a worker starts."""
+    import ast
+    import json
+
+    lazy = set()
+    for path in ("lab/sweep/trial.py", "lab/sweep/student_stage.py"):
+        for fn in ast.walk(ast.parse(open(path).read())):
+            if isinstance(fn, ast.FunctionDef):
+                lazy |= {n.module for n in ast.walk(fn) if isinstance(n, ast.ImportFrom) and n.module.startswith(
+                    ("lab.", "reports.", "trainers."))}
+    assert "lab.training.distill" in lazy and "lab.store.results" in lazy  # what the stage imports late
+    code = ("import json, sys; from lab.sweep.driver import _import_the_pipeline as f; f(); "
+            "print(json.dumps(sorted(sys.modules)))")
+    loaded = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                       check=True).stdout.splitlines()[-1])
+    assert lazy <= set(loaded), sorted(lazy - set(loaded))

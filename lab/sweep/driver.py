@@ -14,6 +14,17 @@ from lab.sweep.study import create_study, enqueue_missing, open_storage
 from lab.sweep.trial import run_trial
 from trainers.errors import UserInputError
 
+def _import_the_pipeline() -> None:
+    """Import now every module a trial imports on the way (training, the student stage, exports): a worker runs
+    for hours, and a module first imported at its student stage would otherwise be read from the checkout as it
+    is then, not as it was when the worker started (an edited checkout failed a study this way)."""
+    import importlib
+
+    for name in ("lab.training.train", "lab.training.distill", "lab.training.export", "lab.evaluation.evaluate",
+                 "lab.evaluation.walk_check", "lab.store.results", "lab.replay.video", "reports.robot_log"):
+        importlib.import_module(name)
+
+
 def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides: list[str], worker: int,
             parent_pid: int) -> None:
     """A worker process: take queued trials until none is left; dies with its parent."""
@@ -26,6 +37,7 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
         import torch
 
         torch.set_num_threads(1)
+        _import_the_pipeline()
     study = create_study(spec, open_storage(url, spec), worker + 1 + os.getpid() % 997 * 10)
     base_track = baseline_tracking(spec) if spec.kind == "search" else 0.0
     from optuna.trial import TrialState
