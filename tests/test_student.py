@@ -333,3 +333,22 @@ def test_validation_runs_the_student_as_the_verdict_runs_its_onnx_export(smoke_t
         a, b = torch_act(obs), onnx_act(obs)
         assert (a - b).abs().max() <= 1e-5
         obs, _, _, _ = env.step(a)
+
+
+def test_the_validation_gait_rollout_takes_the_teachers_robots_or_the_set_count(smoke_teacher, monkeypatch):
+    import lab.training.student_selection as SS
+    from lab.store.run_record import load_run_config
+
+    cfg, _ = load_run_config(smoke_teacher[0])
+    seen = []
+
+    def fake_check(cfg_, policy_for, seed, eval_steps, gait_envs, gait_steps, protocol_robots):
+        seen.append((seed, gait_envs, protocol_robots))
+        return {"robots_tracking": protocol_robots, "trots": True, "few_falls": False}
+
+    monkeypatch.setattr(SS, "check_policy", fake_check)
+    student = Student(_teacher_actor(smoke_teacher[0]), 8)
+    assert SS.validate_student(student, 8, cfg)["score"] == cfg.run.validation_robots + 1
+    SS.validate_student(student, 8, cfg, gait_envs=768)
+    assert seen == [(cfg.run.validation_seed, cfg.run.gait_eval_envs, cfg.run.validation_robots),
+                    (cfg.run.validation_seed, 768, cfg.run.validation_robots)]

@@ -256,6 +256,26 @@ def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, vid
     return write_manifest(out)
 
 
+def superseded_students(out: str, teacher_id: str, keep_id: str) -> list[str]:
+    """The exported ids of the students of teacher ``teacher_id`` (an exported id) in the results folder ``out``
+    other than ``keep_id``: a study whose DAgger settings changed keeps one student per teacher."""
+    found = []
+    for path in sorted(glob.glob(os.path.join(out, "runs", "*", "run.json"))):
+        with open(path) as f:
+            record = json.load(f)
+        tags = record.get("tags", {})
+        if tags.get(KIND_TAG) == "student" and tags.get(TEACHER_TAG) == teacher_id and record["run_id"] != keep_id:
+            found.append(record["run_id"])
+    return found
+
+
+def remove_runs(out: str, run_ids: list[str]) -> dict:
+    """Delete runs' folders from the results folder ``out`` and rewrite its manifest; return the manifest."""
+    for run_id in run_ids:
+        shutil.rmtree(os.path.join(out, "runs", run_id))
+    return write_manifest(out)
+
+
 # ----------------------------------------------------------------------------------------------- verify
 def verify(folder: str) -> dict:
     """The manifest of a results folder after checking every file it lists (present, size, sha256) and every

@@ -2,8 +2,9 @@
 the robot logs its Table IV is computed from.
 
 For a finished teacher T of configuration C and seed S:
-1. its student: the FINISHED student run of T, or `lab distill --teacher T` with ``[student] distill`` (DaggerConfig
-   assignments, lab distill's ``--set``; none: its defaults), tagged into the study;
+1. its student: the FINISHED student run of T with the study's DAgger settings (``[student] distill``: DaggerConfig
+   assignments, lab distill's ``--set``; none: its defaults; ``student_of``), or `lab distill --teacher T` with
+   them, tagged into the study;
 2. its export, ``<data>/export/<student run>/policy.onnx`` (`lab export`), and its verdict: `lab walk-check
    --policy` at the evaluation seeds, recorded on the student run (tag ``idh.walks``, metrics ``walk/...``);
 3. the robot logs of the paper's protocol, ``eval_runs`` runs of ``eval_steps`` policy steps at evaluation
@@ -11,13 +12,14 @@ For a finished teacher T of configuration C and seed S:
    ``<data>/logs/C_sS_{student,teacher}_eK.parquet``;
 4. with the study's ``results`` folder: `lab results export` of the teacher (again: the trial exported it when
    it was trained, before its robot logs existed) and the student (``export_missing``).
-Each step is skipped when what it makes exists (the student run, the export, the tag, the log file, the run in
+Each step is skipped when what it makes exists (the student run, the export, the tag, the log file of that run, the run in
 the results folder's manifest with every log of it, under its exported id after `lab results import`): a rerun
 of the same `lab sweep`, on this machine or a new one after an import, does exactly the missing work.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 from lab.store import tracking
@@ -34,13 +36,25 @@ def setting(spec: StudySpec, key: str):
     return spec.student.get(key, STUDENT_DEFAULTS[key])
 
 
-def student_of(teacher_id: str) -> str | None:
-    """The FINISHED student run distilled from ``teacher_id``, if any."""
+def student_of(teacher_id: str, settings: dict[str, object]) -> str | None:
+    """The latest FINISHED student run distilled from ``teacher_id`` with exactly ``settings`` (DaggerConfig's
+    fields, each recorded as the run's ``distill.KEY`` param): a student of other settings, e.g. of an earlier
+    `lab distill` default, is not a student of this study."""
     c = tracking.client()
     exp = c.get_run(teacher_id).info.experiment_id
     runs = c.search_runs([exp], f"tags.`{KIND_TAG}` = 'student' and tags.`{TEACHER_TAG}` = '{teacher_id}' and "
-                                "attributes.status = 'FINISHED'", max_results=1)
-    return runs[0].info.run_id if runs else None
+                                "attributes.status = 'FINISHED'", order_by=["attributes.start_time DESC"])
+    want = {f"distill.{k}": str(v) for k, v in settings.items()}
+    return next((r.info.run_id for r in runs if all(r.data.params.get(k) == v for k, v in want.items())), None)
+
+
+def _is_log_of(path: str, run) -> bool:
+    """Whether the robot log ``path`` exists and was driven by ``run`` (its store or exported id): a log of the
+    same name left by an earlier student is not this one's."""
+    from lab.store.results import exported_id
+    from reports.robot_log import read
+
+    return os.path.isfile(path) and read(path).meta.run_id in (run.info.run_id, exported_id(run))
 
 
 def log_path(config: str, seed: int, policy: str, eval_seed: int) -> str:
@@ -82,10 +96,11 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
 
     c = tracking.client()
     tags = {k: v for k, v in tags.items() if k != "mlflow.parentRunId"}  # a student's parent is its teacher
-    student = student_of(teacher_id)
+    settings = dagger_config(setting(spec, "distill"))
+    student = student_of(teacher_id, dataclasses.asdict(settings))
     if student is None:
         say("distilling")
-        student = distill(teacher_id, dagger_config(setting(spec, "distill")), console=False, tags=tags)
+        student = distill(teacher_id, settings, console=False, tags=tags)
     for key, value in tags.items():  # a student found FINISHED (e.g. by `lab distill`) joins the study too
         c.set_tag(student, key, value)
     onnx = os.path.join(data_dir(), "export", student, "policy.onnx")
@@ -97,16 +112,33 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
                                                  gait_envs=setting(spec, "check_gait_envs")))
     teacher_run = c.get_run(teacher_id)
     config, seed = teacher_run.data.tags[CONFIG_TAG], int(teacher_run.data.tags[SEED_TAG])
+    runs = {"teacher": teacher_run, "student": c.get_run(student)}
     for k in range(setting(spec, "eval_runs")):
         for policy, make in (("teacher", lambda s: evaluate_run(teacher_id, setting(spec, "eval_steps"), s, False)),
                              ("student", lambda s: evaluate_onnx(onnx, setting(spec, "eval_steps"), s, False))):
             path = log_path(config, seed, policy, k)
-            if not os.path.isfile(path):
+            if not _is_log_of(path, runs[policy]):
                 say(f"robot log {os.path.basename(path)}")
                 os.makedirs(os.path.dirname(path), exist_ok=True)
                 write(make(k), path)
     export_missing([teacher_id, student], spec, progress)
+    _drop_superseded(teacher_run, c.get_run(student), spec, progress)
     return student
+
+
+def _drop_superseded(teacher_run, student_run, spec: StudySpec, progress: bool) -> None:
+    """Remove from the study's results folder the teacher's other students (of earlier DAgger settings, module
+    doc): its tables count one student per teacher. Git history keeps them."""
+    from lab.store.results import exported_id, remove_runs, superseded_students
+
+    if not spec.results:
+        return
+    old = superseded_students(spec.results, exported_id(teacher_run), exported_id(student_run))
+    if old:
+        if progress:
+            print(f"removing {', '.join(o[:8] for o in old)} from {spec.results}: student(s) of {exported_id(teacher_run)[:8]} "
+                  f"with other DAgger settings than the study's (superseded by {exported_id(student_run)[:8]})", flush=True)
+        remove_runs(spec.results, old)
 
 
 def carries_video(spec: StudySpec, seed: int) -> bool:

@@ -114,7 +114,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
                       f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
             if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
-                row = validate_student(student, cfg.history, judge_cfg)
+                row = validate_student(student, cfg.history, judge_cfg, cfg.validation_gait_envs)
                 c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
                 if console:
                     print("validation: " + describe({"iteration": it + 1, **row}) +

@@ -5,7 +5,7 @@
 - "validation": after iteration ``validation_from`` and every ``validation_every``-th one after it (and the
   last), the student as it stands is walk-checked (``check_policy``: the verdict's criteria) at its teacher's
   ``run.validation_seed`` with ``run.validation_robots`` protocol robots at once and the teacher's gait
-  rollout (``run.gait_eval_envs`` robots, ``run.gait_eval_steps`` steps). Its score is the teacher's
+  rollout (``run.gait_eval_envs`` robots, or ``validation_gait_envs``, ``run.gait_eval_steps`` steps). Its score is the teacher's
   (``checkpoint_selection.score``: protocol robots that track, + 1 for trotting, + 1 for few falls). The
   first iteration that walks there is the student and DAgger stops; when none does, the best-scoring one (the
   latest of a tie). The student acts in torch here (``student_policy_for``); the verdict runs its ONNX export.
@@ -49,14 +49,15 @@ def student_policy_for(student: Student, history: int) -> Callable:
     return policy_for
 
 
-def validate_student(student: Student, history: int, teacher_cfg: TrainConfig) -> dict:
-    """``check_policy`` of the student at the teacher's validation seed and robots (module doc), with its
-    ``score``; torch's global RNG is left as it was found (an env's construction draws from it), so a validated
-    distillation trains exactly as an unvalidated one up to where it stops."""
+def validate_student(student: Student, history: int, teacher_cfg: TrainConfig, gait_envs: int = 0) -> dict:
+    """``check_policy`` of the student at the teacher's validation seed and robots (module doc), its gait rollout
+    on ``gait_envs`` robots (0: the teacher's ``run.gait_eval_envs``), with its ``score``; torch's global RNG is
+    left as it was found (an env's construction draws from it), so a validated distillation trains exactly as an
+    unvalidated one up to where it stops."""
     r = teacher_cfg.run
     with torch.random.fork_rng(devices=[]):
         row = check_policy(teacher_cfg, student_policy_for(student, history), r.validation_seed,
-                           r.protocol_eval_steps, r.gait_eval_envs, r.gait_eval_steps,
+                           r.protocol_eval_steps, gait_envs or r.gait_eval_envs, r.gait_eval_steps,
                            protocol_robots=r.validation_robots)
     return {**row, "score": score(row)}
 

@@ -122,11 +122,13 @@ class DaggerConfig:
     select_checkpoint: str = "last"
     validation_from: int = 60
     validation_every: int = 20
+    validation_gait_envs: int = 0  # robots of the validation's gait (falls) rollout; 0: the teacher's run.gait_eval_envs
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
         ints = {"iterations": 1, "num_envs": 1, "steps": 1, "epochs": 1, "minibatches": 1, "history": 1,
-                "beta_iterations": 0, "buffer_iterations": 1, "validation_from": 1, "validation_every": 1}
+                "beta_iterations": 0, "buffer_iterations": 1, "validation_from": 1, "validation_every": 1,
+                "validation_gait_envs": 0}
         for name, low in ints.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
