@@ -473,14 +473,18 @@ def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and
     moved = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
     assert sorted(r.data.tags["idh.kind"] for r in moved) == ["student", "teacher"]  # the imported two, no new one
     assert {p.name for p in (results / "runs").iterdir()} == exported
-    # the study's DAgger settings change: a new student of the same teacher, its own logs, the old one dropped
+    # a third machine, and the study's DAgger settings changed: a new student of the same teacher, its own logs,
+    # the old one dropped from the results
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "third"))
+    assert lab_main("results", "import", results)[0] == 0
     grid.write_text(STUDENT_GRID.format(name="students", results=results).replace('"iterations=1"', '"iterations=2"'))
     assert lab_main("sweep", "--study", grid)[0] == 0
+    c = tracking.client()
     runs = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` = 'student'")
     new = next(r for r in runs if r.data.params["distill.iterations"] == "2")
     assert len(runs) == 2 and len(c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id],
                                                 "tags.`idh.kind` = 'teacher'")) == 1  # no teacher trained
-    assert RL.read(str(tmp_path / "new" / "logs" / "with_aux_s0_student_e0.parquet")).meta.run_id == new.info.run_id
+    assert RL.read(str(tmp_path / "third" / "logs" / "with_aux_s0_student_e0.parquet")).meta.run_id == new.info.run_id
     assert {p.name for p in (results / "runs").iterdir()} == {teacher.info.run_id, new.info.run_id}
     assert json.load(open(results / "manifest.json"))["runs"] == sorted([teacher.info.run_id, new.info.run_id])
 
