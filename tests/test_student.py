@@ -263,7 +263,7 @@ def _teacher_actor(run_id: str):
     return load_policy(run_id, 1)[3].alg.get_policy()
 
 
-def test_the_first_student_that_walks_is_chosen_else_the_latest_of_the_best_score(smoke_teacher):
+def test_the_first_student_that_walks_is_chosen_else_the_best_score_with_the_fewest_falls(smoke_teacher):
     from lab.store.run_record import load_run_config
     from lab.training.student_selection import StudentSelection
 
@@ -279,17 +279,22 @@ def test_the_first_student_that_walks_is_chosen_else_the_latest_of_the_best_scor
     with torch.no_grad():
         student.encoder.head[0].bias += 1.0
     at_79 = weights()
-    assert sel.offer(79, 4, student) is False  # the best so far
+    assert sel.offer(79, 4, student, falls=0.05) is False  # the best so far
     with torch.no_grad():
         student.encoder.head[0].bias += 1.0
     assert sel.offer(99, 2, student) is False  # worse: not kept
     iteration, reason = sel.restore(student)
-    assert iteration == 79 and "none walks at seed 100, 3 protocol robots; the latest of the best score (4 of 5)" in reason
+    assert iteration == 79 and ("none walks at seed 100, 3 protocol robots; of the best score (4 of 5) the fewest "
+                                "falls, the latest of a tie") in reason
     torch.testing.assert_close(weights(), at_79, rtol=0, atol=0)  # the chosen student's weights are back
-    assert sel.offer(119, 4, student) is False  # a tie: the later one
+    assert sel.offer(119, 4, student, falls=0.05) is False  # a tie of score and falls: the later one
     assert sel.restore(student)[0] == 119
-    assert sel.offer(139, 5, student) is True  # walks: DAgger stops here
-    assert sel.restore(student) == (139, "validation: the first DAgger iteration that walks at seed 100, 3 protocol robots")
+    assert sel.offer(129, 4, student, falls=0.28) is False  # the same score, more falls: not kept
+    assert sel.restore(student)[0] == 119
+    assert sel.offer(139, 4, student, falls=0.0) is False  # the same score, fewer falls: kept
+    assert sel.restore(student)[0] == 139
+    assert sel.offer(159, 5, student) is True  # walks: DAgger stops here
+    assert sel.restore(student) == (159, "validation: the first DAgger iteration that walks at seed 100, 3 protocol robots")
 
 
 def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_teacher):

@@ -119,7 +119,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 if console:
                     print("validation: " + describe({"iteration": it + 1, **row}) +
                           f"  score {row['score']}/{selection.full}", flush=True)
-                if selection.offer(it, row["score"], student):
+                if selection.offer(it, row["score"], student, row["gait"]["falls_per_env_minute"]):
                     last = it
                     break
         chosen, reason = selection.restore(student) if selection is not None else (last, "last")

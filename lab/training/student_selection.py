@@ -7,8 +7,8 @@
   ``run.validation_seed`` with ``run.validation_robots`` protocol robots at once and the teacher's gait
   rollout (``run.gait_eval_envs`` robots, or ``validation_gait_envs``, ``run.gait_eval_steps`` steps). Its score is the teacher's
   (``checkpoint_selection.score``: protocol robots that track, + 1 for trotting, + 1 for few falls). The
-  first iteration that walks there is the student and DAgger stops; when none does, the best-scoring one (the
-  latest of a tie). The student acts in torch here (``student_policy_for``); the verdict runs its ONNX export.
+  first iteration that walks there is the student and DAgger stops; when none does, the best-scoring one, of a
+  tie the one whose gait rollout fell least (a student's failures are start-up falls), then the latest. The student acts in torch here (``student_policy_for``); the verdict runs its ONNX export.
 Why: a student's falls at the evaluation seeds moved by 2-3x between DAgger lengths on one teacher (200 against
 300 iterations, BENCHMARKS.md "Students of the walking teachers"), so the length is chosen per student, on
 robots that do not judge it; a student that walks early also stops early.
@@ -75,22 +75,24 @@ class StudentSelection:
     def __init__(self, teacher_cfg: TrainConfig):
         self.full = full_score(teacher_cfg)
         self.where = f"seed {teacher_cfg.run.validation_seed}, {teacher_cfg.run.validation_robots} protocol robots"
-        self.best: tuple[int, int] | None = None  # (score, iteration)
+        self.best: tuple[int, float, int] | None = None  # (score, -falls a robot-minute, iteration)
         self.state: dict | None = None
 
-    def offer(self, iteration: int, row_score: int, student: Student) -> bool:
-        """Record a validated student; True when it walks (the full score: DAgger stops)."""
-        if self.best is None or (row_score, iteration) >= self.best:
-            self.best = (row_score, iteration)
+    def offer(self, iteration: int, row_score: int, student: Student, falls: float = 0.0) -> bool:
+        """Record a validated student (``falls``: its gait rollout's falls a robot-minute); True when it walks (the
+        full score: DAgger stops). The best is the highest score, then the fewest falls, then the latest."""
+        key = (row_score, -falls, iteration)
+        if self.best is None or key >= self.best:
+            self.best = key
             self.state = copy.deepcopy({"encoder": student.encoder.state_dict(), "trunk": student.trunk.state_dict()})
         return row_score == self.full
 
     def restore(self, student: Student) -> tuple[int, str]:
         """Load the chosen student's weights into ``student``; (its iteration, the reason)."""
-        score_, iteration = self.best
+        score_, _, iteration = self.best
         student.encoder.load_state_dict(self.state["encoder"])
         student.trunk.load_state_dict(self.state["trunk"])
         if score_ == self.full:
             return iteration, f"validation: the first DAgger iteration that walks at {self.where}"
-        return iteration, (f"validation: none walks at {self.where}; the latest of the best score "
-                           f"({score_} of {self.full})")
+        return iteration, (f"validation: none walks at {self.where}; of the best score ({score_} of {self.full}) the "
+                           "fewest falls, the latest of a tie")
