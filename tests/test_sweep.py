@@ -574,3 +574,27 @@ def test_a_worker_imports_up_front_every_module_a_trial_imports_on_its_way(tmp_p
     loaded = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                        check=True).stdout.splitlines()[-1])
     assert lazy <= set(loaded), sorted(lazy - set(loaded))
+
+
+def test_a_point_done_under_other_student_settings_is_queued_again(tmp_path):
+    """`lab sweep` again after [student] changed: the grid's done points are not done for the new settings."""
+    from lab.sweep.spec import load_spec
+    from lab.sweep.study import STAGE_KEY, create_study, enqueue_missing, open_storage, stage_key
+
+    path = tmp_path / "students.toml"
+    path.write_text(STUDENT_GRID.format(name="keyed", results=tmp_path / "r"))
+    spec = load_spec(str(path))
+    study = create_study(spec, open_storage(f"{tmp_path}/journal.log", spec))
+    assert enqueue_missing(study, spec, None) == 1
+    trial = study.ask()
+    assert trial.user_attrs[STAGE_KEY] == stage_key(spec) != ""
+    study.tell(trial.number, 1.0)  # done under these settings
+    assert enqueue_missing(study, spec, None) == 0
+    path.write_text(STUDENT_GRID.format(name="keyed", results=tmp_path / "r").replace('"iterations=1"', '"iterations=2"'))
+    changed = load_spec(str(path))
+    assert stage_key(changed) != stage_key(spec)
+    assert enqueue_missing(study, changed, None) == 1  # queued again; the rerun reuses the point's teachers
+    assert enqueue_missing(study, changed, None) == 0
+    no_student = tmp_path / "plain.toml"
+    no_student.write_text(STUDENT_GRID.split("[student]")[0].format(name="plain", results=tmp_path / "r") + FAULT_TABLES)
+    assert stage_key(load_spec(str(no_student))) == ""

@@ -39,19 +39,44 @@ def create_study(spec: StudySpec, storage, worker: int = 0):
                                sampler=_sampler(spec, worker), pruner=_pruner(spec), load_if_exists=True)
 
 
+STAGE_KEY = "stage_key"  # a trial's user attr: the student-stage settings it was queued under (``stage_key``)
+
+
+def stage_key(spec: StudySpec) -> str:
+    """A hash of the settings a seed's student stage runs under (the resolved DAgger settings, ``[student]``'s
+    evaluation settings; lab/sweep/student_stage.py); "" for a study without one. A trial done under another key
+    (the study file's ``[student]`` or `lab distill`'s defaults changed since) does not count as done: its point
+    is queued again, and the rerun reuses its teachers and makes the students anew."""
+    if spec.student is None or spec.stand_in:
+        return ""
+    import dataclasses
+    import hashlib
+    import json
+
+    from lab.sweep.student_stage import STUDENT_DEFAULTS, setting
+    from lab.training.distill import dagger_config
+
+    settings = {"distill": dataclasses.asdict(dagger_config(setting(spec, "distill"))),
+                **{k: setting(spec, k) for k in STUDENT_DEFAULTS if k != "distill"}}
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+
+
 def enqueue_missing(study, spec: StudySpec, trials: int | None) -> int:
-    """Queue the trials still needed (failed ones do not count); return how many were queued."""
+    """Queue the trials still needed (failed ones and ones done under another ``stage_key`` do not count);
+    return how many were queued."""
     from optuna.trial import TrialState
 
+    key = stage_key(spec)
     alive = [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL
-             and not t.user_attrs.get("skipped")]
+             and not t.user_attrs.get("skipped") and t.user_attrs.get(STAGE_KEY, "") == key]
+    attrs = {"queued": True, STAGE_KEY: key}
     if spec.kind == "grid":  # a WAITING trial has no params yet: its point is in its fixed_params
         have = {t.params.get("config", t.system_attrs.get("fixed_params", {}).get("config")) for t in alive}
         todo = [p for p in spec.points if p not in have]
         for p in todo:
-            study.enqueue_trial({"config": p}, user_attrs={"queued": True})
+            study.enqueue_trial({"config": p}, user_attrs=attrs)
         return len(todo)
     need = max(0, (trials or spec.trials) - len(alive))
     for _ in range(need):
-        study.enqueue_trial({}, user_attrs={"queued": True})
+        study.enqueue_trial({}, user_attrs=attrs)
     return need
