@@ -598,3 +598,32 @@ def test_a_point_done_under_other_student_settings_is_queued_again(tmp_path):
     no_student = tmp_path / "plain.toml"
     no_student.write_text(STUDENT_GRID.split("[student]")[0].format(name="plain", results=tmp_path / "r") + FAULT_TABLES)
     assert stage_key(load_spec(str(no_student))) == ""
+
+
+def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
+    """student_of: the latest FINISHED student of the teacher with every distill.* param equal; a field the run
+    has no param for (added to DaggerConfig after it) counts as its behaviour-keeping default."""
+    import dataclasses
+
+    from lab.sweep.student_stage import student_of
+    from trainers.student.dagger import DaggerConfig
+
+    c = tracking.client()
+    exp = tracking.experiment_id("idh-students")
+    teacher = c.create_run(exp, tags={"idh.kind": "teacher"}).info.run_id
+    defaults = dataclasses.asdict(DaggerConfig())
+
+    def student(params: dict, status: str = "FINISHED") -> str:
+        rid = c.create_run(exp, tags={"idh.kind": "student", "idh.teacher": teacher}).info.run_id
+        for k, v in params.items():
+            c.log_param(rid, f"distill.{k}", v)
+        c.set_terminated(rid, status)
+        return rid
+
+    older = student({k: v for k, v in defaults.items() if k != "select_checkpoint"})  # before the field existed
+    assert student_of(teacher, defaults, defaults) == older
+    assert student_of(teacher, {**defaults, "select_checkpoint": "validation"}, defaults) is None
+    student({**defaults, "iterations": 7})  # other settings: not this study's
+    student(defaults, status="KILLED")  # cut off: no student
+    assert student_of(teacher, defaults, defaults) == older
+    assert student_of(teacher, {**defaults, "iterations": 7}, defaults) != older

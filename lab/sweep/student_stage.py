@@ -36,16 +36,21 @@ def setting(spec: StudySpec, key: str):
     return spec.student.get(key, STUDENT_DEFAULTS[key])
 
 
-def student_of(teacher_id: str, settings: dict[str, object]) -> str | None:
+def student_of(teacher_id: str, settings: dict[str, object], defaults: dict[str, object]) -> str | None:
     """The latest FINISHED student run distilled from ``teacher_id`` with exactly ``settings`` (DaggerConfig's
     fields, each recorded as the run's ``distill.KEY`` param): a student of other settings, e.g. of an earlier
-    `lab distill` default, is not a student of this study."""
+    `lab distill` default, is not a student of this study. A field the run has no param for was added to
+    DaggerConfig after it was distilled, with a default (``defaults``) that keeps the behaviour it was distilled
+    with (the rule for new DaggerConfig fields)."""
     c = tracking.client()
     exp = c.get_run(teacher_id).info.experiment_id
     runs = c.search_runs([exp], f"tags.`{KIND_TAG}` = 'student' and tags.`{TEACHER_TAG}` = '{teacher_id}' and "
                                 "attributes.status = 'FINISHED'", order_by=["attributes.start_time DESC"])
-    want = {f"distill.{k}": str(v) for k, v in settings.items()}
-    return next((r.info.run_id for r in runs if all(r.data.params.get(k) == v for k, v in want.items())), None)
+
+    def same(run) -> bool:
+        return all(run.data.params.get(f"distill.{k}", str(defaults[k])) == str(v) for k, v in settings.items())
+
+    return next((r.info.run_id for r in runs if same(r)), None)
 
 
 def _is_log_of(path: str, run) -> bool:
@@ -87,6 +92,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     from lab.evaluation.evaluate import evaluate_onnx, evaluate_run
     from lab.evaluation.walk_check import walk_check_onnx
     from lab.training.distill import dagger_config, distill
+    from trainers.student.dagger import DaggerConfig
     from lab.training.export import export
     from reports.robot_log import write
 
@@ -97,7 +103,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     c = tracking.client()
     tags = {k: v for k, v in tags.items() if k != "mlflow.parentRunId"}  # a student's parent is its teacher
     settings = dagger_config(setting(spec, "distill"))
-    student = student_of(teacher_id, dataclasses.asdict(settings))
+    student = student_of(teacher_id, dataclasses.asdict(settings), dataclasses.asdict(DaggerConfig()))
     if student is None:
         say("distilling")
         student = distill(teacher_id, settings, console=False, tags=tags)

@@ -97,7 +97,9 @@ SELECT_CHECKPOINT = ("validation", "last")  # DaggerConfig.select_checkpoint
 @dataclass
 class DaggerConfig:
     """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
-    choice ("Students of the walking teachers")."""
+    choice ("Students of the walking teachers"). A field added here takes a default that keeps the behaviour
+    students had before it: a student run without its param counts as distilled with that default (the paper
+    study's ``student_of``)."""
 
     iterations: int = 200
     num_envs: int = 256
