@@ -127,36 +127,57 @@ def write(log: RobotLog, path: str, compression: str = "zstd") -> None:
                 frame.to_csv(f, index=False)
 
 
-def read(path: str) -> RobotLog:
-    """Read and validate a robot log written by ``write`` (or by hand in the same schema)."""
-    if not os.path.isfile(path):
-        raise UserInputError(f"robot log {path!r} does not exist")
-    try:
-        if path.endswith(".parquet"):
-            table = pq.read_table(path)
-            raw = (table.schema.metadata or {}).get(b"idh")
-            meta = json.loads(raw) if raw else None
-            frame = table.to_pandas()
-        elif path.endswith(".csv"):
-            with open(path) as f:
-                first = f.readline()
-            meta = json.loads(first[1:]) if first.startswith("#") else None
-            frame = pd.read_csv(path, skiprows=1 if meta is not None else 0)
-        else:
-            raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file")
-    except UserInputError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - pyarrow/pandas parse errors vary
-        raise UserInputError(f"robot log {path!r} could not be read: {type(exc).__name__}") from None
+def _log_meta(meta: dict | None, path: str) -> LogMeta:
+    """A log's metadata dict (None: the file had none) as LogMeta; one line naming what is missing."""
     if meta is None:
         raise UserInputError(f"robot log {path!r} has no metadata (configuration, source, rate_hz); "
                              "write it with `lab eval` or convert it with `lab import-log`")
     try:
-        log_meta = LogMeta(configuration=str(meta["configuration"]), run_id=str(meta.get("run_id", "")),
-                           source=str(meta.get("source", "sim")), rate_hz=float(meta["rate_hz"]),
-                           policy=str(meta.get("policy", "")))
-    except (KeyError, TypeError, ValueError):
+        return LogMeta(configuration=str(meta["configuration"]), run_id=str(meta.get("run_id", "")),
+                       source=str(meta.get("source", "sim")), rate_hz=float(meta["rate_hz"]),
+                       policy=str(meta.get("policy", "")))
+    except (KeyError, TypeError, ValueError, AttributeError):
         raise UserInputError(f"robot log {path!r}: metadata needs configuration and rate_hz") from None
+
+
+def _csv_meta(path: str) -> dict | None:
+    with open(path) as f:
+        first = f.readline()
+    return json.loads(first[1:]) if first.startswith("#") else None
+
+
+def _read_file(path: str, frame: bool):
+    """(metadata dict or None, the frame or None) of a .parquet or .csv log; the frame only when asked."""
+    if not os.path.isfile(path):
+        raise UserInputError(f"robot log {path!r} does not exist")
+    try:
+        if path.endswith(".parquet"):
+            if not frame:
+                raw = (pq.read_schema(path).metadata or {}).get(b"idh")
+                return (json.loads(raw) if raw else None), None
+            table = pq.read_table(path)
+            raw = (table.schema.metadata or {}).get(b"idh")
+            return (json.loads(raw) if raw else None), table.to_pandas()
+        if path.endswith(".csv"):
+            meta = _csv_meta(path)
+            return meta, (pd.read_csv(path, skiprows=1 if meta is not None else 0) if frame else None)
+        raise UserInputError(f"robot log {path!r}: use a .parquet or .csv file")
+    except UserInputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - pyarrow/pandas parse errors vary
+        raise UserInputError(f"robot log {path!r} could not be read: {type(exc).__name__}") from None
+
+
+def read_meta(path: str) -> LogMeta:
+    """A robot log's metadata alone (its Parquet schema or CSV header line; the samples are not read or
+    validated): which run and configuration drove it, for finding a run's logs among many."""
+    return _log_meta(_read_file(path, frame=False)[0], path)
+
+
+def read(path: str) -> RobotLog:
+    """Read and validate a robot log written by ``write`` (or by hand in the same schema)."""
+    meta, frame = _read_file(path, frame=True)
+    log_meta = _log_meta(meta, path)
     frame = frame.astype({c: np.float64 for c in frame.columns if pd.api.types.is_float_dtype(frame[c])})
     validate(frame, log_meta, repr(path))
     return RobotLog(log_meta, frame)  # float64 in memory (the metrics' sums), whatever the file stored

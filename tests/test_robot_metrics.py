@@ -61,7 +61,7 @@ def test_roundtrip_keeps_data_and_metadata(tmp_path, ext):
     path = str(tmp_path / f"log.{ext}")
     RL.write(log, path)
     back = RL.read(path)
-    assert back.meta == log.meta
+    assert back.meta == log.meta and RL.read_meta(path) == log.meta
     # stored as float32 (a relative rounding of at most 2^-24), plus for CSV the float32's shortest decimal
     # read back as float64 (at most 2^-24 more); time exact, and float64 in memory either way
     np.testing.assert_allclose(back.frame[RL.REQUIRED].to_numpy(), log.frame[RL.REQUIRED].to_numpy(), rtol=2 ** -23)
@@ -94,6 +94,20 @@ def test_bad_logs_one_line_each(tmp_path):
         RL.read(str(plain))
     with pytest.raises(UserInputError, match="does not exist"):
         RL.read(str(tmp_path / "none.parquet"))
+    with pytest.raises(UserInputError, match="no metadata"):
+        RL.read_meta(str(plain))
+
+
+def test_read_meta_reads_the_header_not_the_samples(tmp_path):
+    """read_meta finds a log's run without reading its rows: a CSV whose header line is intact and whose rows
+    are not samples gives its metadata there, and read's one-line error."""
+    path = tmp_path / "rows_broken.csv"
+    RL.write(RL.RobotLog(RL.LogMeta("no_aux", "run9", "sim", 50.0), _frame()), str(path))
+    header = path.read_text().splitlines()[0]
+    path.write_text(header + "\ntime,q\nnot,a number\n")
+    assert RL.read_meta(str(path)) == RL.LogMeta("no_aux", "run9", "sim", 50.0)
+    with pytest.raises(UserInputError, match="rows_broken.csv"):
+        RL.read(str(path))
 
 
 def test_failed_write_leaves_no_file_and_keeps_the_old_one(tmp_path):

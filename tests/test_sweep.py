@@ -595,6 +595,11 @@ def test_a_point_done_under_other_student_settings_is_queued_again(tmp_path):
     assert stage_key(changed) != stage_key(spec)
     assert enqueue_missing(study, changed, None) == 1  # queued again; the rerun reuses the point's teachers
     assert enqueue_missing(study, changed, None) == 0
+    rows = S.status("keyed", f"{tmp_path}/journal.log", changed)["trials"]
+    assert [(r["state"], r["superseded"]) for r in rows] == [("COMPLETE", True), ("WAITING", False)]
+    lines = S.format_status(S.status("keyed", f"{tmp_path}/journal.log", changed)).splitlines()
+    assert lines[2].endswith("(superseded: done under other student settings)") and "superseded" not in lines[3]
+    assert lines[-1] == "best: none yet"  # the superseded trial's value is not the study's
     no_student = tmp_path / "plain.toml"
     no_student.write_text(STUDENT_GRID.split("[student]")[0].format(name="plain", results=tmp_path / "r") + FAULT_TABLES)
     assert stage_key(load_spec(str(no_student))) == ""

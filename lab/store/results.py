@@ -44,7 +44,7 @@ from lab.store import tracking
 from lab.store.paths import data_dir, runs_dir
 from lab.store.run_record import (
     CONFIG_TAG, KIND_TAG, LOCAL_DIR_TAG, SEED_TAG, SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION,
-    SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG, WALKS, load_run_config, present_run,
+    SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG, WALKS, load_run_config, present_run, run_or_none,
 )
 from trainers.atomic import atomic_path, file_sha256
 from trainers.errors import UserInputError
@@ -98,14 +98,8 @@ def exported_id(run) -> str:
 
 def _exported_id_of(c, run_id: str) -> str:
     """``exported_id`` of the store's run ``run_id``; ``run_id`` itself when the store has no such run."""
-    from mlflow.exceptions import MlflowException
-
-    try:
-        return exported_id(c.get_run(run_id))
-    except MlflowException as exc:
-        if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
-            raise
-        return run_id
+    run = run_or_none(c, run_id)
+    return run_id if run is None else exported_id(run)
 
 
 def _run_json(c, run) -> dict:
@@ -148,16 +142,16 @@ def _teacher_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> 
 def run_logs(run, logs_dirs: list[str]) -> dict[str, str]:
     """The robot logs of ``logs_dirs`` that ``run`` drove: file name -> path, found by the run id in their
     metadata (the store's id, or the exported one of a log that came with an import); not a robot log: skipped."""
-    from reports.robot_log import read
+    from reports.robot_log import read_meta
 
     ids, out = {run.info.run_id, exported_id(run)}, {}
     for logs_dir in logs_dirs:
         for log_path in sorted(glob.glob(os.path.join(logs_dir, "*.parquet"))):
             try:
-                log = read(log_path)
+                meta = read_meta(log_path)  # the schema's metadata: the samples are read once, when copied
             except UserInputError:
                 continue  # not a robot log of ours: not this run's
-            if log.meta.run_id in ids:
+            if meta.run_id in ids:
                 out[os.path.basename(log_path)] = log_path
     return out
 

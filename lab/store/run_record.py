@@ -90,15 +90,24 @@ def store_id(source_id: str) -> str | None:
     return present_run(tracking.client(), source_id)
 
 
-def present_run(c, source_id: str) -> str | None:
-    """The store's run for an exported id (``c``: an MLflow client): the run itself, or one imported from it."""
+def run_or_none(c, run_id: str):
+    """The store's run ``run_id`` (``c``: an MLflow client), or None when it has none; only "no such run" means
+    absent: a locked or unreachable store raises."""
     from mlflow.exceptions import MlflowException
 
     try:
-        return c.get_run(source_id).info.run_id
-    except MlflowException as exc:  # only "no such run" means absent: a locked or unreachable store is an error
+        return c.get_run(run_id)
+    except MlflowException as exc:
         if exc.error_code != "RESOURCE_DOES_NOT_EXIST":
             raise
+        return None
+
+
+def present_run(c, source_id: str) -> str | None:
+    """The store's run for an exported id (``c``: an MLflow client): the run itself, or one imported from it."""
+    run = run_or_none(c, source_id)
+    if run is not None:
+        return run.info.run_id
     ids = [e.experiment_id for e in c.search_experiments()]
     found = c.search_runs(ids, filter_string=f"tags.`{SOURCE_RUN_ID}` = '{source_id}'", max_results=1) if ids else []
     return found[0].info.run_id if found else None

@@ -10,7 +10,7 @@ from lab.store import tracking
 from lab.sweep import storage as sweep_storage
 from lab.sweep.objective import baseline_tracking, check_points
 from lab.sweep.spec import StudySpec, load_spec
-from lab.sweep.study import create_study, enqueue_missing, open_storage
+from lab.sweep.study import STAGE_KEY, create_study, enqueue_missing, open_storage, stage_key
 from lab.sweep.trial import run_trial
 from trainers.errors import UserInputError
 
@@ -130,14 +130,16 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
         study = optuna.load_study(study_name=spec.name, storage=st)
     except KeyError:
         raise not_started from None
-    rows = []
+    key, rows = stage_key(spec), []
     for t in study.get_trials(deepcopy=False):
         if t.user_attrs.get("skipped"):
             continue
         rows.append({"trial": t.number, "state": t.state.name, "params": dict(t.params), "value": t.value,
                      "seeds_done": t.user_attrs.get("seeds_done", []), "retry_of": t.system_attrs.get("failed_trial"),
-                     "failure": t.user_attrs.get("failure")})
-    complete = [r for r in rows if r["state"] == "COMPLETE"]
+                     "failure": t.user_attrs.get("failure"),
+                     # done under other student-stage settings: not counted, its point queued again (stage_key)
+                     "superseded": t.user_attrs.get(STAGE_KEY, "") != key})
+    complete = [r for r in rows if r["state"] == "COMPLETE" and not r["superseded"]]
     best = max(complete, key=lambda r: r["value"]) if complete else None
     return {"study": spec.name, "trials": rows, "best": best}
 
@@ -150,7 +152,8 @@ def format_status(s: dict) -> str:
     for r, done in zip(s["trials"], seeds):
         value = "-" if r["value"] is None else f"{r['value']:.4f}"
         params = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
-        lines.append(f"{r['trial']:>5}  {r['state']:<9}{value:>12}  {done:<{width}}  {params}")
+        note = "  (superseded: done under other student settings)" if r.get("superseded") else ""
+        lines.append(f"{r['trial']:>5}  {r['state']:<9}{value:>12}  {done:<{width}}  {params}{note}")
     b = s["best"]
     lines.append(f"best: trial {b['trial']} value {b['value']:.4f} {b['params']}" if b else "best: none yet")
     return "\n".join(lines)

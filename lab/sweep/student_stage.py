@@ -57,9 +57,9 @@ def _is_log_of(path: str, run) -> bool:
     """Whether the robot log ``path`` exists and was driven by ``run`` (its store or exported id): a log of the
     same name left by an earlier student is not this one's."""
     from lab.store.results import exported_id
-    from reports.robot_log import read
+    from reports.robot_log import read_meta
 
-    return os.path.isfile(path) and read(path).meta.run_id in (run.info.run_id, exported_id(run))
+    return os.path.isfile(path) and read_meta(path).run_id in (run.info.run_id, exported_id(run))
 
 
 def log_path(config: str, seed: int, policy: str, eval_seed: int) -> str:
