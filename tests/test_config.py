@@ -95,3 +95,29 @@ def test_a_config_stored_before_material_combine_existed_reads_as_foot():
     del old["env"]["randomization"]["material_combine"]  # what a run recorded before the key had
     assert from_json(json.dumps(old)).env.randomization.material_combine == "foot"
     assert from_json(to_json(cfg)) == cfg  # a stored key is taken as stored
+
+
+def test_the_cpu_profile_still_hashes_as_the_committed_teachers():
+    """The study reuses a teacher by its config hash: every v23 teacher committed under results/ has the hash of
+    today's `cpu` profile for its configuration (a new config key at its old value stays out of the hash,
+    ADDED_KEYS), and the same key at another value is another setup."""
+    import glob
+    import json
+    import os
+
+    from lab.config.io import ADDED_KEYS
+
+    root = os.path.join(os.path.dirname(__file__), "..", "results")
+    checked = 0
+    for folder in ("cpu-v23", "cpu-paper"):
+        for path in sorted(glob.glob(os.path.join(root, folder, "runs", "*", "run.json"))):
+            with open(path) as f:
+                tags = json.load(f)["tags"]
+            if tags.get("idh.kind") == "teacher":
+                cfg = resolve(tags["idh.config"], "cpu", int(tags["idh.seed"]))
+                assert config_hash(cfg) == tags["idh.config_hash"], path
+                checked += 1
+    assert checked >= 14
+    base = resolve("no_aux", "cpu", 0)
+    for key in ADDED_KEYS:
+        assert config_hash(resolve("no_aux", "cpu", 0, [f"{key}=0.5"])) != config_hash(base), key

@@ -41,6 +41,7 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("learning_rate", 1.0, "learning_rate must lie in (0, 1)"), ("minibatches", 100, "exceeds the samples"),
     ("select_checkpoint", "best", "select_checkpoint must be one of validation, last, got 'best'"),
     ("validation_every", 0, "validation_every must be an integer >= 1"),
+    ("protocol_share", 1.5, "protocol_share must lie in [0, 1]"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4)
@@ -48,6 +49,20 @@ def test_settings_that_cannot_work_are_refused(field, value, message):
     setattr(cfg, field, value)
     with pytest.raises(UserInputError, match=re.escape(message)):
         cfg.check()
+
+
+def test_the_dagger_env_is_the_teachers_with_the_students_episodes_and_commands():
+    """dagger_env_overrides resolve on a teacher's config: 5-s episodes and a quarter of the robots on the protocol;
+    the teacher's own commands and episodes where those settings are 0."""
+    from lab.config.presets import resolve
+    from lab.training.distill import dagger_env_overrides
+
+    env = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(DaggerConfig(protocol_share=0.25), 7, 1))).env
+    assert (env.seed, env.nthread, env.episode_length_s, env.commands.protocol_share) == (7, 1, 5.0, 0.25)
+    plain = DaggerConfig(episode_length_s=0.0)
+    teacher = resolve("with_aux", "smoke", 0).env
+    env = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(plain, 7))).env
+    assert (env.episode_length_s, env.commands.protocol_share) == (teacher.episode_length_s, 0.0)
 
 
 def test_dataset_aggregates_the_last_iterations_only():

@@ -107,6 +107,27 @@ def test_random_commands_in_ranges_and_resampled_on_timer():
     assert not np.array_equal(gen.commands.numpy(), before)
 
 
+def test_a_protocol_share_puts_the_first_envs_on_the_schedule_and_leaves_the_others_draws_alone():
+    """protocol_share 0.25 of 8 envs: envs 0, 1 follow the protocol (0.6 for 250 steps, then -0.6) through
+    resets and resamples; envs 2-7 get exactly the commands they get with share 0 (the same draws)."""
+    cfg = CommandConfig(resample_s=1.0)
+    plain = CommandGenerator(cfg, 8, 0.02, np.random.default_rng(3))
+    mixed = CommandGenerator(CommandConfig(resample_s=1.0, protocol_share=0.25), 8, 0.02, np.random.default_rng(3))
+    assert mixed.on_protocol.tolist() == [True, True] + [False] * 6
+    for gen in (plain, mixed):
+        gen.reset(torch.arange(8))
+    for step in range(300):
+        if step == 120:  # env 1 and env 5 start over (a fall): env 1's schedule restarts at +0.6
+            for gen in (plain, mixed):
+                gen.reset(torch.tensor([1, 5]))
+        expect0 = 0.6 if step < 250 else -0.6
+        expect1 = 0.6 if step < 120 + 250 else -0.6
+        assert mixed.commands[0].tolist() == [expect0, 0.0, 0.0] and mixed.commands[1].tolist() == [expect1, 0.0, 0.0]
+        assert torch.equal(mixed.commands[2:], plain.commands[2:]), step
+        for gen in (plain, mixed):
+            gen.step()
+
+
 def test_the_paper_profile_uses_the_papers_slopes_only_and_legged_gym_stays_an_option():
     from lab.config.presets import resolve
 

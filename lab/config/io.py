@@ -66,9 +66,15 @@ def flatten(cfg: TrainConfig) -> dict[str, str]:
 # config keys that name a run or its seed and change none of its numbers; a setup is every other key
 NOT_SETUP_KEYS = ("env.seed", "run.seed", "run.config", "run.profile", "run.experiment")
 
+# keys added after runs were trained, with the value that does what the code did before them: at that value a key
+# stays out of the hash, so those runs keep their setup (a study reuses a teacher by its hash, lab/sweep/trial.py)
+ADDED_KEYS = {
+    "env.commands.protocol_share": "0.0",  # 2026-12-22: DAgger robots on the protocol (lab distill)
+}
+
 
 def config_hash(cfg: TrainConfig) -> str:
-    """sha256 (12 hex) of the resolved config without ``NOT_SETUP_KEYS``: equal for the seeds of one setup,
+    """sha256 (12 hex) of the resolved config without ``NOT_SETUP_KEYS`` (nor ``ADDED_KEYS`` at their old value): equal for the seeds of one setup,
     different for setups that differ in anything that shapes their numbers (threads, iterations, selection)."""
-    flat = {k: v for k, v in flatten(cfg).items() if k not in NOT_SETUP_KEYS}
+    flat = {k: v for k, v in flatten(cfg).items() if k not in NOT_SETUP_KEYS and ADDED_KEYS.get(k) != v}
     return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()[:12]

@@ -62,6 +62,14 @@ def dagger_config(assignments=(), iterations: int | None = None, num_envs: int |
     return cfg
 
 
+def dagger_env_overrides(cfg: DaggerConfig, seed: int, threads: int = 0) -> tuple[str, ...]:
+    """The teacher's env as the DAgger robots' (``--set`` overrides of its resolved config): the seed, threads,
+    ``episode_length_s`` (0: the teacher's) and ``protocol_share`` (0: the teacher's commands alone)."""
+    out = (f"env.seed={seed}",) + ((f"env.nthread={threads}",) if threads else ())
+    out += (f"env.episode_length_s={cfg.episode_length_s}",) if cfg.episode_length_s else ()
+    return out + ((f"env.commands.protocol_share={cfg.protocol_share}",) if cfg.protocol_share else ())
+
+
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
             console: bool = True, threads: int = 0, tags: dict[str, str] | None = None) -> str:
     """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
@@ -75,8 +83,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         torch.set_num_threads(threads)
     env_threads = (f"env.nthread={threads}",) if threads else ()
     num_envs = cfg.num_envs
-    episodes = (f"env.episode_length_s={cfg.episode_length_s}",) if cfg.episode_length_s else ()
-    env, _, tcfg, runner = load_policy(teacher_run, num_envs, (f"env.seed={seed}",) + env_threads + episodes)
+    env, _, tcfg, runner = load_policy(teacher_run, num_envs, dagger_env_overrides(cfg, seed, threads))
     torch.manual_seed(seed)
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))

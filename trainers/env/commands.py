@@ -20,7 +20,11 @@ class CommandGenerator:
         self.commands = torch.zeros((num_envs, 3), dtype=torch.float64, device=device)
         self.scale = 1.0  # command curriculum: the ranges' share used by later draws (trainers/env/curriculum.py)
         self.steps = torch.zeros(num_envs, dtype=torch.int64, device=device)  # policy steps since the episode start
-        if cfg.mode == "protocol":
+        # envs on the protocol's schedule: all in protocol mode, the first round(protocol_share x N) in ranges mode
+        on = num_envs if cfg.mode == "protocol" else int(round(cfg.protocol_share * num_envs))
+        self.on_protocol = torch.arange(num_envs, device=device) < on
+        self._any_ranges = on < num_envs
+        if on:
             durations = np.array([seg[0] for seg in cfg.protocol])
             if (durations <= 0).any():
                 raise UserInputError("commands.protocol durations must be > 0")
@@ -44,18 +48,25 @@ class CommandGenerator:
         phase = steps % self._ends[-1]
         return self._values[torch.searchsorted(self._ends, phase, right=True)]
 
+    def _follow_protocol(self, ids: Tensor) -> None:
+        """Envs ``ids`` that are on the protocol take its command at their step (the others keep theirs)."""
+        ids = ids[self.on_protocol[ids]]
+        if len(ids):
+            self.commands[ids] = self._protocol(self.steps[ids])
+
     def reset(self, ids: Tensor) -> None:
         """Start the command sequence of envs ``ids`` afresh."""
         self.steps[ids] = 0
-        self.commands[ids] = self._protocol(self.steps[ids]) if self.cfg.mode == "protocol" else self._draw(len(ids))
+        if self._any_ranges:  # every id draws (an env on the protocol too), so the others' draws do not depend on the share
+            self.commands[ids] = self._draw(len(ids))
+        self._follow_protocol(ids)
 
     def step(self) -> None:
         """Advance one policy step; resample or follow the schedule."""
         self.steps += 1
-        if self.cfg.mode == "protocol":
-            self.commands[:] = self._protocol(self.steps)
-            return
-        period = max(1, round(self.cfg.resample_s / self.dt))
-        due = torch.nonzero(self.steps % period == 0).squeeze(1)
-        if len(due):
-            self.commands[due] = self._draw(len(due))
+        if self._any_ranges:
+            period = max(1, round(self.cfg.resample_s / self.dt))
+            due = torch.nonzero(self.steps % period == 0).squeeze(1)
+            if len(due):
+                self.commands[due] = self._draw(len(due))
+        self._follow_protocol(torch.arange(len(self.steps), device=self.steps.device))

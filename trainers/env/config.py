@@ -48,6 +48,10 @@ class CommandConfig:
     ang_vel_yaw: Annotated[tuple[float, float], Range(pair=True)] = (-1.0, 1.0)  # rad/s
     small_to_zero: Annotated[float, NON_NEGATIVE] = 0.2  # planar commands with norm below this become zero (legged_gym)
     standing_fraction: Annotated[float, UNIT] = 0.0  # share of drawn commands set to (0, 0, 0): standing still (ranges mode)
+    # ranges mode: the first round(share x num_envs) envs follow the protocol's schedule instead of the draws (a
+    # student's DAgger robots on the deployment's commands, `lab distill --set protocol_share=`); the others' draws
+    # are the same as with share 0
+    protocol_share: Annotated[float, UNIT] = 0.0
     # protocol: (duration s, vx, vy, wz) segments, cycled: 0.6 m/s forward, switching to -0.6 and back
     protocol: Annotated[tuple[tuple[float, float, float, float], ...],
                         Checked("(duration s > 0, vx, vy, wz) segments; validate checks them")] = ((5.0, 0.6, 0.0, 0.0), (5.0, -0.6, 0.0, 0.0))

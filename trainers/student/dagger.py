@@ -125,6 +125,9 @@ class DaggerConfig:
     validation_from: int = 60
     validation_every: int = 20
     validation_gait_envs: int = 0  # robots of the validation's gait (falls) rollout; 0: the teacher's run.gait_eval_envs
+    # share of the DAgger robots on the protocol's commands (env.commands.protocol_share: the deployment's 0.6 m/s
+    # forward from a stand, then -0.6 when episodes last over 5 s), the others on the teacher's training draws
+    protocol_share: float = 0.0
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
@@ -143,6 +146,9 @@ class DaggerConfig:
             raise UserInputError(f"distill latent_weight must be >= 0, got {self.latent_weight!r}")
         if not (isinstance(self.episode_length_s, (int, float)) and self.episode_length_s >= 0):
             raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
+        if not (isinstance(self.protocol_share, (int, float)) and 0 <= self.protocol_share <= 1):
+            raise UserInputError(f"distill protocol_share must lie in [0, 1] (a share of the robots), got "
+                                 f"{self.protocol_share!r}")
         if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
             raise UserInputError(f"distill beta_start must lie in [0, 1] (a probability), got {self.beta_start!r}")
         if self.select_checkpoint not in SELECT_CHECKPOINT:
