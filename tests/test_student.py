@@ -42,6 +42,7 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("select_checkpoint", "best", "select_checkpoint must be one of validation, last, got 'best'"),
     ("validation_every", 0, "validation_every must be an integer >= 1"),
     ("protocol_share", 1.5, "protocol_share must lie in [0, 1]"),
+    ("history_fill", "noise", "history_fill must be one of repeat, zeros, got 'noise'"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4)
@@ -63,6 +64,17 @@ def test_the_dagger_env_is_the_teachers_with_the_students_episodes_and_commands(
     teacher = resolve("with_aux", "smoke", 0).env
     env = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(plain, 7))).env
     assert (env.episode_length_s, env.commands.protocol_share) == (teacher.episode_length_s, 0.0)
+
+
+def test_a_window_starts_as_its_first_observation_repeated_or_after_zero_rows():
+    obs = torch.arange(1.0, 7.0).reshape(3, 2)  # 3 robots, 2 observation dims
+    for fill, expect in (("repeat", [[5.0, 6.0]] * 3), ("zeros", [[0.0, 0.0], [0.0, 0.0], [5.0, 6.0]])):
+        h = History(3, 3, 2, fill)
+        h.buf[:] = 9.0
+        h.reset(torch.tensor([2]), obs)
+        assert h.buf[2].tolist() == expect and (h.buf[:2] == 9.0).all()
+        h.push(obs + 10)  # the window rolls: the oldest row leaves, the newest comes last
+        assert h.buf[2].tolist() == expect[1:] + [[15.0, 16.0]]
 
 
 def test_dataset_aggregates_the_last_iterations_only():
@@ -327,13 +339,17 @@ def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_
                    tags={"idh.study": "s"})  # a study's tags from the student run's creation
     assert c.get_run(last).data.tags["idh.study"] == "s"
     assert c.get_metric_history(last, "validation/score") == []
+    zeros = distill(run_id, DaggerConfig(**small, history_fill="zeros"), eval_steps=5, console=False)
+    assert load_student(zeros)[0].history_fill == "zeros" and load_student(last)[0].history_fill == "repeat"
     assert (c.get_run(last).data.tags["idh.selected_iteration"], c.get_run(last).data.tags["idh.selected_by"]) == ("3", "last")
 
 
+@pytest.mark.parametrize("fill", ["repeat", "zeros"])
 def test_validation_runs_the_student_as_the_verdict_runs_its_onnx_export(smoke_teacher, student_run, tmp_path,
-                                                                         monkeypatch):
+                                                                         monkeypatch, fill):
     """The same robots, the same steps: the torch student of validation and its ONNX export act alike, windows
-    started over at each robot's spawn and after its falls (smoke episodes end every 15 steps)."""
+    started over at each robot's spawn and after its falls (smoke episodes end every 15 steps), either way a
+    window can start (policy.json's history_fill, as `lab export` writes it for a student distilled so)."""
     from lab.evaluation.evaluate import onnx_student
     from lab.evaluation.walk_check import env_for_check
     from lab.store.run_record import load_run_config
@@ -345,9 +361,13 @@ def test_validation_runs_the_student_as_the_verdict_runs_its_onnx_export(smoke_t
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     cfg, _ = load_run_config(run_id)
     student, _, _ = load_student(sid)
+    meta = json.loads((tmp_path / "policy.json").read_text())
+    assert meta["history_fill"] == student.history_fill == "repeat"  # the fixture's student: the default
+    student.history_fill = meta["history_fill"] = fill
+    (tmp_path / "policy.json").write_text(json.dumps(meta))
     _, _, onnx_for = onnx_student(str(tmp_path / "policy.onnx"))
     env = env_for_check(cfg, 3, 0)
-    torch_act, onnx_act = student_policy_for(student, 100)(env), onnx_for(env)
+    torch_act, onnx_act = student_policy_for(student)(env), onnx_for(env)
     obs = env.get_observations()
     for _ in range(40):
         a, b = torch_act(obs), onnx_act(obs)
@@ -368,7 +388,7 @@ def test_the_validation_gait_rollout_takes_the_teachers_robots_or_the_set_count(
 
     monkeypatch.setattr(SS, "check_policy", fake_check)
     student = Student(_teacher_actor(smoke_teacher[0]), 8)
-    assert SS.validate_student(student, 8, cfg)["score"] == cfg.run.validation_robots + 1
-    SS.validate_student(student, 8, cfg, gait_envs=768)
+    assert SS.validate_student(student, cfg)["score"] == cfg.run.validation_robots + 1
+    SS.validate_student(student, cfg, gait_envs=768)
     assert seen == [(cfg.run.validation_seed, cfg.run.gait_eval_envs, cfg.run.validation_robots),
                     (cfg.run.validation_seed, 768, cfg.run.validation_robots)]

@@ -87,6 +87,7 @@ def onnx_student(policy_path: str):
     cfg, _ = load_run_config(teacher)
     sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
     T = int(meta["history_length"])
+    zeros = meta.get("history_fill", "repeat") == "zeros"  # how the student's window starts (lab export)
 
     def policy_for(env):
         hist = np.zeros((env.num_envs, T, env.num_obs["policy"]), dtype=np.float32)
@@ -96,7 +97,8 @@ def onnx_student(policy_path: str):
             hist[:, :-1] = hist[:, 1:].copy()
             hist[:, -1] = o
             fresh = to_host(env.episode_length_buf) == 0
-            hist[fresh] = o[fresh, None]
+            hist[fresh] = 0.0 if zeros else o[fresh, None]
+            hist[fresh, -1] = o[fresh]
             return torch.from_numpy(sess.run(None, {"obs_history": hist})[0])
 
         return act

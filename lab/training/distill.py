@@ -26,7 +26,7 @@ from lab.training.checkpoint_selection import VALIDATION_SCORE
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
-from trainers.student.dagger import Dataset, DaggerConfig, History, Student, dagger_iteration
+from trainers.student.dagger import Dataset, DaggerConfig, Student, dagger_iteration
 
 ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
 ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
@@ -87,7 +87,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     torch.manual_seed(seed)
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
-    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history, cfg.train_trunk)
+    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
     groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
     if cfg.train_trunk:
         groups.append({"params": student.trunk.parameters(), "lr": cfg.trunk_learning_rate})
@@ -101,7 +101,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
         c.log_param(run_id, f"distill.{k}", v)
     obs = env.get_observations()
-    hist = History(num_envs, cfg.history, obs["policy"].shape[1])
+    hist = student.new_history(num_envs)
     hist.reset(torch.arange(num_envs), obs["policy"])
     data = Dataset(cfg.buffer_iterations)
     judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
@@ -121,7 +121,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
                       f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
             if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
-                row = validate_student(student, cfg.history, judge_cfg, cfg.validation_gait_envs)
+                row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
                 c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
                 if console:
                     print("validation: " + describe({"iteration": it + 1, **row}) +
@@ -140,7 +140,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
         teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
         ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
-        h2 = History(16, cfg.history, ratio_env2.get_observations()["policy"].shape[1])
+        h2 = student.new_history(16)
 
         def student_act(o):  # the window starts over with each episode, as in training and in the export
             h2.push(o["policy"])
@@ -156,7 +156,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
             path = os.path.join(folder, "encoder.pt")
             torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
-                        "normalize_history": cfg.normalize_history,
+                        "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
                         **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
                         "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
                         "teacher_run": teacher_run}, path)

@@ -59,7 +59,8 @@ def load_student(run_id: str) -> tuple[Student, object, str]:
     with contextlib.redirect_stdout(io.StringIO()):
         _, _, cfg, runner = load_policy(teacher_run, 1)
     # encoders of format idh-student/1 were trained on the raw history (no normalize_history key)
-    student = Student(runner.alg.get_policy(), int(blob["history"]), bool(blob.get("normalize_history", False)))
+    student = Student(runner.alg.get_policy(), int(blob["history"]), bool(blob.get("normalize_history", False)),
+                      history_fill=str(blob.get("history_fill", "repeat")))  # encoders before history_fill: repeat
     try:
         student.encoder.load_state_dict(blob["state_dict"])
         if "trunk_state_dict" in blob:  # distilled with train_trunk: the fine-tuned trunk, not the teacher's
@@ -86,6 +87,9 @@ def export(run_id: str, out_dir: str) -> dict:
         "format": "idh-student-policy/1", "student_run": run_id, "teacher_run": teacher_run,
         "configuration": cfg.run.config, "inputs": {"obs_history": ["robots", T, n_o]}, "outputs": {"actions": ["robots", 12]},
         "history_length": T, "observation_layout": [list(x) for x in L.POLICY_LAYOUT],
+        # a robot's window at its start (trainers/student/dagger.py History): "repeat" its first observation in
+        # every row, "zeros" zero rows before it; a policy.json without the key is "repeat"
+        "history_fill": student.history_fill,
         "obs_scales": {"dof_pos": s.dof_pos, "dof_vel": s.dof_vel, "lin_vel_command": s.lin_vel,
                        "ang_vel_command": s.ang_vel},
         "joint_order": list(C.JOINT_NAMES), "default_joint_pos": [C.DEFAULT_JOINT_POS[j] for j in C.JOINT_NAMES],

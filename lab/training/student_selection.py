@@ -24,16 +24,16 @@ import torch
 from lab.config.schema import TrainConfig
 from lab.evaluation.walk_check import check_policy
 from lab.training.checkpoint_selection import full_score, score
-from trainers.student.dagger import History, Student
+from trainers.student.dagger import Student
 
 
-def student_policy_for(student: Student, history: int) -> Callable:
-    """``policy_for(env)`` of a torch student: each robot's window of its last ``history`` observations, started
-    over from the current observation whenever its episode does (its first step, and after a fall), as
+def student_policy_for(student: Student) -> Callable:
+    """``policy_for(env)`` of a torch student: each robot's window of its last observations, started over
+    (``Student.history_fill``) whenever its episode does (its first step, and after a fall), as
     `lab export`'s ONNX policy is run (``lab.evaluation.evaluate.onnx_student``)."""
 
     def policy_for(env):
-        hist = History(env.num_envs, history, env.num_obs["policy"])
+        hist = student.new_history(env.num_envs)
 
         def act(obs):
             o = obs["policy"]
@@ -49,14 +49,14 @@ def student_policy_for(student: Student, history: int) -> Callable:
     return policy_for
 
 
-def validate_student(student: Student, history: int, teacher_cfg: TrainConfig, gait_envs: int = 0) -> dict:
+def validate_student(student: Student, teacher_cfg: TrainConfig, gait_envs: int = 0) -> dict:
     """``check_policy`` of the student at the teacher's validation seed and robots (module doc), its gait rollout
     on ``gait_envs`` robots (0: the teacher's ``run.gait_eval_envs``), with its ``score``; torch's global RNG is
     left as it was found (an env's construction draws from it), so a validated distillation trains exactly as an
     unvalidated one up to where it stops."""
     r = teacher_cfg.run
     with torch.random.fork_rng(devices=[]):
-        row = check_policy(teacher_cfg, student_policy_for(student, history), r.validation_seed,
+        row = check_policy(teacher_cfg, student_policy_for(student), r.validation_seed,
                            r.protocol_eval_steps, gait_envs or r.gait_eval_envs, r.gait_eval_steps,
                            protocol_robots=r.validation_robots)
     return {**row, "score": score(row)}

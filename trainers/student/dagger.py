@@ -36,15 +36,26 @@ def distillation_loss(a_teacher: torch.Tensor, a_student: torch.Tensor, l_teache
     return action + latent_weight * latent, {"action_mse": float(action.detach()), "latent_mse": float(latent.detach())}
 
 
-class History:
-    """Ring of the last T policy observations per env, (N, T, n_o) oldest first."""
+HISTORY_FILLS = ("repeat", "zeros")  # DaggerConfig.history_fill
 
-    def __init__(self, num_envs: int, length: int, num_obs: int):
+
+class History:
+    """Ring of the last T policy observations per env, (N, T, n_o) oldest first. A robot's window starts over with
+    each episode (``reset``): ``fill`` "repeat" fills it with its first observation, "zeros" puts zero rows before
+    that observation (rows no robot can observe: projected gravity has norm 1), so the encoder can tell the rows it
+    has seen from the ones it has not; "repeat" makes a fresh spawn look like a long, settled stand."""
+
+    def __init__(self, num_envs: int, length: int, num_obs: int, fill: str = "repeat"):
         self.buf = torch.zeros(num_envs, length, num_obs)
+        self.fill = fill
 
     def reset(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
-        """Envs ``ids`` start over: their whole window is their current observation."""
-        self.buf[ids] = obs[ids].unsqueeze(1)
+        """Envs ``ids`` start over from their current observation (the class doc's ``fill``)."""
+        if self.fill == "zeros":
+            self.buf[ids] = 0.0
+            self.buf[ids, -1] = obs[ids]
+        else:
+            self.buf[ids] = obs[ids].unsqueeze(1)
 
     def push(self, obs: torch.Tensor) -> torch.Tensor:
         self.buf = torch.roll(self.buf, -1, dims=1)
@@ -56,10 +67,12 @@ class Student(torch.nn.Module):
     """TCN encoder + a policy trunk: a copy of the teacher's, frozen, or fine-tuned with ``train_trunk``. The
     teacher itself stays frozen and labels (``teacher_action``)."""
 
-    def __init__(self, teacher_actor, history: int = 100, normalize_history: bool = True, train_trunk: bool = False):
+    def __init__(self, teacher_actor, history: int = 100, normalize_history: bool = True, train_trunk: bool = False,
+                 history_fill: str = "repeat"):
         super().__init__()
         self.teacher = teacher_actor
         self.normalize_history = normalize_history
+        self.history_fill = history_fill  # how its window starts at a spawn (History)
         for p in self.teacher.parameters():
             p.requires_grad_(False)
         self.trunk = copy.deepcopy(teacher_actor.mlp)
@@ -85,6 +98,10 @@ class Student(torch.nn.Module):
     def encode(self, history: torch.Tensor) -> torch.Tensor:
         """l_hat = eta(n(h)) for a raw observation history (B, T, n_o) (module doc)."""
         return self.encoder(self.teacher.obs_normalizer(history) if self.normalize_history else history)
+
+    def new_history(self, num_envs: int) -> History:
+        """An empty window per robot, started over at a spawn as this student was trained (``history_fill``)."""
+        return History(num_envs, self.encoder.history, self.encoder.num_obs, self.history_fill)
 
     def forward(self, history: torch.Tensor) -> torch.Tensor:
         """Student action from the observation history (B, T, n_o); o_t is its last row."""
@@ -128,6 +145,8 @@ class DaggerConfig:
     # share of the DAgger robots on the protocol's commands (env.commands.protocol_share: the deployment's 0.6 m/s
     # forward from a stand, then -0.6 when episodes last over 5 s), the others on the teacher's training draws
     protocol_share: float = 0.0
+    # a robot's window at its spawn (History): "repeat" its first observation, "zeros" zero rows before it
+    history_fill: str = "repeat"
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
@@ -151,6 +170,9 @@ class DaggerConfig:
                                  f"{self.protocol_share!r}")
         if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
             raise UserInputError(f"distill beta_start must lie in [0, 1] (a probability), got {self.beta_start!r}")
+        if self.history_fill not in HISTORY_FILLS:
+            raise UserInputError(f"distill history_fill must be one of {', '.join(HISTORY_FILLS)}, got "
+                                 f"{self.history_fill!r}")
         if self.select_checkpoint not in SELECT_CHECKPOINT:
             raise UserInputError(f"distill select_checkpoint must be one of {', '.join(SELECT_CHECKPOINT)}, got "
                                  f"{self.select_checkpoint!r}")
