@@ -189,6 +189,32 @@ def test_bad_teacher_run_is_one_line(smoke_teacher, monkeypatch, capsys):
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
+def test_sigterm_ends_a_distillation_killed(smoke_teacher):
+    """`kill PID` in the middle of DAgger exits 128 + 15 and leaves the student's run KILLED, not RUNNING."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from lab.store.run_record import TEACHER_TAG
+
+    run_id, data = smoke_teacher
+    env = {**os.environ, "IDH_DATA_DIR": str(data), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "distill", "--teacher", run_id, "--iterations", "500",
+                             "--envs", "8"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 240
+    for line in proc.stdout:
+        if line.startswith("distill it    2/"):
+            proc.send_signal(signal.SIGTERM)
+            break
+        assert time.time() < deadline, "no DAgger progress line"
+    assert proc.wait(timeout=60) == 143
+    c = tracking.client()
+    runs = c.search_runs([r.info.experiment_id for r in [c.get_run(run_id)]],
+                         filter_string=f"tags.`{TEACHER_TAG}` = '{run_id}' and attributes.status = 'KILLED'")
+    assert len(runs) == 1 and runs[0].data.metrics.get(ACTION_MSE) is not None
+
 def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_seed(smoke_teacher, student_run,
                                                                                  tmp_path, monkeypatch, capsys):
     from lab.cli import main

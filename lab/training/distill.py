@@ -23,6 +23,7 @@ from lab.evaluation.walk_check import describe
 from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
                                   SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
 from lab.training.checkpoint_selection import VALIDATION_SCORE
+from lab.training.stop_signal import sigterm_raises
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
@@ -107,63 +108,64 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
     selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
     start = time.time()
-    try:
-        last = cfg.iterations - 1
-        for it in range(cfg.iterations):
-            obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
-            metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"]}
-            track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
-            if track is not None:
-                metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
-            c.log_batch(run_id, metrics=[tracking.Metric(k, v, int(time.time() * 1000), it) for k, v in metrics.items()])
-            if console:
-                eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
-                print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
-                      f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
-            if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
-                row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
-                c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
+    with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
+        try:
+            last = cfg.iterations - 1
+            for it in range(cfg.iterations):
+                obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
+                metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"]}
+                track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
+                if track is not None:
+                    metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
+                c.log_batch(run_id, metrics=[tracking.Metric(k, v, int(time.time() * 1000), it) for k, v in metrics.items()])
                 if console:
-                    print("validation: " + describe({"iteration": it + 1, **row}) +
-                          f"  score {row['score']}/{selection.full}", flush=True)
-                if selection.offer(it, row["score"], student, row["gait"]["falls_per_env_minute"]):
-                    last = it
-                    break
-        chosen, reason = selection.restore(student) if selection is not None else (last, "last")
-        for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
-            c.set_tag(run_id, key, value)
-        c.log_metric(run_id, ITERATIONS_RUN, last + 1)
-        if console:
-            print(f"selected student: DAgger iteration {chosen + 1} ({reason})", flush=True)
-        # student vs teacher on the same commands (protocol) and seed
-        protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
-        ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
-        teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
-        ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
-        h2 = student.new_history(16)
+                    eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
+                    print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
+                          f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
+                if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
+                    row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
+                    c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
+                    if console:
+                        print("validation: " + describe({"iteration": it + 1, **row}) +
+                              f"  score {row['score']}/{selection.full}", flush=True)
+                    if selection.offer(it, row["score"], student, row["gait"]["falls_per_env_minute"]):
+                        last = it
+                        break
+            chosen, reason = selection.restore(student) if selection is not None else (last, "last")
+            for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
+                c.set_tag(run_id, key, value)
+            c.log_metric(run_id, ITERATIONS_RUN, last + 1)
+            if console:
+                print(f"selected student: DAgger iteration {chosen + 1} ({reason})", flush=True)
+            # student vs teacher on the same commands (protocol) and seed
+            protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
+            ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
+            teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
+            ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
+            h2 = student.new_history(16)
 
-        def student_act(o):  # the window starts over with each episode, as in training and in the export
-            h2.push(o["policy"])
-            fresh = torch.nonzero(ratio_env2.episode_length_buf == 0).flatten()
-            if len(fresh):
-                h2.reset(fresh, o["policy"])
-            return student(h2.buf.clone())
+            def student_act(o):  # the window starts over with each episode, as in training and in the export
+                h2.push(o["policy"])
+                fresh = torch.nonzero(ratio_env2.episode_length_buf == 0).flatten()
+                if len(fresh):
+                    h2.reset(fresh, o["policy"])
+                return student(h2.buf.clone())
 
-        studentv = _tracking_per_step(ratio_env2, student_act, eval_steps)
-        c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
-        c.log_metric(run_id, "student/tracking_per_step", studentv)
-        c.log_metric(run_id, "teacher/tracking_per_step", teacher)
-        with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
-            path = os.path.join(folder, "encoder.pt")
-            torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
-                        "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
-                        **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
-                        "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
-                        "teacher_run": teacher_run}, path)
-            c.log_artifact(run_id, path, "student")
-    except BaseException:
-        c.set_terminated(run_id, "KILLED")
-        raise
+            studentv = _tracking_per_step(ratio_env2, student_act, eval_steps)
+            c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
+            c.log_metric(run_id, "student/tracking_per_step", studentv)
+            c.log_metric(run_id, "teacher/tracking_per_step", teacher)
+            with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
+                path = os.path.join(folder, "encoder.pt")
+                torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
+                            "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
+                            **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
+                            "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
+                            "teacher_run": teacher_run}, path)
+                c.log_artifact(run_id, path, "student")
+        except BaseException:
+            c.set_terminated(run_id, "KILLED")
+            raise
     c.set_terminated(run_id, "FINISHED")
     if console:
         print(f"student run {run_id}: tracking {studentv:.4f} per step vs teacher {teacher:.4f} "

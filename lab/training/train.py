@@ -14,9 +14,7 @@ import io
 import json
 import os
 import random
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -24,6 +22,7 @@ import numpy as np
 import torch
 
 from lab.training import checkpoint_selection as selection
+from lab.training.stop_signal import sigterm_raises
 from lab.store import tracking
 from lab.config.io import config_hash, flatten, to_json
 from lab.config.rsl import to_rsl_rl
@@ -163,24 +162,6 @@ def _stop_at_tracking(runner: IDHRunner, threshold: float) -> None:
     runner.on_iteration.append(check)
 
 
-@contextlib.contextmanager
-def _sigterm_raises():
-    """While training, SIGTERM (`kill PID`, a batch scheduler's stop) raises SystemExit(143), so the run
-    is marked KILLED instead of being left RUNNING; the previous handler comes back afterwards."""
-    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
-        yield
-        return
-
-    def stop(signum, frame):
-        raise SystemExit(128 + signum)
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def readable_checkpoint(folder: str, console: bool = True, run_id: str | None = None) -> str | None:
     """The newest checkpoint in ``folder`` that reads back, else (with ``run_id``) the newest intact copy among
     the run's MLflow artifacts, put back into ``folder``; None when there is none. Torn files are named in one
@@ -253,7 +234,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         run_id, local = _start_run(cfg, tags)
         skip, checkpoint = -1, None
     try:
-        with _sigterm_raises():
+        with sigterm_raises():
             if not resume:
                 _record_run(c, cfg, run_id, local)
             _train_run(c, cfg, run_id, local, skip, checkpoint, console)
