@@ -43,9 +43,11 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("validation_every", 0, "validation_every must be an integer >= 1"),
     ("protocol_share", 1.5, "protocol_share must lie in [0, 1]"),
     ("history_fill", "noise", "history_fill must be one of repeat, zeros, got 'noise'"),
+    ("rl_iterations", 5, "rl_iterations (5) exceeds iterations (4)"), ("rl_iterations", -1, "rl_iterations must be"),
+    ("rl_learning_rate", 0.0, "rl_learning_rate must lie in (0, 1)"), ("rl_bc_weight", -1.0, "rl_bc_weight must be >= 0"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
-    cfg = DaggerConfig(num_envs=4, steps=4)
+    cfg = DaggerConfig(num_envs=4, steps=4, iterations=4, rl_iterations=4)
     cfg.check()  # the same config with sane values passes
     setattr(cfg, field, value)
     with pytest.raises(UserInputError, match=re.escape(message)):
@@ -418,3 +420,57 @@ def test_the_validation_gait_rollout_takes_the_teachers_robots_or_the_set_count(
     SS.validate_student(student, cfg, gait_envs=768)
     assert seen == [(cfg.run.validation_seed, cfg.run.gait_eval_envs, cfg.run.validation_robots),
                     (cfg.run.validation_seed, 768, cfg.run.validation_robots)]
+
+
+def test_gae_by_hand():
+    """gamma 0.9, lambda 0.8, rewards 1, values 0.5, V after the last step 0.5: delta = 1 + 0.45 - 0.5 = 0.95 at
+    both steps, A_1 = 0.95, A_0 = 0.95 + 0.72 * 0.95 = 1.634; a robot done at step 0 has delta_0 = 1 - 0.5 = 0.5
+    and nothing of step 1 in A_0."""
+    from trainers.student.finetune import gae
+
+    rewards, values = torch.ones(2, 2), torch.full((2, 2), 0.5)
+    dones = torch.tensor([[False, True], [False, False]])
+    adv, ret = gae(rewards, values, dones, torch.full((2,), 0.5), 0.9, 0.8)
+    torch.testing.assert_close(adv, torch.tensor([[1.634, 0.5], [0.95, 0.95]]))
+    torch.testing.assert_close(ret, adv + 0.5)
+
+
+def test_clipped_surrogate_and_log_prob_by_hand():
+    """rho = 1.5 clipped at 1 + 0.2 for A = +1 (-1.2), not for A = -1 (the pessimistic -1.5 side: +1.5); log N at
+    its mean is -sum(log sigma) - A/2 log(2 pi)."""
+    import math
+
+    from trainers.student.finetune import clipped_surrogate, gaussian_log_prob
+
+    old, new = torch.zeros(1), torch.full((1,), math.log(1.5))
+    assert clipped_surrogate(new, old, torch.ones(1), 0.2).item() == pytest.approx(-1.2)
+    assert clipped_surrogate(new, old, -torch.ones(1), 0.2).item() == pytest.approx(1.5)
+    std = torch.tensor([0.5, 2.0])
+    assert gaussian_log_prob(torch.zeros(1, 2), torch.zeros(1, 2), std).item() == pytest.approx(-math.log(2 * math.pi))
+    a, mu = torch.tensor([[1.0, -1.0]]), torch.tensor([[0.0, 1.0]])
+    ref = torch.distributions.Normal(mu, std).log_prob(a).sum(-1)
+    torch.testing.assert_close(gaussian_log_prob(a, mu, std), ref)
+
+
+def test_ppo_fine_tuning_runs_the_last_iterations_and_keeps_the_teacher(smoke_teacher, monkeypatch):
+    """rl_iterations=2 of 3: iteration 0 is DAgger, 1 and 2 PPO (their rl metrics logged at steps 1, 2 only);
+    the student's trunk moves, the teacher's actor does not."""
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    from lab.evaluation.policies import load_policy
+
+    _, _, _, runner = load_policy(run_id, 1)
+    before = {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
+    sid = distill(run_id, DaggerConfig(iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2, train_trunk=True,
+                                       rl_iterations=2, rl_learning_rate=1e-2), eval_steps=5, console=False)
+    c = tracking.client()
+    assert c.get_run(sid).info.status == "FINISHED"
+    steps = [m.step for m in c.get_metric_history(sid, "distill/rl_reward")]
+    assert sorted(steps) == [1, 2] and len(c.get_metric_history(sid, ACTION_MSE)) == 3
+    value_loss = [m.value for m in c.get_metric_history(sid, "distill/rl_value_loss")]
+    assert all(np.isfinite(value_loss)) and min(value_loss) >= 0
+    student, _, _ = load_student(sid)
+    trunk, teacher = student.trunk.state_dict(), student.teacher.state_dict()
+    assert any(not torch.equal(trunk[k], before["mlp." + k]) for k in trunk)
+    for k, v in before.items():
+        torch.testing.assert_close(teacher[k], v, rtol=0, atol=0)

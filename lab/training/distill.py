@@ -28,6 +28,7 @@ from lab.training.student_selection import StudentSelection, is_due, validate_st
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
 from trainers.student.dagger import Dataset, DaggerConfig, Student, dagger_iteration
+from trainers.student.finetune import PPOSettings, ppo_iteration, teacher_std
 
 ACTION_MSE, LATENT_MSE, BETA = "distill/action_mse", "distill/latent_mse", "distill/beta"
 ENCODER_FORMAT = "idh-student/2"  # /2 records normalize_history; /1 encoders saw the raw history
@@ -71,6 +72,18 @@ def dagger_env_overrides(cfg: DaggerConfig, seed: int, threads: int = 0) -> tupl
     return out + ((f"env.commands.protocol_share={cfg.protocol_share}",) if cfg.protocol_share else ())
 
 
+RL_METRICS = ("rl_reward", "rl_surrogate", "rl_value_loss")  # logged as distill/<name> in the PPO fine-tuning
+
+
+def _fine_tuning(student: Student, critic, tcfg, cfg: DaggerConfig):
+    """The PPO fine-tuning's optimizer (encoder, trunk when trained, the teacher's critic: rl_learning_rate), the
+    teacher's exploration std and its PPO constants (trainers/student/finetune.py)."""
+    params = [*student.encoder.parameters(), *(student.trunk.parameters() if cfg.train_trunk else ()),
+              *critic.parameters()]
+    ppo = PPOSettings(tcfg.ppo.gamma, tcfg.ppo.lam, tcfg.ppo.clip_param, tcfg.ppo.value_loss_coef)
+    return torch.optim.Adam(params, lr=cfg.rl_learning_rate), teacher_std(student), ppo
+
+
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
             console: bool = True, threads: int = 0, tags: dict[str, str] | None = None) -> str:
     """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
@@ -111,9 +124,17 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
         try:
             last = cfg.iterations - 1
+            rl_from, rl_opt = cfg.iterations - cfg.rl_iterations, None
             for it in range(cfg.iterations):
-                obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
-                metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"]}
+                if it < rl_from:
+                    obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
+                else:
+                    if rl_opt is None:
+                        rl_opt, rl_std, rl_ppo = _fine_tuning(student, runner.alg.critic, tcfg, cfg)
+                    obs, m = ppo_iteration(student, runner.alg.critic, env, hist, obs, rl_opt, cfg.steps, cfg.epochs,
+                                           cfg.minibatches, rl_ppo, cfg.rl_bc_weight, cfg.latent_weight, rl_std)
+                metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"],
+                           **{f"distill/{k}": m[k] for k in RL_METRICS if k in m}}
                 track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
                 if track is not None:
                     metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
@@ -121,7 +142,9 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 if console:
                     eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
                     print(f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
-                          f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}", flush=True)
+                          f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}"
+                          + (f"  rl reward {m['rl_reward']:.4f}  value loss {m['rl_value_loss']:.4f}" if it >= rl_from else ""),
+                          flush=True)
                 if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
                     row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
                     c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)

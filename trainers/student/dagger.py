@@ -147,22 +147,33 @@ class DaggerConfig:
     protocol_share: float = 0.0
     # a robot's window at its spawn (History): "repeat" its first observation, "zeros" zero rows before it
     history_fill: str = "repeat"
+    # the last rl_iterations of the iterations fine-tune the student with PPO on its own return, the DAgger loss
+    # kept at rl_bc_weight (trainers/student/finetune.py); encoder, trunk and the teacher's critic at
+    # rl_learning_rate. 0: DAgger only
+    rl_iterations: int = 0
+    rl_learning_rate: float = 1e-4
+    rl_bc_weight: float = 1.0
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
         ints = {"iterations": 1, "num_envs": 1, "steps": 1, "epochs": 1, "minibatches": 1, "history": 1,
                 "beta_iterations": 0, "buffer_iterations": 1, "validation_from": 1, "validation_every": 1,
-                "validation_gait_envs": 0}
+                "validation_gait_envs": 0, "rl_iterations": 0}
         for name, low in ints.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise UserInputError(f"distill {name} must be an integer >= {low}, got {value!r}")
-        for name in ("learning_rate", "trunk_learning_rate"):
+        if self.rl_iterations > self.iterations:
+            raise UserInputError(f"distill rl_iterations ({self.rl_iterations}) exceeds iterations ({self.iterations}): "
+                                 "the PPO fine-tuning is the last rl_iterations of them")
+        for name in ("learning_rate", "trunk_learning_rate", "rl_learning_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value < 1):
                 raise UserInputError(f"distill {name} must lie in (0, 1), got {value!r}")
-        if not (isinstance(self.latent_weight, (int, float)) and self.latent_weight >= 0):
-            raise UserInputError(f"distill latent_weight must be >= 0, got {self.latent_weight!r}")
+        for name in ("latent_weight", "rl_bc_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and value >= 0):
+                raise UserInputError(f"distill {name} must be >= 0, got {value!r}")
         if not (isinstance(self.episode_length_s, (int, float)) and self.episode_length_s >= 0):
             raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
         if not (isinstance(self.protocol_share, (int, float)) and 0 <= self.protocol_share <= 1):
