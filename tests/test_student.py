@@ -45,6 +45,7 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("history_fill", "noise", "history_fill must be one of repeat, zeros, got 'noise'"),
     ("rl_iterations", 5, "rl_iterations (5) exceeds iterations (4)"), ("rl_iterations", -1, "rl_iterations must be"),
     ("rl_learning_rate", 0.0, "rl_learning_rate must lie in (0, 1)"), ("rl_bc_weight", -1.0, "rl_bc_weight must be >= 0"),
+    ("rl_std_scale", 0.0, "rl_std_scale must be > 0"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4, iterations=4, rl_iterations=4)

@@ -77,11 +77,11 @@ RL_METRICS = ("rl_reward", "rl_surrogate", "rl_value_loss")  # logged as distill
 
 def _fine_tuning(student: Student, critic, tcfg, cfg: DaggerConfig):
     """The PPO fine-tuning's optimizer (encoder, trunk when trained, the teacher's critic: rl_learning_rate), the
-    teacher's exploration std and its PPO constants (trainers/student/finetune.py)."""
+    teacher's exploration std x rl_std_scale and its PPO constants (trainers/student/finetune.py)."""
     params = [*student.encoder.parameters(), *(student.trunk.parameters() if cfg.train_trunk else ()),
               *critic.parameters()]
     ppo = PPOSettings(tcfg.ppo.gamma, tcfg.ppo.lam, tcfg.ppo.clip_param, tcfg.ppo.value_loss_coef)
-    return torch.optim.Adam(params, lr=cfg.rl_learning_rate), teacher_std(student), ppo
+    return torch.optim.Adam(params, lr=cfg.rl_learning_rate), cfg.rl_std_scale * teacher_std(student), ppo
 
 
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,

@@ -149,10 +149,11 @@ class DaggerConfig:
     history_fill: str = "repeat"
     # the last rl_iterations of the iterations fine-tune the student with PPO on its own return, the DAgger loss
     # kept at rl_bc_weight (trainers/student/finetune.py); encoder, trunk and the teacher's critic at
-    # rl_learning_rate. 0: DAgger only
+    # rl_learning_rate, exploring with the teacher's action std x rl_std_scale. 0: DAgger only
     rl_iterations: int = 0
     rl_learning_rate: float = 1e-4
     rl_bc_weight: float = 1.0
+    rl_std_scale: float = 1.0
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
@@ -166,6 +167,8 @@ class DaggerConfig:
         if self.rl_iterations > self.iterations:
             raise UserInputError(f"distill rl_iterations ({self.rl_iterations}) exceeds iterations ({self.iterations}): "
                                  "the PPO fine-tuning is the last rl_iterations of them")
+        if isinstance(self.rl_std_scale, bool) or not (isinstance(self.rl_std_scale, (int, float)) and self.rl_std_scale > 0):
+            raise UserInputError(f"distill rl_std_scale must be > 0 (x the teacher's action std), got {self.rl_std_scale!r}")
         for name in ("learning_rate", "trunk_learning_rate", "rl_learning_rate"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value < 1):
