@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import re
 
@@ -12,7 +13,7 @@ import torch
 
 from lab.store import tracking
 from lab.training.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
-from lab.training.export import ExportedStudent, export, load_student
+from lab.training.export import _ONNX_REGISTRATION_LOGGER, ExportedStudent, export, load_student
 from reports import robot_log as RL
 from trainers.errors import UserInputError
 from trainers.student.dagger import Dataset, DaggerConfig, History, Student, distillation_loss
@@ -144,12 +145,29 @@ def test_smoke_dagger_run_writes_its_metrics_and_keeps_the_teacher(smoke_teacher
         torch.testing.assert_close(after[k], v, rtol=0, atol=0)  # the teacher's weights never change
 
 
+class _Records(logging.Handler):
+    def __init__(self):
+        super().__init__()
+        self.messages = []
+
+    def emit(self, record):
+        self.messages.append(record.getMessage())
+
+
 def test_onnx_export_parity_and_no_torque_output(student_run, tmp_path):
     import onnx
     import onnxruntime
 
     sid, _ = student_run
-    meta = export(sid, str(tmp_path))
+    # torch's exporter logs "torchvision is not installed. Skipping torchvision::nms" (4 ops) on every export,
+    # through the "torch" logger's own stderr handler (torch.onnx does not propagate to the root, so no caplog)
+    records, log = _Records(), logging.getLogger(_ONNX_REGISTRATION_LOGGER)
+    log.addHandler(records)
+    try:
+        meta = export(sid, str(tmp_path))
+    finally:
+        log.removeHandler(records)
+    assert not [m for m in records.messages if "torchvision" in m]
     assert meta["history_length"] == 100 and meta["joint_order"][0] == "FL_hip_joint"
     model = onnx.load(str(tmp_path / "policy.onnx"))
     (out,) = model.graph.output

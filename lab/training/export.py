@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import logging
 import os
 import tempfile
 
@@ -26,6 +27,24 @@ from trainers.ppo.idh_actor import ExportedTeacher, action_rows
 from trainers.ppo.runner import load_weights
 from trainers.robot import constants as C
 from trainers.student.dagger import Student
+
+# torch's ONNX exporter warns once per torchvision op it could register ("torchvision is not installed. Skipping
+# torchvision::nms"): four lines a student, logged through a handler that holds the process's stderr, so they reach
+# a sweep's log past redirect_stderr. The student uses no torchvision op.
+_ONNX_REGISTRATION_LOGGER = "torch.onnx._internal.exporter._registration"
+
+
+@contextlib.contextmanager
+def _quiet_onnx_exporter():
+    """Silence the exporter: its stdout/stderr prints and its registration logger's warnings."""
+    log = logging.getLogger(_ONNX_REGISTRATION_LOGGER)
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        log.setLevel(level)
 
 
 class ExportedStudent(nn.Module):
@@ -78,7 +97,7 @@ def export(run_id: str, out_dir: str) -> dict:
     T, n_o = student.encoder.history, student.encoder.num_obs
     os.makedirs(out_dir, exist_ok=True)
     onnx_path = os.path.join(out_dir, "policy.onnx")
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    with _quiet_onnx_exporter():
         torch.onnx.export(model, (torch.zeros(2, T, n_o),), onnx_path, export_params=True, opset_version=18,
                           input_names=["obs_history"], output_names=["actions"],
                           dynamic_shapes=({0: torch.export.Dim("robots", min=1, max=65536)},))
