@@ -14,6 +14,7 @@ import torch
 from lab.store import tracking
 from lab.training.distill import ACTION_MSE, LATENT_MSE, TRACKING_RATIO, distill
 from lab.training.export import _ONNX_REGISTRATION_LOGGER, ExportedStudent, export, load_student
+from lab.training.heartbeat import Heartbeat
 from reports import robot_log as RL
 from trainers.errors import UserInputError
 from trainers.student.dagger import Dataset, DaggerConfig, History, Student, distillation_loss
@@ -371,11 +372,17 @@ def test_the_first_student_that_walks_is_chosen_else_the_best_score_with_the_few
     assert sel.restore(student) == (159, "validation: the first DAgger iteration that walks at seed 100, 3 protocol robots")
 
 
-def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_teacher):
+def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_teacher, capsys):
     run_id, _ = smoke_teacher
     small = dict(iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2)
     sid = distill(run_id, DaggerConfig(**small, select_checkpoint="validation", validation_from=2, validation_every=5),
-                  eval_steps=5, console=False)
+                  eval_steps=5, console=False, heartbeat=Heartbeat("trial 1 seed 4: ", 2))
+    # a sweep's student stage (no console): the heartbeat's lines only, iteration 2 (every 2nd) and 3 (the last),
+    # and each validation's
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[4:7] for line in lines] == [["distill", "it", "2/3"], ["validation:", "it", "2"],
+                                                     ["distill", "it", "3/3"], ["validation:", "it", "3"]]
+    assert all(line.startswith("trial 1 seed 4: ") for line in lines)
     c = tracking.client()
     scores = c.get_metric_history(sid, "validation/score")
     assert sorted(m.step for m in scores) == [1, 2]  # after iterations 2 (validation_from) and 3 (the last)

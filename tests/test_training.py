@@ -13,6 +13,7 @@ import pytest
 
 from lab.store import tracking
 from lab.config.presets import resolve
+from lab.training.heartbeat import Heartbeat
 from lab.training.train import train
 from trainers.names import DYNAMICS_TERM, REWARD_TERMS, episode_sum_key
 
@@ -76,6 +77,25 @@ def test_stop_at_tracking_ends_the_run_at_the_first_iteration_that_reaches_it(st
     assert [m.step for m in c.get_metric_history(run_id, "gait/stance_slip_m_s")] == [0]
     assert {a.path for a in c.list_artifacts(run_id, "checkpoints")} == {"checkpoints/model_0.pt"}
     assert time_to_tracking(run_id, 1e-6)["reached"]["iteration"] == 1
+
+
+def test_a_heartbeat_is_due_every_kth_iteration_and_at_the_last():
+    beat = Heartbeat("trial 0 seed 1: ", 20)
+    assert [i for i in range(200) if beat.due(i, 200)] == [19, 39, 59, 79, 99, 119, 139, 159, 179, 199]
+    assert [i for i in range(50) if beat.due(i, 50)] == [19, 39, 49]  # 50 is no multiple of 20: the last too
+    with pytest.raises(ValueError, match="every must be >= 1, got 0"):
+        Heartbeat("x", 0)
+
+
+def test_a_training_without_its_console_says_only_its_heartbeat_lines(store, capsys):
+    """A sweep's training (console=False): rsl-rl's report and the per-iteration console are swallowed; a
+    heartbeat every 2nd iteration of the smoke profile's 3 gives the run's start, iterations 2 and 3 (the last),
+    each line prefixed."""
+    run_id = train(resolve("baseline", "smoke", 0), console=False, heartbeat=Heartbeat("trial 7 seed 0: ", 2))
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[:6] for line in lines] == [["trial", "7", "seed", "0:", "run", run_id],
+                                                    ["trial", "7", "seed", "0:", "it", "2/3"],
+                                                    ["trial", "7", "seed", "0:", "it", "3/3"]]
 
 
 def _lab(args, env, **kw):

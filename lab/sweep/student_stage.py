@@ -26,6 +26,7 @@ from lab.store import tracking
 from lab.store.paths import data_dir
 from lab.store.run_record import CONFIG_TAG, KIND_TAG, SEED_TAG, TEACHER_TAG, WALK_SEEDS_WALKED, WALKS
 from lab.sweep.spec import StudySpec
+from lab.training.heartbeat import Heartbeat
 
 STUDENT_DEFAULTS = {"distill": [], "eval_runs": 2, "eval_steps": 10000, "check_eval_steps": 1500,
                     "check_gait_envs": 256}
@@ -87,8 +88,10 @@ def _record_verdict(student_id: str, rows: list[dict]) -> None:
     c.set_tag(student_id, WALKS, "yes" if rows and walked == len(rows) else "no")
 
 
-def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], progress: bool = True) -> str:
-    """Steps 1-4 of the module doc for the finished teacher ``teacher_id``; return the student run id."""
+def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], progress: bool = True,
+                      heartbeat: Heartbeat | None = None) -> str:
+    """Steps 1-4 of the module doc for the finished teacher ``teacher_id``; return the student run id.
+    ``heartbeat``: the distillation's progress lines (lab/training/heartbeat.py)."""
     from lab.evaluation.evaluate import evaluate_onnx, evaluate_run
     from lab.evaluation.walk_check import walk_check_onnx
     from lab.training.distill import dagger_config, distill
@@ -106,7 +109,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     student = student_of(teacher_id, dataclasses.asdict(settings), dataclasses.asdict(DaggerConfig()))
     if student is None:
         say("distilling")
-        student = distill(teacher_id, settings, console=False, tags=tags)
+        student = distill(teacher_id, settings, console=False, tags=tags, heartbeat=heartbeat)
     for key, value in tags.items():  # a student found FINISHED (e.g. by `lab distill`) joins the study too
         c.set_tag(student, key, value)
     onnx = os.path.join(data_dir(), "export", student, "policy.onnx")

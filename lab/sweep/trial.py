@@ -11,7 +11,17 @@ from lab.sweep.objective import _seed_metrics, params_hash, score, suggest
 from lab.sweep.spec import StudySpec
 from lab.sweep.stand_in import STAND_IN_SECONDS, stand_in_train
 from lab.sweep.student_stage import export_missing, run_student_stage
+from lab.training.heartbeat import Heartbeat
 from trainers.errors import first_line
+
+# iterations between a training's or a distillation's progress lines in the sweep's log (each line names its trial
+# and seed; at the cpu profile's 4-5 s an iteration, one every ~1.5 minutes)
+PROGRESS_EVERY = 20
+
+
+def _heartbeat(trial, seed: int) -> Heartbeat:
+    return Heartbeat(f"trial {trial.number} seed {seed}: ", PROGRESS_EVERY)
+
 
 def _find_child(spec: StudySpec, phash: str, seed: int) -> str | None:
     c = tracking.client()
@@ -114,12 +124,12 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
                 else:
                     from lab.training.train import train
 
-                    child = train(cfg, console=False, tags=child_tags)
+                    child = train(cfg, console=False, tags=child_tags, heartbeat=_heartbeat(trial, seed))
             if not spec.stand_in:  # the teacher's export now; the seed's student, verdict, robot logs (student_stage.py)
                 export_missing([child], spec)
                 if spec.student is not None:
                     _check_not_taken_over(trial, taken_over)
-                    run_student_stage(child, spec, child_tags)
+                    run_student_stage(child, spec, child_tags, heartbeat=_heartbeat(trial, seed))
             metrics.append(_seed_metrics(child, last_k, terms))
             trial.set_user_attr("seeds_done", spec.seeds[:i + 1])
             running = score(metrics, spec, base_track)

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from lab.training import checkpoint_selection as selection
+from lab.training.heartbeat import Heartbeat
 from lab.training.stop_signal import sigterm_raises
 from lab.store import tracking
 from lab.config.io import config_hash, flatten, to_json
@@ -105,8 +106,8 @@ class _CompactConsole:
     """One progress line per iteration (``runner.on_iteration``) instead of rsl-rl's 40-line report:
     iteration, ETA, env steps/s, rewards, curricula, the update's share of the iteration."""
 
-    def __init__(self, runner: IDHRunner, total: int):
-        self.runner, self.total = runner, total
+    def __init__(self, runner: IDHRunner, total: int, heartbeat: Heartbeat | None = None):
+        self.runner, self.total, self.heartbeat = runner, total, heartbeat  # heartbeat: only its due lines
         self._t0 = time.time()
         self._first: int | None = None
         runner.on_iteration.append(self)
@@ -135,7 +136,10 @@ class _CompactConsole:
         parts += curricula
         learn = timing["learn_time"] / max(timing["collect_time"] + timing["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
-        print("  ".join(parts), flush=True)
+        if self.heartbeat is None:
+            print("  ".join(parts), flush=True)
+        elif self.heartbeat.due(it, self.total):
+            self.heartbeat.say("  ".join(parts))
 
 
 class TrackingReached(Exception):
@@ -210,8 +214,9 @@ def _checkpoint_from_artifacts(run_id: str, folder: str) -> str | None:
 
 
 def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bool = True,
-          tags: dict[str, str] | None = None) -> str:
+          tags: dict[str, str] | None = None, heartbeat: Heartbeat | None = None) -> str:
     """Train (or resume) one run; return its MLflow run id. Raises TrainingDivergedError on NaN/inf.
+    ``heartbeat``: with ``console=False``, its progress lines (a sweep's trainings).
 
     Once the MLflow run exists, every way out but success ends it: FINISHED, FAILED (an error; its first
     line in the tag ``idh.failure``) or KILLED (SIGTERM, Ctrl-C)."""
@@ -237,7 +242,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
         with sigterm_raises():
             if not resume:
                 _record_run(c, cfg, run_id, local)
-            _train_run(c, cfg, run_id, local, skip, checkpoint, console)
+            _train_run(c, cfg, run_id, local, skip, checkpoint, console, heartbeat)
     except Exception as exc:
         c.set_tag(run_id, FAILURE_TAG, first_line(exc, 500))
         c.set_terminated(run_id, "FAILED")
@@ -250,7 +255,7 @@ def train(cfg: TrainConfig | None = None, resume: str | None = None, console: bo
 
 
 def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoint: str | None,
-               console: bool) -> None:
+               console: bool, heartbeat: Heartbeat | None = None) -> None:
     """The training of ``train`` inside its MLflow run: env, runner, iterations, the selected checkpoint
     (``run.select_checkpoint``) and its end-of-run walk-check (lab/training/checkpoint_selection.py)."""
     resume = checkpoint is not None
@@ -262,11 +267,15 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
         runner = IDHRunner(env, to_rsl_rl(cfg, logger=writer), log_dir=local, device=cfg.run.device)
     start = runner.resume_from(checkpoint) if checkpoint else 0
     remaining = cfg.run.iterations - start
-    if console:
-        _CompactConsole(runner, cfg.run.iterations)
-        print(f"run {run_id} ({cfg.run.config}, seed {cfg.run.seed}, profile {cfg.run.profile}): "
-              f"{'resuming at iteration ' + str(start + 1) if resume else 'starting'}, {cfg.env.num_envs} envs, "
-              f"store {tracking.redact(tracking.tracking_uri())}", flush=True)
+    if console or heartbeat is not None:
+        _CompactConsole(runner, cfg.run.iterations, None if console else heartbeat)
+        line = (f"run {run_id} ({cfg.run.config}, seed {cfg.run.seed}, profile {cfg.run.profile}): "
+                f"{'resuming at iteration ' + str(start + 1) if resume else 'starting'}, {cfg.env.num_envs} envs, "
+                f"store {tracking.redact(tracking.tracking_uri())}")
+        if console:
+            print(line, flush=True)
+        else:
+            heartbeat.say(line)
     if cfg.run.stop_at_tracking > 0:
         _stop_at_tracking(runner, cfg.run.stop_at_tracking)
     if cfg.run.select_checkpoint == "validation":
