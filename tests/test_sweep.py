@@ -605,6 +605,31 @@ def test_a_point_done_under_other_student_settings_is_queued_again(tmp_path):
     assert stage_key(load_spec(str(no_student))) == ""
 
 
+def test_a_dagger_field_added_at_its_old_behaviour_keeps_the_stage_key(tmp_path, monkeypatch):
+    """A DaggerConfig field added later (ADDED_DAGGER_FIELDS) at the value that does what distillation did before
+    it leaves the key as it was, so trials done before the field still count; at another value it changes it."""
+    import dataclasses
+    import hashlib
+    import json
+
+    from lab.sweep import study as ST
+    from lab.sweep.spec import load_spec
+    from lab.training.distill import dagger_config
+
+    path = tmp_path / "students.toml"
+    path.write_text(STUDENT_GRID.format(name="keyed", results=tmp_path / "r"))
+    spec = load_spec(str(path))
+    # the key as computed before the added fields existed: the other fields and [student]'s evaluation settings
+    before = {k: v for k, v in dataclasses.asdict(dagger_config(spec.student["distill"])).items()
+              if k not in ST.ADDED_DAGGER_FIELDS}
+    settings = {"distill": before, "eval_runs": 1, "eval_steps": 20, "check_eval_steps": 100, "check_gait_envs": 2}
+    assert ST.stage_key(spec) == hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+    assert set(ST.ADDED_DAGGER_FIELDS) <= {f.name for f in dataclasses.fields(dagger_config([]))}
+    for added in ('"history_fill=zeros"', '"rl_iterations=1"', '"protocol_share=0.5"'):
+        path.write_text(STUDENT_GRID.format(name="keyed", results=tmp_path / "r").replace('"epochs=1"', f'"epochs=1", {added}'))
+        assert ST.stage_key(load_spec(str(path))) != ST.stage_key(spec), added
+
+
 def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
     """student_of: the latest FINISHED student of the teacher with every distill.* param equal; a field the run
     has no param for (added to DaggerConfig after it) counts as its behaviour-keeping default."""

@@ -41,10 +41,20 @@ def create_study(spec: StudySpec, storage, worker: int = 0):
 
 STAGE_KEY = "stage_key"  # a trial's user attr: the student-stage settings it was queued under (``stage_key``)
 
+# DaggerConfig fields added after stage_key (2026-12-20), with the value that does what distillation did before
+# them: at that value a field stays out of the key, so a study's trials done before it still count (the rule of
+# lab/config/io.py's ADDED_KEYS for config_hash, and of student_of for a student run's params)
+ADDED_DAGGER_FIELDS = {
+    "protocol_share": 0.0,  # 2026-12-22: DAgger robots on the protocol's commands
+    "history_fill": "repeat",  # 2026-12-22: how a robot's window starts
+    "rl_iterations": 0, "rl_learning_rate": 1e-4, "rl_bc_weight": 1.0, "rl_std_scale": 1.0,  # 2026-12-22: PPO fine-tuning
+}
+
 
 def stage_key(spec: StudySpec) -> str:
     """A hash of the settings a seed's student stage runs under (the resolved DAgger settings, ``[student]``'s
-    evaluation settings; lab/sweep/student_stage.py); "" for a study without one. A trial done under another key
+    evaluation settings, but ``ADDED_DAGGER_FIELDS`` at their old values; lab/sweep/student_stage.py); "" for a
+    study without one. A trial done under another key
     (the study file's ``[student]`` or `lab distill`'s defaults changed since) does not count as done: its point
     is queued again, and the rerun reuses its teachers and makes the students anew."""
     if spec.student is None or spec.stand_in:
@@ -56,7 +66,9 @@ def stage_key(spec: StudySpec) -> str:
     from lab.sweep.student_stage import STUDENT_DEFAULTS, setting
     from lab.training.distill import dagger_config
 
-    settings = {"distill": dataclasses.asdict(dagger_config(setting(spec, "distill"))),
+    dagger = {k: v for k, v in dataclasses.asdict(dagger_config(setting(spec, "distill"))).items()
+              if k not in ADDED_DAGGER_FIELDS or ADDED_DAGGER_FIELDS[k] != v}
+    settings = {"distill": dagger,
                 **{k: setting(spec, k) for k in STUDENT_DEFAULTS if k != "distill"}}
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
 
