@@ -605,7 +605,7 @@ def test_a_point_done_under_other_student_settings_is_queued_again(tmp_path):
     assert stage_key(load_spec(str(no_student))) == ""
 
 
-def test_a_dagger_field_added_at_its_old_behaviour_keeps_the_stage_key(tmp_path, monkeypatch):
+def test_a_dagger_field_added_at_its_old_behaviour_keeps_the_stage_key(tmp_path):
     """A DaggerConfig field added later (ADDED_DAGGER_FIELDS) at the value that does what distillation did before
     it leaves the key as it was, so trials done before the field still count; at another value it changes it."""
     import dataclasses

@@ -23,7 +23,7 @@ from lab.evaluation.walk_check import describe
 from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
                                   SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
 from lab.training.checkpoint_selection import VALIDATION_SCORE
-from lab.training.heartbeat import Heartbeat
+from lab.training.heartbeat import Heartbeat, console_heartbeat
 from lab.training.stop_signal import sigterm_raises
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
@@ -123,7 +123,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     data = Dataset(cfg.buffer_iterations)
     judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
     selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
-    start = time.time()
+    start, beat = time.time(), console_heartbeat() if console else heartbeat
     with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
         try:
             last = cfg.iterations - 1
@@ -142,24 +142,19 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 if track is not None:
                     metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
                 c.log_batch(run_id, metrics=[tracking.Metric(k, v, int(time.time() * 1000), it) for k, v in metrics.items()])
-                if console or (heartbeat is not None and heartbeat.due(it, cfg.iterations)):
+                if beat is not None and beat.due(it, cfg.iterations):
                     eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
                     line = (f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
                             f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}"
                             + (f"  rl reward {m['rl_reward']:.4f}  value loss {m['rl_value_loss']:.4f}"
                                if it >= rl_from else ""))
-                    if console:
-                        print(line, flush=True)
-                    else:
-                        heartbeat.say(line)
+                    beat.say(line)
                 if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
                     row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
                     c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
                     line = "validation: " + describe({"iteration": it + 1, **row}) + f"  score {row['score']}/{selection.full}"
-                    if console:
-                        print(line, flush=True)
-                    elif heartbeat is not None:
-                        heartbeat.say(line)
+                    if beat is not None:
+                        beat.say(line)
                     if selection.offer(it, row["score"], student, row["gait"]["falls_per_env_minute"]):
                         last = it
                         break

@@ -1,5 +1,5 @@
-"""Progress of a job run without its console: a sweep's trainings and distillations, 20-40 minutes each, would
-otherwise leave the sweep's log silent until they end."""
+"""A long job's progress lines: every line on its console (``console_heartbeat``), or every k-th, prefixed, for a
+job run without one (a sweep's trainings and distillations, 20-40 minutes each, would leave the sweep's log silent)."""
 from __future__ import annotations
 
 import dataclasses
@@ -27,3 +27,8 @@ class Heartbeat:
 
     def say(self, line: str) -> None:
         print(self.prefix + line, file=self.stream, flush=True)
+
+
+def console_heartbeat() -> Heartbeat:
+    """The console's heartbeat: every iteration's line, unprefixed, on the current stdout."""
+    return Heartbeat("", 1)

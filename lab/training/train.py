@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from lab.training import checkpoint_selection as selection
-from lab.training.heartbeat import Heartbeat
+from lab.training.heartbeat import Heartbeat, console_heartbeat
 from lab.training.stop_signal import sigterm_raises
 from lab.store import tracking
 from lab.config.io import config_hash, flatten, to_json
@@ -103,17 +103,19 @@ def _tracking_of(metrics: dict[str, float], env) -> float | None:
 
 
 class _CompactConsole:
-    """One progress line per iteration (``runner.on_iteration``) instead of rsl-rl's 40-line report:
-    iteration, ETA, env steps/s, rewards, curricula, the update's share of the iteration."""
+    """A progress line per iteration the heartbeat has due (``runner.on_iteration``; every one on the console)
+    instead of rsl-rl's 40-line report: iteration, ETA, env steps/s, rewards, curricula, the update's share."""
 
-    def __init__(self, runner: IDHRunner, total: int, heartbeat: Heartbeat | None = None):
-        self.runner, self.total, self.heartbeat = runner, total, heartbeat  # heartbeat: only its due lines
+    def __init__(self, runner: IDHRunner, total: int, heartbeat: Heartbeat):
+        self.runner, self.total, self.heartbeat = runner, total, heartbeat  # the console: console_heartbeat()
         self._t0 = time.time()
         self._first: int | None = None
         runner.on_iteration.append(self)
 
     def __call__(self, it: int, timing: dict) -> None:
         self._first = it if self._first is None else self._first
+        if not self.heartbeat.due(it, self.total):
+            return
         done = it - self._first + 1
         eta = (time.time() - self._t0) / done * (self.total - 1 - it)
         m = self.runner.logger.writer.pending
@@ -136,10 +138,7 @@ class _CompactConsole:
         parts += curricula
         learn = timing["learn_time"] / max(timing["collect_time"] + timing["learn_time"], 1e-9)
         parts.append(f"update {100 * learn:.0f}%")
-        if self.heartbeat is None:
-            print("  ".join(parts), flush=True)
-        elif self.heartbeat.due(it, self.total):
-            self.heartbeat.say("  ".join(parts))
+        self.heartbeat.say("  ".join(parts))
 
 
 class TrackingReached(Exception):
@@ -267,15 +266,12 @@ def _train_run(c, cfg: TrainConfig, run_id: str, local: str, skip: int, checkpoi
         runner = IDHRunner(env, to_rsl_rl(cfg, logger=writer), log_dir=local, device=cfg.run.device)
     start = runner.resume_from(checkpoint) if checkpoint else 0
     remaining = cfg.run.iterations - start
-    if console or heartbeat is not None:
-        _CompactConsole(runner, cfg.run.iterations, None if console else heartbeat)
-        line = (f"run {run_id} ({cfg.run.config}, seed {cfg.run.seed}, profile {cfg.run.profile}): "
-                f"{'resuming at iteration ' + str(start + 1) if resume else 'starting'}, {cfg.env.num_envs} envs, "
-                f"store {tracking.redact(tracking.tracking_uri())}")
-        if console:
-            print(line, flush=True)
-        else:
-            heartbeat.say(line)
+    beat = console_heartbeat() if console else heartbeat
+    if beat is not None:
+        _CompactConsole(runner, cfg.run.iterations, beat)
+        beat.say(f"run {run_id} ({cfg.run.config}, seed {cfg.run.seed}, profile {cfg.run.profile}): "
+                 f"{'resuming at iteration ' + str(start + 1) if resume else 'starting'}, {cfg.env.num_envs} envs, "
+                 f"store {tracking.redact(tracking.tracking_uri())}")
     if cfg.run.stop_at_tracking > 0:
         _stop_at_tracking(runner, cfg.run.stop_at_tracking)
     if cfg.run.select_checkpoint == "validation":
