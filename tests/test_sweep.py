@@ -92,13 +92,19 @@ def finished_children(study, stand_in=False):
     return [r for r in runs if r.info.status == "FINISHED"]
 
 
-def trial_states(study, env, storage=None):
+def trial_states(study, storage=None):
+    """`lab sweep status --json` of ``study``, in this process (a `lab` process costs 4-8 s of imports)."""
+    import contextlib
+    import io
     import json
 
+    from lab.cli import main
+
     args = ["sweep", "status", "--study", study_path_of[study], "--json"] + (["--storage", storage] if storage else [])
-    p = lab(args, env)
-    assert p.returncode == 0, p.stderr
-    return json.loads(p.stdout)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(args) == 0
+    return json.loads(out.getvalue())
 
 
 study_path_of: dict[str, str] = {}
@@ -122,7 +128,7 @@ def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
     args = ["sweep", "--study", path, "--workers", "2"] + (["--storage", storage] if storage else [])
     p = lab(args, env)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
-    s = trial_states(name, env, storage)
+    s = trial_states(name, storage)
     complete = [t for t in s["trials"] if t["state"] == "COMPLETE"]
     assert len(complete) == 3 and all(t["seeds_done"] == [0, 1] for t in complete)
     assert s["best"] is not None
@@ -158,7 +164,7 @@ def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env
     assert len(finished_children(name, stand_in=True)) == 1, "the worker finished its trial before the kill"
     parent.wait(timeout=600)
     assert parent.returncode == 0, parent.stdout.read()[-3000:]
-    s = trial_states(name, env)
+    s = trial_states(name)
     states = [t["state"] for t in s["trials"]]
     assert states.count("COMPLETE") == 2 and "FAIL" in states  # the stale trial failed, its retry completed
     check_exactly_once(name, 2, stand_in=True)
@@ -296,7 +302,7 @@ def test_diverging_trainings_fail_their_trials_and_the_study_exits_3(tmp_path, e
     errors = p.stderr.strip().splitlines()
     assert len(errors) == 2 and all(e.startswith("error: trial ") and " FAILED: " in e for e in errors), p.stderr
     assert "Traceback" not in p.stdout + p.stderr
-    states = [t["state"] for t in trial_states(name, env)["trials"]]
+    states = [t["state"] for t in trial_states(name)["trials"]]
     assert states == ["FAIL", "FAIL"]  # both trials were tried; neither stopped the study
     assert finished_children(name) == []
     c = tracking.client()
