@@ -440,10 +440,10 @@ check_gait_envs = 2
 
 
 @pytest.mark.slow
-def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and_after_an_import(
-        tmp_path, lab_main, monkeypatch):
-    import json
-
+def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once(tmp_path, lab_main):
+    """On the machine that trained the teacher: its student, the verdict of its ONNX export, the robot logs of
+    both, both exported; the same command again redoes nothing. (A new machine, and changed DAgger settings: the
+    next test.)"""
     from reports import robot_log as RL
 
     results = tmp_path / "results"
@@ -471,36 +471,16 @@ def test_a_student_stage_distils_checks_logs_and_exports_each_seed_once_here_and
     assert lab_main("sweep", "--study", grid)[0] == 0  # again: nothing left to do, nothing redone
     again = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
     assert len(again) == 2 and {p: p.stat().st_mtime_ns for p in stamps} == stamps
-    # a new machine: an empty store, the committed results imported, the same command
-    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "new"))
-    assert lab_main("results", "import", results)[0] == 0
-    assert lab_main("sweep", "--study", grid)[0] == 0
-    c = tracking.client()  # the new machine's store
-    moved = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
-    assert sorted(r.data.tags["idh.kind"] for r in moved) == ["student", "teacher"]  # the imported two, no new one
-    assert {p.name for p in (results / "runs").iterdir()} == exported
-    # a third machine, and the study's DAgger settings changed: a new student of the same teacher, its own logs,
-    # the old one dropped from the results
-    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "third"))
-    assert lab_main("results", "import", results)[0] == 0
-    grid.write_text(STUDENT_GRID.format(name="students", results=results).replace('"iterations=1"', '"iterations=2"'))
-    assert lab_main("sweep", "--study", grid)[0] == 0
-    c = tracking.client()
-    runs = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` = 'student'")
-    new = next(r for r in runs if r.data.params["distill.iterations"] == "2")
-    assert len(runs) == 2 and len(c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id],
-                                                "tags.`idh.kind` = 'teacher'")) == 1  # no teacher trained
-    assert RL.read(str(tmp_path / "third" / "logs" / "with_aux_s0_student_e0.parquet")).meta.run_id == new.info.run_id
-    assert {p.name for p in (results / "runs").iterdir()} == {teacher.info.run_id, new.info.run_id}
-    assert json.load(open(results / "manifest.json"))["runs"] == sorted([teacher.info.run_id, new.info.run_id])
 
 
 @pytest.mark.slow
-def test_a_teacher_is_committed_before_its_student_stage_and_a_new_machine_finishes_the_seed(
+def test_a_teacher_is_committed_before_its_student_stage_and_new_machines_finish_and_redo_the_seed(
         tmp_path, lab_main, monkeypatch):
     """The session ends during the student stage: the trained teacher is in the results folder already. On a new
     machine (an empty store, the folder imported) the same sweep trains nothing, makes the student, and exports
-    the teacher again with its robot logs, into its own folder (the same id)."""
+    the teacher again with its robot logs, into its own folder (the same id). A third machine importing the
+    finished folder has nothing to do; with the study's DAgger settings changed there, it distils a new student
+    of the same teacher, writes its own logs and drops the old student from the folder."""
     import json
 
     from reports import robot_log as RL
@@ -516,6 +496,7 @@ def test_a_teacher_is_committed_before_its_student_stage_and_a_new_machine_finis
     tid = teacher.info.run_id
     manifest = json.load(open(results / "manifest.json"))
     assert manifest["runs"] == [tid] and not any("/logs/" in f["file"] for f in manifest["files"])
+    # the second machine finishes the seed
     monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "new"))
     assert lab_main("results", "import", results)[0] == 0
     assert lab_main("sweep", "--study", grid)[0] == 0
@@ -524,10 +505,30 @@ def test_a_teacher_is_committed_before_its_student_stage_and_a_new_machine_finis
     assert sorted(r.data.tags["idh.kind"] for r in runs) == ["student", "teacher"]  # the teacher not trained again
     student = next(r for r in runs if r.data.tags["idh.kind"] == "student")
     assert next(r for r in runs if r.data.tags["idh.kind"] == "teacher").data.tags["idh.source_run_id"] == tid
-    assert sorted(json.load(open(results / "manifest.json"))["runs"]) == sorted([tid, student.info.run_id])
+    exported = sorted([tid, student.info.run_id])
+    assert sorted(json.load(open(results / "manifest.json"))["runs"]) == exported
     log = RL.read(str(results / "runs" / tid / "logs" / "with_aux_s0_teacher_e0.parquet"))
     assert log.meta.run_id == tid and log.meta.policy == "teacher"  # made here, under the id it was exported as
     assert json.load(open(results / "runs" / student.info.run_id / "run.json"))["tags"]["idh.teacher"] == tid
+    # a third machine: the finished folder imported, the same command: nothing to do
+    monkeypatch.setenv("IDH_DATA_DIR", str(tmp_path / "third"))
+    assert lab_main("results", "import", results)[0] == 0
+    assert lab_main("sweep", "--study", grid)[0] == 0
+    c = tracking.client()
+    moved = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` != 'trial'")
+    assert sorted(r.data.tags["idh.kind"] for r in moved) == ["student", "teacher"]  # the imported two, no new one
+    assert sorted(p.name for p in (results / "runs").iterdir()) == exported
+    # ... and the study's DAgger settings changed there: a new student of the same teacher, its own logs, the old
+    # one dropped from the results
+    grid.write_text(STUDENT_GRID.format(name="cut", results=results).replace('"iterations=1"', '"iterations=2"'))
+    assert lab_main("sweep", "--study", grid)[0] == 0
+    runs = c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id], "tags.`idh.kind` = 'student'")
+    new = next(r for r in runs if r.data.params["distill.iterations"] == "2")
+    assert len(runs) == 2 and len(c.search_runs([c.get_experiment_by_name("idh-smoke").experiment_id],
+                                                "tags.`idh.kind` = 'teacher'")) == 1  # no teacher trained
+    assert RL.read(str(tmp_path / "third" / "logs" / "with_aux_s0_student_e0.parquet")).meta.run_id == new.info.run_id
+    assert {p.name for p in (results / "runs").iterdir()} == {tid, new.info.run_id}
+    assert json.load(open(results / "manifest.json"))["runs"] == sorted([tid, new.info.run_id])
 
 
 @pytest.mark.parametrize("line, needle", [
