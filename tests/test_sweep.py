@@ -122,12 +122,11 @@ def check_exactly_once(study, n_trials, seeds=(0, 1), stand_in=False):
 # the journal storage's two workers: the paper grid below (two workers) and the kill tests
 @pytest.mark.slow
 @pytest.mark.parametrize("storage", [POSTGRES])
-def test_two_workers_finish_n_trials_without_duplicates(tmp_path, env, storage):
+def test_two_workers_finish_n_trials_without_duplicates(tmp_path, lab_main, storage):
     name, path = study_file(tmp_path, trials=3, stand_in_s=1)
     study_path_of[name] = path
-    args = ["sweep", "--study", path, "--workers", "2"] + (["--storage", storage] if storage else [])
-    p = lab(args, env)
-    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    code, out, err = lab_main("sweep", "--study", path, "--workers", "2", *(["--storage", storage] if storage else []))
+    assert code == 0, out[-2000:] + err[-2000:]
     s = trial_states(name, storage)
     complete = [t for t in s["trials"] if t["state"] == "COMPLETE"]
     assert len(complete) == 3 and all(t["seeds_done"] == [0, 1] for t in complete)
@@ -171,20 +170,20 @@ def test_killed_worker_trial_is_retried_and_every_seed_trains_once(tmp_path, env
 
 
 @pytest.mark.slow
-def test_paper_study_creates_exactly_15_trainings(tmp_path, env):
+def test_paper_study_creates_exactly_15_trainings(tmp_path, lab_main):
     from lab.store.paths import PROJECT_ROOT
 
     paper = tmp_path / "paper.toml"  # the shipped grid, each seed a stand-in: the schedule is under test
     paper.write_text((PROJECT_ROOT / "studies" / "paper.toml").read_text() + STAND_IN.format(seconds=0.5))
     study_path_of["paper"] = str(paper)
-    p = lab(["sweep", "--study", str(paper), "--profile", "smoke", "--workers", "2"], env, timeout=900)
-    assert p.returncode == 0, p.stderr[-3000:]
+    code, _, err = lab_main("sweep", "--study", paper, "--profile", "smoke", "--workers", "2")
+    assert code == 0, err[-3000:]
     kids = finished_children("paper", stand_in=True)
     assert len(kids) == 15
     pairs = {(k.data.tags["idh.config"], k.data.tags["idh.seed"]) for k in kids}
     assert pairs == {(c, str(s)) for c in ("baseline", "no_aux", "with_aux") for s in range(5)}
-    again = lab(["sweep", "--study", str(paper), "--profile", "smoke"], env)
-    assert again.returncode == 0 and len(finished_children("paper", stand_in=True)) == 15  # once each, none twice
+    assert lab_main("sweep", "--study", paper, "--profile", "smoke")[0] == 0
+    assert len(finished_children("paper", stand_in=True)) == 15  # once each, none twice
 
 
 def test_stand_in_seeds_score_by_their_distance_from_with_aux_and_stay_out_of_the_trainings(tmp_path, env, capsys):
@@ -294,14 +293,18 @@ def test_a_search_space_corner_outside_the_config_is_refused(tmp_path, env, caps
 
 
 @pytest.mark.slow
-def test_diverging_trainings_fail_their_trials_and_the_study_exits_3(tmp_path, env):
+def test_diverging_trainings_fail_their_trials_and_the_study_exits_3(tmp_path, env, capfd):
+    from lab.cli import main
+
     name, path = study_file(tmp_path, trials=2)
     study_path_of[name] = path
-    p = lab(["sweep", "--study", path, "--set", "ppo.learning_rate=1e30"], env)
-    assert p.returncode == 3, p.stderr[-2000:]
-    errors = p.stderr.strip().splitlines()
-    assert len(errors) == 2 and all(e.startswith("error: trial ") and " FAILED: " in e for e in errors), p.stderr
-    assert "Traceback" not in p.stdout + p.stderr
+    code = main(["sweep", "--study", path, "--set", "ppo.learning_rate=1e30"])  # no exception: an exit status
+    out, err = capfd.readouterr()  # the worker's output too (a process of its own, writing to the same fds)
+    assert code == 3, err[-2000:]
+    errors = err.strip().splitlines()
+    assert len(errors) == 2 and all(e.startswith("error: trial ") and " FAILED: " in e for e in errors), err
+    assert "Traceback" not in out + err
+    assert out.count(" failed: the policy produced non-finite actions") == 2  # the worker's line for each trial
     states = [t["state"] for t in trial_states(name)["trials"]]
     assert states == ["FAIL", "FAIL"]  # both trials were tried; neither stopped the study
     assert finished_children(name) == []
