@@ -206,7 +206,8 @@ def test_stand_in_seeds_score_by_their_distance_from_with_aux_and_stay_out_of_th
 
 
 @pytest.mark.slow
-def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_path, env):
+def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_path, env, capfd):
+    from lab.cli import main
     from lab.config.presets import resolve
     from lab.training.train import train
 
@@ -217,9 +218,10 @@ def test_a_grid_reuses_a_finished_run_of_the_same_setup_and_trains_the_rest(tmp_
     same = ["run.gait_eval_steps=0", "run.iterations=2"]
     made = train(resolve("with_aux", "smoke", 0, same), console=False)  # `lab train` before the study
     other = train(resolve("with_aux", "smoke", 1, [*same, "ppo.gamma=0.98"]), console=False)  # another setup
-    p = lab(["sweep", "--study", str(grid), *[a for kv in same for a in ("--set", kv)]], env)
-    assert p.returncode == 0, p.stderr[-2000:]
-    assert f"seed 0 reuses run {made}" in p.stdout
+    code = main(["sweep", "--study", str(grid), *[a for kv in same for a in ("--set", kv)]])
+    out, err = capfd.readouterr()  # the worker's lines too
+    assert code == 0, err[-2000:]
+    assert f"seed 0 reuses run {made}" in out
     kids = {k.data.tags["idh.seed"]: k.info.run_id for k in finished_children("one_point")}
     assert kids["0"] == made and kids["1"] not in (made, other) and len(kids) == 2  # seed 1 trained: gamma differs
     assert "idh.study" not in tracking.get_run(other).data.tags
