@@ -85,12 +85,20 @@ def _cells(r: StudyRow, short: bool, n_seeds: int) -> list[str]:
             _num(r.student_minutes, ".1f"), _num(r.student_env_steps / 1e6, ".2f") if r.student else ""]
 
 
-def study_runs_markdown(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
-    """The table, then ``summary``; a walk verdict reads "yes (3/3)": the evaluation seeds it walks at."""
+def folder_size(runs: int, files: int, n_bytes: int) -> str:
+    """One sentence: what the results folder the rows were read from holds (its manifest's counts; MB = 1e6 B)."""
+    return f"The results folder holds {runs} runs in {files} files, {n_bytes / 1e6:.1f} MB (its manifest.json)."
+
+
+def study_runs_markdown(rows: list[StudyRow], eval_seeds: tuple[int, ...],
+                        folder: tuple[int, int, int] | None = None) -> str:
+    """The table, then ``summary``; a walk verdict reads "yes (3/3)": the evaluation seeds it walks at. ``folder``:
+    (runs, files, bytes) of the results folder read, stated after the summary (``folder_size``)."""
     lines = ["**The study's runs** (one row per configuration and seed; run ids as in the results folder)", "",
              "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
     lines += ["| " + " | ".join(_cells(r, True, len(eval_seeds))) + " |" for r in rows]
-    return "\n".join(lines + ["", summary(rows, eval_seeds), ""])
+    tail = summary(rows, eval_seeds) + ("" if folder is None else " " + folder_size(*folder))
+    return "\n".join(lines + ["", tail, ""])
 
 
 def study_runs_csv(rows: list[StudyRow]) -> str:

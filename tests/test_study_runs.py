@@ -62,3 +62,23 @@ def test_a_student_that_validation_stopped_early_counts_the_iterations_it_ran():
     early = run("s" * 32, {"idh.teacher": "t" * 32, "idh.walks": "yes"}, STUDENT_PARAMS, {"distill/iterations_run": 80.0})
     (row,) = study_rows([teacher], [early], {"t" * 32: 241})
     assert row.student_env_steps == 80 * 256 * 24 == 491_520  # not its 200 configured iterations
+
+
+def test_a_table_read_from_a_results_folder_states_the_folders_size_and_one_from_a_store_does_not():
+    teachers, students = teachers_and_students()
+    rows = study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400})
+    # 3 runs, 41 files, 142,419,435 B = 142.4 MB (decimal megabytes, as `du --si` counts them)
+    md = study_runs_markdown(rows, (0, 1, 2), folder=(3, 41, 142_419_435))
+    assert md.rstrip().endswith("of DAgger. The results folder holds 3 runs in 41 files, 142.4 MB (its manifest.json).")
+    assert "results folder holds" not in study_runs_markdown(rows, (0, 1, 2))
+
+
+def test_a_results_folder_states_the_size_its_files_have_on_disk():
+    import os
+
+    from lab.store.results import ResultSet
+
+    folder = os.path.join(os.path.dirname(__file__), "fixtures", "results-mini")
+    runs = [d for d in os.listdir(os.path.join(folder, "runs")) if not d.startswith(".")]
+    on_disk = [os.path.join(root, f) for root, _, names in os.walk(os.path.join(folder, "runs")) for f in names]
+    assert ResultSet(folder).size() == (len(runs), len(on_disk), sum(os.path.getsize(p) for p in on_disk))

@@ -205,7 +205,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     }
     rows = study_rows(runs, source.students() if source else store_students({r.info.run_id for r in runs}),
                       hist.attrs["iterations"])
-    paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS)
+    paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS, source.size() if source else None)
     for name, text in paper_md.items():
         written.append(write_text(os.path.join(out_dir, f"{name}.md"), text))
     written.append(write_text(os.path.join(out_dir, "study_runs.csv"), study_runs_csv(rows)))

@@ -332,9 +332,10 @@ class ExportedRun:
                                                                 metrics=latest))
 
 
-def read_runs(folder: str) -> list[ExportedRun]:
-    """Every run of a verified results folder (teachers first)."""
-    verify(folder)
+def read_runs(folder: str, verified: bool = False) -> list[ExportedRun]:
+    """Every run of a results folder (teachers first), verified first unless ``verified`` says it was."""
+    if not verified:
+        verify(folder)
     out = []
     for run_dir in sorted(glob.glob(os.path.join(folder, "runs", "*"))):
         if os.path.basename(run_dir).startswith("."):
@@ -351,7 +352,12 @@ class ResultSet:
 
     def __init__(self, folder: str):
         self.folder = folder
-        self.runs = read_runs(folder)
+        self.manifest = verify(folder)
+        self.runs = read_runs(folder, verified=True)
+
+    def size(self) -> tuple[int, int, int]:
+        """(runs, files, bytes) of the folder, from its verified manifest."""
+        return len(self.manifest["runs"]), len(self.manifest["files"]), int(self.manifest["bytes"])
 
     def select(self, run_ids=None, study: str | None = None) -> list:
         chosen = [r for r in self.runs if r.kind == "teacher" and r.record["status"] == "FINISHED"
