@@ -75,11 +75,6 @@ def study_file(tmp_path, trials=2, name=None, overrides=(), stand_in_s=None):
     return name, str(path)
 
 
-def lab(args, env, timeout=600, **kw):
-    return subprocess.run([sys.executable, "-m", "lab.cli", *args], env=env, capture_output=True, text=True,
-                          timeout=timeout, **kw)
-
-
 def finished_children(study, stand_in=False):
     """The study's FINISHED seed runs: its trainings, or (``stand_in``) its stand-in runs in their own experiment."""
     c = tracking.client()
