@@ -332,10 +332,14 @@ class ExportedRun:
                                                                 metrics=latest))
 
 
-def read_runs(folder: str, verified: bool = False) -> list[ExportedRun]:
-    """Every run of a results folder (teachers first), verified first unless ``verified`` says it was."""
-    if not verified:
-        verify(folder)
+def read_runs(folder: str) -> list[ExportedRun]:
+    """Every run of a verified results folder (teachers first)."""
+    verify(folder)
+    return _read_run_folders(folder)
+
+
+def _read_run_folders(folder: str) -> list[ExportedRun]:
+    """The runs of ``folder`` (teachers first), read without checking them: ``verify`` has."""
     out = []
     for run_dir in sorted(glob.glob(os.path.join(folder, "runs", "*"))):
         if os.path.basename(run_dir).startswith("."):
@@ -353,7 +357,7 @@ class ResultSet:
     def __init__(self, folder: str):
         self.folder = folder
         self.manifest = verify(folder)
-        self.runs = read_runs(folder, verified=True)
+        self.runs = _read_run_folders(folder)  # verified just above: each file hashed once
 
     def size(self) -> tuple[int, int, int]:
         """(runs, files, bytes) of the folder, from its verified manifest."""
