@@ -4,7 +4,8 @@ Per row (a reward term, a robot-log metric) and configuration X (no_aux, with_au
 - the paper's change vs baseline, Delta = (X - baseline) / |baseline| x 100 %, from its reported means
   (reports/paper_values.py; no intervals there);
 - ours: the same Delta from our means over runs, and P(X better) = the probability that a run of X beats a run of
-  the baseline in the row's better direction, with its stratified-bootstrap 95% interval (reports/stats.py);
+  the baseline in the row's better direction, with its stratified-bootstrap 95% interval (reports/stats.py, with
+  rliable; the robust table's numbers: ``robust_table.improvements`` of all the table's rows);
 - the verdict: "reproduced" when our interval lies wholly on the paper's side of 0.5 (X better, or worse, as the
   paper has it), "opposite" when it lies wholly on the other side, "inconclusive (n = a vs b)" when it holds 0.5.
   A row whose paper values are equal has no direction to reproduce ("paper: no change").
@@ -14,8 +15,7 @@ from __future__ import annotations
 
 import math
 
-from reports.robust_table import BASELINE, Cells
-from reports.stats import improvement_ci
+from reports.robust_table import BASELINE, Cells, improvements
 
 REPRODUCED, OPPOSITE = "reproduced", "opposite"
 
@@ -47,6 +47,7 @@ def comparison_rows(cells: list[Cells], paper: dict[str, tuple[float, float, flo
     """One dict per (row the paper reports, configuration other than the baseline): the module doc's columns;
     a cell's ``key`` names it in ``paper`` (rows the paper lacks, e.g. shaping terms, are left out)."""
     out = []
+    better = improvements(cells, list(cells[0].values) if cells else [])  # the robust table's numbers
     for cell in cells:
         key = cell.key
         if key not in paper:
@@ -61,7 +62,7 @@ def comparison_rows(cells: list[Cells], paper: dict[str, tuple[float, float, flo
             paper_delta = change_pct(reported[paper_configs.index(config)], reported[paper_configs.index(BASELINE)])
             values = cell.values[config]
             ours_delta = change_pct(sum(values) / len(values) if values else math.nan, ours_base)
-            p, lo, hi = improvement_ci(values, base, cell.higher_is_better)
+            p, lo, hi = better[(cell.label, config)]
             paper_better = sign * (reported[paper_configs.index(config)] - reported[paper_configs.index(BASELINE)])
             out.append({"row": cell.label, "config": labels.get(config, config), "paper_delta_pct": paper_delta,
                         "ours_delta_pct": ours_delta, "p_better": p, "p_low": lo, "p_high": hi,

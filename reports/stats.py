@@ -56,69 +56,120 @@ def rank_marks(values: Sequence[float], higher_is_better: bool, decimals: int) -
 
 # ------------------------------------------------------------------ robust statistics for few runs
 # Agarwal et al., "Deep RL at the Edge of the Statistical Precipice" (NeurIPS 2021): with few runs report the
-# interquartile mean (IQM) with a stratified-bootstrap interval and the probability of improvement. The
-# `rliable` package implements them, but it cannot run on this project's stack: rliable 1.2.0 needs arch < 8,
-# arch 7.x does not import under pandas 3.1 (its deprecate_kwarg decorator changed), and arch >= 8 rejects the
-# random_state rliable passes (BENCHMARKS.md, "Reports"). The same estimators, written out:
+# interquartile mean (IQM) with a stratified-bootstrap interval and the probability of improvement, both computed
+# here with their `rliable` package: its estimators (metrics.aggregate_iqm, metrics.probability_of_improvement)
+# give every point estimate and its get_interval_estimates the percentile intervals.
+#
+# Speed (BENCHMARKS.md, "Reports"): rliable's bootstrap calls its statistic once per resample (~0.03 ms a step
+# here), aggregate_iqm costs ~0.2 ms a call and probability_of_improvement (scipy's mannwhitneyu) ~0.9 ms, so a
+# report's ~170 cells one at a time would take minutes. Each call bootstraps many columns at once instead: the
+# scores of every (row, configuration) with the same number of runs form one (runs x columns) matrix, rliable's
+# StratifiedBootstrap resamples the runs of each column within that column (the strata), and the statistic is
+# evaluated for all columns per resample: the IQM as aggregate_iqm computes it, P(X > Y) as
+# probability_of_improvement does for one task (U / (n m), ties one half), per column (tests/test_robust_stats.py
+# checks both against rliable's own functions column by column). Point estimates are rliable's functions.
 BOOTSTRAP_REPS = 5000  # bootstrap resamples per interval (rliable's default is 50,000; 5000 moves the 95% ends < 1%)
 BOOTSTRAP_SEED = 0  # the intervals are reproducible: the same runs give the same table
 
 
-def _iqm_rows(x: np.ndarray) -> np.ndarray:
-    """IQM of each row of x (k, n): sorted, floor(n / 4) cut from each end, the rest averaged."""
-    cut = x.shape[1] // 4
-    return np.sort(x, axis=1)[:, cut:x.shape[1] - cut].mean(axis=1)
-
-
 def iqm(values: Sequence[float]) -> float:
-    """Interquartile mean: the mean of the values left after cutting floor(n / 4) from each end of the sorted
-    values (scipy's trim_mean at 0.25, as rliable's aggregate_iqm); n = 5 -> the mean of the middle 3."""
+    """Interquartile mean (rliable's aggregate_iqm: the mean after cutting floor(n / 4) of the sorted values from
+    each end); n = 5 -> the mean of the middle 3. NaN for no values."""
+    from rliable import metrics
+
     x = np.asarray(values, dtype=float)
-    return math.nan if len(x) == 0 else float(_iqm_rows(x[None])[0])
-
-
-def _better_rows(a: np.ndarray, b: np.ndarray, higher_is_better: bool) -> np.ndarray:
-    """P(a run of a beats a run of b) for each row pair of a (k, n) and b (k, m), ties one half."""
-    diff = a[:, :, None] - b[:, None, :]
-    if not higher_is_better:
-        diff = -diff
-    return ((diff > 0) + 0.5 * (diff == 0)).mean(axis=(1, 2))
-
-
-def _bootstrap(stat, samples: list[np.ndarray], level: float, reps: int, seed: int) -> tuple[float, float]:
-    """Percentile interval of ``stat`` (rows of resamples -> one value per row) over ``reps`` resamples drawn
-    with replacement within each sample (the strata: a configuration's runs are resampled among themselves)."""
-    rng = np.random.default_rng(seed)
-    draws = [x[rng.integers(0, len(x), size=(reps, len(x)))] for x in samples]
-    lo, hi = np.quantile(stat(*draws), [(1 - level) / 2, (1 + level) / 2])
-    return float(lo), float(hi)
-
-
-def iqm_ci(values: Sequence[float], level: float = 0.95, reps: int = BOOTSTRAP_REPS,
-           seed: int = BOOTSTRAP_SEED) -> tuple[float, float, float]:
-    """(IQM, low, high): the bootstrap percentile interval of the IQM; NaN bounds for fewer than 2 values."""
-    x = np.asarray(values, dtype=float)
-    if len(x) < 2:
-        return iqm(x), math.nan, math.nan
-    return (iqm(x), *_bootstrap(_iqm_rows, [x], level, reps, seed))
+    return math.nan if len(x) == 0 else float(metrics.aggregate_iqm(x[:, None]))
 
 
 def improvement_probability(x: Sequence[float], y: Sequence[float], higher_is_better: bool = True) -> float:
-    """P(X better than Y) for a run X of one configuration and a run Y of another, each drawn at random:
-    the Mann-Whitney U statistic over n_x n_y, ties counting one half (rliable's probability_of_improvement
-    for one task). 0.5: no difference; 1: every run of X beats every run of Y."""
-    a, b = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    """P(X better than Y) for a run X of one configuration and a run Y of another, each drawn at random (rliable's
+    probability_of_improvement for one task: the Mann-Whitney U statistic over n_x n_y, ties one half); values
+    are negated for a lower-is-better row. 0.5: no difference; 1: every run of X beats every run of Y."""
+    from rliable import metrics
+
+    sign = 1.0 if higher_is_better else -1.0
+    a, b = sign * np.asarray(x, dtype=float), sign * np.asarray(y, dtype=float)
     if len(a) == 0 or len(b) == 0:
         return math.nan
-    return float(_better_rows(a[None], b[None], higher_is_better)[0])
+    return float(metrics.probability_of_improvement(a[:, None], b[:, None]))
+
+
+def iqm_columns(scores: np.ndarray) -> np.ndarray:
+    """The IQM of each column of ``scores`` (runs, columns), as aggregate_iqm's trim_mean at 0.25 gives it: the
+    sorted column less int(n / 4) values at each end, averaged (sorted here: trim_mean's scipy wrapper costs
+    ~0.2 ms a call, several times the bootstrap's own step)."""
+    cut = scores.shape[0] // 4
+    return np.sort(scores, axis=0)[cut:scores.shape[0] - cut].mean(axis=0)
+
+
+def improvement_columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) of each column pair of ``x`` (n, columns) and ``y`` (m, columns): U / (n m), ties one half."""
+    diff = x[:, None, :] - y[None, :, :]
+    return ((diff > 0) + 0.5 * (diff == 0)).mean(axis=(0, 1))
+
+
+class _SeededGlobalRng:
+    """rliable's resampling draws from NumPy's global generator (np.random.choice): seed it for the call, then
+    put back whatever state the caller had."""
+
+    def __enter__(self):
+        self.saved = np.random.get_state()
+        np.random.seed(BOOTSTRAP_SEED)
+
+    def __exit__(self, *exc):
+        np.random.set_state(self.saved)
+
+
+def _intervals(groups: dict[tuple, list[int]], scores, func, level: float, reps: int) -> dict[int, tuple]:
+    """{index: (low, high)}: one rliable get_interval_estimates call per group of same-shaped columns;
+    ``scores(indices)`` gives the group's matrix (or matrices), ``func`` the per-column statistic."""
+    from rliable import library as rly
+
+    out = {}
+    with _SeededGlobalRng():
+        for indices in groups.values():
+            _, interval = rly.get_interval_estimates({"group": scores(indices)}, func, reps=reps,
+                                                     confidence_interval_size=level)
+            for j, i in enumerate(indices):
+                out[i] = (float(interval["group"][0, j]), float(interval["group"][1, j]))
+    return out
+
+
+def iqm_intervals(samples: Sequence[Sequence[float]], level: float = 0.95,
+                  reps: int = BOOTSTRAP_REPS) -> list[tuple[float, float, float]]:
+    """(IQM, low, high) of each sample: the stratified-bootstrap percentile interval of its IQM (each sample's
+    runs resampled among themselves); NaN bounds for fewer than 2 values. Deterministic for given samples."""
+    xs = [np.asarray(v, dtype=float) for v in samples]
+    groups: dict[tuple, list[int]] = {}
+    for i, x in enumerate(xs):
+        if len(x) >= 2:
+            groups.setdefault((len(x),), []).append(i)
+    bounds = _intervals(groups, lambda idx: np.stack([xs[i] for i in idx], axis=1), iqm_columns, level, reps)
+    return [(iqm(x), *bounds.get(i, (math.nan, math.nan))) for i, x in enumerate(xs)]
+
+
+def improvement_intervals(pairs: Sequence[tuple[Sequence[float], Sequence[float], bool]], level: float = 0.95,
+                          reps: int = BOOTSTRAP_REPS) -> list[tuple[float, float, float]]:
+    """(P(X better than Y), low, high) of each (x, y, higher_is_better): the interval from resampling X's and Y's
+    runs each within itself (rliable's StratifiedIndependentBootstrap); NaN bounds unless both have 2 or more
+    runs. Deterministic for given pairs."""
+    signed = [((1.0 if hib else -1.0) * np.asarray(x, float), (1.0 if hib else -1.0) * np.asarray(y, float))
+              for x, y, hib in pairs]
+    groups: dict[tuple, list[int]] = {}
+    for i, (a, b) in enumerate(signed):
+        if len(a) >= 2 and len(b) >= 2:
+            groups.setdefault((len(a), len(b)), []).append(i)
+    bounds = _intervals(groups, lambda idx: [np.stack([signed[i][k] for i in idx], axis=1) for k in (0, 1)],
+                        improvement_columns, level, reps)
+    return [(improvement_probability(a, b), *bounds.get(i, (math.nan, math.nan))) for i, (a, b) in enumerate(signed)]
+
+
+def iqm_ci(values: Sequence[float], level: float = 0.95, reps: int = BOOTSTRAP_REPS) -> tuple[float, float, float]:
+    """(IQM, low, high) of one sample (``iqm_intervals``)."""
+    return iqm_intervals([values], level, reps)[0]
 
 
 def improvement_ci(x: Sequence[float], y: Sequence[float], higher_is_better: bool = True, level: float = 0.95,
-                   reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED) -> tuple[float, float, float]:
-    """(P(X better than Y), low, high): the interval from resampling X's and Y's runs each within itself;
-    NaN bounds unless both have 2 or more runs."""
-    a, b = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    p = improvement_probability(a, b, higher_is_better)
-    if len(a) < 2 or len(b) < 2:
-        return p, math.nan, math.nan
-    return (p, *_bootstrap(lambda u, v: _better_rows(u, v, higher_is_better), [a, b], level, reps, seed))
+                   reps: int = BOOTSTRAP_REPS) -> tuple[float, float, float]:
+    """(P(X better than Y), low, high) of one pair (``improvement_intervals``)."""
+    return improvement_intervals([(x, y, higher_is_better)], level, reps)[0]
