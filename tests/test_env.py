@@ -87,6 +87,24 @@ def test_randomization_draws_inside_ranges_and_reach_the_model():
     assert model_k.geom_solref[foot, 1] == pytest.approx(restitution_to_dampratio(float(r.restitution[k]) / 2, 0.005))
 
 
+def test_a_com_reveal_ramps_the_privileged_com_in_after_a_spawn_and_leaves_the_critic_the_draw():
+    """com_reveal_s 0.1 s at dt 0.02 s: the privileged group's COM is 0 at the spawn, k * 0.02 / 0.1 = k/5 of the
+    draw after k steps, the draw from step 5 on; the critic and the physics have the draw throughout (a twin env of
+    the same seed without the reveal gives the same critic observations, step for step)."""
+    revealed, plain = make_env(4, randomization__com_reveal_s=0.1), make_env(4)
+    com = L.PRIVILEGED_SLICES["com_displacement"]
+    draw = plain.get_observations()["privileged"][:, com]
+    assert draw.abs().max() > 0.02  # draws of +-0.15 m: a ramp to see
+    for k in range(8):
+        o, twin = revealed.get_observations(), plain.get_observations()
+        torch.testing.assert_close(o["privileged"][:, com], draw * min(k / 5, 1.0), atol=1e-7, rtol=0)
+        assert torch.equal(o["critic"], twin["critic"]), k
+        assert torch.equal(o["privileged"][:, com.stop:], twin["privileged"][:, com.stop:]), k
+        _, _, dones, _ = revealed.step(torch.zeros(4, 12))
+        plain.step(torch.zeros(4, 12))
+        assert not dones.any()  # 8 steps of the default pose: no robot respawns inside the ramp
+
+
 def test_foot_material_combine_rules_reach_the_model():
     # a foot material of mu 0.05 and e 0.4 meets the ground: PhysX's average with mu 1, e 0 gives a contact
     # of mu 0.525 and e 0.2; "foot" keeps 0.05 / 0.4; an icy ground (mu 0.2, e 0.3) averages to 0.125 / 0.35

@@ -6,6 +6,7 @@ import json
 import logging
 import os
 import re
+import tempfile
 
 import numpy as np
 import pytest
@@ -48,6 +49,9 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("rl_iterations", 5, "rl_iterations (5) exceeds iterations (4)"), ("rl_iterations", -1, "rl_iterations must be"),
     ("rl_learning_rate", 0.0, "rl_learning_rate must lie in (0, 1)"), ("rl_bc_weight", -1.0, "rl_bc_weight must be >= 0"),
     ("rl_std_scale", 0.0, "rl_std_scale must be > 0"),
+    ("com_reveal_s", -1.0, "com_reveal_s must be >= 0"), ("com_reveal_s", True, "com_reveal_s must be >= 0"),
+    ("adapt_iterations", 3, "adapt_iterations needs com_reveal_s > 0"),
+    ("adapt_envs", 0, "adapt_envs must be an integer >= 1"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4, iterations=4, rl_iterations=4)
@@ -69,6 +73,9 @@ def test_the_dagger_env_is_the_teachers_with_the_students_episodes_and_commands(
     teacher = resolve("with_aux", "smoke", 0).env
     env = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(plain, 7))).env
     assert (env.episode_length_s, env.commands.protocol_share) == (teacher.episode_length_s, 0.0)
+    assert env.randomization.com_reveal_s == teacher.randomization.com_reveal_s == 0.0
+    revealed = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(DaggerConfig(com_reveal_s=2.0), 7))).env
+    assert revealed.randomization.com_reveal_s == 2.0
 
 
 def test_a_window_starts_as_its_first_observation_repeated_or_after_zero_rows():
@@ -500,3 +507,72 @@ def test_ppo_fine_tuning_runs_the_last_iterations_and_keeps_the_teacher(smoke_te
     assert any(not torch.equal(trunk[k], before["mlp." + k]) for k in trunk)
     for k, v in before.items():
         torch.testing.assert_close(teacher[k], v, rtol=0, atol=0)
+
+
+def test_an_adapted_teacher_is_what_the_student_imitates_and_exports_and_the_teacher_run_stays(smoke_teacher,
+                                                                                             monkeypatch):
+    """adapt_iterations=2 under com_reveal_s: the teacher's actor trains 2 PPO iterations (after 1 of its fresh critic)
+    before DAgger and its trunk moves; the student's trunk (not fine-tuned here) is the adapted one, saved with the encoder, and student/adapted_teacher.pt is a policy file of
+    that actor; the teacher run's own checkpoint is untouched."""
+    from lab.evaluation.policies import load_policy
+    from lab.store.results import POLICY_FORMAT
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    before = {k: v.clone() for k, v in load_policy(run_id, 1)[3].alg.get_policy().state_dict().items()}
+    sid = distill(run_id, DaggerConfig(iterations=1, num_envs=4, steps=4, epochs=1, minibatches=2, com_reveal_s=1.0,
+                                       adapt_iterations=2, adapt_critic_iterations=1, adapt_envs=4, train_trunk=False),
+                  eval_steps=5, console=False)
+    c = tracking.client()
+    with tempfile.TemporaryDirectory() as tmp:
+        adapted = torch.load(c.download_artifacts(sid, "student/adapted_teacher.pt", tmp), weights_only=True)
+        encoder = torch.load(c.download_artifacts(sid, "student/encoder.pt", tmp), weights_only=True)
+    assert adapted["format"] == POLICY_FORMAT and adapted["teacher_run"] == run_id
+    actor = adapted["actor_state_dict"]
+    assert set(actor) == set(before)
+    assert any(not torch.equal(actor[k], before[k]) for k in before if k.startswith("mlp."))  # the trunk trained
+    student, _, _ = load_student(sid)
+    for k, v in student.trunk.state_dict().items():  # the export acts with the adapted trunk
+        torch.testing.assert_close(v, actor["mlp." + k], rtol=0, atol=0)
+        torch.testing.assert_close(encoder["trunk_state_dict"][k], v, rtol=0, atol=0)
+    fresh = load_policy(run_id, 1)[3].alg.get_policy().state_dict()
+    for k, v in before.items():
+        torch.testing.assert_close(fresh[k], v, rtol=0, atol=0)
+
+
+def test_a_frozen_normalizer_keeps_its_statistics_and_a_fresh_one_learns():
+    """freeze_normalizers (adapt_teacher's): an EmpiricalNormalization that has seen [0, 2] (mean 1) keeps mean 1
+    after a batch of 10s; one left alone moves to (0 + 2 + 10 + 10) / 4 = 5.5."""
+    from lab.training.distill import freeze_normalizers
+    from trainers.rsl_adapter import EmpiricalNormalization
+
+    frozen, free = EmpiricalNormalization(1), EmpiricalNormalization(1)
+    for norm in (frozen, free):
+        norm.train()
+        norm.update(torch.tensor([[0.0], [2.0]]))
+    freeze_normalizers(torch.nn.Sequential(frozen))
+    for norm in (frozen, free):
+        norm.update(torch.tensor([[10.0], [10.0]]))
+    assert frozen.mean.item() == pytest.approx(1.0) and free.mean.item() == pytest.approx(5.5)
+
+
+def test_the_critics_warm_up_leaves_the_actor_and_the_ppo_resumes_at_the_teachers_learning_rate(smoke_teacher,
+                                                                                               monkeypatch):
+    """adapt_teacher with adapt_iterations=0: 2 iterations of the fresh critic alone leave every actor weight as the
+    checkpoint's; the actor's PPO starts from the teacher's logged train/learning_rate at its checkpoint iteration
+    (a step it has no record of: the config's rate)."""
+    from lab.evaluation.policies import load_policy
+    from lab.training.distill import _teacher_learning_rate, adapt_teacher
+    from trainers.names import LEARNING_RATE
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    before = load_policy(run_id, 1)[3].alg.get_policy().state_dict()
+    _, adapted = adapt_teacher(run_id, DaggerConfig(com_reveal_s=1.0, adapt_iterations=0, adapt_critic_iterations=2,
+                                                    adapt_envs=4), 0, 0)
+    for k, v in before.items():
+        torch.testing.assert_close(adapted["actor_state_dict"][k], v, rtol=0, atol=0)
+    history = tracking.client().get_metric_history(run_id, LEARNING_RATE)
+    last = max(history, key=lambda m: m.step)
+    assert _teacher_learning_rate(run_id, last.step, 0.5) == last.value != 0.5
+    assert _teacher_learning_rate(run_id, last.step + 1000, 0.5) == 0.5

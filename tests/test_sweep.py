@@ -632,7 +632,7 @@ def test_a_dagger_field_added_at_its_old_behaviour_keeps_the_stage_key(tmp_path)
     settings = {"distill": before, "eval_runs": 1, "eval_steps": 20, "check_eval_steps": 100, "check_gait_envs": 2}
     assert ST.stage_key(spec) == hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
     assert set(ST.ADDED_DAGGER_FIELDS) <= {f.name for f in dataclasses.fields(dagger_config([]))}
-    for added in ('"history_fill=zeros"', '"rl_iterations=1"', '"protocol_share=0.5"'):
+    for added in ('"history_fill=zeros"', '"rl_iterations=1"', '"protocol_share=0.5"', '"com_reveal_s=2.0"'):
         path.write_text(STUDENT_GRID.format(name="keyed", results=tmp_path / "r").replace('"epochs=1"', f'"epochs=1", {added}'))
         assert ST.stage_key(load_spec(str(path))) != ST.stage_key(spec), added
 

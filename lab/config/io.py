@@ -70,6 +70,7 @@ NOT_SETUP_KEYS = ("env.seed", "run.seed", "run.config", "run.profile", "run.expe
 # stays out of the hash, so those runs keep their setup (a study reuses a teacher by its hash, lab/sweep/trial.py)
 ADDED_KEYS = {
     "env.commands.protocol_share": "0.0",  # 2026-12-22: DAgger robots on the protocol (lab distill)
+    "env.randomization.com_reveal_s": "0.0",  # 2026-12-24: the privileged COM ramped in after a spawn (lab distill)
 }
 
 

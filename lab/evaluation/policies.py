@@ -16,7 +16,7 @@ from lab.store.run_record import artifact_checkpoints, load_run_config, selected
 from trainers.env.go2_env import GO2Env, base_frame, quat_to_rotmat
 from trainers.host import to_host
 from trainers.errors import UserInputError
-from trainers.ppo.runner import IDHRunner, latest_checkpoint
+from trainers.ppo.runner import ACTOR_ONLY, IDHRunner, latest_checkpoint
 
 
 def checkpoint_path(run_id: str, local_dir: str) -> str:
@@ -41,10 +41,12 @@ def checkpoint_path(run_id: str, local_dir: str) -> str:
     return tracking.client().download_artifacts(run_id, names[-1], str(cache))
 
 
-def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = (), checkpoint: str | None = None):
+def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = (), checkpoint: str | None = None,
+                actor_only: bool = False):
     """(env, deterministic policy, config, runner) of a run at its latest checkpoint (or ``checkpoint``, a
     model_<it>.pt path); ``overrides`` apply to its config (e.g. commands). The env runs the curricula's end
-    state: the actuator model alone, the full randomization ranges."""
+    state: the actuator model alone, the full randomization ranges. ``actor_only``: the checkpoint's actor and
+    iteration alone, the critic and optimizer as the runner made them (a committed run holds no others)."""
     cfg, local = load_run_config(run_id)
     cfg.env.num_envs = num_envs
     for o in overrides:
@@ -52,7 +54,7 @@ def load_policy(run_id: str, num_envs: int = 1, overrides: tuple[str, ...] = (),
     env = GO2Env(cfg.env)
     with contextlib.redirect_stdout(io.StringIO()):
         runner = IDHRunner(env, to_rsl_rl(cfg), log_dir=None)
-        runner.load(checkpoint or checkpoint_path(run_id, local))
+        runner.load(checkpoint or checkpoint_path(run_id, local), ACTOR_ONLY if actor_only else None)
     return env, runner.get_inference_policy(), cfg, runner
 
 

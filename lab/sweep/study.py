@@ -48,6 +48,7 @@ ADDED_DAGGER_FIELDS = {
     "protocol_share": 0.0,  # 2026-12-22: DAgger robots on the protocol's commands
     "history_fill": "repeat",  # 2026-12-22: how a robot's window starts
     "rl_iterations": 0, "rl_learning_rate": 1e-4, "rl_bc_weight": 1.0, "rl_std_scale": 1.0,  # 2026-12-22: PPO fine-tuning
+    "com_reveal_s": 0.0, "adapt_iterations": 0, "adapt_critic_iterations": 60, "adapt_envs": 768,  # 2026-12-24: the teacher adapted to a ramped-in COM
 }
 
 

@@ -5,20 +5,25 @@ sum of the student's own rollouts); with ``select_checkpoint = "validation"`` va
 at each validated iteration and the chosen one in the tags idh.selected_iteration / idh.selected_by
 (lab/training/student_selection.py), distill/iterations_run; at the end student/tracking_ratio = the student's mean per-step
 linear-velocity reward / the teacher's, both on the paper's command protocol with the same seed.
-Artifacts: student/encoder.pt (history encoder weights + sizes, and the fine-tuned trunk with train_trunk).
+Artifacts: student/encoder.pt (history encoder weights + sizes, and the trunk when it is not the teacher run's: fine-tuned
+with train_trunk, adapted with adapt_iterations);
+with adapt_iterations, student/adapted_teacher.pt (the teacher's actor after its adaptation, ``adapt_teacher``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import os
 import tempfile
 import time
 
 import torch
 
+from lab.evaluation.policies import checkpoint_path, load_policy
 from lab.store import tracking
-from lab.evaluation.policies import load_policy
+from lab.store.results import POLICY_FORMAT
 from lab.evaluation.walk_check import describe
 from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
                                   SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
@@ -27,7 +32,9 @@ from lab.training.heartbeat import Heartbeat, console_heartbeat
 from lab.training.stop_signal import sigterm_raises
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
-from trainers.names import episode_sum_key
+from trainers.names import LEARNING_RATE, episode_sum_key
+from trainers.ppo.runner import ACTOR_ONLY
+from trainers.rsl_adapter import EmpiricalNormalization
 from trainers.student.dagger import Dataset, DaggerConfig, Student, dagger_iteration
 from trainers.student.finetune import PPOSettings, ppo_iteration, teacher_std
 
@@ -67,9 +74,11 @@ def dagger_config(assignments=(), iterations: int | None = None, num_envs: int |
 
 def dagger_env_overrides(cfg: DaggerConfig, seed: int, threads: int = 0) -> tuple[str, ...]:
     """The teacher's env as the DAgger robots' (``--set`` overrides of its resolved config): the seed, threads,
-    ``episode_length_s`` (0: the teacher's) and ``protocol_share`` (0: the teacher's commands alone)."""
+    ``episode_length_s`` (0: the teacher's), ``com_reveal_s`` (0: the COM seen from the spawn) and
+    ``protocol_share`` (0: the teacher's commands alone)."""
     out = (f"env.seed={seed}",) + ((f"env.nthread={threads}",) if threads else ())
     out += (f"env.episode_length_s={cfg.episode_length_s}",) if cfg.episode_length_s else ()
+    out += (f"env.randomization.com_reveal_s={cfg.com_reveal_s}",) if cfg.com_reveal_s else ()
     return out + ((f"env.commands.protocol_share={cfg.protocol_share}",) if cfg.protocol_share else ())
 
 
@@ -83,6 +92,73 @@ def _fine_tuning(student: Student, critic, tcfg, cfg: DaggerConfig):
               *critic.parameters()]
     ppo = PPOSettings(tcfg.ppo.gamma, tcfg.ppo.lam, tcfg.ppo.clip_param, tcfg.ppo.value_loss_coef)
     return torch.optim.Adam(params, lr=cfg.rl_learning_rate), cfg.rl_std_scale * teacher_std(student), ppo
+
+
+def freeze_normalizers(module: torch.nn.Module) -> None:
+    """Stops every rsl-rl EmpiricalNormalization inside ``module`` from updating: it learns until ``count`` reaches
+    ``until`` samples, and ``until`` is set to the count it has now."""
+    for m in module.modules():
+        if isinstance(m, EmpiricalNormalization):
+            m.until = int(m.count)
+
+
+def _teacher_learning_rate(teacher_run: str, iteration: int, default: float) -> float:
+    """The learning rate the teacher's PPO had reached at ``iteration`` (its logged ``train/learning_rate``: the
+    adaptive schedule's, ~1e-4 at the end of a `cpu` training against 1e-3 at the start), else ``default``."""
+    history = tracking.client().get_metric_history(teacher_run, LEARNING_RATE)
+    at = [m.value for m in history if m.step == iteration]
+    return at[-1] if at else default
+
+
+def _set_learning_rate(alg, lr: float) -> None:
+    alg.learning_rate = lr
+    for group in alg.optimizer.param_groups:
+        group["lr"] = lr
+
+
+def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, beat=None):
+    """(actor, its weights to save as student/adapted_teacher.pt): the teacher's actor after PPO of its own training
+    (its PPO settings and curricula' end state) on ``cfg.adapt_envs`` robots with the privileged COM ramped in
+    (``cfg.com_reveal_s``). Only the actor comes from the checkpoint (a committed run holds no critic): a fresh critic
+    (from ``seed``) first learns the values for ``cfg.adapt_critic_iterations`` with the actor frozen and the learning
+    rate fixed, then actor and critic train ``cfg.adapt_iterations`` more from the learning rate the teacher's
+    schedule had reached at its checkpoint. The actor's normalizers are frozen, so the
+    student and its export normalize as the teacher run does. The teacher run itself is not changed."""
+    overrides = (f"env.seed={seed + 1}", f"env.randomization.com_reveal_s={cfg.com_reveal_s}",
+                 *((f"env.nthread={threads}",) if threads else ()))
+    torch.manual_seed(seed)  # the fresh critic's initial weights
+    _, _, _, runner = load_policy(teacher_run, cfg.adapt_envs, overrides, actor_only=True)
+    _, local = load_run_config(teacher_run)
+    with contextlib.redirect_stdout(io.StringIO()):  # the curricula's state with the actor
+        checkpoint_iteration = runner.resume_from(checkpoint_path(teacher_run, local), ACTOR_ONLY) - 1
+    actor, alg = runner.alg.get_policy(), runner.alg
+    freeze_normalizers(actor)
+    start = time.time()
+
+    def phase(name: str, iterations: int, **learn) -> None:
+        first = runner.current_learning_iteration
+
+        def progress(it: int, timing: dict) -> None:
+            if beat is not None and beat.due(it - first, iterations):
+                beat.say(f"adapt {name} it {it - first + 1:>4}/{iterations}  {time.time() - start:.0f} s")
+
+        runner.on_iteration.append(progress)
+        try:
+            runner.learn(iterations, **learn)
+        finally:
+            runner.on_iteration.remove(progress)
+        runner.current_learning_iteration += 1  # rsl-rl leaves it at the last iteration run
+
+    schedule = alg.schedule
+    actor.requires_grad_(False)
+    alg.schedule = "fixed"  # the adaptive rule would raise the rate while the frozen actor's KL stays 0
+    phase("critic", cfg.adapt_critic_iterations, init_at_random_ep_len=True)
+    actor.requires_grad_(True)
+    alg.schedule = schedule
+    _set_learning_rate(alg, _teacher_learning_rate(teacher_run, checkpoint_iteration, alg.learning_rate))
+    phase("teacher", cfg.adapt_iterations)
+    return actor, {"format": POLICY_FORMAT, "actor_state_dict": alg.save()["actor_state_dict"],
+                   "iter": runner.current_learning_iteration - 1, "teacher_run": teacher_run}
 
 
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
@@ -104,7 +180,10 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     torch.manual_seed(seed)
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
-    student = Student(runner.alg.get_policy(), cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
+    beat0 = console_heartbeat() if console else heartbeat
+    teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat0) if cfg.adapt_iterations
+                              else (runner.alg.get_policy(), None))
+    student = Student(teacher_actor, cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
     groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
     if cfg.train_trunk:
         groups.append({"params": student.trunk.parameters(), "lr": cfg.trunk_learning_rate})
@@ -186,10 +265,13 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 path = os.path.join(folder, "encoder.pt")
                 torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
                             "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
-                            **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk else {}),
+                            **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk or adapted else {}),
                             "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
                             "teacher_run": teacher_run}, path)
                 c.log_artifact(run_id, path, "student")
+                if adapted is not None:  # a policy file as `lab results export` writes one: check_checkpoint reads it
+                    torch.save(adapted, os.path.join(folder, "adapted_teacher.pt"))
+                    c.log_artifact(run_id, os.path.join(folder, "adapted_teacher.pt"), "student")
         except BaseException:
             c.set_terminated(run_id, "KILLED")
             raise

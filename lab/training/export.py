@@ -82,7 +82,7 @@ def load_student(run_id: str) -> tuple[Student, object, str]:
                       history_fill=str(blob.get("history_fill", "repeat")))  # encoders before history_fill: repeat
     try:
         student.encoder.load_state_dict(blob["state_dict"])
-        if "trunk_state_dict" in blob:  # distilled with train_trunk: the fine-tuned trunk, not the teacher's
+        if "trunk_state_dict" in blob:  # train_trunk or adapt_iterations: that trunk, not the teacher run's
             student.trunk.load_state_dict(blob["trunk_state_dict"])
     except (RuntimeError, TypeError, AttributeError) as exc:
         raise UserInputError(f"run {run_id!r}: its student/encoder.pt does not fit its teacher's networks "

@@ -92,6 +92,10 @@ class NoiseConfig:
 class RandomizationConfig:
     enabled: Annotated[bool, FLAG] = True
     com_displacement: Annotated[tuple[float, float], Range(pair=True)] = (-0.15, 0.15)  # m, each axis of the base COM
+    # s after a spawn over which the privileged input's COM displacement grows linearly from 0 (nominal) to the
+    # draw: a policy trained with it cannot lean on a COM it could not yet have inferred from its history (the
+    # student's start-up, lab distill's com_reveal_s); the physics has the draw from the spawn. 0: seen at once
+    com_reveal_s: Annotated[float, NON_NEGATIVE] = 0.0
     motor_strength: Annotated[tuple[float, float], Range(0, low_open=True, pair=True)] = (0.9, 1.1)  # x nominal torque, per joint
     motor_offset: Annotated[tuple[float, float], Range(pair=True)] = (-0.02, 0.02)  # rad, per joint
     friction: Annotated[tuple[float, float], Range(0, pair=True)] = (0.05, 4.5)  # foot material's sliding friction

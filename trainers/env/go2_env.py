@@ -247,6 +247,7 @@ class GO2Env(VecEnv):
         self.foot_radius = torch.as_tensor(self.model.geom_size[idx.foot_geoms, 0], **f64)  # (4,) m, the foot spheres
         self.foot_contact_prev = torch.zeros((n, 4), dtype=torch.bool, device=dev)
         self._ep_len = torch.zeros(n, dtype=torch.int64, device=dev)
+        self._since_spawn = torch.zeros(n, dtype=torch.int64, device=dev)  # policy steps; never randomized
         self.spawn_xy = torch.zeros((n, 2), **f64)
         self.commanded_distance = torch.zeros(n, **f64)
         self.nan_reset_total = 0
@@ -304,6 +305,7 @@ class GO2Env(VecEnv):
         self.foot_air_time[rows] = 0.0
         self.foot_contact_prev[rows] = False
         self._ep_len[rows] = 0
+        self._since_spawn[rows] = 0
         self.spawn_xy[rows] = xy
         self.commanded_distance[rows] = 0.0
         self.commands.reset(rows)
@@ -373,6 +375,7 @@ class GO2Env(VecEnv):
         tau_applied = self.tau.clone()  # before resets zero it: the label of this step's transition
         bad, n_bad = self._park_non_finite(tau_applied)
         self._ep_len += 1
+        self._since_spawn += 1
         self.commanded_distance += torch.linalg.vector_norm(self.commands.commands[:, :2], dim=1) * dt
         self.commands.step()
         kin = self._kinematics()
@@ -528,7 +531,12 @@ class GO2Env(VecEnv):
         priv[:, P["restitution"]] = r.restitution[:, None]
         priv[:, P["foot_terrain_height"]] = heights.reshape(n, 36)
         priv[:, P["motor_strength"]] = r.motor_strength
-        return TensorDict({"policy": noisy, "privileged": priv.clone(memory_format=torch.contiguous_format),
+        privileged = priv.clone(memory_format=torch.contiguous_format)
+        reveal = self.cfg.randomization.com_reveal_s
+        if reveal > 0:  # the privileged group's COM ramps in after a spawn (config.py); the critic keeps the draw
+            share = (self._since_spawn.double() * self.dt / reveal).clamp(max=1.0)
+            privileged[:, P["com_displacement"]] = (r.com_displacement * share[:, None]).float()
+        return TensorDict({"policy": noisy, "privileged": privileged,
                            "critic": critic, "tau_applied": tau_applied.float()}, batch_size=[n])
 
     # ------------------------------------------------------------------------------------ curricula

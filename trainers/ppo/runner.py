@@ -49,6 +49,7 @@ def read_checkpoint(path: str) -> dict:
     return saved
 
 
+ACTOR_ONLY = {"actor": True, "iteration": True}  # rsl-rl's load_cfg for a policy without its critic and optimizer
 FAULT_ENV = "IDH_FAULT"  # tests only: "PHASE@ITERATION" makes the process SIGKILL itself at that point of save
 
 
@@ -106,14 +107,15 @@ class IDHRunner(OnPolicyRunner):
         """rsl-rl's load through ``read_checkpoint`` (no arbitrary unpickling); returns the saved dict."""
         saved = read_checkpoint(path)
         if load_cfg is None and "critic_state_dict" not in saved:  # a policy alone (lab results export)
-            load_cfg = {"actor": True, "iteration": True}
+            load_cfg = ACTOR_ONLY
         if self.alg.load(saved, load_cfg, strict):
             self.current_learning_iteration = saved["iter"]
         return saved
 
-    def resume_from(self, path: str) -> int:
-        """Load a checkpoint and continue after its iteration; return the first iteration to run."""
-        saved = self.load(path)
+    def resume_from(self, path: str, load_cfg: dict | None = None) -> int:
+        """Load a checkpoint (what ``load_cfg`` names, rsl-rl's: everything by default) and continue after its
+        iteration, its curricula where they stood; return the first iteration to run."""
+        saved = self.load(path, load_cfg)
         if "curriculum" in saved and hasattr(self.env, "load_curriculum"):
             self.env.load_curriculum(saved["curriculum"])
         self.current_learning_iteration += 1  # the checkpointed iteration is complete

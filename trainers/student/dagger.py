@@ -154,12 +154,22 @@ class DaggerConfig:
     rl_learning_rate: float = 1e-4
     rl_bc_weight: float = 1.0
     rl_std_scale: float = 1.0
+    # the privileged COM ramped in over com_reveal_s after each spawn (env.randomization.com_reveal_s) in the DAgger
+    # env and, before DAgger, the teacher's own PPO under it (adapt_envs robots, its PPO settings, its normalizers
+    # frozen): adapt_critic_iterations of a fresh critic with the actor frozen, then adapt_iterations of both; a
+    # teacher whose start-up does not rest on a COM its student cannot yet have inferred (BENCHMARKS.md, "Students
+    # of the walking teachers"). 0 / 0: the teacher as trained
+    com_reveal_s: float = 0.0
+    adapt_iterations: int = 0
+    adapt_critic_iterations: int = 60
+    adapt_envs: int = 768
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
         ints = {"iterations": 1, "num_envs": 1, "steps": 1, "epochs": 1, "minibatches": 1, "history": 1,
                 "beta_iterations": 0, "buffer_iterations": 1, "validation_from": 1, "validation_every": 1,
-                "validation_gait_envs": 0, "rl_iterations": 0}
+                "validation_gait_envs": 0, "rl_iterations": 0, "adapt_iterations": 0, "adapt_critic_iterations": 0,
+                "adapt_envs": 1}
         for name, low in ints.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -177,6 +187,12 @@ class DaggerConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and value >= 0):
                 raise UserInputError(f"distill {name} must be >= 0, got {value!r}")
+        if isinstance(self.com_reveal_s, bool) or not (isinstance(self.com_reveal_s, (int, float)) and self.com_reveal_s >= 0):
+            raise UserInputError(f"distill com_reveal_s must be >= 0 (s; 0: the COM seen from the spawn), got "
+                                 f"{self.com_reveal_s!r}")
+        if self.adapt_iterations and not self.com_reveal_s:
+            raise UserInputError("distill adapt_iterations needs com_reveal_s > 0: the adaptation trains the teacher "
+                                 "under the ramped-in COM, and without one there is nothing to adapt to")
         if not (isinstance(self.episode_length_s, (int, float)) and self.episode_length_s >= 0):
             raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
         if not (isinstance(self.protocol_share, (int, float)) and 0 <= self.protocol_share <= 1):
