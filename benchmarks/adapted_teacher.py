@@ -1,9 +1,11 @@
 """Does a teacher still walk after `lab distill`'s adaptation (``adapt_teacher``)? The teacher's actor trained
 under the ramped-in privileged COM (``--set com_reveal_s=S --set adapt_iterations=N
 [--set adapt_critic_iterations=K]``, the DAgger settings' keys), then judged by the teachers' verdict
-(``check_checkpoint``: the teacher run's own config, one protocol robot and the gait rollout) at each ``--seed``,
+(``check_policy`` as ``check_checkpoint`` calls it: the teacher run's own config, one protocol robot and the gait
+rollout) at each ``--seed``,
 printed as `lab walk-check` prints a checkpoint. ``--from-student RUN``: judge the adapted teacher a `lab distill`
-run saved (its student/adapted_teacher.pt) instead of adapting one here.
+run saved (its student/adapted_teacher.pt) instead of adapting one here. ``--env KEY=VALUE``: the verdict's env
+with that override of the teacher's config (e.g. ``env.randomization.com_reveal_s=2.0``: the student's condition).
 
 Run: `python benchmarks/adapted_teacher.py TEACHER_RUN --set com_reveal_s=2.0 --set adapt_iterations=10 [--seed 0]`
 or `python benchmarks/adapted_teacher.py --from-student STUDENT_RUN [--seed 0,1,2]`
@@ -19,7 +21,8 @@ import time
 
 import torch
 
-from lab.evaluation.walk_check import check_checkpoint, describe
+from lab.evaluation.policies import load_policy
+from lab.evaluation.walk_check import check_policy, describe
 from lab.store import tracking
 from lab.store.run_record import TEACHER_TAG
 from lab.training.distill import adapt_teacher, dagger_config
@@ -42,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--from-student", help="a student run whose student/adapted_teacher.pt to judge")
     p.add_argument("--set", action="append", default=[], help="DAgger settings, KEY=VALUE (lab distill's)")
     p.add_argument("--seed", default="0", help="evaluation seeds, comma-separated")
+    p.add_argument("--env", action="append", default=[], help="an override of the verdict's env, KEY=VALUE")
     p.add_argument("--adapt-seed", type=int, default=0, help="the distillation's seed (lab distill --seed)")
     args = p.parse_args(argv)
     try:
@@ -65,8 +69,10 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print("error: name a teacher run to adapt, or --from-student RUN", file=sys.stderr)
                 return 2
+            _, policy, cfg, _ = load_policy(teacher, 1, tuple(args.env), path)
             for seed in seeds:
-                print(f"seed {seed}  {describe(check_checkpoint(teacher, path, seed=seed))}", flush=True)
+                row = check_policy(cfg, lambda _env: policy, seed, 1500, 256, 250)
+                print(f"seed {seed}  {describe(row)}", flush=True)
         except UserInputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
