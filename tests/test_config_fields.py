@@ -88,7 +88,7 @@ def test_every_field_declares_what_it_may_hold():
     assert undeclared(TrainConfig()) == []
     checked = [key for key, rule, _ in _fields() if isinstance(rule, Checked)]
     assert sorted(checked) == sorted(CHECKED_BAD), "a Checked field needs a bad value (or None) in CHECKED_BAD"
-    assert len(list(_fields())) == 135 and len(CASES) > 300  # the schema as written; walking it all
+    assert len(list(_fields())) == 136 and len(CASES) > 300  # the schema as written; walking it all
 
 
 def test_the_defaults_of_every_profile_hold():
