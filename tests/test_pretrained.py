@@ -11,6 +11,10 @@ from lab.store import tracking
 from lab.cli import main
 
 
+# DAgger on the teacher as trained: a smoke distillation without lab distill's default adaptation of the teacher
+AS_TRAINED = {"com_reveal_s": 0.0, "adapt_iterations": 0}
+
+
 @pytest.fixture(scope="module")
 def shipped(smoke_teacher, tmp_path_factory):
     """A pretrained folder holding the smoke with_aux teacher and a tiny student of it, as results folders."""
@@ -23,7 +27,7 @@ def shipped(smoke_teacher, tmp_path_factory):
     old = os.environ.get("IDH_DATA_DIR")
     os.environ["IDH_DATA_DIR"] = str(data)
     try:
-        sid = distill(run_id, DaggerConfig(iterations=1, num_envs=4, steps=4, epochs=1, minibatches=2),
+        sid = distill(run_id, DaggerConfig(**AS_TRAINED, iterations=1, num_envs=4, steps=4, epochs=1, minibatches=2),
                       eval_steps=10, console=False)
         # GIFs of 10 policy steps: the shipped ones show 500 (rendering 500 costs ~15 s each here)
         export_results([tracking.get_run(run_id), tracking.get_run(sid)], str(root / "with_aux"), video_steps=10)

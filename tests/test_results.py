@@ -17,6 +17,10 @@ from lab.reporting.report import table_text
 from reports import robot_log as RL
 
 
+# DAgger on the teacher as trained: a smoke distillation without lab distill's default adaptation of the teacher
+AS_TRAINED = {"com_reveal_s": 0.0, "adapt_iterations": 0}
+
+
 @pytest.fixture(scope="module")
 def exported(smoke_store, tmp_path_factory):
     """The smoke store's teachers plus a tiny student of the with_aux one, exported: (folder, store data dir,
@@ -32,7 +36,7 @@ def exported(smoke_store, tmp_path_factory):
         runs = runs_to_export(experiment="idh-smoke")
         teacher = next(r for r in runs if r.data.tags["idh.config"] == "with_aux" and r.data.tags["idh.kind"] == "teacher")
         if not any(r.data.tags["idh.kind"] == "student" for r in runs):
-            distill(teacher.info.run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2),
+            distill(teacher.info.run_id, DaggerConfig(**AS_TRAINED, iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2),
                     eval_steps=10, console=False)
             runs = runs_to_export(experiment="idh-smoke")
         student = next(r for r in runs if r.data.tags["idh.kind"] == "student")

@@ -21,6 +21,10 @@ from trainers.errors import UserInputError
 from trainers.student.dagger import Dataset, DaggerConfig, History, Student, distillation_loss
 
 
+# DAgger on the teacher as trained: a smoke distillation without lab distill's default adaptation of the teacher
+AS_TRAINED = {"com_reveal_s": 0.0, "adapt_iterations": 0}
+
+
 def test_distillation_loss_by_hand():
     a, a_hat = torch.tensor([[1.0, 2.0], [0.0, 0.0]]), torch.tensor([[1.0, 0.0], [3.0, 0.0]])
     l, l_hat = torch.tensor([[1.0], [1.0]]), torch.tensor([[0.0], [3.0]])
@@ -50,7 +54,7 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("rl_learning_rate", 0.0, "rl_learning_rate must lie in (0, 1)"), ("rl_bc_weight", -1.0, "rl_bc_weight must be >= 0"),
     ("rl_std_scale", 0.0, "rl_std_scale must be > 0"),
     ("com_reveal_s", -1.0, "com_reveal_s must be >= 0"), ("com_reveal_s", True, "com_reveal_s must be >= 0"),
-    ("adapt_iterations", 3, "adapt_iterations needs com_reveal_s > 0"),
+    ("com_reveal_s", 0.0, "adapt_iterations needs com_reveal_s > 0"),  # the default adaptation without its ramp
     ("adapt_envs", 0, "adapt_envs must be an integer >= 1"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
@@ -69,7 +73,7 @@ def test_the_dagger_env_is_the_teachers_with_the_students_episodes_and_commands(
 
     env = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(DaggerConfig(protocol_share=0.25), 7, 1))).env
     assert (env.seed, env.nthread, env.episode_length_s, env.commands.protocol_share) == (7, 1, 5.0, 0.25)
-    plain = DaggerConfig(episode_length_s=0.0)
+    plain = DaggerConfig(episode_length_s=0.0, com_reveal_s=0.0, adapt_iterations=0)
     teacher = resolve("with_aux", "smoke", 0).env
     env = resolve("with_aux", "smoke", 0, list(dagger_env_overrides(plain, 7))).env
     assert (env.episode_length_s, env.commands.protocol_share) == (teacher.episode_length_s, 0.0)
@@ -137,8 +141,8 @@ def student_run(smoke_teacher):
 
     _, _, _, runner = load_policy(run_id, 1)
     before = {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
-    sid = distill(run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2), eval_steps=10,
-                  console=False)
+    sid = distill(run_id, DaggerConfig(**AS_TRAINED, iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2),
+                  eval_steps=10, console=False)
     return sid, before
 
 
@@ -231,7 +235,7 @@ def test_sigterm_ends_a_distillation_killed(smoke_teacher):
     run_id, data = smoke_teacher
     env = {**os.environ, "IDH_DATA_DIR": str(data), "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "distill", "--teacher", run_id, "--iterations", "500",
-                             "--envs", "8"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             "--envs", "8", "--set", "com_reveal_s=0", "--set", "adapt_iterations=0"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.time() + 240
     for line in proc.stdout:
         if line.startswith("distill it    2/"):
@@ -290,8 +294,8 @@ def test_a_fine_tuned_trunk_is_what_the_export_runs_and_the_teacher_stays(smoke_
 
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
-    sid = distill(run_id, DaggerConfig(iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2, train_trunk=True,
-                                       trunk_learning_rate=1e-2), eval_steps=5, console=False)
+    sid = distill(run_id, DaggerConfig(**AS_TRAINED, iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2,
+                                       train_trunk=True, trunk_learning_rate=1e-2), eval_steps=5, console=False)
     student, _, _ = load_student(sid)
     trunk, teacher = student.trunk.state_dict(), student.teacher.mlp.state_dict()
     assert any(not torch.equal(trunk[k], teacher[k]) for k in teacher)  # the trunk trained...
@@ -315,7 +319,7 @@ def test_distill_leaves_no_temporary_folder(smoke_teacher, monkeypatch, tmp_path
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # every temporary folder of this process lands here
-    distill(run_id, DaggerConfig(iterations=1, num_envs=2, steps=2, epochs=1, minibatches=1), eval_steps=2,
+    distill(run_id, DaggerConfig(**AS_TRAINED, iterations=1, num_envs=2, steps=2, epochs=1, minibatches=1), eval_steps=2,
             console=False)
     assert [p for p in os.listdir(tmp_path) if p.startswith("idh-")] == []
 
@@ -381,7 +385,7 @@ def test_the_first_student_that_walks_is_chosen_else_the_best_score_with_the_few
 
 def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_teacher, capsys):
     run_id, _ = smoke_teacher
-    small = dict(iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2)
+    small = dict(**AS_TRAINED, iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2)
     sid = distill(run_id, DaggerConfig(**small, select_checkpoint="validation", validation_from=2, validation_every=5),
                   eval_steps=5, console=False, heartbeat=Heartbeat("trial 1 seed 4: ", 2))
     # a sweep's student stage (no console): the heartbeat's lines only, iteration 2 (every 2nd) and 3 (the last),
@@ -494,8 +498,8 @@ def test_ppo_fine_tuning_runs_the_last_iterations_and_keeps_the_teacher(smoke_te
 
     _, _, _, runner = load_policy(run_id, 1)
     before = {k: v.clone() for k, v in runner.alg.get_policy().state_dict().items()}
-    sid = distill(run_id, DaggerConfig(iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2, train_trunk=True,
-                                       rl_iterations=2, rl_learning_rate=1e-2), eval_steps=5, console=False)
+    sid = distill(run_id, DaggerConfig(**AS_TRAINED, iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2,
+                                       train_trunk=True, rl_iterations=2, rl_learning_rate=1e-2), eval_steps=5, console=False)
     c = tracking.client()
     assert c.get_run(sid).info.status == "FINISHED"
     steps = [m.step for m in c.get_metric_history(sid, "distill/rl_reward")]

@@ -431,7 +431,7 @@ overrides = ["run.gait_eval_steps=0", "run.iterations=2"]
 results = "{results}"
 results_video_steps = 10
 [student]
-distill = ["iterations=1", "num_envs=4", "steps=4", "epochs=1", "minibatches=2"]
+distill = ["iterations=1", "num_envs=4", "steps=4", "epochs=1", "minibatches=2", "com_reveal_s=0.0", "adapt_iterations=0"]
 eval_runs = 1
 eval_steps = 20
 check_eval_steps = 100
@@ -632,7 +632,7 @@ def test_a_dagger_field_added_at_its_old_behaviour_keeps_the_stage_key(tmp_path)
     settings = {"distill": before, "eval_runs": 1, "eval_steps": 20, "check_eval_steps": 100, "check_gait_envs": 2}
     assert ST.stage_key(spec) == hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
     assert set(ST.ADDED_DAGGER_FIELDS) <= {f.name for f in dataclasses.fields(dagger_config([]))}
-    for added in ('"history_fill=zeros"', '"rl_iterations=1"', '"protocol_share=0.5"', '"com_reveal_s=2.0"'):
+    for added in ('"history_fill=zeros"', '"rl_iterations=1"', '"protocol_share=0.5"', '"adapt_critic_iterations=5"'):
         path.write_text(STUDENT_GRID.format(name="keyed", results=tmp_path / "r").replace('"epochs=1"', f'"epochs=1", {added}'))
         assert ST.stage_key(load_spec(str(path))) != ST.stage_key(spec), added
 

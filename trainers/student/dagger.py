@@ -158,9 +158,9 @@ class DaggerConfig:
     # env and, before DAgger, the teacher's own PPO under it (adapt_envs robots, its PPO settings, its normalizers
     # frozen): adapt_critic_iterations of a fresh critic with the actor frozen, then adapt_iterations of both; a
     # teacher whose start-up does not rest on a COM its student cannot yet have inferred (BENCHMARKS.md, "Students
-    # of the walking teachers"). 0 / 0: the teacher as trained
-    com_reveal_s: float = 0.0
-    adapt_iterations: int = 0
+    # of the walking teachers", a2: the default). 0 / 0: the teacher as trained
+    com_reveal_s: float = 2.0
+    adapt_iterations: int = 60
     adapt_critic_iterations: int = 60
     adapt_envs: int = 768
 
@@ -192,7 +192,7 @@ class DaggerConfig:
                                  f"{self.com_reveal_s!r}")
         if self.adapt_iterations and not self.com_reveal_s:
             raise UserInputError("distill adapt_iterations needs com_reveal_s > 0: the adaptation trains the teacher "
-                                 "under the ramped-in COM, and without one there is nothing to adapt to")
+                                 "under the ramped-in COM; for the teacher as trained set adapt_iterations=0 too")
         if not (isinstance(self.episode_length_s, (int, float)) and self.episode_length_s >= 0):
             raise UserInputError(f"distill episode_length_s must be >= 0 (0: the teacher's), got {self.episode_length_s!r}")
         if not (isinstance(self.protocol_share, (int, float)) and 0 <= self.protocol_share <= 1):
