@@ -1,8 +1,7 @@
 """Does a teacher still walk after `lab distill`'s adaptation (``adapt_teacher``)? The teacher's actor trained
 under the ramped-in privileged COM (``--set com_reveal_s=S --set adapt_iterations=N
 [--set adapt_critic_iterations=K]``, the DAgger settings' keys), then judged by the teachers' verdict
-(``check_policy`` as ``check_checkpoint`` calls it: the teacher run's own config, one protocol robot and the gait
-rollout) at each ``--seed``,
+(``check_checkpoint``: the teacher run's own config, one protocol robot and the gait rollout) at each ``--seed``,
 printed as `lab walk-check` prints a checkpoint. ``--from-student RUN``: judge the adapted teacher a `lab distill`
 run saved (its student/adapted_teacher.pt) instead of adapting one here. ``--env KEY=VALUE``: the verdict's env
 with that override of the teacher's config (e.g. ``env.randomization.com_reveal_s=2.0``: the student's condition).
@@ -21,22 +20,12 @@ import time
 
 import torch
 
-from lab.evaluation.policies import load_policy
-from lab.evaluation.walk_check import check_policy, describe
+from lab.evaluation.walk_check import check_checkpoint, describe
 from lab.store import tracking
 from lab.store.run_record import TEACHER_TAG
 from lab.training.distill import adapt_teacher, dagger_config
+from lab.training.heartbeat import console_heartbeat
 from trainers.errors import UserInputError
-
-
-class _Say:
-    """Every adaptation iteration's progress line, on stdout."""
-
-    def due(self, done: int, total: int) -> bool:
-        return True
-
-    def say(self, line: str) -> None:
-        print(line, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,16 +51,15 @@ def main(argv: list[str] | None = None) -> int:
             elif args.teacher:
                 teacher, start, cfg = args.teacher, time.time(), dagger_config(args.set)
                 cfg.check()
-                _, adapted = adapt_teacher(teacher, cfg, args.adapt_seed, 0, _Say())
+                _, adapted = adapt_teacher(teacher, cfg, args.adapt_seed, 0, console_heartbeat())
                 path = os.path.join(tmp, "adapted_teacher.pt")
                 torch.save(adapted, path)
                 print(f"adapted in {time.time() - start:.0f} s", flush=True)
             else:
                 print("error: name a teacher run to adapt, or --from-student RUN", file=sys.stderr)
                 return 2
-            _, policy, cfg, _ = load_policy(teacher, 1, tuple(args.env), path)
             for seed in seeds:
-                row = check_policy(cfg, lambda _env: policy, seed, 1500, 256, 250)
+                row = check_checkpoint(teacher, path, seed=seed, overrides=tuple(args.env))
                 print(f"seed {seed}  {describe(row)}", flush=True)
         except UserInputError as exc:
             print(f"error: {exc}", file=sys.stderr)

@@ -11,6 +11,7 @@ from lab.evaluation.walk_check import (DRAWS, check_checkpoint, describe, first_
                              protocol_rollout_over_robots, protocol_speed_over_robots, summarize_over_robots,
                              walk_check, walk_check_seeds)
 from lab.store.run_record import load_run_config
+from trainers.errors import UserInputError
 from trainers.ppo.runner import checkpoints
 
 
@@ -94,6 +95,24 @@ def test_protocol_over_robots_reads_each_robot_as_the_one_robot_check(smoke_teac
     assert "protocol over 3 robots: -0.6->" in line
     worst = max(row["speed"], key=lambda r: r["abs_vy"])  # the line names the worst command's sway and drift
     assert f"|vy| {worst['abs_vy']:.2f} (drift {worst['drift_vy']:+.2f})" in line
+
+
+def test_a_checkpoints_verdict_runs_in_its_config_with_the_overrides(smoke_teacher, monkeypatch):
+    """check_checkpoint's ``overrides`` reach the one-robot check and the multi-robot rollout: with randomization
+    off, both read other speeds than under the run's own draws (and the same as each other's rerun); a key the
+    config does not have is one line."""
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    last = checkpoints(load_run_config(run_id)[1])[-1]
+    kw = dict(eval_steps=300, gait_envs=1, gait_steps=5, protocol_robots=2)
+    plain = check_checkpoint(run_id, last, **kw)
+    off = check_checkpoint(run_id, last, **kw, overrides=("env.randomization.enabled=false",))
+    again = check_checkpoint(run_id, last, **kw, overrides=("env.randomization.enabled=false",))
+    assert [r["base_vx"] for r in off["speed"]] != [r["base_vx"] for r in plain["speed"]]
+    assert [r["mean_vx"] for r in off["speed_robots"]] != [r["mean_vx"] for r in plain["speed_robots"]]
+    assert [r["base_vx"] for r in off["speed"]] == [r["base_vx"] for r in again["speed"]]
+    with pytest.raises(UserInputError, match="env.nope"):
+        check_checkpoint(run_id, last, **kw, overrides=("env.nope=1",))
 
 
 def test_speed_breakdown_relates_each_draw_to_the_speed_error_by_hand(benchmark_script):

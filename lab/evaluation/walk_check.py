@@ -94,13 +94,16 @@ def speed_metrics(row: dict) -> dict[str, float]:
 
 
 def check_checkpoint(run_id: str, checkpoint: str, eval_steps: int = 1500, gait_envs: int = 256,
-                     gait_steps: int = 250, seed: int = 0, protocol_robots: int = 0) -> dict:
-    """``check_policy`` of a run's checkpoint. With ``protocol_robots`` > 0 the row also carries
-    ``speed_robots`` (``protocol_speed_over_robots``): information beside the one-robot verdict, not part of it."""
-    env, policy, cfg, _ = load_policy(run_id, 1, (), checkpoint)
+                     gait_steps: int = 250, seed: int = 0, protocol_robots: int = 0,
+                     overrides: tuple[str, ...] = ()) -> dict:
+    """``check_policy`` of a run's checkpoint, in the run's config with ``overrides`` (``--set`` style) applied.
+    With ``protocol_robots`` > 0 the row also carries ``speed_robots`` (``protocol_speed_over_robots``):
+    information beside the one-robot verdict, not part of it."""
+    env, policy, cfg, _ = load_policy(run_id, 1, overrides, checkpoint)
     out = check_policy(cfg, lambda _env: policy, seed, eval_steps, gait_envs, gait_steps)
     if protocol_robots > 0:
-        out["speed_robots"] = protocol_speed_over_robots(run_id, checkpoint, protocol_robots, eval_steps, seed)
+        out["speed_robots"] = protocol_speed_over_robots(run_id, checkpoint, protocol_robots, eval_steps, seed,
+                                                         overrides)
     return out
 
 
@@ -123,20 +126,21 @@ def walk_check_onnx(policy_path: str, seeds: tuple[int, ...] = EVALUATION_SEEDS,
 
 
 def protocol_speed_over_robots(run_id: str, checkpoint: str, robots: int, eval_steps: int = 1500,
-                               seed: int = 0) -> list[dict]:
+                               seed: int = 0, overrides: tuple[str, ...] = ()) -> list[dict]:
     """`lab eval`'s protocol on ``robots`` randomized robots at once (other draws than the one-robot check's;
     env seed ``seed + 2``), each robot's speed read by ``command_tracking`` as for one robot. One row per
     command: cmd_vx, the mean / min / max over robots of the settled base vx, the mean of |vy|, and
     ``share_tracking``, the share of robots within 0.1 m/s of the command with |vy| <= 0.1 m/s."""
-    return summarize_over_robots(protocol_rollout_over_robots(run_id, checkpoint, robots, eval_steps, seed)[0])
+    return summarize_over_robots(protocol_rollout_over_robots(run_id, checkpoint, robots, eval_steps, seed,
+                                                              overrides)[0])
 
 
 def protocol_rollout_over_robots(run_id: str, checkpoint: str | None, robots: int, eval_steps: int = 1500,
-                                 seed: int = 0) -> tuple[list[list[dict]], dict[str, np.ndarray], np.ndarray]:
+                                 seed: int = 0, overrides: tuple[str, ...] = ()) -> tuple[list[list[dict]], dict[str, np.ndarray], np.ndarray]:
     """The rollout of ``protocol_speed_over_robots``: (each robot's ``command_tracking`` rows, the robots'
     randomization draws at the start (name -> (robots, ...) copies of ``DomainRandomizer``'s arrays), and
     ``reset`` (robots,) bool: the robot was reset (fell) during the rollout, so its later draws differ)."""
-    env, policy, cfg, _ = load_policy(run_id, robots, (f"env.seed={seed + 2}", *PROTOCOL), checkpoint)
+    env, policy, cfg, _ = load_policy(run_id, robots, (*overrides, f"env.seed={seed + 2}", *PROTOCOL), checkpoint)
     r = env.randomizer
     draws = {name: to_host(getattr(r, name)).copy() for name in DRAWS}
     per_robot, reset = protocol_rollout(env, policy, eval_steps)

@@ -180,8 +180,8 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     torch.manual_seed(seed)
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
-    beat0 = console_heartbeat() if console else heartbeat
-    teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat0) if cfg.adapt_iterations
+    beat = console_heartbeat() if console else heartbeat
+    teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat) if cfg.adapt_iterations
                               else (runner.alg.get_policy(), None))
     student = Student(teacher_actor, cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
     groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
@@ -202,7 +202,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     data = Dataset(cfg.buffer_iterations)
     judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
     selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
-    start, beat = time.time(), console_heartbeat() if console else heartbeat
+    start = time.time()
     with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
         try:
             last = cfg.iterations - 1

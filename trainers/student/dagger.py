@@ -183,13 +183,10 @@ class DaggerConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value < 1):
                 raise UserInputError(f"distill {name} must lie in (0, 1), got {value!r}")
-        for name in ("latent_weight", "rl_bc_weight"):
+        for name in ("latent_weight", "rl_bc_weight", "com_reveal_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and value >= 0):
                 raise UserInputError(f"distill {name} must be >= 0, got {value!r}")
-        if isinstance(self.com_reveal_s, bool) or not (isinstance(self.com_reveal_s, (int, float)) and self.com_reveal_s >= 0):
-            raise UserInputError(f"distill com_reveal_s must be >= 0 (s; 0: the COM seen from the spawn), got "
-                                 f"{self.com_reveal_s!r}")
         if self.adapt_iterations and not self.com_reveal_s:
             raise UserInputError("distill adapt_iterations needs com_reveal_s > 0: the adaptation trains the teacher "
                                  "under the ramped-in COM; for the teacher as trained set adapt_iterations=0 too")
