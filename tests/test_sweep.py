@@ -638,8 +638,9 @@ def test_a_dagger_field_added_at_its_old_behaviour_keeps_the_stage_key(tmp_path)
 
 
 def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
-    """student_of: the latest FINISHED student of the teacher with every distill.* param equal; a field the run
-    has no param for (added to DaggerConfig after it) counts as its behaviour-keeping default."""
+    """student_of: the latest FINISHED student of the teacher with every distill.* param equal, the seed among
+    them; a field the run has no param for (added to DaggerConfig after it) counts at its ``before`` value, the
+    behaviour it was distilled with, even where the field's default has changed since."""
     import dataclasses
 
     from lab.sweep.student_stage import student_of
@@ -648,10 +649,10 @@ def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
     c = tracking.client()
     exp = tracking.experiment_id("idh-students")
     teacher = c.create_run(exp, tags={"idh.kind": "teacher"}).info.run_id
-    defaults = dataclasses.asdict(DaggerConfig())
+    defaults = {**dataclasses.asdict(DaggerConfig()), "seed": 0}
 
-    def student(params: dict, status: str = "FINISHED") -> str:
-        rid = c.create_run(exp, tags={"idh.kind": "student", "idh.teacher": teacher}).info.run_id
+    def student(params: dict, status: str = "FINISHED", of: str = teacher) -> str:
+        rid = c.create_run(exp, tags={"idh.kind": "student", "idh.teacher": of}).info.run_id
         for k, v in params.items():
             c.log_param(rid, f"distill.{k}", v)
         c.set_terminated(rid, status)
@@ -664,3 +665,19 @@ def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
     student(defaults, status="KILLED")  # cut off: no student
     assert student_of(teacher, defaults, defaults) == older
     assert student_of(teacher, {**defaults, "iterations": 7}, defaults) != older
+    # another distillation seed is another student
+    other_seed = student({**defaults, "seed": 1})
+    assert student_of(teacher, defaults, defaults) == older
+    assert student_of(teacher, {**defaults, "seed": 1}, defaults) == other_seed
+    # a field whose default changed after it was added (com_reveal_s: 0 before it existed, 2.0 since): a run
+    # without its param was distilled at the old value, so it is no student of the new default
+    second = c.create_run(exp, tags={"idh.kind": "teacher"}).info.run_id
+    now = {**defaults, "com_reveal_s": 2.0}
+    before = {**now, "com_reveal_s": 0.0}
+    d5 = student({k: v for k, v in now.items() if k != "com_reveal_s"}, of=second)
+    assert student_of(second, before, before) == d5
+    assert student_of(second, now, before) is None
+    # a param missing with no before value: not a match
+    assert student_of(second, before, {}) is None
+
+

@@ -28,6 +28,7 @@ from lab.store.run_record import CONFIG_TAG, KIND_TAG, SEED_TAG, TEACHER_TAG, WA
 from lab.sweep.spec import StudySpec
 from lab.training.heartbeat import Heartbeat
 
+STUDY_DISTILL_SEED = 0  # the seed of every study student's distillation (lab distill's default)
 STUDENT_DEFAULTS = {"distill": [], "eval_runs": 2, "eval_steps": 10000, "check_eval_steps": 1500,
                     "check_gait_envs": 256}
 
@@ -37,19 +38,22 @@ def setting(spec: StudySpec, key: str):
     return spec.student.get(key, STUDENT_DEFAULTS[key])
 
 
-def student_of(teacher_id: str, settings: dict[str, object], defaults: dict[str, object]) -> str | None:
+def student_of(teacher_id: str, settings: dict[str, object], before: dict[str, object]) -> str | None:
     """The latest FINISHED student run distilled from ``teacher_id`` with exactly ``settings`` (DaggerConfig's
-    fields, each recorded as the run's ``distill.KEY`` param): a student of other settings, e.g. of an earlier
-    `lab distill` default, is not a student of this study. A field the run has no param for was added to
-    DaggerConfig after it was distilled, with a default (``defaults``) that keeps the behaviour it was distilled
-    with (the rule for new DaggerConfig fields)."""
+    fields and the distillation ``seed``, each recorded as the run's ``distill.KEY`` param): a student of other
+    settings, e.g. of an earlier `lab distill` default, or of another seed, is not a student of this study. A
+    field the run has no param for was added to DaggerConfig after it was distilled; ``before`` holds the value
+    that does what distillation did before the field (lab/sweep/study.py's ADDED_DAGGER_FIELDS), which is not
+    always the field's default today. A missing param with no ``before`` value: not this study's student."""
     c = tracking.client()
     exp = c.get_run(teacher_id).info.experiment_id
     runs = c.search_runs([exp], f"tags.`{KIND_TAG}` = 'student' and tags.`{TEACHER_TAG}` = '{teacher_id}' and "
                                 "attributes.status = 'FINISHED'", order_by=["attributes.start_time DESC"])
+    missing = object()
 
     def same(run) -> bool:
-        return all(run.data.params.get(f"distill.{k}", str(defaults[k])) == str(v) for k, v in settings.items())
+        recorded = {k: run.data.params.get(f"distill.{k}", before.get(k, missing)) for k in settings}
+        return all(v is not missing and str(v) == str(settings[k]) for k, v in recorded.items())
 
     return next((r.info.run_id for r in runs if same(r)), None)
 
@@ -94,6 +98,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     ``heartbeat``: the distillation's progress lines (lab/training/heartbeat.py)."""
     from lab.evaluation.evaluate import evaluate_onnx, evaluate_run
     from lab.evaluation.walk_check import walk_check_onnx
+    from lab.sweep.study import ADDED_DAGGER_FIELDS
     from lab.training.distill import dagger_config, distill
     from trainers.student.dagger import DaggerConfig
     from lab.training.export import export
@@ -106,10 +111,14 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     c = tracking.client()
     tags = {k: v for k, v in tags.items() if k != "mlflow.parentRunId"}  # a student's parent is its teacher
     settings = dagger_config(setting(spec, "distill"))
-    student = student_of(teacher_id, dataclasses.asdict(settings), dataclasses.asdict(DaggerConfig()))
+    # the study distils at one seed; a field missing from an older student's params had its ADDED_DAGGER_FIELDS
+    # value, or, for a field added before that list began, the default it still has today
+    before = {**dataclasses.asdict(DaggerConfig()), **ADDED_DAGGER_FIELDS, "seed": STUDY_DISTILL_SEED}
+    student = student_of(teacher_id, {**dataclasses.asdict(settings), "seed": STUDY_DISTILL_SEED}, before)
     if student is None:
         say("distilling")
-        student = distill(teacher_id, settings, console=False, tags=tags, heartbeat=heartbeat)
+        student = distill(teacher_id, settings, seed=STUDY_DISTILL_SEED, console=False, tags=tags,
+                          heartbeat=heartbeat)
     for key, value in tags.items():  # a student found FINISHED (e.g. by `lab distill`) joins the study too
         c.set_tag(student, key, value)
     onnx = os.path.join(data_dir(), "export", student, "policy.onnx")

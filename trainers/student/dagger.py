@@ -115,8 +115,9 @@ SELECT_CHECKPOINT = ("validation", "last")  # DaggerConfig.select_checkpoint
 class DaggerConfig:
     """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
     choice ("Students of the walking teachers"). A field added here takes a default that keeps the behaviour
-    students had before it: a student run without its param counts as distilled with that default (the paper
-    study's ``student_of``)."""
+    students had before it, and that value goes into lab/sweep/study.py's ADDED_DAGGER_FIELDS, which keeps it when
+    the default later changes: a student run without the field's param counts as distilled with that value (the
+    paper study's ``student_of``)."""
 
     iterations: int = 200
     num_envs: int = 256
