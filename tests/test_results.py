@@ -209,6 +209,9 @@ def test_a_run_imported_elsewhere_and_exported_again_keeps_its_id_in_every_file(
     assert (policy["student_run"], policy["teacher_run"]) == (sid, tid)
     assert RL.read(str(again / "runs" / tid / "logs" / "new_here.parquet")).meta.run_id == tid
     assert is_exported(teacher, str(again), [str(logs)])
+    for rid in (tid, sid):  # no machine's path in it: the record is the first export's, to the byte
+        assert (again / "runs" / rid / "run.json").read_bytes() == (out / "runs" / rid / "run.json").read_bytes(), rid
+    assert "idh.local_dir" not in json.load(open(again / "runs" / tid / "run.json"))["tags"]
 
 
 def _damaged(exported, tmp_path, how) -> str:

@@ -104,7 +104,10 @@ def _exported_id_of(c, run_id: str) -> str:
 
 def _run_json(c, run) -> dict:
     exp = c.get_experiment(run.info.experiment_id)
-    tags = {k: v for k, v in run.data.tags.items() if not k.startswith("mlflow.") and k != SOURCE_RUN_ID}
+    # not the store's own: its mlflow.* tags, the id an import gave, the machine's folder of the run (an import
+    # sets its own), so that an import exported again writes the same run.json
+    tags = {k: v for k, v in run.data.tags.items()
+            if not k.startswith("mlflow.") and k not in (SOURCE_RUN_ID, LOCAL_DIR_TAG)}
     if TEACHER_TAG in tags:
         tags[TEACHER_TAG] = _exported_id_of(c, tags[TEACHER_TAG])
     return {"format": FORMAT, "run_id": exported_id(run), "experiment": exp.name, "run_name": run.info.run_name,
