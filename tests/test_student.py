@@ -248,6 +248,39 @@ def test_sigterm_ends_a_distillation_killed(smoke_teacher):
                          filter_string=f"tags.`{TEACHER_TAG}` = '{run_id}' and attributes.status = 'KILLED'")
     assert len(runs) == 1 and runs[0].data.metrics.get(ACTION_MSE) is not None
 
+@pytest.mark.slow
+def test_sigterm_in_the_teachers_adaptation_exits_143_and_records_no_student(smoke_teacher):
+    """`kill PID` before DAgger, while the teacher adapts (no student run exists yet): exit 128 + 15 as in DAgger,
+    not death by the signal (-15), and no run is left behind."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from lab.store.run_record import TEACHER_TAG
+
+    run_id, data = smoke_teacher
+    c = tracking.client()
+    exp = [c.get_run(run_id).info.experiment_id]
+
+    def students() -> int:
+        return len(c.search_runs(exp, filter_string=f"tags.`{TEACHER_TAG}` = '{run_id}'"))
+
+    before = students()
+    env = {**os.environ, "IDH_DATA_DIR": str(data), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "distill", "--teacher", run_id, "--envs", "8",
+                             "--set", "adapt_envs=8", "--set", "adapt_critic_iterations=500", "--set", "adapt_iterations=1"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 240
+    for line in proc.stdout:
+        if line.startswith("adapt critic it    2/500  ETA "):
+            proc.send_signal(signal.SIGTERM)
+            break
+        assert time.time() < deadline, "no adaptation progress line"
+    assert proc.wait(timeout=60) == 143
+    assert students() == before
+
+
 def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_seed(smoke_teacher, student_run,
                                                                                  tmp_path, monkeypatch, capsys):
     from lab.cli import main

@@ -133,14 +133,17 @@ def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, 
         checkpoint_iteration = runner.resume_from(checkpoint_path(teacher_run, local), ACTOR_ONLY) - 1
     actor, alg = runner.alg.get_policy(), runner.alg
     freeze_normalizers(actor)
-    start = time.time()
+    start, total = time.time(), cfg.adapt_critic_iterations + cfg.adapt_iterations
 
-    def phase(name: str, iterations: int, **learn) -> None:
+    def phase(name: str, iterations: int, done_before: int, **learn) -> None:
         first = runner.current_learning_iteration
 
         def progress(it: int, timing: dict) -> None:
             if beat is not None and beat.due(it - first, iterations):
-                beat.say(f"adapt {name} it {it - first + 1:>4}/{iterations}  {time.time() - start:.0f} s")
+                done, elapsed = done_before + it - first + 1, time.time() - start
+                eta = elapsed / done * (total - done)  # of the whole adaptation, both phases
+                beat.say(f"adapt {name} it {it - first + 1:>4}/{iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
+                         f"{elapsed:.0f} s")
 
         runner.on_iteration.append(progress)
         try:
@@ -152,11 +155,11 @@ def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, 
     schedule = alg.schedule
     actor.requires_grad_(False)
     alg.schedule = "fixed"  # the adaptive rule would raise the rate while the frozen actor's KL stays 0
-    phase("critic", cfg.adapt_critic_iterations, init_at_random_ep_len=True)
+    phase("critic", cfg.adapt_critic_iterations, 0, init_at_random_ep_len=True)
     actor.requires_grad_(True)
     alg.schedule = schedule
     _set_learning_rate(alg, _teacher_learning_rate(teacher_run, checkpoint_iteration, alg.learning_rate))
-    phase("teacher", cfg.adapt_iterations)
+    phase("teacher", cfg.adapt_iterations, cfg.adapt_critic_iterations)
     return actor, {"format": POLICY_FORMAT, "actor_state_dict": alg.save()["actor_state_dict"],
                    "iter": runner.current_learning_iteration - 1, "teacher_run": teacher_run}
 
@@ -181,8 +184,9 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
     beat = console_heartbeat() if console else heartbeat
-    teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat) if cfg.adapt_iterations
-                              else (runner.alg.get_policy(), None))
+    with sigterm_raises():  # `kill PID` in the adaptation: exit 143 as in DAgger (no run exists yet)
+        teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat) if cfg.adapt_iterations
+                                  else (runner.alg.get_policy(), None))
     student = Student(teacher_actor, cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
     groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
     if cfg.train_trunk:
