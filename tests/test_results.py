@@ -209,9 +209,30 @@ def test_a_run_imported_elsewhere_and_exported_again_keeps_its_id_in_every_file(
     assert (policy["student_run"], policy["teacher_run"]) == (sid, tid)
     assert RL.read(str(again / "runs" / tid / "logs" / "new_here.parquet")).meta.run_id == tid
     assert is_exported(teacher, str(again), [str(logs)])
-    for rid in (tid, sid):  # no machine's path in it: the record is the first export's, to the byte
-        assert (again / "runs" / rid / "run.json").read_bytes() == (out / "runs" / rid / "run.json").read_bytes(), rid
+    for rid in (tid, sid):  # no machine's path in it: the record and history are the first export's, to the byte
+        for name in ("run.json", "metrics.parquet"):
+            assert (again / "runs" / rid / name).read_bytes() == (out / "runs" / rid / name).read_bytes(), (rid, name)
     assert "idh.local_dir" not in json.load(open(again / "runs" / tid / "run.json"))["tags"]
+
+
+def test_the_metric_history_is_written_in_one_order_whatever_order_the_store_returns():
+    """Two points of one key at the same step (a metric logged twice at a step) come back from a store in its
+    insertion order, which an import does not keep: the exported frame is sorted, so both give the same bytes."""
+    from types import SimpleNamespace
+
+    from lab.store.results import _metrics_frame
+
+    points = [SimpleNamespace(step=3, value=v, timestamp=t) for v, t in ((0.5, 20), (0.25, 10), (0.75, 10))]
+
+    def frame(order):
+        c = SimpleNamespace(get_metric_history=lambda rid, key: [points[i] for i in order] if key == "a" else points[:1])
+        run = SimpleNamespace(info=SimpleNamespace(run_id="r"), data=SimpleNamespace(metrics={"b": 0.0, "a": 0.0}))
+        return _metrics_frame(c, run)
+
+    first, second = frame([0, 1, 2]), frame([2, 0, 1])
+    assert first.equals(second)
+    assert list(first.itertuples(index=False, name=None)) == [("a", 3, 0.25, 10), ("a", 3, 0.5, 20),
+                                                             ("a", 3, 0.75, 10), ("b", 3, 0.5, 20)]
 
 
 def _damaged(exported, tmp_path, how) -> str:

@@ -84,8 +84,9 @@ def runs_to_export(run_ids=None, study: str | None = None, experiment: str | Non
 
 
 def _metrics_frame(c, run) -> pd.DataFrame:
-    rows = [(key, m.step, m.value, m.timestamp) for key in sorted(run.data.metrics)
-            for m in c.get_metric_history(run.info.run_id, key)]
+    # sorted whole: a store returns a key's points of equal step in its own order (an import's differs)
+    rows = sorted((key, m.step, m.value, m.timestamp) for key in run.data.metrics
+                  for m in c.get_metric_history(run.info.run_id, key))
     return pd.DataFrame(rows, columns=["key", "step", "value", "timestamp"]).astype(
         {"key": str, "step": "int64", "value": "float64", "timestamp": "int64"})
 
