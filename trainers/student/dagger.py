@@ -119,7 +119,7 @@ class DaggerConfig:
     the default later changes: a student run without the field's param counts as distilled with that value (the
     paper study's ``student_of``)."""
 
-    iterations: int = 200
+    iterations: int = 100  # a5 (BENCHMARKS.md): a2's adaptation, half its DAgger
     num_envs: int = 256
     steps: int = 24  # policy steps per iteration
     epochs: int = 2
@@ -159,7 +159,7 @@ class DaggerConfig:
     # env and, before DAgger, the teacher's own PPO under it (adapt_envs robots, its PPO settings, its normalizers
     # frozen): adapt_critic_iterations of a fresh critic with the actor frozen, then adapt_iterations of both; a
     # teacher whose start-up does not rest on a COM its student cannot yet have inferred (BENCHMARKS.md, "Students
-    # of the walking teachers", a2: the default). 0 / 0: the teacher as trained
+    # of the walking teachers", a2; with 100 DAgger iterations a5, the default). 0 / 0: the teacher as trained
     com_reveal_s: float = 2.0
     adapt_iterations: int = 60
     adapt_critic_iterations: int = 60
