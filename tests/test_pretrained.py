@@ -9,6 +9,7 @@ import pytest
 
 from lab.store import tracking
 from lab.cli import main
+from trainers.errors import UserInputError
 
 
 # DAgger on the teacher as trained: a smoke distillation without lab distill's default adaptation of the teacher
@@ -88,6 +89,62 @@ def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch)
         walk = json.load(open(os.path.join(teachers[0].folder, "walk.json")))
         assert walk["walks"] == "yes" and os.path.isfile(os.path.join(teachers[0].folder, "gait.gif"))
         assert os.path.isfile(os.path.join(folder, "COMMAND.txt"))
+        listed = [f["file"] for f in json.load(open(os.path.join(folder, "manifest.json")))["files"]]
+        assert "COMMAND.txt" in listed, name  # checked like the runs' files: `seal` after editing it
+
+
+def test_seal_lists_an_edited_command_and_refuses_a_folder_without_one(tmp_path):
+    import shutil
+
+    from lab.store.pretrained import pretrained_root, seal
+    from lab.store.results import read_runs
+
+    folder = tmp_path / "with_aux"
+    shutil.copytree(os.path.join(pretrained_root(), "with_aux"), folder)
+    with open(folder / "COMMAND.txt", "a") as f:
+        f.write("# one more line\n")
+    with pytest.raises(UserInputError, match="COMMAND.txt does not match its sha256"):
+        read_runs(str(folder))
+    manifest = seal(str(folder))
+    assert len(read_runs(str(folder))) == 2 and manifest["files"][0]["file"] == "COMMAND.txt"
+    os.remove(folder / "COMMAND.txt")
+    with pytest.raises(UserInputError, match="no COMMAND.txt"):
+        seal(str(folder))
+
+
+def test_each_shipped_students_command_makes_its_settings_under_todays_defaults():
+    """COMMAND.txt's `lab distill` line, parsed by the CLI's own parser against today's DaggerConfig defaults, gives
+    exactly the settings the shipped student was distilled with (its distill.* params; one it lacks had its
+    ADDED_DAGGER_FIELDS value): a default changed since (a2 -> a5: 200 -> 100 iterations) must be written out."""
+    import argparse
+    import dataclasses
+    import shlex
+
+    from lab.cli.training import distill_arguments
+    from lab.store.pretrained import available, pretrained_root
+    from lab.store.results import read_runs
+    from lab.sweep.study import ADDED_DAGGER_FIELDS
+    from lab.training.distill import dagger_config
+    from trainers.student.dagger import DaggerConfig
+
+    before = {**dataclasses.asdict(DaggerConfig()), **ADDED_DAGGER_FIELDS}
+    checked = 0
+    for name in available():
+        folder = os.path.join(pretrained_root(), name)
+        students = [r for r in read_runs(folder) if r.kind == "student"]
+        lines = [line for line in open(os.path.join(folder, "COMMAND.txt")) if line.startswith("lab distill ")]
+        assert len(lines) == len(students) <= 1, name
+        for student, line in zip(students, lines):
+            p = argparse.ArgumentParser()
+            distill_arguments(p)
+            args = p.parse_args(shlex.split(line)[2:])
+            assert args.teacher == student.record["tags"]["idh.teacher"], name
+            made = {**dataclasses.asdict(dagger_config(args.set or (), args.iterations, args.envs)), "seed": args.seed}
+            params = student.record["params"]
+            recorded = {k: params.get(f"distill.{k}", before.get(k)) for k in made}
+            assert {k: str(v) for k, v in made.items()} == {k: str(v) for k, v in recorded.items()}, name
+            checked += 1
+    assert checked == 3
 
 
 @pytest.mark.slow

@@ -13,8 +13,10 @@ from __future__ import annotations
 import os
 from importlib import resources
 
-from lab.store.results import import_results, read_runs
+from lab.store.results import import_results, read_runs, write_manifest
 from trainers.errors import UserInputError
+
+COMMAND = "COMMAND.txt"  # how a shipped policy was made, listed in its manifest beside its runs
 
 
 def pretrained_root() -> str:
@@ -26,6 +28,14 @@ def available() -> list[str]:
     root = pretrained_root()
     return sorted(n for n in os.listdir(root) if os.path.isfile(os.path.join(root, n, "manifest.json"))) \
         if os.path.isdir(root) else []
+
+
+def seal(folder: str) -> dict:
+    """Rewrite a shipped policy's manifest over its runs and its COMMAND.txt, after either was edited (a new
+    export into it, a command written out against changed defaults); return the manifest."""
+    if not os.path.isfile(os.path.join(folder, COMMAND)):
+        raise UserInputError(f"{folder}: no {COMMAND}; a shipped policy says how it was made (lab/store/pretrained.py)")
+    return write_manifest(folder, beside=(COMMAND,))
 
 
 def pretrained(name: str, student: bool = False) -> str:

@@ -204,11 +204,13 @@ def is_exported(run, out: str, logs_dirs: list[str]) -> bool:
     return f"{rel}/run.json" in listed and all(f"{rel}/logs/{name}" in listed for name in run_logs(run, logs_dirs))
 
 
-def write_manifest(out: str) -> dict:
+def write_manifest(out: str, beside: tuple[str, ...] = ()) -> dict:
     """manifest.json over every file of the runs of the results folder ``out`` (``runs/*/``, sorted paths,
-    sha256, bytes); not a staging folder of an export in progress (``runs/.ID-*``), nor what else lives beside
-    ``runs/``, e.g. the report `lab report --all --from out --out out/report` regenerates."""
-    files = []
+    sha256, bytes) and the files ``beside`` them (paths relative to ``out``: a shipped policy's COMMAND.txt); not a
+    staging folder of an export in progress (``runs/.ID-*``), nor what else lives beside ``runs/``, e.g. the
+    report `lab report --all --from out --out out/report` regenerates."""
+    files = [{"file": rel, "sha256": file_sha256(os.path.join(out, rel)), "bytes": os.path.getsize(os.path.join(out, rel))}
+             for rel in beside]
     for root, dirs, names in os.walk(os.path.join(out, "runs")):
         dirs[:] = [d for d in dirs if not d.startswith(".")]
         for name in names:
