@@ -6,8 +6,10 @@ teacher, and what each run took. Cost is counted two ways:
 
 - wall minutes: MLflow's run time, end - start, on whichever box ran it with whatever ran beside it;
 - env steps: a teacher's ``iterations x env.num_envs x ppo.num_steps_per_env`` (every iteration trained, the ones
-  after its selected checkpoint too), a student's DAgger iterations run (``distill/iterations_run``; its
-  ``distill.iterations`` where that was not recorded) ``x distill.num_envs x distill.steps``.
+  after its selected checkpoint too); a student's DAgger iterations run (``distill/iterations_run``; its
+  ``distill.iterations`` where that was not recorded) ``x distill.num_envs x distill.steps``, plus its teacher's
+  adaptation before DAgger, ``(distill.adapt_critic_iterations + distill.adapt_iterations) x distill.adapt_envs x``
+  the teacher's ``ppo.num_steps_per_env`` (none where ``distill.adapt_iterations`` is 0 or absent).
 
 The rows are gathered from a store or a results folder by ``lab.reporting.study_rows``; this module renders them.
 """
@@ -36,7 +38,7 @@ class StudyRow:
     student_seeds_walked: float = math.nan
     student_tracking: float = math.nan  # its protocol tracking over its teacher's
     student_minutes: float = math.nan
-    student_env_steps: int = 0
+    student_env_steps: int = 0  # DAgger's and its teacher's adaptation's
 
 
 def env_steps(iterations: int, robots: int, steps_per_iteration: int) -> int:
@@ -71,7 +73,8 @@ def summary(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
     return (f"Teachers that walk at evaluation seeds {', '.join(map(str, eval_seeds))}: {walking_t} of {len(rows)}; students: "
             f"{walking_s} of {len(made)} made. Wall time {t_min / 60:.1f} h of teachers and {s_min / 60:.1f} h of "
             f"students (MLflow run time, on the boxes that ran them); {sum(r.teacher_env_steps for r in rows) / 1e6:.1f} "
-            f"M env steps of PPO, {sum(r.student_env_steps for r in made) / 1e6:.1f} M of DAgger.")
+            f"M env steps of PPO, {sum(r.student_env_steps for r in made) / 1e6:.1f} M of distillation (DAgger and the "
+            "teachers' adaptation before it).")
 
 
 def _cells(r: StudyRow, short: bool, n_seeds: int) -> list[str]:

@@ -52,7 +52,7 @@ def test_the_table_marks_a_failure_and_counts_walkers_both_ways():
     assert lines[5] == "| with_aux | 0 | tttttttt | 281 | yes (3/3) | 30.0 | 5.18 | ssssssss | yes (3/3) | 99% | 12.0 | 1.23 |"
     # 281 x 768 x 24 = 5,179,392 and 400 x 768 x 24 = 7,372,800: 12.55 M of PPO; 1.23 M of DAgger; 75 min = 1.2 h
     assert ("Teachers that walk at evaluation seeds 0, 1, 2: 1 of 2; students: 1 of 1 made. Wall time 1.2 h of "
-            "teachers and 0.2 h of students") in md and "12.6 M env steps of PPO, 1.2 M of DAgger." in md
+            "teachers and 0.2 h of students") in md and "12.6 M env steps of PPO, 1.2 M of distillation (DAgger and the teachers' adaptation before it)." in md
     csv = study_runs_csv(study_rows(teachers[1:], [], {"f" * 32: 400})).splitlines()
     assert csv[1] == f"baseline,3,{'f' * 32},361,no,45.0,7.37,,,,,"
 
@@ -64,12 +64,26 @@ def test_a_student_that_validation_stopped_early_counts_the_iterations_it_ran():
     assert row.student_env_steps == 80 * 256 * 24 == 491_520  # not its 200 configured iterations
 
 
+def test_a_students_cost_counts_its_teachers_adaptation_before_dagger():
+    teacher = run("t" * 32, {"idh.config": "with_aux", "idh.seed": "0", "idh.walks": "yes"}, TEACHER_PARAMS)
+    adapted = run("s" * 32, {"idh.teacher": "t" * 32, "idh.walks": "yes"},
+                  {**STUDENT_PARAMS, "distill.iterations": "100", "distill.adapt_iterations": "60",
+                   "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"})
+    (row,) = study_rows([teacher], [adapted], {"t" * 32: 241})
+    # DAgger 100 x 256 x 24 = 614,400, the adaptation (60 + 60) x 768 x the teacher's 24 = 2,211,840
+    assert row.student_env_steps == 614_400 + 2_211_840 == 2_826_240
+    as_trained = run("a" * 32, {"idh.teacher": "t" * 32}, {**STUDENT_PARAMS, "distill.adapt_iterations": "0",
+                                                           "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"})
+    (row,) = study_rows([teacher], [as_trained], {"t" * 32: 241})
+    assert row.student_env_steps == 200 * 256 * 24  # no adaptation: DAgger's alone
+
+
 def test_a_table_read_from_a_results_folder_states_the_folders_size_and_one_from_a_store_does_not():
     teachers, students = teachers_and_students()
     rows = study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400})
     # 3 runs, 41 files, 142,419,435 B = 142.4 MB (decimal megabytes, as `du --si` counts them)
     md = study_runs_markdown(rows, (0, 1, 2), folder=(3, 41, 142_419_435))
-    assert md.rstrip().endswith("of DAgger. The results folder holds 3 runs in 41 files, 142.4 MB (its manifest.json).")
+    assert md.rstrip().endswith("adaptation before it). The results folder holds 3 runs in 41 files, 142.4 MB (its manifest.json).")
     assert "results folder holds" not in study_runs_markdown(rows, (0, 1, 2))
 
 
