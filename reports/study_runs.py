@@ -39,6 +39,8 @@ class StudyRow:
     student_tracking: float = math.nan  # its protocol tracking over its teacher's
     student_minutes: float = math.nan
     student_env_steps: int = 0  # DAgger's and its teacher's adaptation's
+    student_iterations: int = 0  # DAgger iterations run
+    student_adaptation: tuple[int, int] = (0, 0)  # its teacher's adaptation: critic, PPO iterations (0, 0: none)
 
 
 def env_steps(iterations: int, robots: int, steps_per_iteration: int) -> int:
@@ -59,8 +61,8 @@ def _num(v: float, fmt: str) -> str:
 
 
 HEADER = ["Configuration", "Seed", "Teacher", "Policy at iteration", "Teacher walks", "Teacher min",
-          "Teacher env steps (M)", "Student", "Student walks", "Student tracking vs teacher", "Student min",
-          "Student env steps (M)"]
+          "Teacher env steps (M)", "Student", "Student iterations: DAgger (teacher adaptation)", "Student walks",
+          "Student tracking vs teacher", "Student min", "Student env steps (M)"]
 
 
 def summary(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
@@ -77,12 +79,20 @@ def summary(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
             "teachers' adaptation before it).")
 
 
+def _iterations(r: StudyRow) -> str:
+    """"100 (60 + 60)": 100 DAgger iterations after 60 of the adapted teacher's critic and 60 of its PPO; "200":
+    DAgger on the teacher as trained. Students of one study made with different settings show here."""
+    critic, ppo = r.student_adaptation
+    return f"{r.student_iterations}" + (f" ({critic} + {ppo})" if ppo else "")
+
+
 def _cells(r: StudyRow, short: bool, n_seeds: int) -> list[str]:
     ident = (lambda i: i[:8]) if short else (lambda i: i)
     return [r.config, str(r.seed), ident(r.teacher), "" if r.iteration is None else str(r.iteration),
             _verdict(r.teacher_walks, r.teacher_seeds_walked, n_seeds) if short else r.teacher_walks,
             _num(r.teacher_minutes, ".1f"), _num(r.teacher_env_steps / 1e6, ".2f"),
             ident(r.student) if r.student else ("not made" if short else ""),
+            _iterations(r) if r.student else "",
             (_verdict(r.student_walks, r.student_seeds_walked, n_seeds) if r.student else "") if short else r.student_walks,
             _num(r.student_tracking * 100, ".0f") + ("%" if short and not math.isnan(r.student_tracking) else ""),
             _num(r.student_minutes, ".1f"), _num(r.student_env_steps / 1e6, ".2f") if r.student else ""]

@@ -49,12 +49,12 @@ def test_the_table_marks_a_failure_and_counts_walkers_both_ways():
     md = study_runs_markdown(study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400}), (0, 1, 2))
     lines = md.splitlines()
     assert lines[4].startswith("| baseline | 3 | ffffffff | 361 | **no** (2/3) | 45.0 | 7.37 | not made |")
-    assert lines[5] == "| with_aux | 0 | tttttttt | 281 | yes (3/3) | 30.0 | 5.18 | ssssssss | yes (3/3) | 99% | 12.0 | 1.23 |"
+    assert lines[5] == "| with_aux | 0 | tttttttt | 281 | yes (3/3) | 30.0 | 5.18 | ssssssss | 200 | yes (3/3) | 99% | 12.0 | 1.23 |"
     # 281 x 768 x 24 = 5,179,392 and 400 x 768 x 24 = 7,372,800: 12.55 M of PPO; 1.23 M of DAgger; 75 min = 1.2 h
     assert ("Teachers that walk at evaluation seeds 0, 1, 2: 1 of 2; students: 1 of 1 made. Wall time 1.2 h of "
             "teachers and 0.2 h of students") in md and "12.6 M env steps of PPO, 1.2 M of distillation (DAgger and the teachers' adaptation before it)." in md
     csv = study_runs_csv(study_rows(teachers[1:], [], {"f" * 32: 400})).splitlines()
-    assert csv[1] == f"baseline,3,{'f' * 32},361,no,45.0,7.37,,,,,"
+    assert csv[1] == f"baseline,3,{'f' * 32},361,no,45.0,7.37,,,,,,"
 
 
 def test_a_student_that_validation_stopped_early_counts_the_iterations_it_ran():
@@ -72,6 +72,7 @@ def test_a_students_cost_counts_its_teachers_adaptation_before_dagger():
     (row,) = study_rows([teacher], [adapted], {"t" * 32: 241})
     # DAgger 100 x 256 x 24 = 614,400, the adaptation (60 + 60) x 768 x the teacher's 24 = 2,211,840
     assert row.student_env_steps == 614_400 + 2_211_840 == 2_826_240
+    assert "| ssssssss | 100 (60 + 60) | yes |" in study_runs_markdown([row], (0, 1, 2))
     as_trained = run("a" * 32, {"idh.teacher": "t" * 32}, {**STUDENT_PARAMS, "distill.adapt_iterations": "0",
                                                            "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"})
     (row,) = study_rows([teacher], [as_trained], {"t" * 32: 241})

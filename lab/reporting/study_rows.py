@@ -40,11 +40,16 @@ def _adaptation_env_steps(student, teacher) -> int:
     """Env steps of the teacher's adaptation before DAgger (lab distill's adapt_teacher): its critic's and its
     PPO's iterations x ``distill.adapt_envs`` x the teacher's rollout steps; 0 for a student distilled without one
     (``distill.adapt_iterations`` 0, or a student older than the field)."""
+    critic, ppo = _adaptation(student)
+    return env_steps(critic + ppo, _int(student, "distill.adapt_envs"), _int(teacher, "ppo.num_steps_per_env")) \
+        if ppo else 0
+
+
+def _adaptation(student) -> tuple[int, int]:
+    """(critic, PPO) iterations of the teacher's adaptation before ``student``'s DAgger; (0, 0) for none."""
     p = student.data.params
-    if int(float(p.get("distill.adapt_iterations", 0))) == 0:
-        return 0
-    its = int(float(p["distill.adapt_critic_iterations"])) + int(float(p["distill.adapt_iterations"]))
-    return env_steps(its, _int(student, "distill.adapt_envs"), _int(teacher, "ppo.num_steps_per_env"))
+    ppo = int(float(p.get("distill.adapt_iterations", 0)))
+    return (int(float(p["distill.adapt_critic_iterations"])), ppo) if ppo else (0, 0)
 
 
 def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> list[StudyRow]:
@@ -70,6 +75,7 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
                        student_seeds_walked=s.data.metrics.get(WALK_SEEDS_WALKED, math.nan),
                        student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan), student_minutes=_minutes(s),
                        student_env_steps=env_steps(_student_iterations(s), _int(s, "distill.num_envs"),
-                                                   _int(s, "distill.steps")) + _adaptation_env_steps(s, t))
+                                                   _int(s, "distill.steps")) + _adaptation_env_steps(s, t),
+                       student_iterations=_student_iterations(s), student_adaptation=_adaptation(s))
         rows.append(StudyRow(**row))
     return rows
