@@ -613,3 +613,22 @@ def test_the_critics_warm_up_leaves_the_actor_and_the_ppo_resumes_at_the_teacher
     last = max(history, key=lambda m: m.step)
     assert _teacher_learning_rate(run_id, last.step, 0.5) == last.value != 0.5
     assert _teacher_learning_rate(run_id, last.step + 1000, 0.5) == 0.5
+
+
+def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_ways(smoke_teacher, benchmark_script,
+                                                                                   monkeypatch, capsys):
+    bench = benchmark_script("bench_distill")
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    tiny = ["--iterations", "1", "--set", "num_envs=4", "--set", "steps=4", "--set", "epochs=1", "--set", "minibatches=2",
+            "--set", "adapt_envs=4", "--set", "adapt_critic_iterations=1", "--set", "adapt_iterations=1"]
+    assert bench.main(["--teacher", run_id, *tiny, "--threads", "1", "--target-min", "60"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["within"] and row["iterations"] == 1 and row["adapt_iterations"] == 2 and row["threads"] == 1
+    # the two phases lie within the whole (rounded to 0.01 min each)
+    assert 0 <= row["adaptation_min"] and 0 < row["run_min"] and row["adaptation_min"] + row["run_min"] <= row["minutes"] + 0.02
+    assert bench.main(["--teacher", run_id, *tiny, "--threads", "1", "--target-min", "0.0001"]) == 1
+    assert not json.loads(capsys.readouterr().out)["within"]
+    assert bench.main(["--teacher", "deadbeef00"]) == 2
+    err = capsys.readouterr().err
+    assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1

@@ -1,0 +1,80 @@
+"""Wall time of one `lab distill` (the students issue's target: <= 10 minutes on a 2-core box, goal 5).
+
+Distils a student of a teacher run (``--teacher RUN``) or of a shipped one (``--pretrained NAME``: no training
+needed on a fresh clone) with `lab distill`'s settings (today's defaults, or ``--set KEY=VALUE`` /
+``--iterations N``), then prints one JSON line: the whole distillation's minutes, split into the teacher's
+adaptation (from the start to the student run's creation) and the student run (DAgger, its export-free checks,
+MLflow's run time), the CPU, the threads, and whether it is within ``--target-min``. Exit 1 when it is not.
+Measure on a quiet box: another job on the 2 cores makes every phase several times slower.
+
+Run: `python benchmarks/bench_distill.py --pretrained baseline [--threads 0] [--target-min 10]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+
+from lab.store import tracking
+from lab.training.distill import dagger_config, distill
+from trainers.errors import UserInputError
+
+DISTILL_TARGET_MIN = 10.0  # the students issue's bound on this box (its goal: 5)
+
+
+def cpu_name() -> str:
+    """The CPU's model name (/proc/cpuinfo), else platform's processor string."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def measure(teacher: str, settings: list[str], iterations: int | None, threads: int, target_min: float) -> dict:
+    """Distil one student of ``teacher`` and time it (module doc)."""
+    cfg = dagger_config(settings, iterations)
+    start = time.time()
+    student = distill(teacher, cfg, console=False, threads=threads)
+    total = time.time() - start
+    info = tracking.client().get_run(student).info
+    adaptation = max(0.0, info.start_time / 1000.0 - start)
+    return {"student": student, "minutes": round(total / 60, 2), "adaptation_min": round(adaptation / 60, 2),
+            "run_min": round((info.end_time - info.start_time) / 60000.0, 2), "iterations": cfg.iterations,
+            "adapt_iterations": cfg.adapt_critic_iterations + cfg.adapt_iterations if cfg.adapt_iterations else 0,
+            "threads": threads, "cpu": cpu_name(), "target_min": target_min, "within": total / 60 <= target_min}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--teacher", help="a finished teacher run")
+    who.add_argument("--pretrained", help="a shipped teacher (lab/pretrained/NAME)")
+    p.add_argument("--set", action="append", default=[], help="a DaggerConfig field, KEY=VALUE (lab distill's)")
+    p.add_argument("--iterations", type=int, default=None, help="DAgger iterations (default: lab distill's)")
+    p.add_argument("--threads", type=int, default=0, help="torch and MuJoCo threads (0: every core)")
+    p.add_argument("--target-min", type=float, default=DISTILL_TARGET_MIN, help="the bound, minutes")
+    args = p.parse_args(argv)
+    try:
+        if args.pretrained:
+            from lab.store.pretrained import pretrained
+
+            teacher = pretrained(args.pretrained)
+        else:
+            teacher = args.teacher
+        row = measure(teacher, args.set, args.iterations, args.threads, args.target_min)
+    except UserInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(row), flush=True)
+    return 0 if row["within"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
