@@ -4,7 +4,9 @@ What a reader of a study wants before its averages: which seeds exist, which tea
 the evaluation seeds (tag ``idh.walks``, metric ``walk/seeds_walked``), the iteration whose policy is the
 teacher, and what each run took. Cost is counted two ways:
 
-- wall minutes: MLflow's run time, end - start, on whichever box ran it with whatever ran beside it;
+- wall minutes: MLflow's run time, end - start, on whichever box ran it with whatever ran beside it; for a student
+  plus its teacher's adaptation before its run began (``distill/adaptation_seconds``; students distilled before
+  2026-12-24's recording of it count their run alone);
 - env steps: a teacher's ``iterations x env.num_envs x ppo.num_steps_per_env`` (every iteration trained, the ones
   after its selected checkpoint too); a student's DAgger iterations run (``distill/iterations_run``; its
   ``distill.iterations`` where that was not recorded) ``x distill.num_envs x distill.steps``, plus its teacher's

@@ -151,6 +151,7 @@ def test_smoke_dagger_run_writes_its_metrics_and_keeps_the_teacher(smoke_teacher
     run = tracking.client().get_run(sid)
     assert run.info.status == "FINISHED" and run.data.tags["idh.teacher"] == smoke_teacher[0]
     assert {ACTION_MSE, LATENT_MSE, TRACKING_RATIO} <= set(run.data.metrics)
+    assert run.data.metrics["distill/adaptation_seconds"] == 0.0  # the teacher as trained: no adaptation
     student, _, _ = load_student(sid)
     after = student.teacher.state_dict()
     for k, v in before.items():
@@ -627,6 +628,8 @@ def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_w
     assert row["within"] and row["iterations"] == 1 and row["adapt_iterations"] == 2 and row["threads"] == 1
     # the two phases lie within the whole (rounded to 0.01 min each)
     assert 0 <= row["adaptation_min"] and 0 < row["run_min"] and row["adaptation_min"] + row["run_min"] <= row["minutes"] + 0.02
+    adapted = tracking.client().get_run(row["student"]).data.metrics["distill/adaptation_seconds"]
+    assert 0 < adapted <= row["adaptation_min"] * 60 + 0.6  # recorded on the run, within the benchmark's reading
     assert bench.main(["--teacher", run_id, *tiny, "--threads", "1", "--target-min", "0.0001"]) == 1
     assert not json.loads(capsys.readouterr().out)["within"]
     assert bench.main(["--teacher", "deadbeef00"]) == 2

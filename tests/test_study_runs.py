@@ -68,11 +68,13 @@ def test_a_students_cost_counts_its_teachers_adaptation_before_dagger():
     teacher = run("t" * 32, {"idh.config": "with_aux", "idh.seed": "0", "idh.walks": "yes"}, TEACHER_PARAMS)
     adapted = run("s" * 32, {"idh.teacher": "t" * 32, "idh.walks": "yes"},
                   {**STUDENT_PARAMS, "distill.iterations": "100", "distill.adapt_iterations": "60",
-                   "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"})
+                   "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"},
+                  {"distill/adaptation_seconds": 300.0}, start=0, end=3 * 60_000)
     (row,) = study_rows([teacher], [adapted], {"t" * 32: 241})
     # DAgger 100 x 256 x 24 = 614,400, the adaptation (60 + 60) x 768 x the teacher's 24 = 2,211,840
     assert row.student_env_steps == 614_400 + 2_211_840 == 2_826_240
     assert "| ssssssss | 100 (60 + 60) | yes |" in study_runs_markdown([row], (0, 1, 2))
+    assert row.student_minutes == 3.0 + 5.0  # the run's 3 minutes and the adaptation's 300 s before it
     as_trained = run("a" * 32, {"idh.teacher": "t" * 32}, {**STUDENT_PARAMS, "distill.adapt_iterations": "0",
                                                            "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"})
     (row,) = study_rows([teacher], [as_trained], {"t" * 32: 241})

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from lab.store import tracking
-from lab.store.run_record import (CONFIG_TAG, ITERATIONS_RUN, KIND_TAG, SEED_TAG, SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO,
+from lab.store.run_record import (ADAPTATION_SECONDS, CONFIG_TAG, ITERATIONS_RUN, KIND_TAG, SEED_TAG, SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO,
                                   WALK_SEEDS_WALKED, WALKS)
 from reports.real_robot import CONFIG_LABELS
 from reports.study_runs import StudyRow, env_steps
@@ -73,7 +73,8 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
         if s is not None:
             row.update(student=s.info.run_id, student_walks=s.data.tags.get(WALKS, ""),
                        student_seeds_walked=s.data.metrics.get(WALK_SEEDS_WALKED, math.nan),
-                       student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan), student_minutes=_minutes(s),
+                       student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan),
+                       student_minutes=_minutes(s) + s.data.metrics.get(ADAPTATION_SECONDS, 0.0) / 60.0,
                        student_env_steps=env_steps(_student_iterations(s), _int(s, "distill.num_envs"),
                                                    _int(s, "distill.steps")) + _adaptation_env_steps(s, t),
                        student_iterations=_student_iterations(s), student_adaptation=_adaptation(s))

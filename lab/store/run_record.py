@@ -27,6 +27,9 @@ WALK_SEEDS_WALKED = "walk/seeds_walked"  # metric: the evaluation seeds at which
 TRACKING_RATIO = "student/tracking_ratio"  # metric: a student's protocol tracking over its teacher's (lab distill)
 # metric: DAgger iterations a student ran (fewer than its param distill.iterations when validation stopped it)
 ITERATIONS_RUN = "distill/iterations_run"
+# metric: wall seconds of the teacher's adaptation before a student's run was created (0: none; absent: a student
+# distilled before it was recorded), which the run's own time does not hold
+ADAPTATION_SECONDS = "distill/adaptation_seconds"
 SOURCE_RUN_ID = TAG + "source_run_id"  # on a run `lab results import` made: the exported run's id
 # what every run is tagged with (lab/training/train.py, lab/training/distill.py), read by reports, `lab runs` and sweeps
 CONFIG_TAG, SEED_TAG, PROFILE_TAG, KIND_TAG = TAG + "config", TAG + "seed", TAG + "profile", TAG + "kind"

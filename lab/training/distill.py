@@ -25,7 +25,7 @@ from lab.evaluation.policies import checkpoint_path, load_policy
 from lab.store import tracking
 from lab.store.results import POLICY_FORMAT
 from lab.evaluation.walk_check import describe
-from lab.store.run_record import (CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
+from lab.store.run_record import (ADAPTATION_SECONDS, CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
                                   SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
 from lab.training.checkpoint_selection import VALIDATION_SCORE
 from lab.training.heartbeat import Heartbeat, console_heartbeat
@@ -184,9 +184,11 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     # staggered ages: time-outs (and so start-ups) spread over the iterations instead of coming all at once
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
     beat = console_heartbeat() if console else heartbeat
+    adapting = time.time()
     with sigterm_raises():  # `kill PID` in the adaptation: exit 143 as in DAgger (no run exists yet)
         teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat) if cfg.adapt_iterations
                                   else (runner.alg.get_policy(), None))
+    adaptation_s = time.time() - adapting if adapted is not None else 0.0
     student = Student(teacher_actor, cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
     groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
     if cfg.train_trunk:
@@ -200,6 +202,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         "mlflow.parentRunId": teacher_run, **(tags or {})}).info.run_id
     for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
         c.log_param(run_id, f"distill.{k}", v)
+    c.log_metric(run_id, ADAPTATION_SECONDS, adaptation_s)
     obs = env.get_observations()
     hist = student.new_history(num_envs)
     hist.reset(torch.arange(num_envs), obs["policy"])
