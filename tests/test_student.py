@@ -223,41 +223,44 @@ def test_bad_teacher_run_is_one_line(smoke_teacher, monkeypatch, capsys):
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
 
 
-@pytest.mark.slow
-def test_sigterm_ends_a_distillation_killed(smoke_teacher):
-    """`kill PID` in the middle of DAgger exits 128 + 15 and leaves the student's run KILLED, not RUNNING."""
+def _distill_then_sigterm(run_id: str, data, args: list[str], at_line: str) -> int:
+    """`lab distill --teacher run_id ARGS` in a subprocess, SIGTERM'd at the first progress line starting with
+    ``at_line``; its exit status."""
     import signal
     import subprocess
     import sys
     import time
 
+    env = {**os.environ, "IDH_DATA_DIR": str(data), "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "distill", "--teacher", run_id, *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 240
+    for line in proc.stdout:
+        if line.startswith(at_line):
+            proc.send_signal(signal.SIGTERM)
+            break
+        assert time.time() < deadline, f"no progress line {at_line!r}"
+    return proc.wait(timeout=60)
+
+
+@pytest.mark.slow
+def test_sigterm_ends_a_distillation_killed(smoke_teacher):
+    """`kill PID` in the middle of DAgger exits 128 + 15 and leaves the student's run KILLED, not RUNNING."""
     from lab.store.run_record import TEACHER_TAG
 
     run_id, data = smoke_teacher
-    env = {**os.environ, "IDH_DATA_DIR": str(data), "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "distill", "--teacher", run_id, "--iterations", "500",
-                             "--envs", "8", "--set", "com_reveal_s=0", "--set", "adapt_iterations=0"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 240
-    for line in proc.stdout:
-        if line.startswith("distill it    2/"):
-            proc.send_signal(signal.SIGTERM)
-            break
-        assert time.time() < deadline, "no DAgger progress line"
-    assert proc.wait(timeout=60) == 143
+    assert _distill_then_sigterm(run_id, data, ["--iterations", "500", "--envs", "8", "--set", "com_reveal_s=0",
+                                                "--set", "adapt_iterations=0"], "distill it    2/") == 143
     c = tracking.client()
     runs = c.search_runs([r.info.experiment_id for r in [c.get_run(run_id)]],
                          filter_string=f"tags.`{TEACHER_TAG}` = '{run_id}' and attributes.status = 'KILLED'")
     assert len(runs) == 1 and runs[0].data.metrics.get(ACTION_MSE) is not None
 
+
 @pytest.mark.slow
 def test_sigterm_in_the_teachers_adaptation_exits_143_and_records_no_student(smoke_teacher):
     """`kill PID` before DAgger, while the teacher adapts (no student run exists yet): exit 128 + 15 as in DAgger,
     not death by the signal (-15), and no run is left behind."""
-    import signal
-    import subprocess
-    import sys
-    import time
-
     from lab.store.run_record import TEACHER_TAG
 
     run_id, data = smoke_teacher
@@ -268,17 +271,8 @@ def test_sigterm_in_the_teachers_adaptation_exits_143_and_records_no_student(smo
         return len(c.search_runs(exp, filter_string=f"tags.`{TEACHER_TAG}` = '{run_id}'"))
 
     before = students()
-    env = {**os.environ, "IDH_DATA_DIR": str(data), "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "lab.cli", "distill", "--teacher", run_id, "--envs", "8",
-                             "--set", "adapt_envs=8", "--set", "adapt_critic_iterations=500", "--set", "adapt_iterations=1"],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 240
-    for line in proc.stdout:
-        if line.startswith("adapt critic it    2/500  ETA "):
-            proc.send_signal(signal.SIGTERM)
-            break
-        assert time.time() < deadline, "no adaptation progress line"
-    assert proc.wait(timeout=60) == 143
+    assert _distill_then_sigterm(run_id, data, ["--envs", "8", "--set", "adapt_envs=8", "--set", "adapt_critic_iterations=500",
+                                                "--set", "adapt_iterations=1"], "adapt critic it    2/500  ETA ") == 143
     assert students() == before
 
 
