@@ -123,9 +123,8 @@ def test_each_shipped_students_command_makes_its_settings_under_todays_defaults(
     from lab.cli.training import distill_arguments
     from lab.store.pretrained import available, pretrained_root
     from lab.store.results import read_runs
-    from lab.sweep.study import ADDED_DAGGER_FIELDS
     from lab.training.distill import dagger_config
-    from trainers.student.dagger import DaggerConfig
+    from trainers.student.dagger import ADDED_DAGGER_FIELDS, DaggerConfig
 
     before = {**dataclasses.asdict(DaggerConfig()), **ADDED_DAGGER_FIELDS}
     checked = 0

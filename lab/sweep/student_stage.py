@@ -98,9 +98,8 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     ``heartbeat``: the distillation's progress lines (lab/training/heartbeat.py)."""
     from lab.evaluation.evaluate import evaluate_onnx, evaluate_run
     from lab.evaluation.walk_check import walk_check_onnx
-    from lab.sweep.study import ADDED_DAGGER_FIELDS
     from lab.training.distill import dagger_config, distill
-    from trainers.student.dagger import DaggerConfig
+    from trainers.student.dagger import ADDED_DAGGER_FIELDS, DaggerConfig
     from lab.training.export import export
     from reports.robot_log import write
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from lab.sweep import storage as sweep_storage
 from lab.sweep.spec import StudySpec
+from trainers.student.dagger import ADDED_DAGGER_FIELDS  # kept out of stage_key at their old values
 
 def open_storage(url: str | None, spec: StudySpec):
     """The study's Optuna storage (``lab.sweep.storage``) with the study file's fault settings."""
@@ -40,16 +41,6 @@ def create_study(spec: StudySpec, storage, worker: int = 0):
 
 
 STAGE_KEY = "stage_key"  # a trial's user attr: the student-stage settings it was queued under (``stage_key``)
-
-# DaggerConfig fields added after stage_key (2026-12-20), with the value that does what distillation did before
-# them: at that value a field stays out of the key, so a study's trials done before it still count (the rule of
-# lab/config/io.py's ADDED_KEYS for config_hash, and of student_of for a student run's params)
-ADDED_DAGGER_FIELDS = {
-    "protocol_share": 0.0,  # 2026-12-22: DAgger robots on the protocol's commands
-    "history_fill": "repeat",  # 2026-12-22: how a robot's window starts
-    "rl_iterations": 0, "rl_learning_rate": 1e-4, "rl_bc_weight": 1.0, "rl_std_scale": 1.0,  # 2026-12-22: PPO fine-tuning
-    "com_reveal_s": 0.0, "adapt_iterations": 0, "adapt_critic_iterations": 60, "adapt_envs": 768,  # 2026-12-24: the teacher adapted to a ramped-in COM
-}
 
 
 def stage_key(spec: StudySpec) -> str:

@@ -111,6 +111,17 @@ class Student(torch.nn.Module):
 SELECT_CHECKPOINT = ("validation", "last")  # DaggerConfig.select_checkpoint
 
 
+# DaggerConfig fields added since 2026-12-20, with the value that does what distillation did before them, kept when
+# a field's default later changes: a student recorded without the field's setting was distilled at that value, and
+# a study's key of its students' settings leaves a field out at it (so that what was done before it still counts)
+ADDED_DAGGER_FIELDS = {
+    "protocol_share": 0.0,  # 2026-12-22: DAgger robots on the protocol's commands
+    "history_fill": "repeat",  # 2026-12-22: how a robot's window starts
+    "rl_iterations": 0, "rl_learning_rate": 1e-4, "rl_bc_weight": 1.0, "rl_std_scale": 1.0,  # 2026-12-22: PPO fine-tuning
+    "com_reveal_s": 0.0, "adapt_iterations": 0, "adapt_critic_iterations": 60, "adapt_envs": 768,  # 2026-12-24: the teacher adapted to a ramped-in COM
+}
+
+
 @dataclass
 class DaggerConfig:
     """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
