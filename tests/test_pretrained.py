@@ -124,9 +124,9 @@ def test_each_shipped_students_command_makes_its_settings_under_todays_defaults(
     from lab.store.pretrained import available, pretrained_root
     from lab.store.results import read_runs
     from lab.training.distill import dagger_config
-    from trainers.student.dagger import ADDED_DAGGER_FIELDS, DaggerConfig
+    from trainers.student.dagger import unrecorded_settings
 
-    before = {**dataclasses.asdict(DaggerConfig()), **ADDED_DAGGER_FIELDS}
+    before = unrecorded_settings()
     checked = 0
     for name in available():
         folder = os.path.join(pretrained_root(), name)

@@ -36,17 +36,9 @@ def _student_iterations(run) -> int:
     return int(ran) if ran is not None else _int(run, "distill.iterations")
 
 
-def _adaptation_env_steps(student, teacher) -> int:
-    """Env steps of the teacher's adaptation before DAgger (lab distill's adapt_teacher): its critic's and its
-    PPO's iterations x ``distill.adapt_envs`` x the teacher's rollout steps; 0 for a student distilled without one
-    (``distill.adapt_iterations`` 0, or a student older than the field)."""
-    critic, ppo = _adaptation(student)
-    return env_steps(critic + ppo, _int(student, "distill.adapt_envs"), _int(teacher, "ppo.num_steps_per_env")) \
-        if ppo else 0
-
-
 def _adaptation(student) -> tuple[int, int]:
-    """(critic, PPO) iterations of the teacher's adaptation before ``student``'s DAgger; (0, 0) for none."""
+    """(critic, PPO) iterations of the teacher's adaptation before ``student``'s DAgger (lab distill's
+    adapt_teacher); (0, 0) for none (``distill.adapt_iterations`` 0, or a student older than the field)."""
     p = student.data.params
     ppo = int(float(p.get("distill.adapt_iterations", 0)))
     return (int(float(p["distill.adapt_critic_iterations"])), ppo) if ppo else (0, 0)
@@ -71,12 +63,14 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
                    teacher_env_steps=env_steps(n, _int(t, "env.num_envs"), _int(t, "ppo.num_steps_per_env")))
         s = newest.get(rid)
         if s is not None:
+            dagger, (critic, ppo) = _student_iterations(s), _adaptation(s)
+            # the adaptation's rollouts: its critic's and PPO's iterations x distill.adapt_envs x the teacher's steps
+            adapting = env_steps(critic + ppo, _int(s, "distill.adapt_envs"), _int(t, "ppo.num_steps_per_env")) if ppo else 0
             row.update(student=s.info.run_id, student_walks=s.data.tags.get(WALKS, ""),
                        student_seeds_walked=s.data.metrics.get(WALK_SEEDS_WALKED, math.nan),
                        student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan),
                        student_minutes=_minutes(s) + s.data.metrics.get(ADAPTATION_SECONDS, 0.0) / 60.0,
-                       student_env_steps=env_steps(_student_iterations(s), _int(s, "distill.num_envs"),
-                                                   _int(s, "distill.steps")) + _adaptation_env_steps(s, t),
-                       student_iterations=_student_iterations(s), student_adaptation=_adaptation(s))
+                       student_env_steps=env_steps(dagger, _int(s, "distill.num_envs"), _int(s, "distill.steps")) + adapting,
+                       student_iterations=dagger, student_adaptation=(critic, ppo))
         rows.append(StudyRow(**row))
     return rows

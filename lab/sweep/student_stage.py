@@ -43,8 +43,8 @@ def student_of(teacher_id: str, settings: dict[str, object], before: dict[str, o
     fields and the distillation ``seed``, each recorded as the run's ``distill.KEY`` param): a student of other
     settings, e.g. of an earlier `lab distill` default, or of another seed, is not a student of this study. A
     field the run has no param for was added to DaggerConfig after it was distilled; ``before`` holds the value
-    that does what distillation did before the field (lab/sweep/study.py's ADDED_DAGGER_FIELDS), which is not
-    always the field's default today. A missing param with no ``before`` value: not this study's student."""
+    that does what distillation did before the field (trainers/student/dagger.py's ``unrecorded_settings``),
+    which is not always the field's default today. A missing param with no ``before`` value: not this study's student."""
     c = tracking.client()
     exp = c.get_run(teacher_id).info.experiment_id
     runs = c.search_runs([exp], f"tags.`{KIND_TAG}` = 'student' and tags.`{TEACHER_TAG}` = '{teacher_id}' and "
@@ -99,7 +99,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     from lab.evaluation.evaluate import evaluate_onnx, evaluate_run
     from lab.evaluation.walk_check import walk_check_onnx
     from lab.training.distill import dagger_config, distill
-    from trainers.student.dagger import ADDED_DAGGER_FIELDS, DaggerConfig
+    from trainers.student.dagger import unrecorded_settings
     from lab.training.export import export
     from reports.robot_log import write
 
@@ -110,9 +110,7 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
     c = tracking.client()
     tags = {k: v for k, v in tags.items() if k != "mlflow.parentRunId"}  # a student's parent is its teacher
     settings = dagger_config(setting(spec, "distill"))
-    # the study distils at one seed; a field missing from an older student's params had its ADDED_DAGGER_FIELDS
-    # value, or, for a field added before that list began, the default it still has today
-    before = {**dataclasses.asdict(DaggerConfig()), **ADDED_DAGGER_FIELDS, "seed": STUDY_DISTILL_SEED}
+    before = {**unrecorded_settings(), "seed": STUDY_DISTILL_SEED}  # the study distils at one seed
     student = student_of(teacher_id, {**dataclasses.asdict(settings), "seed": STUDY_DISTILL_SEED}, before)
     if student is None:
         say("distilling")

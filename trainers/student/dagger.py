@@ -19,6 +19,7 @@ rate. n is the teacher's observation normalizer applied to every row of the hist
 from __future__ import annotations
 
 import copy
+import dataclasses
 from dataclasses import dataclass
 
 import torch
@@ -126,9 +127,9 @@ ADDED_DAGGER_FIELDS = {
 class DaggerConfig:
     """`lab distill`'s settings (``lab distill --set KEY=VALUE``); the defaults are BENCHMARKS.md's measured
     choice ("Students of the walking teachers"). A field added here takes a default that keeps the behaviour
-    students had before it, and that value goes into lab/sweep/study.py's ADDED_DAGGER_FIELDS, which keeps it when
-    the default later changes: a student run without the field's param counts as distilled with that value (the
-    paper study's ``student_of``)."""
+    students had before it, and that value goes into ADDED_DAGGER_FIELDS (above), which keeps it when the default
+    later changes: a student run without the field's param counts as distilled with that value
+    (``unrecorded_settings``; the paper study's ``student_of``)."""
 
     iterations: int = 100  # a5 (BENCHMARKS.md): a2's adaptation, half its DAgger
     num_envs: int = 256
@@ -284,3 +285,9 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
                 metrics[k] += m[k]
             updates += 1  # torch.chunk may give fewer than `minibatches` chunks (6 samples in 4: 2 + 2 + 2)
     return obs, {**{k: v / updates for k, v in metrics.items()}, "beta": beta}
+
+
+def unrecorded_settings() -> dict[str, object]:
+    """What a student run without a field's ``distill.*`` param was distilled with: the field's ADDED_DAGGER_FIELDS
+    value, or, for a field older than that list, the default it still has."""
+    return {**dataclasses.asdict(DaggerConfig()), **ADDED_DAGGER_FIELDS}
