@@ -35,7 +35,8 @@ def _save(fig, out_base: str) -> list[str]:
     for ext in ("png", "pdf"):
         path = f"{out_base}.{ext}"
         with atomic_path(path, suffix=f".{ext}") as tmp:
-            fig.savefig(tmp, dpi=120, bbox_inches="tight")
+            # no creation date in the PDF, so a figure regenerated from the same runs is the same file
+            fig.savefig(tmp, dpi=120, bbox_inches="tight", metadata={"CreationDate": None} if ext == "pdf" else None)
         paths.append(path)
     plt.close(fig)
     return paths

@@ -74,8 +74,8 @@ def _pct(x: float) -> str:
     return "n/a" if math.isnan(x) else f"{x:+.1f}%"
 
 
-def comparison_markdown(title: str, rows: list[dict]) -> str:
-    """The rows as a Markdown table with a title line."""
+def comparison_markdown(title: str, rows: list[dict], note: str = "") -> str:
+    """The rows as a Markdown table with a title line; ``note`` ends the caption (e.g. which runs do not walk)."""
     lines = [f"**{title}: the paper's change vs baseline against ours**", "",
              "| Row | Configuration | Paper Δ vs baseline | Ours Δ vs baseline | P(better than baseline) [95% CI] | Verdict |",
              "|---|---|---|---|---|---|"]
@@ -89,5 +89,5 @@ def comparison_markdown(title: str, rows: list[dict]) -> str:
     lines += ["", f"{counts[REPRODUCED]} of {len(rows)} reproduced, {counts[OPPOSITE]} opposite, "
                   f"{len(rows) - counts[REPRODUCED] - counts[OPPOSITE]} neither (inconclusive or no direction). Δ = "
                   f"(X - baseline) / |baseline| in %, from means (penalties are negative: less negative is better); "
-                  f"a verdict needs our P interval wholly on one side of 0.5."]
+                  f"a verdict needs our P interval wholly on one side of 0.5.{note}"]
     return "\n".join(lines) + "\n"

@@ -6,7 +6,7 @@ teacher, and what each run took. Cost is counted two ways:
 
 - wall minutes: MLflow's run time, end - start, on whichever box ran it with whatever ran beside it; for a student
   plus its teacher's adaptation before its run began (``distill/adaptation_seconds``; students distilled before
-  2026-12-24's recording of it count their run alone);
+  2026-12-24's recording of it count their run alone, and the summary says how many);
 - env steps: a teacher's ``iterations x env.num_envs x ppo.num_steps_per_env`` (every iteration trained, the ones
   after its selected checkpoint too); a student's DAgger iterations run (``distill/iterations_run``; its
   ``distill.iterations`` where that was not recorded) ``x distill.num_envs x distill.steps``, plus its teacher's
@@ -43,6 +43,7 @@ class StudyRow:
     student_env_steps: int = 0  # DAgger's and its teacher's adaptation's
     student_iterations: int = 0  # DAgger iterations run
     student_adaptation: tuple[int, int] = (0, 0)  # its teacher's adaptation: critic, PPO iterations (0, 0: none)
+    student_adaptation_timed: bool = True  # False: adapted, but its run did not record the adaptation's seconds
 
 
 def env_steps(iterations: int, robots: int, steps_per_iteration: int) -> int:
@@ -74,10 +75,15 @@ def summary(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
     walking_s = sum(r.student_walks == "yes" for r in made)
     t_min = sum(r.teacher_minutes for r in rows if not math.isnan(r.teacher_minutes))
     s_min = sum(r.student_minutes for r in made if not math.isnan(r.student_minutes))
+    untimed = sum(not r.student_adaptation_timed for r in made)
+    # a student of an adapted teacher whose run predates distill/adaptation_seconds: its minutes are its run's alone
+    untimed_note = (f"; {untimed} of the {len(made)} students' minutes leave out their teacher's adaptation, which "
+                    "their runs did not record") if untimed else ""
     return (f"Teachers that walk at evaluation seeds {', '.join(map(str, eval_seeds))}: {walking_t} of {len(rows)}; students: "
             f"{walking_s} of {len(made)} made. Wall time {t_min / 60:.1f} h of teachers and {s_min / 60:.1f} h of "
-            f"students (MLflow run time, on the boxes that ran them); {sum(r.teacher_env_steps for r in rows) / 1e6:.1f} "
-            f"M env steps of PPO, {sum(r.student_env_steps for r in made) / 1e6:.1f} M of distillation (DAgger and the "
+            f"students (MLflow run time, on the boxes that ran them{untimed_note}); "
+            f"{sum(r.teacher_env_steps for r in rows) / 1e6:.1f} M env steps of PPO, "
+            f"{sum(r.student_env_steps for r in made) / 1e6:.1f} M of distillation (DAgger and the "
             "teachers' adaptation before it).")
 
 

@@ -50,6 +50,18 @@ def test_curves_figure_has_four_panels(tmp_path):
     assert len(CURVE_PANELS) == 4
 
 
+def test_a_figure_drawn_twice_from_the_same_runs_is_the_same_file(tmp_path, monkeypatch):
+    import time
+
+    first = curves_figure(_hist(), str(tmp_path / "a"))
+    # a PDF's default creation date has second resolution: a later second must not change the file
+    real = time.time
+    monkeypatch.setattr(time, "time", lambda: real() + 3600.0)
+    second = curves_figure(_hist(), str(tmp_path / "b"))
+    for p, q in zip(first, second):
+        assert open(p, "rb").read() == open(q, "rb").read(), os.path.basename(p)
+
+
 @pytest.mark.slow
 def test_report_all_bundle(smoke_store, tmp_path, monkeypatch, capsys):
     from lab.cli import main
@@ -154,3 +166,19 @@ def test_the_captions_name_the_teachers_that_do_not_walk():
     both = walking + [run("with_aux", 3, "c" * 32, "no"), run("baseline", 3, "d" * 32, "no"), run("no_aux", 0, "e", None)]
     assert walk_note(both) == (" Teachers that do not walk at the evaluation seeds (idh.walks = no), counted in their "
                                "columns: 2 of 5, Baseline seed 3 (dddddddd), Dynamics w/ Aux seed 3 (cccccccc).")
+
+
+def test_the_students_captions_name_the_students_that_do_not_walk():
+    from lab.reporting.report import student_walk_note
+    from reports.study_runs import StudyRow
+
+    def row(config, seed, student, walks):
+        return StudyRow(config=config, seed=seed, teacher="t" * 32, iteration=241, iterations=241, teacher_walks="yes",
+                        teacher_seeds_walked=3.0, teacher_minutes=30.0, teacher_env_steps=0, student=student,
+                        student_walks=walks)
+
+    walking = [row("baseline", 0, "a" * 32, "yes"), row("no_aux", 2, "", "")]  # the second has no student yet
+    assert student_walk_note(walking) == ""
+    rows = walking + [row("with_aux", 1, "b" * 32, "no"), row("baseline", 4, "c" * 32, "no")]
+    assert student_walk_note(rows) == (" Students that do not walk at the evaluation seeds (idh.walks = no), counted in "
+                                       "their columns: 2 of 3, Dynamics w/ Aux seed 1 (bbbbbbbb), Baseline seed 4 (cccccccc).")

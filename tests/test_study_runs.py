@@ -81,6 +81,20 @@ def test_a_students_cost_counts_its_teachers_adaptation_before_dagger():
     assert row.student_env_steps == 200 * 256 * 24  # no adaptation: DAgger's alone
 
 
+def test_the_summary_counts_adapted_students_whose_runs_did_not_time_their_adaptation():
+    teacher = run("t" * 32, {"idh.config": "with_aux", "idh.seed": "0", "idh.walks": "yes"}, TEACHER_PARAMS)
+    adapted = {**STUDENT_PARAMS, "distill.iterations": "100", "distill.adapt_iterations": "60",
+               "distill.adapt_critic_iterations": "60", "distill.adapt_envs": "768"}
+    timed = run("s" * 32, {"idh.teacher": "t" * 32}, adapted, {"distill/adaptation_seconds": 300.0}, start=0, end=3 * 60_000)
+    untimed = run("u" * 32, {"idh.teacher": "t" * 32}, adapted, {}, start=0, end=3 * 60_000)
+    (row,) = study_rows([teacher], [timed], {"t" * 32: 241})
+    assert row.student_adaptation_timed and "leave out" not in study_runs_markdown([row], (0, 1, 2))
+    (row,) = study_rows([teacher], [untimed], {"t" * 32: 241})
+    assert not row.student_adaptation_timed and row.student_minutes == 3.0  # the run alone
+    assert ("on the boxes that ran them; 1 of the 1 students' minutes leave out their teacher's adaptation, which their "
+            "runs did not record);") in study_runs_markdown([row], (0, 1, 2))
+
+
 def test_a_table_read_from_a_results_folder_states_the_folders_size_and_one_from_a_store_does_not():
     teachers, students = teachers_and_students()
     rows = study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400})

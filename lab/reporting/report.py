@@ -79,6 +79,18 @@ def walk_note(runs) -> str:
             f"{len(failed)} of {len(runs)}, {named}.")
 
 
+def student_walk_note(rows) -> str:
+    """The caption sentence naming the students (``reports.study_runs`` rows) whose walk-check says they do not
+    walk: their robot logs stay in their configuration's cells, as a failed teacher's do ("" when every one walks)."""
+    made = [r for r in rows if r.student]
+    failed = [r for r in made if r.student_walks == "no"]
+    if not failed:
+        return ""
+    named = ", ".join(f"{CONFIG_LABELS.get(r.config, r.config)} seed {r.seed} ({r.student[:8]})" for r in failed)
+    return (f" Students that do not walk at the evaluation seeds (idh.walks = no), counted in their columns: "
+            f"{len(failed)} of {len(made)}, {named}.")
+
+
 def _noted(table, note: str):
     table.caption += note
     return table
@@ -187,8 +199,13 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     if teachers is not None:
         tables.update(real_robot_teachers=real_robot_table(teachers)[0],
                       real_robot_teachers_iqm=real_robot_robust_table(teachers))
+    rows = study_rows(runs, source.students() if source else store_students({r.info.run_id for r in runs}),
+                      hist.attrs["iterations"])
     note = walk_note(runs)
-    tables = {name: _noted(table, note) for name, table in tables.items()}
+    # the students' robot-log tables name the students that fall too (the teachers' note: whose students they are)
+    students_note = note + student_walk_note(rows) if split else note
+    tables = {name: _noted(table, students_note if split and name in ("real_robot", "real_robot_iqm") else note)
+              for name, table in tables.items()}
     md = {}
     for fmt, (render, ext) in RENDERERS.items():
         for name, table in tables.items():
@@ -198,13 +215,11 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
             written.append(write_text(os.path.join(out_dir, f"{name}.{ext}"), text))
     paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
         "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
-            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS)),
+            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS), note),
         "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if split else
                                                 "Table IV (robot logs)", comparison_rows(
-            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS)),
+            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS), students_note),
     }
-    rows = study_rows(runs, source.students() if source else store_students({r.info.run_id for r in runs}),
-                      hist.attrs["iterations"])
     paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS, source.size() if source else None)
     for name, text in paper_md.items():
         written.append(write_text(os.path.join(out_dir, f"{name}.md"), text))

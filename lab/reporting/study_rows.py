@@ -71,6 +71,7 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
                        student_tracking=s.data.metrics.get(TRACKING_RATIO, math.nan),
                        student_minutes=_minutes(s) + s.data.metrics.get(ADAPTATION_SECONDS, 0.0) / 60.0,
                        student_env_steps=env_steps(dagger, _int(s, "distill.num_envs"), _int(s, "distill.steps")) + adapting,
-                       student_iterations=dagger, student_adaptation=(critic, ppo))
+                       student_iterations=dagger, student_adaptation=(critic, ppo),
+                       student_adaptation_timed=not ppo or ADAPTATION_SECONDS in s.data.metrics)
         rows.append(StudyRow(**row))
     return rows
