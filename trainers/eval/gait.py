@@ -159,6 +159,8 @@ class GaitMeter:
         out["transition_share"] = float(self.transition_steps.sum() / in_contact)
         out["transition_slip_m_s"] = float(self.transition_slip_sum.sum() / max(self.transition_steps.sum(), 1))
         out["mid_stance_slip_m_s"] = float((self.stance_slip_sum.sum() - self.transition_slip_sum.sum()) / max(mid, 1))
+        out["falls"] = float(self.falls)  # the count behind the rate: a Poisson count (lab/evaluation/falls_rate.py)
+        out["robot_minutes"] = samples * dt / 60.0
         out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
         out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
         steps = np.full(self.num_envs, self.steps)
