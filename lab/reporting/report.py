@@ -72,23 +72,24 @@ def walk_note(runs) -> str:
     ``idh.walks`` = no): kept in their configuration's cells, never averaged in silently ("" when every one walks)."""
     failed = sorted((r.data.tags.get(CONFIG_TAG, "?"), int(r.data.tags.get(SEED_TAG, -1)), r.info.run_id)
                     for r in runs if r.data.tags.get(WALKS) == "no")
-    if not failed:
-        return ""
-    named = ", ".join(f"{CONFIG_LABELS.get(c, c)} seed {s} ({rid[:8]})" for c, s, rid in failed)
-    return (f" Teachers that do not walk at the evaluation seeds (idh.walks = no), counted in their columns: "
-            f"{len(failed)} of {len(runs)}, {named}.")
+    return _failures_note("Teachers", failed, len(runs))
 
 
 def student_walk_note(rows) -> str:
     """The caption sentence naming the students (``reports.study_runs`` rows) whose walk-check says they do not
     walk: their robot logs stay in their configuration's cells, as a failed teacher's do ("" when every one walks)."""
     made = [r for r in rows if r.student]
-    failed = [r for r in made if r.student_walks == "no"]
+    return _failures_note("Students", [(r.config, r.seed, r.student) for r in made if r.student_walks == "no"], len(made))
+
+
+def _failures_note(who: str, failed: list[tuple[str, int, str]], of: int) -> str:
+    """' Teachers that do not walk ...: 2 of 15, Baseline seed 2 (b3fcbda8), ...' for (config, seed, run id) in
+    the order given; "" for none."""
     if not failed:
         return ""
-    named = ", ".join(f"{CONFIG_LABELS.get(r.config, r.config)} seed {r.seed} ({r.student[:8]})" for r in failed)
-    return (f" Students that do not walk at the evaluation seeds (idh.walks = no), counted in their columns: "
-            f"{len(failed)} of {len(made)}, {named}.")
+    named = ", ".join(f"{CONFIG_LABELS.get(c, c)} seed {s} ({rid[:8]})" for c, s, rid in failed)
+    return (f" {who} that do not walk at the evaluation seeds (idh.walks = no), counted in their columns: "
+            f"{len(failed)} of {of}, {named}.")
 
 
 def _noted(table, note: str):
@@ -204,7 +205,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     note = walk_note(runs)
     # the students' robot-log tables name the students that fall too (the teachers' note: whose students they are)
     students_note = note + student_walk_note(rows) if split else note
-    tables = {name: _noted(table, students_note if split and name in ("real_robot", "real_robot_iqm") else note)
+    tables = {name: _noted(table, students_note if name in ("real_robot", "real_robot_iqm") else note)
               for name, table in tables.items()}
     md = {}
     for fmt, (render, ext) in RENDERERS.items():

@@ -160,8 +160,8 @@ class GaitMeter:
         out["transition_slip_m_s"] = float(self.transition_slip_sum.sum() / max(self.transition_steps.sum(), 1))
         out["mid_stance_slip_m_s"] = float((self.stance_slip_sum.sum() - self.transition_slip_sum.sum()) / max(mid, 1))
         out["falls"] = float(self.falls)  # the count behind the rate: a Poisson count (lab/evaluation/falls_rate.py)
-        out["robot_minutes"] = samples * dt / 60.0
-        out["falls_per_env_minute"] = self.falls / max(samples * dt / 60.0, 1e-9)
+        out["robot_minutes"] = minutes = samples * dt / 60.0
+        out["falls_per_env_minute"] = self.falls / max(minutes, 1e-9)
         out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
         steps = np.full(self.num_envs, self.steps)
         for group, value in pair_correlations(steps, self.robot_contact_sum, self.robot_pair_sum).items():
