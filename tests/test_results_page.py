@@ -74,3 +74,16 @@ def test_git_ignores_no_file_that_a_committed_results_folder_lists():
 
     assert ignored(["data/runs/x/model_1.pt", "logs/queue.log"]) == ["data/runs/x/model_1.pt", "logs/queue.log"]
     assert ignored(listed) == []
+
+
+def test_a_report_of_the_students_logs_alone_names_the_students_that_do_not_walk(lab_main, tmp_path):
+    """`--policy student` reads the students' logs only; their captions name the failing students as the split
+    report's do (the fixture's six students all fail their smoke walk-check)."""
+    code, _, err = lab_main("report", "--all", *mini.REPORT, "--policy", "student", "--out", tmp_path / "s")
+    assert code == 0, err
+    caption = (tmp_path / "s" / "real_robot.md").read_text()
+    assert "Students that do not walk at the evaluation seeds (idh.walks = no), counted in their columns: 6 of 6" in caption
+    assert "Table IV (robot logs of the students)" in (tmp_path / "s" / "paper_real_robot.md").read_text()
+    code, _, err = lab_main("report", "--all", *mini.REPORT, "--policy", "teacher", "--out", tmp_path / "t")
+    assert code == 0, err
+    assert "Students that do not walk" not in (tmp_path / "t" / "real_robot.md").read_text()

@@ -204,7 +204,8 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                       hist.attrs["iterations"])
     note = walk_note(runs)
     # the students' robot-log tables name the students that fall too (the teachers' note: whose students they are)
-    students_note = note + student_walk_note(rows) if split else note
+    of_students = split or policy == "student"
+    students_note = note + student_walk_note(rows) if of_students else note
     tables = {name: _noted(table, students_note if name in ("real_robot", "real_robot_iqm") else note)
               for name, table in tables.items()}
     md = {}
@@ -217,7 +218,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
         "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
             reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS), note),
-        "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if split else
+        "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if of_students else
                                                 "Table IV (robot logs)", comparison_rows(
             measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS), students_note),
     }
