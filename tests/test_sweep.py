@@ -681,3 +681,25 @@ def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
     assert student_of(second, before, {}) is None
 
 
+
+
+def test_a_teacher_exported_before_its_student_stage_renders_no_gif_until_its_final_export(tmp_path, monkeypatch):
+    """A trial exports its teacher twice when a student stage follows (at once, then beside its robot logs): the
+    first export without the GIF, which the second renders (once, not twice)."""
+    from types import SimpleNamespace
+
+    import lab.store.results as results
+    from lab.sweep import student_stage
+    from lab.sweep.spec import load_spec
+
+    path = tmp_path / "s.toml"
+    path.write_text(f'name = "x"\nbase_config = "with_aux"\nprofile = "smoke"\nseeds = [0]\nresults = "{tmp_path}"\n')
+    spec = load_spec(str(path))
+    run = SimpleNamespace(data=SimpleNamespace(tags={"idh.seed": "0"}))
+    monkeypatch.setattr(student_stage.tracking, "client", lambda: SimpleNamespace(get_run=lambda rid: run))
+    monkeypatch.setattr(results, "is_exported", lambda *a: False)
+    calls = []
+    monkeypatch.setattr(results, "export_results", lambda runs, out, **kw: calls.append(kw["video"]))
+    student_stage.export_missing(["t"], spec, progress=False, video=False)
+    student_stage.export_missing(["t"], spec, progress=False)
+    assert calls == [False, True]

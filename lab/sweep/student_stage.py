@@ -162,11 +162,12 @@ def carries_video(spec: StudySpec, seed: int) -> bool:
     return spec.results_video_steps != 0 and (spec.results_video_seeds is None or seed in spec.results_video_seeds)
 
 
-def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -> None:
+def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True, video: bool = True) -> None:
     """`lab results export` of each run the study's ``results`` folder does not yet hold complete (none set:
     nothing): one never exported, or one exported before robot logs of it were made
     (``lab.store.results.is_exported``). A trial exports its teacher as soon as it is trained and again, with
-    its robot logs, after the student stage: a session cut off in between loses only the student's work."""
+    its robot logs, after the student stage: a session cut off in between loses only the student's work.
+    ``video`` False: no gait GIF (``carries_video`` decides otherwise), for an export that a later one replaces."""
     from lab.store.results import export_results, is_exported
 
     if not spec.results:
@@ -180,5 +181,5 @@ def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True) -
                 print(f"exporting {run_id[:8]} to {spec.results}", flush=True)
             steps = spec.results_video_steps
             export_results([run], spec.results, logs_dirs=logs_dirs,
-                           video=carries_video(spec, int(run.data.tags.get(SEED_TAG, -1))),
+                           video=video and carries_video(spec, int(run.data.tags.get(SEED_TAG, -1))),
                            video_steps=steps if steps > 0 else None)

@@ -126,7 +126,8 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
 
                     child = train(cfg, console=False, tags=child_tags, heartbeat=_heartbeat(trial, seed))
             if not spec.stand_in:  # the teacher's export now; the seed's student, verdict, robot logs (student_stage.py)
-                export_missing([child], spec)
+                # with a student stage, the teacher is exported again beside its robot logs: its GIF is rendered then
+                export_missing([child], spec, video=spec.student is None)
                 if spec.student is not None:
                     _check_not_taken_over(trial, taken_over)
                     run_student_stage(child, spec, child_tags, heartbeat=_heartbeat(trial, seed))
