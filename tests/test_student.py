@@ -56,6 +56,8 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("com_reveal_s", -1.0, "com_reveal_s must be >= 0"), ("com_reveal_s", True, "com_reveal_s must be >= 0"),
     ("com_reveal_s", 0.0, "adapt_iterations needs com_reveal_s > 0"),  # the default adaptation without its ramp
     ("adapt_envs", 0, "adapt_envs must be an integer >= 1"),
+    ("average_iterations", 5, "average_iterations (5) exceeds iterations (4)"),
+    ("average_iterations", -1, "average_iterations must be an integer >= 0"),
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4, iterations=4, rl_iterations=4)
@@ -634,3 +636,42 @@ def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_w
     assert bench.main(["--teacher", "deadbeef00"]) == 2
     err = capsys.readouterr().err
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
+
+
+def test_the_weight_average_is_the_mean_of_the_iterates_added_by_hand():
+    from trainers.student.averaging import WeightAverage
+
+    m = torch.nn.Linear(1, 1)
+    avg = WeightAverage([m])
+    avg.apply()  # nothing added: the weights stay
+    for w in (1.0, 2.0, 6.0):  # iterates 1, 2, 6: mean 3; biases 0, 1, 2: mean 1
+        with torch.no_grad():
+            m.weight.fill_(w), m.bias.fill_(w / 2 - 0.5 if w < 6 else 2.0)
+        avg.add()
+    avg.apply()
+    assert float(m.weight) == 3.0 and float(m.bias) == pytest.approx((0.0 + 0.5 + 2.0) / 3)
+
+
+def test_an_averaged_student_is_the_mean_of_its_last_iterations_and_needs_the_last_checkpoint(smoke_teacher,
+                                                                                               monkeypatch):
+    import lab.training.distill as D
+
+    run_id, _ = smoke_teacher
+    seen = []
+    step = D.dagger_iteration
+
+    def recording(student, *args):  # the encoder's weights after each iteration
+        out = step(student, *args)
+        seen.append({k: v.clone() for k, v in student.encoder.state_dict().items()})
+        return out
+
+    monkeypatch.setattr(D, "dagger_iteration", recording)
+    sid = distill(run_id, DaggerConfig(**AS_TRAINED, iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2,
+                                       average_iterations=2), eval_steps=5, console=False)
+    student, _, _ = load_student(sid)
+    for k, v in student.encoder.state_dict().items():  # the mean of iterations 2 and 3, not 3 alone
+        torch.testing.assert_close(v, (seen[1][k] + seen[2][k]) / 2)
+    assert not torch.equal(seen[2]["head.0.weight"], seen[1]["head.0.weight"])  # the two differ: the mean is new
+    assert tracking.client().get_run(sid).data.tags["idh.selected_by"] == "the mean of iterations 2-3"
+    with pytest.raises(UserInputError, match="average_iterations needs select_checkpoint=last"):
+        DaggerConfig(average_iterations=2, select_checkpoint="validation").check()

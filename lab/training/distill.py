@@ -35,6 +35,7 @@ from trainers.errors import UserInputError
 from trainers.names import LEARNING_RATE, episode_sum_key
 from trainers.ppo.runner import ACTOR_ONLY
 from trainers.rsl_adapter import EmpiricalNormalization
+from trainers.student.averaging import WeightAverage
 from trainers.student.dagger import Dataset, DaggerConfig, Student, dagger_iteration
 from trainers.student.finetune import PPOSettings, ppo_iteration, teacher_std
 
@@ -209,6 +210,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     data = Dataset(cfg.buffer_iterations)
     judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
     selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
+    average = WeightAverage([student.encoder, student.trunk]) if cfg.average_iterations else None
     start = time.time()
     with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
         try:
@@ -222,6 +224,8 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                         rl_opt, rl_std, rl_ppo = _fine_tuning(student, runner.alg.critic, tcfg, cfg)
                     obs, m = ppo_iteration(student, runner.alg.critic, env, hist, obs, rl_opt, cfg.steps, cfg.epochs,
                                            cfg.minibatches, rl_ppo, cfg.rl_bc_weight, cfg.latent_weight, rl_std)
+                if average is not None and it >= cfg.iterations - cfg.average_iterations:
+                    average.add()
                 metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"],
                            **{f"distill/{k}": m[k] for k in RL_METRICS if k in m}}
                 track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
@@ -245,6 +249,9 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                         last = it
                         break
             chosen, reason = selection.restore(student) if selection is not None else (last, "last")
+            if average is not None:
+                average.apply()
+                reason = f"the mean of iterations {cfg.iterations - cfg.average_iterations + 1}-{cfg.iterations}"
             for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
                 c.set_tag(run_id, key, value)
             c.log_metric(run_id, ITERATIONS_RUN, last + 1)

@@ -120,6 +120,7 @@ ADDED_DAGGER_FIELDS = {
     "history_fill": "repeat",  # 2026-12-22: how a robot's window starts
     "rl_iterations": 0, "rl_learning_rate": 1e-4, "rl_bc_weight": 1.0, "rl_std_scale": 1.0,  # 2026-12-22: PPO fine-tuning
     "com_reveal_s": 0.0, "adapt_iterations": 0, "adapt_critic_iterations": 60, "adapt_envs": 768,  # 2026-12-24: the teacher adapted to a ramped-in COM
+    "average_iterations": 0,  # 2026-12-24 (second session): the student as its last iterations' mean weights
 }
 
 
@@ -176,17 +177,26 @@ class DaggerConfig:
     adapt_iterations: int = 60
     adapt_critic_iterations: int = 60
     adapt_envs: int = 768
+    # the student is the mean of its weights after each of the last average_iterations iterations (encoder and
+    # trunk; trainers/student/averaging.py). 0: the last iteration's weights
+    average_iterations: int = 0
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
         ints = {"iterations": 1, "num_envs": 1, "steps": 1, "epochs": 1, "minibatches": 1, "history": 1,
                 "beta_iterations": 0, "buffer_iterations": 1, "validation_from": 1, "validation_every": 1,
                 "validation_gait_envs": 0, "rl_iterations": 0, "adapt_iterations": 0, "adapt_critic_iterations": 0,
-                "adapt_envs": 1}
+                "adapt_envs": 1, "average_iterations": 0}
         for name, low in ints.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise UserInputError(f"distill {name} must be an integer >= {low}, got {value!r}")
+        if self.average_iterations > self.iterations:
+            raise UserInputError(f"distill average_iterations ({self.average_iterations}) exceeds iterations "
+                                 f"({self.iterations}): the student is the mean of the last average_iterations")
+        if self.average_iterations and self.select_checkpoint != "last":
+            raise UserInputError("distill average_iterations needs select_checkpoint=last: the mean of the last "
+                                 "iterations is the student, not a validated checkpoint")
         if self.rl_iterations > self.iterations:
             raise UserInputError(f"distill rl_iterations ({self.rl_iterations}) exceeds iterations ({self.iterations}): "
                                  "the PPO fine-tuning is the last rl_iterations of them")
