@@ -673,5 +673,10 @@ def test_an_averaged_student_is_the_mean_of_its_last_iterations_and_needs_the_la
         torch.testing.assert_close(v, (seen[1][k] + seen[2][k]) / 2)
     assert not torch.equal(seen[2]["head.0.weight"], seen[1]["head.0.weight"])  # the two differ: the mean is new
     assert tracking.client().get_run(sid).data.tags["idh.selected_by"] == "the mean of iterations 2-3"
+    with tempfile.TemporaryDirectory() as tmp:  # the last iteration's weights beside the mean, as encoder.pt holds them
+        last = torch.load(tracking.client().download_artifacts(sid, "student/last_iterate.pt", tmp), weights_only=True)
+    for k, v in last["state_dict"].items():
+        torch.testing.assert_close(v, seen[2][k], rtol=0, atol=0)
+    assert last["history"] == 100 and "trunk_state_dict" in last
     with pytest.raises(UserInputError, match="average_iterations needs select_checkpoint=last"):
         DaggerConfig(average_iterations=2, select_checkpoint="validation").check()

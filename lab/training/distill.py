@@ -13,6 +13,7 @@ with adapt_iterations, student/adapted_teacher.pt (the teacher's actor after its
 from __future__ import annotations
 
 import contextlib
+import copy
 import dataclasses
 import io
 import os
@@ -249,7 +250,10 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                         last = it
                         break
             chosen, reason = selection.restore(student) if selection is not None else (last, "last")
-            if average is not None:
+            last_iterate = None
+            if average is not None:  # the last iteration's weights are kept beside the mean, to compare them
+                last_iterate = {"state_dict": copy.deepcopy(student.encoder.state_dict()),
+                                "trunk_state_dict": copy.deepcopy(student.trunk.state_dict())}
                 average.apply()
                 reason = f"the mean of iterations {cfg.iterations - cfg.average_iterations + 1}-{cfg.iterations}"
             for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
@@ -283,6 +287,10 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                             "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
                             "teacher_run": teacher_run}, path)
                 c.log_artifact(run_id, path, "student")
+                if last_iterate is not None:  # encoder.pt's format with the last iteration's weights
+                    blob = torch.load(path, weights_only=True)
+                    torch.save({**blob, **last_iterate}, os.path.join(folder, "last_iterate.pt"))
+                    c.log_artifact(run_id, os.path.join(folder, "last_iterate.pt"), "student")
                 if adapted is not None:  # a policy file as `lab results export` writes one: check_checkpoint reads it
                     torch.save(adapted, os.path.join(folder, "adapted_teacher.pt"))
                     c.log_artifact(run_id, os.path.join(folder, "adapted_teacher.pt"), "student")
