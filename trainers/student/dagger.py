@@ -133,7 +133,7 @@ class DaggerConfig:
     (``unrecorded_settings``; the paper study's ``student_of``)."""
 
     iterations: int = 100  # a5 (BENCHMARKS.md): a2's adaptation, half its DAgger
-    num_envs: int = 256
+    num_envs: int = 384  # a9 (BENCHMARKS.md): a5 with 384 robots and the weights averaged (average_iterations)
     steps: int = 24  # policy steps per iteration
     epochs: int = 2
     minibatches: int = 4
@@ -178,8 +178,8 @@ class DaggerConfig:
     adapt_critic_iterations: int = 60
     adapt_envs: int = 768
     # the student is the mean of its weights after each of the last average_iterations iterations (encoder and
-    # trunk; trainers/student/averaging.py). 0: the last iteration's weights
-    average_iterations: int = 0
+    # trunk; trainers/student/averaging.py). 0: the last iteration's weights; 20: a9's
+    average_iterations: int = 20
 
     def check(self) -> None:
         """One line for a setting that cannot work (trainers.errors.UserInputError)."""
