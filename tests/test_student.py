@@ -56,8 +56,8 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("com_reveal_s", -1.0, "com_reveal_s must be >= 0"), ("com_reveal_s", True, "com_reveal_s must be >= 0"),
     ("com_reveal_s", 0.0, "adapt_iterations needs com_reveal_s > 0"),  # the default adaptation without its ramp
     ("adapt_envs", 0, "adapt_envs must be an integer >= 1"),
-    ("average_iterations", 5, "average_iterations (5) exceeds iterations (4)"),
     ("average_iterations", -1, "average_iterations must be an integer >= 0"),
+    ("select_checkpoint", "validation", "select_checkpoint=validation needs average_iterations=0"),  # the default's 20
 ])
 def test_settings_that_cannot_work_are_refused(field, value, message):
     cfg = DaggerConfig(num_envs=4, steps=4, iterations=4, rl_iterations=4)
@@ -420,7 +420,7 @@ def test_the_first_student_that_walks_is_chosen_else_the_best_score_with_the_few
 
 def test_a_validated_distillation_logs_each_due_score_and_tags_its_choice(smoke_teacher, capsys):
     run_id, _ = smoke_teacher
-    small = dict(**AS_TRAINED, iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2)
+    small = dict(**AS_TRAINED, iterations=3, num_envs=4, steps=4, epochs=1, minibatches=2, average_iterations=0)
     sid = distill(run_id, DaggerConfig(**small, select_checkpoint="validation", validation_from=2, validation_every=5),
                   eval_steps=5, console=False, heartbeat=Heartbeat("trial 1 seed 4: ", 2))
     # a sweep's student stage (no console): the heartbeat's lines only, iteration 2 (every 2nd) and 3 (the last),
@@ -678,5 +678,7 @@ def test_an_averaged_student_is_the_mean_of_its_last_iterations_and_needs_the_la
     for k, v in last["state_dict"].items():
         torch.testing.assert_close(v, seen[2][k], rtol=0, atol=0)
     assert last["history"] == 100 and "trunk_state_dict" in last
-    with pytest.raises(UserInputError, match="average_iterations needs select_checkpoint=last"):
-        DaggerConfig(average_iterations=2, select_checkpoint="validation").check()
+    DaggerConfig(average_iterations=0, select_checkpoint="validation").check()  # validated: one iteration's student
+    every = distill(run_id, DaggerConfig(**AS_TRAINED, iterations=2, num_envs=4, steps=4, epochs=1, minibatches=2,
+                                         average_iterations=20), eval_steps=5, console=False)  # fewer than 20: both
+    assert tracking.client().get_run(every).data.tags["idh.selected_by"] == "the mean of iterations 1-2"

@@ -431,7 +431,8 @@ overrides = ["run.gait_eval_steps=0", "run.iterations=2"]
 results = "{results}"
 results_video_steps = 10
 [student]
-distill = ["iterations=1", "num_envs=4", "steps=4", "epochs=1", "minibatches=2", "com_reveal_s=0.0", "adapt_iterations=0"]
+distill = ["iterations=1", "num_envs=4", "steps=4", "epochs=1", "minibatches=2", "com_reveal_s=0.0", "adapt_iterations=0",
+           "average_iterations=0"]
 eval_runs = 1
 eval_steps = 20
 check_eval_steps = 100

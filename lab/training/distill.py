@@ -225,7 +225,8 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                         rl_opt, rl_std, rl_ppo = _fine_tuning(student, runner.alg.critic, tcfg, cfg)
                     obs, m = ppo_iteration(student, runner.alg.critic, env, hist, obs, rl_opt, cfg.steps, cfg.epochs,
                                            cfg.minibatches, rl_ppo, cfg.rl_bc_weight, cfg.latent_weight, rl_std)
-                if average is not None and it >= cfg.iterations - cfg.average_iterations:
+                averaged_from = max(0, cfg.iterations - cfg.average_iterations)  # the last K, or all if fewer
+                if average is not None and it >= averaged_from:
                     average.add()
                 metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"],
                            **{f"distill/{k}": m[k] for k in RL_METRICS if k in m}}
@@ -255,7 +256,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 last_iterate = {"state_dict": copy.deepcopy(student.encoder.state_dict()),
                                 "trunk_state_dict": copy.deepcopy(student.trunk.state_dict())}
                 average.apply()
-                reason = f"the mean of iterations {cfg.iterations - cfg.average_iterations + 1}-{cfg.iterations}"
+                reason = f"the mean of iterations {max(0, cfg.iterations - cfg.average_iterations) + 1}-{cfg.iterations}"
             for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
                 c.set_tag(run_id, key, value)
             c.log_metric(run_id, ITERATIONS_RUN, last + 1)

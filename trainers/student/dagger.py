@@ -178,7 +178,7 @@ class DaggerConfig:
     adapt_critic_iterations: int = 60
     adapt_envs: int = 768
     # the student is the mean of its weights after each of the last average_iterations iterations (encoder and
-    # trunk; trainers/student/averaging.py). 0: the last iteration's weights; 20: a9's
+    # trunk; trainers/student/averaging.py; all of them when there are fewer). 0: the last iteration's; 20: a9's
     average_iterations: int = 20
 
     def check(self) -> None:
@@ -191,12 +191,9 @@ class DaggerConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise UserInputError(f"distill {name} must be an integer >= {low}, got {value!r}")
-        if self.average_iterations > self.iterations:
-            raise UserInputError(f"distill average_iterations ({self.average_iterations}) exceeds iterations "
-                                 f"({self.iterations}): the student is the mean of the last average_iterations")
-        if self.average_iterations and self.select_checkpoint != "last":
-            raise UserInputError("distill average_iterations needs select_checkpoint=last: the mean of the last "
-                                 "iterations is the student, not a validated checkpoint")
+        if self.average_iterations and self.select_checkpoint == "validation":
+            raise UserInputError("distill select_checkpoint=validation needs average_iterations=0: a validated "
+                                 "checkpoint is one iteration's student, not the mean of the last iterations")
         if self.rl_iterations > self.iterations:
             raise UserInputError(f"distill rl_iterations ({self.rl_iterations}) exceeds iterations ({self.iterations}): "
                                  "the PPO fine-tuning is the last rl_iterations of them")
