@@ -9,7 +9,8 @@ iterates
 
 kept as a running mean theta_bar_k = theta_bar_{k-1} + (theta_k - theta_bar_{k-1}) / k, is the student DAgger
 returns (``DaggerConfig.average_iterations``). The student's modules have no buffers (convolutions, ELU, linear
-layers, LayerNorm), so their parameters are the whole state.
+layers, LayerNorm), so their parameters are the whole state. Measured against each run's own last iterate on four
+teachers (BENCHMARKS.md, a8 and a9): 26 falls against 24, no difference those counts can show.
 """
 
 from __future__ import annotations
