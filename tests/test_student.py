@@ -652,8 +652,7 @@ def test_the_weight_average_is_the_mean_of_the_iterates_added_by_hand():
     assert float(m.weight) == 3.0 and float(m.bias) == pytest.approx((0.0 + 0.5 + 2.0) / 3)
 
 
-def test_an_averaged_student_is_the_mean_of_its_last_iterations_and_needs_the_last_checkpoint(smoke_teacher,
-                                                                                               monkeypatch):
+def test_an_averaged_student_is_the_mean_of_its_last_iterations_or_of_all_when_fewer(smoke_teacher, monkeypatch):
     import lab.training.distill as D
 
     run_id, _ = smoke_teacher

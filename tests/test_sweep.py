@@ -682,8 +682,6 @@ def test_a_student_counts_for_the_study_only_under_its_dagger_settings(lab_env):
     assert student_of(second, before, {}) is None
 
 
-
-
 def test_a_teacher_exported_before_its_student_stage_renders_no_gif_until_its_final_export(tmp_path, monkeypatch):
     """A trial exports its teacher twice when a student stage follows (at once, then beside its robot logs): the
     first export without the GIF, which the second renders (once, not twice)."""

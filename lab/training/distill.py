@@ -212,6 +212,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
     selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
     average = WeightAverage([student.encoder, student.trunk]) if cfg.average_iterations else None
+    averaged_from = max(0, cfg.iterations - cfg.average_iterations)  # the last K iterations, or all if fewer
     start = time.time()
     with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
         try:
@@ -225,7 +226,6 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                         rl_opt, rl_std, rl_ppo = _fine_tuning(student, runner.alg.critic, tcfg, cfg)
                     obs, m = ppo_iteration(student, runner.alg.critic, env, hist, obs, rl_opt, cfg.steps, cfg.epochs,
                                            cfg.minibatches, rl_ppo, cfg.rl_bc_weight, cfg.latent_weight, rl_std)
-                averaged_from = max(0, cfg.iterations - cfg.average_iterations)  # the last K, or all if fewer
                 if average is not None and it >= averaged_from:
                     average.add()
                 metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"],
@@ -256,7 +256,7 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
                 last_iterate = {"state_dict": copy.deepcopy(student.encoder.state_dict()),
                                 "trunk_state_dict": copy.deepcopy(student.trunk.state_dict())}
                 average.apply()
-                reason = f"the mean of iterations {max(0, cfg.iterations - cfg.average_iterations) + 1}-{cfg.iterations}"
+                reason = f"the mean of iterations {averaged_from + 1}-{cfg.iterations}"
             for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
                 c.set_tag(run_id, key, value)
             c.log_metric(run_id, ITERATIONS_RUN, last + 1)
@@ -282,15 +282,15 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
             c.log_metric(run_id, "teacher/tracking_per_step", teacher)
             with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
                 path = os.path.join(folder, "encoder.pt")
-                torch.save({"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
-                            "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
-                            **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk or adapted else {}),
-                            "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
-                            "teacher_run": teacher_run}, path)
+                encoder = {"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
+                           "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
+                           **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk or adapted else {}),
+                           "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
+                           "teacher_run": teacher_run}
+                torch.save(encoder, path)
                 c.log_artifact(run_id, path, "student")
                 if last_iterate is not None:  # encoder.pt's format with the last iteration's weights
-                    blob = torch.load(path, weights_only=True)
-                    torch.save({**blob, **last_iterate}, os.path.join(folder, "last_iterate.pt"))
+                    torch.save({**encoder, **last_iterate}, os.path.join(folder, "last_iterate.pt"))
                     c.log_artifact(run_id, os.path.join(folder, "last_iterate.pt"), "student")
                 if adapted is not None:  # a policy file as `lab results export` writes one: check_checkpoint reads it
                     torch.save(adapted, os.path.join(folder, "adapted_teacher.pt"))
