@@ -638,6 +638,28 @@ def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_w
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
 
 
+
+def test_the_distillation_breakdown_times_each_part_once_per_call_and_puts_the_code_back(smoke_teacher,
+                                                                                        benchmark_script, monkeypatch,
+                                                                                        capsys):
+    bench = benchmark_script("distill_breakdown")
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    originals = (bench.IDHPPO.update, bench.dagger.collect, bench.dagger.fit, bench.distill_module.adapt_teacher)
+    tiny = ["--set", "num_envs=4", "--set", "steps=4", "--set", "epochs=1", "--set", "minibatches=2",
+            "--set", "adapt_envs=4", "--set", "average_iterations=0"]
+    assert bench.main(["--teacher", run_id, "--iterations", "3", "--adapt", "2", *tiny]) == 0
+    row = json.loads(capsys.readouterr().out)
+    # one adaptation of 2 critic + 2 teacher PPO updates, then 3 DAgger iterations of one collection and one fit each
+    assert row["calls"] == {"adaptation": 1, "update_critic_phase": 2, "update_teacher_phase": 2, "collect": 3, "fit": 3}
+    assert row["adapt_iterations"] == 4 and row["fit_minibatches_per_it"] == 2 and row["fit_minibatch"] == 8  # 4 x 4 / 2
+    assert 0 < row["adaptation_s"] <= row["total_s"] and row["adapt_rest_s_per_it"] >= 0
+    assert row["tcn_fwd_bwd_s_per_minibatch"]["onednn"] > 0 and row["tcn_fwd_bwd_s_per_minibatch"]["no_onednn"] > 0
+    assert (bench.IDHPPO.update, bench.dagger.collect, bench.dagger.fit, bench.distill_module.adapt_teacher) == originals
+    assert bench.main(["--teacher", "deadbeef00"]) == 2
+    err = capsys.readouterr().err
+    assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
+
 def test_the_weight_average_is_the_mean_of_the_iterates_added_by_hand():
     from trainers.student.averaging import WeightAverage
 

@@ -257,9 +257,9 @@ class Dataset:
         return tuple(ring[:filled] for ring in self.rings)
 
 
-def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim.Optimizer,
-                     cfg: DaggerConfig, data: Dataset, iteration: int) -> tuple[object, dict[str, float]]:
-    """One collection + training pass (module doc); returns the latest observations and the mean metrics."""
+def collect(student: Student, env, hist: History, obs, cfg: DaggerConfig, iteration: int):
+    """``cfg.steps`` policy steps of every robot, each executing the teacher's action with probability beta_i
+    (module doc); (the latest observations, the samples (h, o, l, a), each (steps x N, ...))."""
     beta = cfg.beta(iteration)
     H, O, L, A = [], [], [], []
     with torch.no_grad():
@@ -276,12 +276,16 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
             done_ids = torch.nonzero(dones).flatten()
             if len(done_ids):
                 hist.reset(done_ids, obs["policy"])
-    new = tuple(torch.cat(x) for x in (H, O, L, A))
-    data.add(*new)
-    pool = data.all()
+    return obs, tuple(torch.cat(x) for x in (H, O, L, A))
+
+
+def fit(student: Student, opt: torch.optim.Optimizer, cfg: DaggerConfig, pool: tuple[torch.Tensor, ...],
+        batch: int) -> dict[str, float]:
+    """``cfg.epochs`` epochs of Adam steps on the aggregated samples ``pool`` (h, o, l, a), each epoch ``batch``
+    samples drawn without replacement in ``cfg.minibatches`` minibatches; the mean loss terms."""
     metrics, updates = {"action_mse": 0.0, "latent_mse": 0.0}, 0
     for _ in range(cfg.epochs):  # an epoch: one iteration's worth of samples drawn from the whole pool
-        for idx in torch.randperm(len(pool[0]))[:len(new[0])].chunk(cfg.minibatches):
+        for idx in torch.randperm(len(pool[0]))[:batch].chunk(cfg.minibatches):
             h, o, l_t, a_t = (x[idx] for x in pool)
             l_hat = student.encode(h)
             loss, m = distillation_loss(a_t, student.policy(o, l_hat), l_t, l_hat, cfg.latent_weight)
@@ -291,7 +295,15 @@ def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim
             for k in metrics:
                 metrics[k] += m[k]
             updates += 1  # torch.chunk may give fewer than `minibatches` chunks (6 samples in 4: 2 + 2 + 2)
-    return obs, {**{k: v / updates for k, v in metrics.items()}, "beta": beta}
+    return {k: v / updates for k, v in metrics.items()}
+
+
+def dagger_iteration(student: Student, env, hist: History, obs, opt: torch.optim.Optimizer,
+                     cfg: DaggerConfig, data: Dataset, iteration: int) -> tuple[object, dict[str, float]]:
+    """One collection + training pass (module doc); returns the latest observations and the mean metrics."""
+    obs, new = collect(student, env, hist, obs, cfg, iteration)
+    data.add(*new)
+    return obs, {**fit(student, opt, cfg, data.all(), len(new[0])), "beta": cfg.beta(iteration)}
 
 
 def unrecorded_settings() -> dict[str, object]:

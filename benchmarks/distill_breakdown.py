@@ -1,0 +1,155 @@
+"""Where one `lab distill`'s time goes: the adaptation's rollouts and PPO updates, DAgger's collection and fitting.
+
+Distils a short student of a teacher run (``--teacher RUN``) or of a shipped one (``--pretrained NAME``) with
+`lab distill`'s settings and ``--set KEY=VALUE`` overrides, at ``--iterations`` DAgger iterations and
+``--adapt`` critic and ``--adapt`` teacher iterations of the adaptation (10 each by default: the per-iteration
+costs of a full distillation, in ~2 minutes), with wall-clock timers around
+- the adaptation's PPO updates (``IDHPPO.update``), split into the critic warm-up's (actor frozen) and the
+  teacher phase's (both trained); the rest of the adaptation is its rollouts (and its start-up);
+- DAgger's collection (``trainers.student.dagger.collect``: env steps, teacher labels, the student's TCN on
+  every step's windows) and its fitting (``fit``: the epochs of Adam steps on the TCN and the trunk);
+then times the TCN's forward and backward on one minibatch of windows alone, with oneDNN (torch's default on
+CPU) and without it. Prints one JSON line of seconds per iteration. The student run it makes is a real run in
+the store. Measure on a quiet box.
+
+Run: `python benchmarks/distill_breakdown.py --pretrained baseline [--iterations 10] [--adapt 10] [--set KEY=VALUE]`
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+
+import torch
+
+import lab.training.distill as distill_module
+import trainers.student.dagger as dagger
+from trainers.errors import UserInputError
+from trainers.ppo.idh_ppo import IDHPPO
+from trainers.student.tcn import TCNEncoder
+
+
+class Timers:
+    """Seconds and calls per named part."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
+
+    def add(self, name: str, seconds: float) -> None:
+        self.seconds[name] = self.seconds.get(name, 0.0) + seconds
+        self.calls[name] = self.calls.get(name, 0) + 1
+
+    def wrap(self, name_of, fn):
+        """``fn`` timed under the name ``name_of(args)`` returns."""
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.add(name_of(args), time.perf_counter() - start)
+        return timed
+
+    def per_call(self, name: str) -> float:
+        return round(self.seconds.get(name, 0.0) / max(1, self.calls.get(name, 0)), 3)
+
+
+def _update_phase(args) -> str:
+    """The adaptation phase of an ``IDHPPO.update`` call: the actor frozen (critic warm-up) or trained."""
+    frozen = not any(p.requires_grad for p in args[0]._raw_actor.parameters())
+    return "update_critic_phase" if frozen else "update_teacher_phase"
+
+
+def tcn_minibatch_seconds(num_obs: int, latent_dim: int, history: int, batch: int, repeats: int = 4) -> dict:
+    """Forward + backward of the TCN on one minibatch of random windows (batch, history, num_obs), seconds, with
+    oneDNN and without."""
+    torch.manual_seed(0)
+    encoder = TCNEncoder(num_obs, latent_dim, history)
+    windows = torch.randn(batch, history, num_obs)
+
+    def once() -> None:
+        encoder.zero_grad()
+        encoder(windows).pow(2).mean().backward()
+
+    out = {}
+    for name, enabled in (("onednn", True), ("no_onednn", False)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # torch's note, on entering the flags, that TF32 on oneDNN needs an Intel GPU
+            with torch.backends.mkldnn.flags(enabled=enabled):
+                once()
+                start = time.perf_counter()
+                for _ in range(repeats):
+                    once()
+                out[name] = round((time.perf_counter() - start) / repeats, 3)
+    return out
+
+
+def measure(teacher: str, settings: list[str], iterations: int, adapt: int) -> dict:
+    """Distil a short student of ``teacher`` with timers around its parts (module doc)."""
+    cfg = distill_module.dagger_config([*settings, f"adapt_iterations={adapt}", f"adapt_critic_iterations={adapt}"],
+                                       iterations)
+    timers, students = Timers(), []
+
+    def fit(student, *args, **kwargs):
+        students[:1] = [student]  # the TCN's sizes, for timing it alone
+        return fit_timed(student, *args, **kwargs)
+
+    fit_timed = timers.wrap(lambda a: "fit", dagger.fit)
+    patches = [(IDHPPO, "update", timers.wrap(_update_phase, IDHPPO.update)),
+               (dagger, "collect", timers.wrap(lambda a: "collect", dagger.collect)),
+               (dagger, "fit", fit),
+               (distill_module, "adapt_teacher", timers.wrap(lambda a: "adaptation", distill_module.adapt_teacher))]
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in patches]
+    for owner, name, fn in patches:
+        setattr(owner, name, fn)
+    start = time.perf_counter()
+    try:
+        distill_module.distill(teacher, cfg, console=False)
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+    total = time.perf_counter() - start
+    s, encoder = timers.seconds, students[0].encoder
+    adapt_iterations = 2 * adapt
+    updates = s.get("update_critic_phase", 0.0) + s.get("update_teacher_phase", 0.0)
+    batch = cfg.num_envs * cfg.steps // cfg.minibatches  # a fit minibatch (the pool holds more once it fills)
+    return {"teacher": teacher, "total_s": round(total, 1), "iterations": iterations, "adapt_iterations": adapt_iterations,
+            "adaptation_s": round(s.get("adaptation", 0.0), 1),
+            "adapt_update_critic_phase_s_per_it": timers.per_call("update_critic_phase"),
+            "adapt_update_teacher_phase_s_per_it": timers.per_call("update_teacher_phase"),
+            "adapt_rest_s_per_it": round((s.get("adaptation", 0.0) - updates) / max(1, adapt_iterations), 3),
+            "dagger_collect_s_per_it": timers.per_call("collect"), "dagger_fit_s_per_it": timers.per_call("fit"),
+            "fit_minibatches_per_it": cfg.epochs * cfg.minibatches, "fit_minibatch": batch,
+            "tcn_fwd_bwd_s_per_minibatch": tcn_minibatch_seconds(encoder.num_obs, encoder.latent_dim, encoder.history, batch),
+            "calls": dict(timers.calls), "threads": torch.get_num_threads()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--teacher", help="a finished teacher run")
+    who.add_argument("--pretrained", help="a shipped teacher (lab/pretrained/NAME)")
+    p.add_argument("--set", action="append", default=[], help="a DaggerConfig field, KEY=VALUE (lab distill's)")
+    p.add_argument("--iterations", type=int, default=10, help="DAgger iterations")
+    p.add_argument("--adapt", type=int, default=10, help="critic warm-up iterations, and as many teacher iterations")
+    args = p.parse_args(argv)
+    try:
+        if args.pretrained:
+            from lab.store.pretrained import pretrained
+
+            teacher = pretrained(args.pretrained)
+        else:
+            teacher = args.teacher
+        row = measure(teacher, args.set, args.iterations, args.adapt)
+    except UserInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
