@@ -19,6 +19,7 @@ import sys
 import time
 
 from lab.store import tracking
+from lab.cli.common import add_teacher_choice, chosen_teacher
 from lab.training.distill import dagger_config, distill
 from trainers.errors import UserInputError
 
@@ -53,22 +54,14 @@ def measure(teacher: str, settings: list[str], iterations: int | None, threads: 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    who = p.add_mutually_exclusive_group(required=True)
-    who.add_argument("--teacher", help="a finished teacher run")
-    who.add_argument("--pretrained", help="a shipped teacher (lab/pretrained/NAME)")
+    add_teacher_choice(p)
     p.add_argument("--set", action="append", default=[], help="a DaggerConfig field, KEY=VALUE (lab distill's)")
     p.add_argument("--iterations", type=int, default=None, help="DAgger iterations (default: lab distill's)")
     p.add_argument("--threads", type=int, default=0, help="torch and MuJoCo threads (0: every core)")
     p.add_argument("--target-min", type=float, default=DISTILL_TARGET_MIN, help="the bound, minutes")
     args = p.parse_args(argv)
     try:
-        if args.pretrained:
-            from lab.store.pretrained import pretrained
-
-            teacher = pretrained(args.pretrained)
-        else:
-            teacher = args.teacher
-        row = measure(teacher, args.set, args.iterations, args.threads, args.target_min)
+        row = measure(chosen_teacher(args), args.set, args.iterations, args.threads, args.target_min)
     except UserInputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -26,6 +26,7 @@ import warnings
 import torch
 
 import lab.training.distill as distill_module
+from lab.cli.common import add_teacher_choice, chosen_teacher
 import trainers.student.dagger as dagger
 from trainers.errors import UserInputError
 from trainers.ppo.idh_ppo import IDHPPO
@@ -129,21 +130,13 @@ def measure(teacher: str, settings: list[str], iterations: int, adapt: int) -> d
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    who = p.add_mutually_exclusive_group(required=True)
-    who.add_argument("--teacher", help="a finished teacher run")
-    who.add_argument("--pretrained", help="a shipped teacher (lab/pretrained/NAME)")
+    add_teacher_choice(p)
     p.add_argument("--set", action="append", default=[], help="a DaggerConfig field, KEY=VALUE (lab distill's)")
     p.add_argument("--iterations", type=int, default=10, help="DAgger iterations")
     p.add_argument("--adapt", type=int, default=10, help="critic warm-up iterations, and as many teacher iterations")
     args = p.parse_args(argv)
     try:
-        if args.pretrained:
-            from lab.store.pretrained import pretrained
-
-            teacher = pretrained(args.pretrained)
-        else:
-            teacher = args.teacher
-        row = measure(teacher, args.set, args.iterations, args.adapt)
+        row = measure(chosen_teacher(args), args.set, args.iterations, args.adapt)
     except UserInputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

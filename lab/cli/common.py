@@ -45,6 +45,23 @@ def add_pretrained(p: argparse.ArgumentParser) -> None:
     p.add_argument("--student", action="store_true", help="with --pretrained: its distilled, exported student")
 
 
+
+def add_teacher_choice(p: argparse.ArgumentParser) -> None:
+    """``--teacher RUN`` or ``--pretrained NAME``, one of them required (the distillation benchmarks')."""
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument("--teacher", help="a finished teacher run")
+    who.add_argument("--pretrained", help="a shipped teacher (lab/pretrained/NAME)")
+
+
+def chosen_teacher(args: argparse.Namespace) -> str:
+    """The teacher run of ``add_teacher_choice``'s flags: --teacher's, or the shipped --pretrained one's (imported
+    into the store on first use)."""
+    if args.pretrained:
+        from lab.store.pretrained import pretrained
+
+        return pretrained(args.pretrained)
+    return args.teacher
+
 def config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default="with_aux", help="baseline | no_aux | with_aux")
     p.add_argument("--profile", default="cpu", help="paper | cpu | cpu_plain | cpu_pd | demo | smoke (docs/training.md, profiles)")
