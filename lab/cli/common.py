@@ -45,7 +45,6 @@ def add_pretrained(p: argparse.ArgumentParser) -> None:
     p.add_argument("--student", action="store_true", help="with --pretrained: its distilled, exported student")
 
 
-
 def add_teacher_choice(p: argparse.ArgumentParser) -> None:
     """``--teacher RUN`` or ``--pretrained NAME``, one of them required (the distillation benchmarks')."""
     who = p.add_mutually_exclusive_group(required=True)
@@ -61,6 +60,7 @@ def chosen_teacher(args: argparse.Namespace) -> str:
 
         return pretrained(args.pretrained)
     return args.teacher
+
 
 def config_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", default="with_aux", help="baseline | no_aux | with_aux")
