@@ -116,7 +116,7 @@ def measure(teacher: str, settings: list[str], iterations: int, adapt: int) -> d
     s, encoder = timers.seconds, students[0].encoder
     adapt_iterations = 2 * adapt
     updates = s.get("update_critic_phase", 0.0) + s.get("update_teacher_phase", 0.0)
-    batch = cfg.num_envs * cfg.steps // cfg.minibatches  # a fit minibatch (the pool holds more once it fills)
+    batch = cfg.num_envs * cfg.steps // cfg.minibatches  # a fit minibatch: an epoch draws one iteration's samples
     return {"teacher": teacher, "total_s": round(total, 1), "iterations": iterations, "adapt_iterations": adapt_iterations,
             "adaptation_s": round(s.get("adaptation", 0.0), 1),
             "adapt_update_critic_phase_s_per_it": timers.per_call("update_critic_phase"),
