@@ -27,41 +27,22 @@ import torch
 
 import lab.training.distill as distill_module
 from lab.cli.common import add_teacher_choice, chosen_teacher
+from lab.tools.timers import Timers
 import trainers.student.dagger as dagger
 from trainers.errors import UserInputError
 from trainers.ppo.idh_ppo import IDHPPO
 from trainers.student.tcn import TCNEncoder
 
 
-class Timers:
-    """Seconds and calls per named part."""
+def _phase_timed_update(timers: Timers):
+    """``IDHPPO.update`` timed as "update_critic_phase" while the actor is frozen (the critic warm-up), else as
+    "update_teacher_phase" (both trained)."""
+    critic, teacher = (timers.wrap(IDHPPO.update, name) for name in ("update_critic_phase", "update_teacher_phase"))
 
-    def __init__(self):
-        self.seconds: dict[str, float] = {}
-        self.calls: dict[str, int] = {}
-
-    def add(self, name: str, seconds: float) -> None:
-        self.seconds[name] = self.seconds.get(name, 0.0) + seconds
-        self.calls[name] = self.calls.get(name, 0) + 1
-
-    def wrap(self, name_of, fn):
-        """``fn`` timed under the name ``name_of(args)`` returns."""
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                self.add(name_of(args), time.perf_counter() - start)
-        return timed
-
-    def per_call(self, name: str) -> float:
-        return round(self.seconds.get(name, 0.0) / max(1, self.calls.get(name, 0)), 3)
-
-
-def _update_phase(args) -> str:
-    """The adaptation phase of an ``IDHPPO.update`` call: the actor frozen (critic warm-up) or trained."""
-    frozen = not any(p.requires_grad for p in args[0]._raw_actor.parameters())
-    return "update_critic_phase" if frozen else "update_teacher_phase"
+    def update(alg):
+        frozen = not any(p.requires_grad for p in alg._raw_actor.parameters())
+        return (critic if frozen else teacher)(alg)
+    return update
 
 
 def tcn_minibatch_seconds(num_obs: int, latent_dim: int, history: int, batch: int, repeats: int = 4) -> dict:
@@ -93,16 +74,16 @@ def measure(teacher: str, settings: list[str], iterations: int, adapt: int) -> d
     cfg = distill_module.dagger_config([*settings, f"adapt_iterations={adapt}", f"adapt_critic_iterations={adapt}"],
                                        iterations)
     timers, students = Timers(), []
+    fit_timed = timers.wrap(dagger.fit, "fit")
 
     def fit(student, *args, **kwargs):
         students[:1] = [student]  # the TCN's sizes, for timing it alone
         return fit_timed(student, *args, **kwargs)
 
-    fit_timed = timers.wrap(lambda a: "fit", dagger.fit)
-    patches = [(IDHPPO, "update", timers.wrap(_update_phase, IDHPPO.update)),
-               (dagger, "collect", timers.wrap(lambda a: "collect", dagger.collect)),
+    patches = [(IDHPPO, "update", _phase_timed_update(timers)),
+               (dagger, "collect", timers.wrap(dagger.collect, "collect")),
                (dagger, "fit", fit),
-               (distill_module, "adapt_teacher", timers.wrap(lambda a: "adaptation", distill_module.adapt_teacher))]
+               (distill_module, "adapt_teacher", timers.wrap(distill_module.adapt_teacher, "adaptation"))]
     saved = [(owner, name, getattr(owner, name)) for owner, name, _ in patches]
     for owner, name, fn in patches:
         setattr(owner, name, fn)
@@ -115,14 +96,15 @@ def measure(teacher: str, settings: list[str], iterations: int, adapt: int) -> d
     total = time.perf_counter() - start
     s, encoder = timers.seconds, students[0].encoder
     adapt_iterations = 2 * adapt
-    updates = s.get("update_critic_phase", 0.0) + s.get("update_teacher_phase", 0.0)
+    updates = s["update_critic_phase"] + s["update_teacher_phase"]
     batch = cfg.num_envs * cfg.steps // cfg.minibatches  # a fit minibatch: an epoch draws one iteration's samples
     return {"teacher": teacher, "total_s": round(total, 1), "iterations": iterations, "adapt_iterations": adapt_iterations,
-            "adaptation_s": round(s.get("adaptation", 0.0), 1),
-            "adapt_update_critic_phase_s_per_it": timers.per_call("update_critic_phase"),
-            "adapt_update_teacher_phase_s_per_it": timers.per_call("update_teacher_phase"),
-            "adapt_rest_s_per_it": round((s.get("adaptation", 0.0) - updates) / max(1, adapt_iterations), 3),
-            "dagger_collect_s_per_it": timers.per_call("collect"), "dagger_fit_s_per_it": timers.per_call("fit"),
+            "adaptation_s": round(s["adaptation"], 1),
+            "adapt_update_critic_phase_s_per_it": round(timers.per_call("update_critic_phase"), 3),
+            "adapt_update_teacher_phase_s_per_it": round(timers.per_call("update_teacher_phase"), 3),
+            "adapt_rest_s_per_it": round((s["adaptation"] - updates) / max(1, adapt_iterations), 3),
+            "dagger_collect_s_per_it": round(timers.per_call("collect"), 3),
+            "dagger_fit_s_per_it": round(timers.per_call("fit"), 3),
             "fit_minibatches_per_it": cfg.epochs * cfg.minibatches, "fit_minibatch": batch,
             "tcn_fwd_bwd_s_per_minibatch": tcn_minibatch_seconds(encoder.num_obs, encoder.latent_dim, encoder.history, batch),
             "calls": dict(timers.calls), "threads": torch.get_num_threads()}

@@ -20,38 +20,16 @@ import contextlib
 import io
 import json
 import sys
-import threading
 import time
-from collections import defaultdict
 
 import torch
 
 from lab.config.presets import resolve
 from lab.config.rsl import to_rsl_rl
+from lab.tools.timers import Timers
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
 from trainers.ppo.runner import IDHRunner
-
-
-class Timers:
-    """Seconds and calls summed per name; safe to add from the shard threads."""
-
-    def __init__(self) -> None:
-        self.seconds: dict[str, float] = defaultdict(float)
-        self.calls: dict[str, int] = defaultdict(int)
-        self._lock = threading.Lock()
-
-    def wrap(self, fn, name: str):
-        """``fn`` with its wall time added to ``name`` on every call."""
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                with self._lock:
-                    self.seconds[name] += time.perf_counter() - start
-                    self.calls[name] += 1
-        return timed
 
 
 class _TimedBatch:

@@ -638,7 +638,6 @@ def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_w
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
 
 
-
 def test_the_distillation_breakdown_times_each_part_once_per_call_and_puts_the_code_back(smoke_teacher,
                                                                                         benchmark_script, monkeypatch,
                                                                                         capsys):
@@ -659,6 +658,7 @@ def test_the_distillation_breakdown_times_each_part_once_per_call_and_puts_the_c
     assert bench.main(["--teacher", "deadbeef00"]) == 2
     err = capsys.readouterr().err
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1
+
 
 def test_the_weight_average_is_the_mean_of_the_iterates_added_by_hand():
     from trainers.student.averaging import WeightAverage
