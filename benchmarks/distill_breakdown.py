@@ -9,8 +9,8 @@ costs of a full distillation, in ~2 minutes), with wall-clock timers around
 - DAgger's collection (``trainers.student.dagger.collect``: env steps, teacher labels, the student's TCN on
   every step's windows) and its fitting (``fit``: the epochs of Adam steps on the TCN and the trunk);
 then times the TCN's forward and backward on one minibatch of windows alone, with oneDNN (torch's default on
-CPU) and without it. Prints one JSON line of seconds per iteration. The student run it makes is a real run in
-the store. Measure on a quiet box.
+CPU), without it, and through nn.Conv1d's own path instead of the encoder's one-row 2D convolutions. Prints one
+JSON line of seconds per iteration. The student run it makes is a real run in the store. Measure on a quiet box.
 
 Run: `python benchmarks/distill_breakdown.py --pretrained baseline [--iterations 10] [--adapt 10] [--set KEY=VALUE]`
 """
@@ -46,18 +46,23 @@ def _phase_timed_update(timers: Timers):
 
 
 def tcn_minibatch_seconds(num_obs: int, latent_dim: int, history: int, batch: int, repeats: int = 4) -> dict:
-    """Forward + backward of the TCN on one minibatch of random windows (batch, history, num_obs), seconds, with
-    oneDNN and without."""
+    """Forward + backward of the TCN on one minibatch of random windows (batch, history, num_obs), seconds: as the
+    encoder computes it (each block a one-row 2D convolution) with oneDNN and without, and through its nn.Conv1d
+    modules' own path (the same weights; what it computed before)."""
     torch.manual_seed(0)
     encoder = TCNEncoder(num_obs, latent_dim, history)
     windows = torch.randn(batch, history, num_obs)
 
-    def once() -> None:
-        encoder.zero_grad()
-        encoder(windows).pow(2).mean().backward()
+    def conv1d(h: torch.Tensor) -> torch.Tensor:
+        return encoder.head(encoder.convs(h.transpose(1, 2)).flatten(1))
 
     out = {}
-    for name, enabled in (("onednn", True), ("no_onednn", False)):
+    for name, forward, enabled in (("onednn", encoder, True), ("no_onednn", encoder, False),
+                                   ("conv1d_onednn", conv1d, True)):
+        def once() -> None:
+            encoder.zero_grad()
+            forward(windows).pow(2).mean().backward()
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # torch's note, on entering the flags, that TF32 on oneDNN needs an Intel GPU
             with torch.backends.mkldnn.flags(enabled=enabled):

@@ -653,7 +653,8 @@ def test_the_distillation_breakdown_times_each_part_once_per_call_and_puts_the_c
     assert row["calls"] == {"adaptation": 1, "update_critic_phase": 2, "update_teacher_phase": 2, "collect": 3, "fit": 3}
     assert row["adapt_iterations"] == 4 and row["fit_minibatches_per_it"] == 2 and row["fit_minibatch"] == 8  # 4 x 4 / 2
     assert 0 < row["adaptation_s"] <= row["total_s"] and row["adapt_rest_s_per_it"] >= 0
-    assert row["tcn_fwd_bwd_s_per_minibatch"]["onednn"] > 0 and row["tcn_fwd_bwd_s_per_minibatch"]["no_onednn"] > 0
+    assert set(row["tcn_fwd_bwd_s_per_minibatch"]) == {"onednn", "no_onednn", "conv1d_onednn"}
+    assert min(row["tcn_fwd_bwd_s_per_minibatch"].values()) > 0
     assert (bench.IDHPPO.update, bench.dagger.collect, bench.dagger.fit, bench.distill_module.adapt_teacher) == originals
     assert bench.main(["--teacher", "deadbeef00"]) == 2
     err = capsys.readouterr().err

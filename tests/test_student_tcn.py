@@ -26,3 +26,19 @@ def test_encoder_is_causal_in_content_not_order_free():
     h2 = h.clone()
     h2[0, 0] += 5.0  # the oldest observation changes the estimate: the whole window is seen
     assert not torch.allclose(enc(h), enc(h2))
+
+
+def test_blocks_compute_their_conv1d_modules_convolutions():
+    # each block runs as a one-row 2D convolution (module doc); its result is the nn.Conv1d module's own, block by
+    # block (stride, dilation and "same" padding carried over), up to float32 rounding of the reordered sums
+    torch.manual_seed(0)
+    enc = TCNEncoder(42, 16, 100)
+    h = torch.randn(5, 100, 42)
+    with torch.no_grad():
+        x, expected = h.transpose(1, 2), []
+        for k in range(0, len(enc.convs), 2):
+            x = enc.convs[k + 1](enc.convs[k](x))
+            expected.append(x)
+        for got, want in zip(enc.block_outputs(h), expected):
+            torch.testing.assert_close(got, want, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(enc(h), enc.head(expected[-1].flatten(1)), atol=1e-5, rtol=1e-5)

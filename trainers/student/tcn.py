@@ -5,6 +5,10 @@ with (stride, dilation) = (1,1), (2,1), (1,2), (2,1), (1,4), (2,1), so the time 
 T -> T -> T/2 -> T/2 -> T/4 -> T/4 -> T/8 (100 -> 100 -> 50 -> 50 -> 25 -> 25 -> 13). Padding keeps
 "same" lengths: each block pads dilation * (kernel - 1) / 2 on both sides, so a stride-1 block keeps
 its length and a stride-2 block gives ceil(L / 2). Then reshape (B, 32 * 13) + Linear + LayerNorm -> n_l.
+
+Each block's parameters are an nn.Conv1d's; it is computed as the same convolution over a (B, C, 1, T) image
+(F.conv2d with a 1 x kernel filter): the same sums, ~1.6x faster forward and backward through oneDNN on an AVX2
+EPYC than conv1d's own path (BENCHMARKS.md, "The TCN as a 1-row 2D convolution").
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import math
 
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
 
 KERNEL = 5
 FILTERS = 32
@@ -44,13 +49,15 @@ class TCNEncoder(nn.Module):
         self.head = nn.Sequential(nn.Linear(self.flat, latent_dim), nn.LayerNorm(latent_dim))
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
-        x = self.convs(h.transpose(1, 2))  # (B, n_o, T) -> (B, 32, T/8)
-        return self.head(x.flatten(1))
+        return self.head(self.block_outputs(h)[-1].flatten(1))  # (B, 32, T/8) -> (B, n_l)
 
     def block_outputs(self, h: torch.Tensor) -> list[torch.Tensor]:
-        """Every block's output (B, 32, L_k), for checking the sizes against the table."""
-        outs, x = [], h.transpose(1, 2)
+        """Every block's output (B, 32, L_k) for a history (B, T, n_o) (module doc: each block as a 2D convolution
+        over one row)."""
+        outs, x = [], h.transpose(1, 2).unsqueeze(2)  # (B, n_o, 1, T)
         for k in range(0, len(self.convs), 2):
-            x = self.convs[k + 1](self.convs[k](x))
-            outs.append(x)
+            conv, activation = self.convs[k], self.convs[k + 1]
+            x = activation(F.conv2d(x, conv.weight.unsqueeze(2), conv.bias, stride=(1, conv.stride[0]),
+                                    padding=(0, conv.padding[0]), dilation=(1, conv.dilation[0])))
+            outs.append(x.squeeze(2))
         return outs
