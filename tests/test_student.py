@@ -56,6 +56,7 @@ def test_beta_falls_linearly_to_zero_and_stays_there():
     ("com_reveal_s", -1.0, "com_reveal_s must be >= 0"), ("com_reveal_s", True, "com_reveal_s must be >= 0"),
     ("com_reveal_s", 0.0, "adapt_iterations needs com_reveal_s > 0"),  # the default adaptation without its ramp
     ("adapt_envs", 0, "adapt_envs must be an integer >= 1"),
+    ("adapt_critic", "critic", "adapt_critic must be one of fresh, teacher"),
     ("average_iterations", -1, "average_iterations must be an integer >= 0"),
     ("select_checkpoint", "validation", "select_checkpoint=validation needs average_iterations=0"),  # the default's 20
 ])
@@ -615,6 +616,42 @@ def test_the_critics_warm_up_leaves_the_actor_and_the_ppo_resumes_at_the_teacher
     last = max(history, key=lambda m: m.step)
     assert _teacher_learning_rate(run_id, last.step, 0.5) == last.value != 0.5
     assert _teacher_learning_rate(run_id, last.step + 1000, 0.5) == 0.5
+
+
+def test_the_adaptation_starts_from_the_teachers_own_critic_or_a_fresh_one(smoke_teacher, monkeypatch, tmp_path):
+    """adaptation_runner: adapt_critic=teacher loads the checkpoint's critic weights and Adam's learning rate as a
+    resumed training does, fresh makes a new critic; a checkpoint without a critic (a committed run's policy file)
+    is one line for teacher and works for fresh. adapt_teacher then trains from the loaded critic (no warm-up)."""
+    import dataclasses
+
+    import lab.training.distill as distill_module
+    from lab.evaluation.policies import checkpoint_path
+    from lab.store.run_record import load_run_config
+    from trainers.ppo.runner import read_checkpoint
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    path = checkpoint_path(run_id, load_run_config(run_id)[1])
+    saved = read_checkpoint(path)
+    cfg = DaggerConfig(com_reveal_s=1.0, adapt_envs=4, adapt_critic="teacher", adapt_critic_iterations=0,
+                       adapt_iterations=1)
+    runner, iteration = distill_module.adaptation_runner(run_id, cfg, 0, 0)
+    assert iteration == saved["iter"]
+    for k, v in saved["critic_state_dict"].items():
+        torch.testing.assert_close(runner.alg._raw_critic.state_dict()[k], v, rtol=0, atol=0)
+    assert runner.alg.learning_rate == saved["optimizer_state_dict"]["param_groups"][0]["lr"]
+    fresh, _ = distill_module.adaptation_runner(run_id, dataclasses.replace(cfg, adapt_critic="fresh"), 0, 0)
+    assert not all(torch.equal(fresh.alg._raw_critic.state_dict()[k], v) for k, v in saved["critic_state_dict"].items())
+    _, adapted = distill_module.adapt_teacher(run_id, cfg, 0, 0)  # one PPO iteration of actor and loaded critic
+    assert not all(torch.equal(adapted["actor_state_dict"][k], v) for k, v in saved["actor_state_dict"].items())
+
+    policy_file = tmp_path / "policy.pt"  # what a committed run holds: the actor and the iteration alone
+    torch.save({"actor_state_dict": saved["actor_state_dict"], "iter": saved["iter"]}, policy_file)
+    monkeypatch.setattr(distill_module, "checkpoint_path", lambda run, local: str(policy_file))
+    with pytest.raises(UserInputError, match=r"adapt_critic=teacher: run \w+'s checkpoint holds its actor alone .*"
+                                             r"use adapt_critic=fresh"):
+        distill_module.adaptation_runner(run_id, cfg, 0, 0)
+    assert distill_module.adaptation_runner(run_id, dataclasses.replace(cfg, adapt_critic="fresh"), 0, 0)[1] == saved["iter"]
 
 
 def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_ways(smoke_teacher, benchmark_script,

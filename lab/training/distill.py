@@ -34,7 +34,7 @@ from lab.training.stop_signal import sigterm_raises
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
 from trainers.names import LEARNING_RATE, episode_sum_key
-from trainers.ppo.runner import ACTOR_ONLY
+from trainers.ppo.runner import ACTOR_ONLY, read_checkpoint
 from trainers.rsl_adapter import EmpiricalNormalization
 from trainers.student.averaging import WeightAverage
 from trainers.student.dagger import Dataset, DaggerConfig, Student, dagger_iteration
@@ -118,21 +118,36 @@ def _set_learning_rate(alg, lr: float) -> None:
         group["lr"] = lr
 
 
+def adaptation_runner(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int):
+    """(runner, the teacher's checkpoint iteration): the teacher's PPO on ``cfg.adapt_envs`` robots with the
+    privileged COM ramped in (``cfg.com_reveal_s``), its curricula where its checkpoint left them, its actor from
+    the checkpoint and, with ``cfg.adapt_critic`` "teacher", its critic and Adam state (learning rate included)
+    too; "fresh": a new critic from ``seed``. One line when "teacher" finds a checkpoint without a critic."""
+    overrides = (f"env.seed={seed + 1}", f"env.randomization.com_reveal_s={cfg.com_reveal_s}",
+                 *((f"env.nthread={threads}",) if threads else ()))
+    _, local = load_run_config(teacher_run)
+    path = checkpoint_path(teacher_run, local)
+    own_critic = cfg.adapt_critic == "teacher"
+    if own_critic and "critic_state_dict" not in read_checkpoint(path):
+        raise UserInputError(f"distill adapt_critic=teacher: run {teacher_run}'s checkpoint holds its actor alone (a "
+                             "committed run keeps no critic); use adapt_critic=fresh, or a teacher trained here")
+    torch.manual_seed(seed)  # a fresh critic's initial weights
+    _, _, _, runner = load_policy(teacher_run, cfg.adapt_envs, overrides, actor_only=not own_critic)
+    with contextlib.redirect_stdout(io.StringIO()):  # the curricula's state with the actor (and the critic)
+        checkpoint_iteration = runner.resume_from(path, None if own_critic else ACTOR_ONLY) - 1
+    return runner, checkpoint_iteration
+
+
 def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, beat=None):
     """(actor, its weights to save as student/adapted_teacher.pt): the teacher's actor after PPO of its own training
     (its PPO settings and curricula' end state) on ``cfg.adapt_envs`` robots with the privileged COM ramped in
-    (``cfg.com_reveal_s``). Only the actor comes from the checkpoint (a committed run holds no critic): a fresh critic
-    (from ``seed``) first learns the values for ``cfg.adapt_critic_iterations`` with the actor frozen and the learning
-    rate fixed, then actor and critic train ``cfg.adapt_iterations`` more from the learning rate the teacher's
-    schedule had reached at its checkpoint. The actor's normalizers are frozen, so the
+    (``cfg.com_reveal_s``; ``adaptation_runner``). A fresh critic (``cfg.adapt_critic`` "fresh": a committed run
+    holds no critic) first learns the values for ``cfg.adapt_critic_iterations`` with the actor frozen and the
+    learning rate fixed, then actor and critic train ``cfg.adapt_iterations`` more from the learning rate the
+    teacher's schedule had reached at its checkpoint; the teacher's own critic ("teacher") warms up as many
+    iterations (0: none) and goes on at its checkpoint's learning rate. The actor's normalizers are frozen, so the
     student and its export normalize as the teacher run does. The teacher run itself is not changed."""
-    overrides = (f"env.seed={seed + 1}", f"env.randomization.com_reveal_s={cfg.com_reveal_s}",
-                 *((f"env.nthread={threads}",) if threads else ()))
-    torch.manual_seed(seed)  # the fresh critic's initial weights
-    _, _, _, runner = load_policy(teacher_run, cfg.adapt_envs, overrides, actor_only=True)
-    _, local = load_run_config(teacher_run)
-    with contextlib.redirect_stdout(io.StringIO()):  # the curricula's state with the actor
-        checkpoint_iteration = runner.resume_from(checkpoint_path(teacher_run, local), ACTOR_ONLY) - 1
+    runner, checkpoint_iteration = adaptation_runner(teacher_run, cfg, seed, threads)
     actor, alg = runner.alg.get_policy(), runner.alg
     freeze_normalizers(actor)
     start, total = time.time(), cfg.adapt_critic_iterations + cfg.adapt_iterations
@@ -160,7 +175,8 @@ def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, 
     phase("critic", cfg.adapt_critic_iterations, 0, init_at_random_ep_len=True)
     actor.requires_grad_(True)
     alg.schedule = schedule
-    _set_learning_rate(alg, _teacher_learning_rate(teacher_run, checkpoint_iteration, alg.learning_rate))
+    if cfg.adapt_critic == "fresh":  # the teacher's own critic came with its optimizer's rate
+        _set_learning_rate(alg, _teacher_learning_rate(teacher_run, checkpoint_iteration, alg.learning_rate))
     phase("teacher", cfg.adapt_iterations, cfg.adapt_critic_iterations)
     return actor, {"format": POLICY_FORMAT, "actor_state_dict": alg.save()["actor_state_dict"],
                    "iter": runner.current_learning_iteration - 1, "teacher_run": teacher_run}

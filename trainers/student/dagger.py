@@ -110,6 +110,7 @@ class Student(torch.nn.Module):
 
 
 SELECT_CHECKPOINT = ("validation", "last")  # DaggerConfig.select_checkpoint
+ADAPT_CRITICS = ("fresh", "teacher")  # DaggerConfig.adapt_critic
 
 
 # DaggerConfig fields added since 2026-12-20, with the value that does what distillation did before them, kept when
@@ -121,6 +122,7 @@ ADDED_DAGGER_FIELDS = {
     "rl_iterations": 0, "rl_learning_rate": 1e-4, "rl_bc_weight": 1.0, "rl_std_scale": 1.0,  # 2026-12-22: PPO fine-tuning
     "com_reveal_s": 0.0, "adapt_iterations": 0, "adapt_critic_iterations": 60, "adapt_envs": 768,  # 2026-12-24: the teacher adapted to a ramped-in COM
     "average_iterations": 0,  # 2026-12-24 (second session): the student as its last iterations' mean weights
+    "adapt_critic": "fresh",  # 2026-12-24 (fourth session): the adaptation's critic from the teacher's checkpoint
 }
 
 
@@ -177,6 +179,10 @@ class DaggerConfig:
     adapt_iterations: int = 60
     adapt_critic_iterations: int = 60
     adapt_envs: int = 768
+    # the adaptation's critic: "fresh" (a new one, from the seed) or "teacher": the teacher's own critic, Adam state
+    # and learning rate from its checkpoint, as when its training resumes; a run trained here has them, a committed
+    # one (lab results export) holds its actor alone
+    adapt_critic: str = "fresh"
     # the student is the mean of its weights after each of the last average_iterations iterations (encoder and
     # trunk; trainers/student/averaging.py; all of them when there are fewer). 0: the last iteration's; 20: a9's
     average_iterations: int = 20
@@ -220,6 +226,9 @@ class DaggerConfig:
         if self.history_fill not in HISTORY_FILLS:
             raise UserInputError(f"distill history_fill must be one of {', '.join(HISTORY_FILLS)}, got "
                                  f"{self.history_fill!r}")
+        if self.adapt_critic not in ADAPT_CRITICS:
+            raise UserInputError(f"distill adapt_critic must be one of {', '.join(ADAPT_CRITICS)}, got "
+                                 f"{self.adapt_critic!r}")
         if self.select_checkpoint not in SELECT_CHECKPOINT:
             raise UserInputError(f"distill select_checkpoint must be one of {', '.join(SELECT_CHECKPOINT)}, got "
                                  f"{self.select_checkpoint!r}")
