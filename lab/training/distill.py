@@ -132,8 +132,8 @@ def adaptation_runner(teacher_run: str, cfg: DaggerConfig, seed: int, threads: i
         raise UserInputError(f"distill adapt_critic=teacher: run {teacher_run}'s checkpoint holds its actor alone (a "
                              "committed run keeps no critic); use adapt_critic=fresh, or a teacher trained here")
     torch.manual_seed(seed)  # a fresh critic's initial weights
-    _, _, _, runner = load_policy(teacher_run, cfg.adapt_envs, overrides, actor_only=not own_critic)
-    with contextlib.redirect_stdout(io.StringIO()):  # the curricula's state with the actor (and the critic)
+    _, _, _, runner = load_policy(teacher_run, cfg.adapt_envs, overrides, actor_only=True)
+    with contextlib.redirect_stdout(io.StringIO()):  # the curricula's state, the actor and (own_critic) the critic
         checkpoint_iteration = runner.resume_from(path, None if own_critic else ACTOR_ONLY) - 1
     return runner, checkpoint_iteration
 
