@@ -618,6 +618,40 @@ def test_the_critics_warm_up_leaves_the_actor_and_the_ppo_resumes_at_the_teacher
     assert _teacher_learning_rate(run_id, last.step + 1000, 0.5) == 0.5
 
 
+def test_the_critic_only_update_ends_where_ppos_full_update_with_the_actor_frozen_does(smoke_teacher, monkeypatch):
+    """IDHPPO.critic_only (the critic's warm-up): two adaptation iterations of a frozen actor, once through
+    rsl-rl's full update and once through the critic alone, from the same runner state and RNG seed, end with the
+    same critic weights, Adam state and torch generator, bit for bit (the second rollout samples its actions from
+    that generator, so a draw missed in the first update would change every later number). With the actor's
+    parameters trainable the critic-only update refuses to run."""
+    from lab.training.distill import adaptation_runner
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    cfg = DaggerConfig(com_reveal_s=1.0, adapt_envs=4)
+    ends = []
+    for critic_only in (False, True):
+        runner, _ = adaptation_runner(run_id, cfg, 0, 0)
+        alg = runner.alg
+        alg.get_policy().requires_grad_(False)
+        alg.schedule, alg.critic_only = "fixed", critic_only
+        torch.manual_seed(123)
+        runner.learn(2, init_at_random_ep_len=True)
+        ends.append((alg._raw_critic.state_dict(), alg.optimizer.state_dict()["state"], torch.get_rng_state()))
+    (critic_a, adam_a, rng_a), (critic_b, adam_b, rng_b) = ends
+    for k, v in critic_a.items():
+        torch.testing.assert_close(critic_b[k], v, rtol=0, atol=0)
+    assert adam_a.keys() == adam_b.keys() and len(adam_a) == len(list(alg._raw_critic.parameters()))  # the critic's alone
+    for i, state in adam_a.items():
+        for k, v in state.items():
+            torch.testing.assert_close(adam_b[i][k], v, rtol=0, atol=0)
+    assert torch.equal(rng_a, rng_b)
+
+    alg.get_policy().requires_grad_(True)
+    with pytest.raises(ValueError, match="critic_only needs a frozen actor"):
+        alg._update_critic()
+
+
 def test_the_adaptation_starts_from_the_teachers_own_critic_or_a_fresh_one(smoke_teacher, monkeypatch, tmp_path):
     """adaptation_runner: adapt_critic=teacher loads the checkpoint's critic weights and Adam's learning rate as a
     resumed training does, fresh makes a new critic; a checkpoint without a critic (a committed run's policy file)

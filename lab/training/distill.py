@@ -172,7 +172,9 @@ def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, 
     schedule = alg.schedule
     actor.requires_grad_(False)
     alg.schedule = "fixed"  # the adaptive rule would raise the rate while the frozen actor's KL stays 0
+    alg.critic_only = True  # the same critic as PPO's full update, without the frozen actor's forward pass
     phase("critic", cfg.adapt_critic_iterations, 0, init_at_random_ep_len=True)
+    alg.critic_only = False
     actor.requires_grad_(True)
     alg.schedule = schedule
     if cfg.adapt_critic == "fresh":  # the teacher's own critic came with its optimizer's rate

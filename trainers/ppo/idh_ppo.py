@@ -15,6 +15,9 @@ Changes to rsl-rl's PPO, all here and small:
 - ``update``: the actor adds L_dyn = alpha_dyn * ||tau_a - tau_p||^2 to PPO's loss through its backward
   pass (``dynamics.AddLossGradient``), so one optimizer trains trunk, heads and critic together. With
   alpha_dyn = 0 the head gets no gradient at all (PPO's loss does not touch its rows).
+- ``critic_only`` (set by the student's teacher adaptation while its actor is frozen): ``update`` trains the
+  critic alone (``_update_critic``), skipping the actor's forward pass, which adds nothing to a frozen actor's
+  gradients; the critic, Adam's state and the RNG end as rsl-rl's full update leaves them.
 - ``begin_iteration``: the exploration-noise cap (``noise_cap.noise_std_cap``) for the coming iteration,
   logged as ``curriculum/noise_std_cap`` while one is configured.
 The dynamics reward is logged as its own reward term, ``episode_sum/dynamics``, beside the 16 others.
@@ -25,6 +28,7 @@ from __future__ import annotations
 import math
 
 import torch
+from torch import nn
 
 from trainers.names import (
     CLIPPED_FRACTION,
@@ -70,6 +74,7 @@ class IDHPPO(PPO):
         self._dyn_episode = torch.zeros(storage.num_envs, device=self.device)
         self._noise_schedule = (tuple(noise_std_cap), tuple(noise_std_cap_iterations))
         self.std_cap: float | None = None  # the cap in force; None: rsl-rl's own bound
+        self.critic_only = False  # update() trains the critic alone (a frozen actor, a fixed learning rate)
 
     def begin_iteration(self, iteration: int) -> None:
         """Set the action std's cap for ``iteration``; before the cap's window (or with none configured) the
@@ -141,7 +146,7 @@ class IDHPPO(PPO):
         if self.update_threads:
             torch.set_num_threads(self.update_threads)
         try:
-            losses = super().update()
+            losses = self._update_critic() if self.critic_only else super().update()
         except (RuntimeError, ValueError) as exc:
             self._raise_if_diverged(exc)
             raise
@@ -157,3 +162,41 @@ class IDHPPO(PPO):
             for key in stats[0]:
                 losses[key] = sum(s[key] for s in stats) / len(stats)
         return losses
+
+    def _update_critic(self) -> dict[str, float]:
+        """rsl-rl's ``PPO.update`` with the actor frozen, the value loss alone: per mini-batch
+        L = c_v * max((V - R)^2, (V_clip - R)^2) (or c_v * (V - R)^2 unclipped), V_clip = V_old + clamp(V - V_old,
+        +-clip), through the critic, its gradient norm clipped, one Adam step. PPO's full loss adds the surrogate and
+        the entropy of an actor whose parameters need no gradient, so its gradients are these; the actor's forward
+        pass is skipped, and its one use of the RNG, the action it samples per sample and discards, is drawn the
+        same way, so the critic, Adam's state and the generator end bit for bit as the full update leaves them
+        (tests/test_student.py). Returns {"value": the mean value loss}; the actor's losses are not computed."""
+        if any(p.requires_grad for p in self.actor.parameters()) or self.schedule == "adaptive":
+            raise ValueError("critic_only needs a frozen actor (requires_grad False) and a fixed learning rate")
+        if self.rnd or self.actor.is_recurrent or self.critic.is_recurrent:
+            raise ValueError("critic_only covers feed-forward actor and critic without RND")
+        value_loss_sum, updates = 0.0, 0
+        for batch in self.storage.mini_batch_generator(self.num_mini_batches, self.num_learning_epochs):
+            if self.symmetry:
+                self.symmetry.augment_batch(batch, batch.observations.batch_size[0])
+            with torch.amp.autocast(device_type=torch.device(self.device).type, enabled=self.use_mixed_precision,
+                                    dtype=torch.bfloat16):
+                # Normal.sample's draw: torch.normal(mean, std) fills a fresh (B, actions) tensor from N(0, 1)
+                torch.empty(batch.actions.shape, device=batch.actions.device).normal_()
+                values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
+                if self.use_clipped_value_loss:
+                    clipped = batch.values + (values - batch.values).clamp(-self.clip_param, self.clip_param)
+                    value_loss = torch.max((values - batch.returns).pow(2), (clipped - batch.returns).pow(2)).mean()
+                else:
+                    value_loss = (batch.returns - values).pow(2).mean()
+                loss = self.value_loss_coef * value_loss
+            self.optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
+            self.optimizer.step()
+            value_loss_sum, updates = value_loss_sum + value_loss.item(), updates + 1
+        obs = self.storage.observations.flatten(0, 1)
+        self.actor.update_normalization(obs)  # a no-op for the adaptation's frozen normalizers, kept as PPO's
+        self.critic.update_normalization(obs)
+        self.storage.clear()
+        return {"value": value_loss_sum / updates}
