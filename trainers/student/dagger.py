@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import torch
 
 from trainers.errors import UserInputError
+from trainers.fields import OneOf
 from trainers.student.tcn import TCNEncoder
 
 
@@ -223,15 +224,11 @@ class DaggerConfig:
                                  f"{self.protocol_share!r}")
         if not (isinstance(self.beta_start, (int, float)) and 0 <= self.beta_start <= 1):
             raise UserInputError(f"distill beta_start must lie in [0, 1] (a probability), got {self.beta_start!r}")
-        if self.history_fill not in HISTORY_FILLS:
-            raise UserInputError(f"distill history_fill must be one of {', '.join(HISTORY_FILLS)}, got "
-                                 f"{self.history_fill!r}")
-        if self.adapt_critic not in ADAPT_CRITICS:
-            raise UserInputError(f"distill adapt_critic must be one of {', '.join(ADAPT_CRITICS)}, got "
-                                 f"{self.adapt_critic!r}")
-        if self.select_checkpoint not in SELECT_CHECKPOINT:
-            raise UserInputError(f"distill select_checkpoint must be one of {', '.join(SELECT_CHECKPOINT)}, got "
-                                 f"{self.select_checkpoint!r}")
+        for name, choices in (("history_fill", HISTORY_FILLS), ("adapt_critic", ADAPT_CRITICS),
+                              ("select_checkpoint", SELECT_CHECKPOINT)):
+            problem = OneOf(choices).problem(getattr(self, name))
+            if problem:
+                raise UserInputError(f"distill {name} {problem}")
         if self.minibatches > self.num_envs * self.steps:
             raise UserInputError(f"distill minibatches ({self.minibatches}) exceeds the samples of an iteration "
                                  f"(num_envs x steps = {self.num_envs * self.steps})")
