@@ -6,6 +6,7 @@ STAMP := $(VENV)/.installed
 
 SEEDS ?= 0 1 2 3 4
 PROFILE ?= cpu
+ADAPT ?= 1  # 1: each teacher's adaptation stored after its training (`lab train --adapt`), for `lab distill`
 CONFIGS := baseline no_aux with_aux
 
 .PHONY: setup test test-fast test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net results-page results-check results-mini clean $(CONFIGS)
@@ -60,11 +61,12 @@ bench-env: setup
 	$(VENV)/bin/lab bench env --envs 1024 --terrain rough --seconds 20 --json
 	$(VENV)/bin/lab bench env --envs 1024 --terrain flat --seconds 10 --threads 1 --json
 
-# `make baseline no_aux with_aux [SEEDS="0 1"] [PROFILE=cpu]`: the paper's configurations over seeds.
+# `make baseline no_aux with_aux [SEEDS="0 1"] [PROFILE=cpu] [ADAPT=0]`: the paper's configurations over seeds,
+# each teacher then adapted for its students (lab adapt; ADAPT=0: not).
 $(CONFIGS): setup
 	@for seed in $(SEEDS); do \
 		echo "== $@ seed $$seed profile $(PROFILE)"; \
-		$(VENV)/bin/lab train --config $@ --seed $$seed --profile $(PROFILE) || exit $$?; \
+		$(VENV)/bin/lab train --config $@ --seed $$seed --profile $(PROFILE) $(if $(filter 1,$(ADAPT)),--adapt) || exit $$?; \
 	done
 
 # Terminations of untrained (noise) actions by joint damping, COM range and noise: why learning is slow.

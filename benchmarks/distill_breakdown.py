@@ -94,7 +94,7 @@ def measure(teacher: str, settings: list[str], iterations: int, adapt: int) -> d
         setattr(owner, name, fn)
     start = time.perf_counter()
     try:
-        distill_module.distill(teacher, cfg, console=False)
+        distill_module.distill(teacher, cfg, console=False, reuse_adaptation=False)  # its adaptation timed too
     finally:
         for owner, name, fn in saved:
             setattr(owner, name, fn)

@@ -115,6 +115,10 @@ def test_resume_refuses_a_new_device(lab_main):
     (["distill", "--teacher", "x", "--set", "buffer_iterations=0"], "distill buffer_iterations must be an integer >= 1"),
     (["distill", "--teacher", "x", "--set", "beta=1"], "--set beta=1: lab distill's settings are iterations, num_envs"),
     (["distill", "--teacher", "x", "--threads", "-1"], "--threads must be >= 0"),
+    (["adapt", "--teacher", "x", "--set", "adapt_iterations=0"], "there is no adaptation to make"),
+    (["adapt", "--teacher", "x", "--set", "adapt_envs=0"], "distill adapt_envs must be an integer >= 1, got 0"),
+    (["adapt", "--teacher", "x", "--threads", "-1"], "--threads must be >= 0"),
+    (["adapt", "--teacher", "nosuchrun"], "no MLflow run 'nosuchrun'"),
     (["report", "--table", "rewards", "--last-k", "0"], "--last-k must be >= 1"),
 ])
 def test_values_that_cannot_work_are_one_line_in_process(argv, message, lab_env, capsys):

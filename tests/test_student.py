@@ -694,16 +694,19 @@ def test_the_distillation_benchmark_times_its_phases_and_judges_the_bound_both_w
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     tiny = ["--iterations", "1", "--set", "num_envs=4", "--set", "steps=4", "--set", "epochs=1", "--set", "minibatches=2",
-            "--set", "adapt_envs=4", "--set", "adapt_critic_iterations=1", "--set", "adapt_iterations=1"]
+            "--set", "adapt_envs=3", "--set", "adapt_critic_iterations=1", "--set", "adapt_iterations=1"]
     assert bench.main(["--teacher", run_id, *tiny, "--threads", "1", "--target-min", "60"]) == 0
     row = json.loads(capsys.readouterr().out)
     assert row["within"] and row["iterations"] == 1 and row["adapt_iterations"] == 2 and row["threads"] == 1
+    assert row["adaptation"] == "made" and row["adaptation_run"]  # adapt_envs=3: no other test's stored key
     # the two phases lie within the whole (rounded to 0.01 min each)
     assert 0 <= row["adaptation_min"] and 0 < row["run_min"] and row["adaptation_min"] + row["run_min"] <= row["minutes"] + 0.02
     adapted = tracking.client().get_run(row["student"]).data.metrics["distill/adaptation_seconds"]
     assert 0 < adapted <= row["adaptation_min"] * 60 + 0.6  # recorded on the run, within the benchmark's reading
     assert bench.main(["--teacher", run_id, *tiny, "--threads", "1", "--target-min", "0.0001"]) == 1
-    assert not json.loads(capsys.readouterr().out)["within"]
+    again = json.loads(capsys.readouterr().out)
+    assert not again["within"] and again["adaptation"] == "stored" and again["adaptation_run"] == row["adaptation_run"]
+    assert tracking.client().get_run(again["student"]).data.metrics["distill/adaptation_seconds"] == 0
     assert bench.main(["--teacher", "deadbeef00"]) == 2
     err = capsys.readouterr().err
     assert "no MLflow run 'deadbeef00'" in err and err.count("\n") == 1

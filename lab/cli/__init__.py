@@ -36,6 +36,8 @@ COMMANDS: tuple[Command, ...] = (
             training.demo_arguments, training.demo_command),
     Command(("runs",), "list trainings: config, seed, profile, status, iterations, tracking reward",
             store.runs_arguments, store.runs_command),
+    Command(("adapt",), "store a teacher's adaptation to a ramped-in COM once, for every `lab distill` of it",
+            training.adapt_arguments, training.adapt_command),
     Command(("distill",), "train a student (TCN history encoder) from a teacher by online DAgger",
             training.distill_arguments, training.distill_command),
     Command(("export",), "export a student (no ID head) as ONNX with its metadata",

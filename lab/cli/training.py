@@ -1,4 +1,4 @@
-"""The commands `lab train`, `lab config show`, `lab distill`, `lab export`, `lab demo`, `lab actuator
+"""The commands `lab train`, `lab config show`, `lab adapt`, `lab distill`, `lab export`, `lab demo`, `lab actuator
 generate|fit`. Each: its arguments, then its handler.
 """
 
@@ -17,6 +17,8 @@ def train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", metavar="RUN_ID", default=None, help="continue a killed run from its last checkpoint")
     p.add_argument("--device", default=None, help="cpu or cuda[:N] for the whole run: policy and PPO (run.device), "
                    "and the physics with --set env.backend=warp (env.warp.device); default cpu")
+    p.add_argument("--adapt", action="store_true", help="then store the teacher's adaptation for `lab distill`'s "
+                   "defaults (lab adapt --teacher RUN), so that its students pay DAgger alone")
 
 
 def train_command(args: argparse.Namespace) -> int:
@@ -36,6 +38,13 @@ def train_command(args: argparse.Namespace) -> int:
         print(f"error: {exc}; the MLflow run is marked FAILED", file=sys.stderr)
         return 3
     print(f"finished run {run_id}")
+    if args.adapt:
+        from lab.training.distill import adapt
+        from lab.training.heartbeat import console_heartbeat
+        from trainers.student.dagger import DaggerConfig
+
+        adaptation, _ = adapt(run_id, DaggerConfig(), beat=console_heartbeat())
+        print(f"adaptation run {adaptation} (lab distill --teacher {run_id} loads it)")
     return 0
 
 
@@ -59,12 +68,37 @@ def distill_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="a DaggerConfig field, e.g. beta_iterations=0 learning_rate=3e-4 (trainers/student/dagger.py)")
     p.add_argument("--threads", type=int, default=0, help="torch and MuJoCo threads (0: every core)")
+    p.add_argument("--adapt-again", action="store_true", help="adapt the teacher again where `lab adapt` (or an "
+                   "earlier distillation) stored its adaptation for these settings; the student is the same either way")
+
+
+def adapt_arguments(p: argparse.ArgumentParser) -> None:
+    from lab.cli.common import add_teacher_choice
+
+    add_teacher_choice(p)
+    p.add_argument("--seed", type=int, default=0, help="the distillation seed it is for (lab distill --seed)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="a DaggerConfig field of the adaptation, e.g. adapt_iterations=60 (lab distill's --set)")
+    p.add_argument("--threads", type=int, default=0, help="torch and MuJoCo threads (0: every core), as lab distill's")
+
+
+def adapt_command(args: argparse.Namespace) -> int:
+    from lab.cli.common import chosen_teacher
+    from lab.training.distill import adapt, dagger_config
+    from lab.training.heartbeat import console_heartbeat
+
+    teacher = chosen_teacher(args)
+    run_id, made = adapt(teacher, dagger_config(args.set or ()), args.seed, args.threads, console_heartbeat())
+    print(f"adaptation run {run_id} of teacher {teacher}: " + ("made and stored" if made else "already stored")
+          + f"; `lab distill --teacher {teacher} --seed {args.seed}` with these settings loads it")
+    return 0
 
 
 def distill_command(args: argparse.Namespace) -> int:
     from lab.training.distill import dagger_config, distill
 
-    distill(args.teacher, dagger_config(args.set or (), args.iterations, args.envs), args.seed, threads=args.threads)
+    distill(args.teacher, dagger_config(args.set or (), args.iterations, args.envs), args.seed, threads=args.threads,
+            reuse_adaptation=not args.adapt_again)
     return 0
 
 

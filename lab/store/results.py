@@ -7,6 +7,7 @@ A results folder (``results/NAME/``):
   versions), ``policy.pt`` (the selected checkpoint's actor, observation normalizer included, without
   critic or optimizer: a ``weights_only`` load), ``walk.json`` (its end-of-run walk-check and selection) and
   ``logs/*.parquet``, the robot logs ``lab eval`` wrote for it (found by the run id in their metadata);
+- an adaptation (lab/training/stored_adaptation.py): ``adaptation/adapted_teacher.pt``;
 - a student: ``student/encoder.pt``, its export ``student/policy.onnx`` + ``student/policy.json`` and the robot
   logs ``lab eval --policy`` wrote for it (``logs/*.parquet``, the same way);
 - with ``video`` (the default): ``gait.gif`` (a teacher) or ``student/gait.gif``, the policy on the paper's
@@ -43,8 +44,9 @@ import torch
 from lab.store import tracking
 from lab.store.paths import data_dir, runs_dir
 from lab.store.run_record import (
-    CONFIG_TAG, KIND_TAG, LOCAL_DIR_TAG, SEED_TAG, SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION,
-    SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG, WALKS, load_run_config, present_run, run_or_none,
+    ADAPTATION_KIND, ADAPTATION_RUN_TAG, ADAPTED_TEACHER, CONFIG_TAG, KIND_TAG, LOCAL_DIR_TAG, SEED_TAG, SELECTED_BY,
+    SELECTED_CHECKPOINT, SELECTED_ITERATION, SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG, WALKS, load_run_config, present_run,
+    run_or_none,
 )
 from trainers.atomic import atomic_path, file_sha256
 from trainers.errors import UserInputError
@@ -77,7 +79,8 @@ def runs_to_export(run_ids=None, study: str | None = None, experiment: str | Non
             runs += [s for s in c.search_runs(ids, filter_string="tags.`idh.kind` = 'student'", max_results=5000)
                      if s.data.tags.get(TEACHER_TAG) in tagged and s.info.run_id not in tagged]
     # a study's or an experiment's finished policies: a run cut off (KILLED, RUNNING) has no policy to export
-    runs = [r for r in runs if r.data.tags.get(KIND_TAG) in ("teacher", "student") and r.info.status == "FINISHED"]
+    runs = [r for r in runs if r.data.tags.get(KIND_TAG) in ("teacher", ADAPTATION_KIND, "student")
+            and r.info.status == "FINISHED"]
     if not runs:
         raise UserInputError(f"no teacher or student runs in {'study ' + study if study else 'experiment ' + experiment}")
     return runs
@@ -109,8 +112,9 @@ def _run_json(c, run) -> dict:
     # sets its own), so that an import exported again writes the same run.json
     tags = {k: v for k, v in run.data.tags.items()
             if not k.startswith("mlflow.") and k not in (SOURCE_RUN_ID, LOCAL_DIR_TAG)}
-    if TEACHER_TAG in tags:
-        tags[TEACHER_TAG] = _exported_id_of(c, tags[TEACHER_TAG])
+    for link in (TEACHER_TAG, ADAPTATION_RUN_TAG):
+        if link in tags:
+            tags[link] = _exported_id_of(c, tags[link])
     return {"format": FORMAT, "run_id": exported_id(run), "experiment": exp.name, "run_name": run.info.run_name,
             "status": run.info.status, "start_time": run.info.start_time, "end_time": run.info.end_time,
             "tags": tags, "params": dict(run.data.params)}
@@ -191,6 +195,14 @@ def _student_files(run, folder: str, logs_dirs: list[str], video_steps: int) -> 
     _copy_logs(run, folder, logs_dirs)
 
 
+def _adaptation_files(run, folder: str) -> None:
+    """A stored adaptation (lab/training/stored_adaptation.py): its adapted actor and generator state."""
+    os.makedirs(os.path.join(folder, os.path.dirname(ADAPTED_TEACHER)))
+    with tempfile.TemporaryDirectory(prefix="idh-results-") as tmp:
+        shutil.copy(tracking.client().download_artifacts(run.info.run_id, ADAPTED_TEACHER, tmp),
+                    os.path.join(folder, ADAPTED_TEACHER))
+
+
 def is_exported(run, out: str, logs_dirs: list[str]) -> bool:
     """Whether the results folder ``out``'s manifest lists ``run`` (under ``exported_id``) with every robot log
     ``logs_dirs`` holds of it: false for a run never exported, one exported before its logs were made, or one
@@ -245,6 +257,8 @@ def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, vid
                                               compression="zstd")
             if run.data.tags.get(KIND_TAG) == "teacher":
                 _teacher_files(run, staging, logs_dirs, video_steps)
+            elif run.data.tags.get(KIND_TAG) == ADAPTATION_KIND:
+                _adaptation_files(run, staging)
             else:
                 _student_files(run, staging, logs_dirs, video_steps)
             if os.path.isdir(final):
@@ -353,7 +367,8 @@ def _read_run_folders(folder: str) -> list[ExportedRun]:
         with open(os.path.join(run_dir, "run.json")) as f:
             record = json.load(f)
         out.append(ExportedRun(run_dir, record, pd.read_parquet(os.path.join(run_dir, "metrics.parquet"))))
-    return sorted(out, key=lambda r: (r.kind != "teacher", r.run_id))
+    order = {"teacher": 0, ADAPTATION_KIND: 1}  # each run after those it links to (an import maps the links)
+    return sorted(out, key=lambda r: (order.get(r.kind, 2), r.run_id))
 
 
 class ResultSet:
@@ -421,6 +436,9 @@ def import_results(folder: str) -> list[tuple[str, str, str]]:
         if teacher:
             tags[TEACHER_TAG] = new_ids.get(teacher) or present_run(c, teacher) or teacher
             tags["mlflow.parentRunId"] = tags[TEACHER_TAG]
+        adaptation = tags.get(ADAPTATION_RUN_TAG)
+        if adaptation:
+            tags[ADAPTATION_RUN_TAG] = new_ids.get(adaptation) or present_run(c, adaptation) or adaptation
         created = c.create_run(tracking.experiment_id(rec["experiment"]), run_name=rec["run_name"],
                                start_time=rec["start_time"], tags={k: v for k, v in tags.items() if k != LOCAL_DIR_TAG})
         rid = created.info.run_id
@@ -442,6 +460,8 @@ def import_results(folder: str) -> list[tuple[str, str, str]]:
             shutil.copy(os.path.join(run.folder, "policy.pt"), local / name)
             c.set_tag(rid, SELECTED_CHECKPOINT, name)
             c.set_tag(rid, LOCAL_DIR_TAG, str(local))
+        elif run.kind == ADAPTATION_KIND:
+            c.log_artifact(rid, os.path.join(run.folder, ADAPTED_TEACHER), os.path.dirname(ADAPTED_TEACHER))
         else:
             c.log_artifact(rid, os.path.join(run.folder, "student", "encoder.pt"), "student")
         _restore_logs(run)

@@ -1,7 +1,7 @@
 """What a training run records about itself in MLflow and reads back: tag names, git SHA, package versions,
 the resolved config, and which checkpoint is the run's policy.
 
-Tags (prefix ``idh.``): config, seed, profile, git_sha, config_hash, kind (teacher / student), local_dir
+Tags (prefix ``idh.``): config, seed, profile, git_sha, config_hash, kind (teacher / adaptation / student), local_dir
 (the working folder with checkpoints and resolved.json), and ``selected_checkpoint`` (the checkpoint file
 name that evaluation, distillation, export and reports use: the last one, or the one validation chose,
 ``run.select_checkpoint``) with ``selected_iteration`` and ``selected_by`` (why).
@@ -27,14 +27,19 @@ WALK_SEEDS_WALKED = "walk/seeds_walked"  # metric: the evaluation seeds at which
 TRACKING_RATIO = "student/tracking_ratio"  # metric: a student's protocol tracking over its teacher's (lab distill)
 # metric: DAgger iterations a student ran (fewer than its param distill.iterations when validation stopped it)
 ITERATIONS_RUN = "distill/iterations_run"
-# metric: wall seconds of the teacher's adaptation before a student's run was created (0: none; absent: a student
-# distilled before it was recorded), which the run's own time does not hold
+# metric: wall seconds of the teacher's adaptation before a student's run was created (0: none, or the teacher's
+# stored adaptation loaded, whose run holds its own seconds under this key; absent: a student distilled before it
+# was recorded), which the run's own time does not hold
 ADAPTATION_SECONDS = "distill/adaptation_seconds"
 SOURCE_RUN_ID = TAG + "source_run_id"  # on a run `lab results import` made: the exported run's id
 # what every run is tagged with (lab/training/train.py, lab/training/distill.py), read by reports, `lab runs` and sweeps
 CONFIG_TAG, SEED_TAG, PROFILE_TAG, KIND_TAG = TAG + "config", TAG + "seed", TAG + "profile", TAG + "kind"
 GIT_SHA_TAG, CONFIG_HASH_TAG, FAILURE_TAG, TRIAL_TAG = TAG + "git_sha", TAG + "config_hash", TAG + "failure", TAG + "trial"
 TEACHER_TAG, LOCAL_DIR_TAG = TAG + "teacher", TAG + "local_dir"  # a student's teacher run; a run's local folder
+# a teacher's stored adaptation (lab/training/stored_adaptation.py): its run's kind, the tag of its key's hash, a
+# student's tag naming the adaptation run it used, and the run's artifact (the adapted actor, the generator after it)
+ADAPTATION_KIND, ADAPTATION_KEY_TAG, ADAPTATION_RUN_TAG = "adaptation", TAG + "adaptation_key", TAG + "adaptation_run"
+ADAPTED_TEACHER = "adaptation/adapted_teacher.pt"
 STOPPED_AT_TRACKING_TAG = TAG + "stopped_at_tracking"  # the iteration run.stop_at_tracking ended the run at
 # sweeps: a trial's study, its point's hash, the trial's parent run (on each seed's child), its point's values
 STUDY_TAG, PARAMS_HASH_TAG, TRIAL_PARENT_TAG, PARAM_TAG_PREFIX = (TAG + "study", TAG + "params_hash",

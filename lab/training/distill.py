@@ -26,11 +26,12 @@ from lab.evaluation.policies import checkpoint_path, load_policy
 from lab.store import tracking
 from lab.store.results import POLICY_FORMAT
 from lab.evaluation.walk_check import describe
-from lab.store.run_record import (ADAPTATION_SECONDS, CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
+from lab.store.run_record import (ADAPTATION_RUN_TAG, ADAPTATION_SECONDS, CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
                                   SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)
 from lab.training.checkpoint_selection import VALIDATION_SCORE
 from lab.training.heartbeat import Heartbeat, console_heartbeat
 from lab.training.stop_signal import sigterm_raises
+from lab.training.stored_adaptation import adaptation_key, find_adaptation, load_adaptation, record_adaptation
 from lab.training.student_selection import StudentSelection, is_due, validate_student
 from trainers.errors import UserInputError
 from trainers.names import LEARNING_RATE, episode_sum_key
@@ -184,19 +185,68 @@ def adapt_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, 
                    "iter": runner.current_learning_iteration - 1, "teacher_run": teacher_run}
 
 
-def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
-            console: bool = True, threads: int = 0, tags: dict[str, str] | None = None,
-            heartbeat: Heartbeat | None = None) -> str:
-    """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
-    MuJoCo to that many threads (to distil beside a training), 0 uses every core. ``tags``: more tags for the
-    student run from its creation (a study's, so that a sweep finding it RUNNING after a kill can end it).
-    ``heartbeat``: with ``console=False``, its progress lines and every validation's (a sweep's student stage)."""
-    cfg = cfg or DaggerConfig()
-    cfg.check()
+def _use_threads(threads: int) -> None:
+    """``threads`` > 0: torch at that many threads (MuJoCo's come with the env overrides); 0: every core."""
     if threads < 0:
         raise UserInputError(f"--threads must be >= 0 (0: every core), got {threads}")
     if threads:
         torch.set_num_threads(threads)
+
+
+def _adapt_and_store(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, beat=None):
+    """(actor, policy dict, the adaptation run): ``adapt_teacher`` now, stored with torch's generator after it."""
+    key, start = adaptation_key(cfg, seed), time.time()
+    actor, adapted = adapt_teacher(teacher_run, cfg, seed, threads, beat)
+    return actor, adapted, record_adaptation(teacher_run, key, adapted, torch.get_rng_state(), time.time() - start)
+
+
+def adapt(teacher_run: str, cfg: DaggerConfig, seed: int = 0, threads: int = 0, beat=None) -> tuple[str, bool]:
+    """`lab adapt`: (the adaptation run of ``teacher_run`` for ``cfg`` and ``seed``, whether it was made now): the
+    stored one of the same key (lab/training/stored_adaptation.py), else ``adapt_teacher`` run and stored. The
+    adaptation `lab distill --teacher RUN --seed SEED` with the same settings and threads then loads."""
+    cfg.check()
+    if not cfg.adapt_iterations:
+        raise UserInputError("lab adapt with adapt_iterations=0: there is no adaptation to make (lab distill uses the "
+                             "teacher as trained)")
+    _use_threads(threads)
+    found = find_adaptation(teacher_run, adaptation_key(cfg, seed))
+    if found:
+        return found, False
+    with sigterm_raises():  # `kill PID`: exit 143, nothing stored
+        return _adapt_and_store(teacher_run, cfg, seed, threads, beat)[2], True
+
+
+def adapted_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int, runner, beat=None, reuse: bool = True):
+    """(actor, its policy dict as student/adapted_teacher.pt holds it, the adaptation run, whether it was made now)
+    for a distillation: the stored adaptation of the same key loaded into ``runner``'s actor (the DAgger runner,
+    built from the teacher's checkpoint) with torch's generator set where the adaptation left it, else (or with
+    ``reuse`` false) ``adapt_teacher`` run now and stored. Either way the DAgger after it draws the same numbers
+    (lab/training/stored_adaptation.py)."""
+    found = find_adaptation(teacher_run, adaptation_key(cfg, seed)) if reuse else None
+    if found is None:
+        return (*_adapt_and_store(teacher_run, cfg, seed, threads, beat), True)
+    adapted, rng_state = load_adaptation(found)
+    if beat is not None:
+        beat.say(f"adaptation: run {found}, stored (lab adapt); not made again")
+    runner.alg.load({"actor_state_dict": adapted["actor_state_dict"]}, {"actor": True}, True)
+    actor = runner.alg.get_policy()
+    freeze_normalizers(actor)
+    torch.set_rng_state(rng_state)
+    return actor, adapted, found, False
+
+
+def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
+            console: bool = True, threads: int = 0, tags: dict[str, str] | None = None,
+            heartbeat: Heartbeat | None = None, reuse_adaptation: bool = True) -> str:
+    """Train a student of ``teacher_run`` (module doc) and return its run id. ``threads`` > 0 limits torch and
+    MuJoCo to that many threads (to distil beside a training), 0 uses every core. ``tags``: more tags for the
+    student run from its creation (a study's, so that a sweep finding it RUNNING after a kill can end it).
+    ``heartbeat``: with ``console=False``, its progress lines and every validation's (a sweep's student stage).
+    ``reuse_adaptation``: load the teacher's stored adaptation of these settings where there is one (`lab adapt`;
+    the student is the same, bit for bit); false: adapt again (and store that one too)."""
+    cfg = cfg or DaggerConfig()
+    cfg.check()
+    _use_threads(threads)
     env_threads = (f"env.nthread={threads}",) if threads else ()
     num_envs = cfg.num_envs
     env, _, tcfg, runner = load_policy(teacher_run, num_envs, dagger_env_overrides(cfg, seed, threads))
@@ -205,10 +255,12 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     env.episode_length_buf = torch.randint(0, env.max_episode_length, (num_envs,))
     beat = console_heartbeat() if console else heartbeat
     adapting = time.time()
-    with sigterm_raises():  # `kill PID` in the adaptation: exit 143 as in DAgger (no run exists yet)
-        teacher_actor, adapted = (adapt_teacher(teacher_run, cfg, seed, threads, beat) if cfg.adapt_iterations
-                                  else (runner.alg.get_policy(), None))
-    adaptation_s = time.time() - adapting if adapted is not None else 0.0
+    teacher_actor, adapted, adaptation_run, made = runner.alg.get_policy(), None, None, False
+    if cfg.adapt_iterations:
+        with sigterm_raises():  # `kill PID` in the adaptation: exit 143 as in DAgger (no student run exists yet)
+            teacher_actor, adapted, adaptation_run, made = adapted_teacher(teacher_run, cfg, seed, threads, runner,
+                                                                           beat, reuse_adaptation)
+    adaptation_s = time.time() - adapting if made else 0.0  # a stored adaptation was made before
     student = Student(teacher_actor, cfg.history, cfg.normalize_history, cfg.train_trunk, cfg.history_fill)
     groups = [{"params": student.encoder.parameters(), "lr": cfg.learning_rate}]
     if cfg.train_trunk:
@@ -219,7 +271,8 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
     run_id = c.create_run(exp, run_name=f"student-{tcfg.run.config}-s{tcfg.run.seed}", tags={
         KIND_TAG: "student", TEACHER_TAG: teacher_run, CONFIG_TAG: tcfg.run.config,
         SEED_TAG: str(tcfg.run.seed), PROFILE_TAG: tcfg.run.profile, GIT_SHA_TAG: git_sha(),
-        "mlflow.parentRunId": teacher_run, **(tags or {})}).info.run_id
+        "mlflow.parentRunId": teacher_run, **({ADAPTATION_RUN_TAG: adaptation_run} if adaptation_run else {}),
+        **(tags or {})}).info.run_id
     for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
         c.log_param(run_id, f"distill.{k}", v)
     c.log_metric(run_id, ADAPTATION_SECONDS, adaptation_s)
