@@ -47,6 +47,8 @@ def test_a_distillation_from_the_stored_adaptation_makes_the_student_one_that_ad
     first = distill(run_id, _cfg(5), eval_steps=5, console=False)
     stored = [r for r in _adaptations(run_id) if r.data.params.get("adapt.adapt_envs") == "5"]
     assert len(stored) == 1 and stored[0].info.status == "FINISHED"
+    took = stored[0].data.metrics[ADAPTATION_SECONDS]  # the run spans its adaptation (started when it began)
+    assert took > 0 and stored[0].info.end_time - stored[0].info.start_time >= 1000 * took - 1
     second = distill(run_id, _cfg(5), eval_steps=5, console=False)
     assert len([r for r in _adaptations(run_id) if r.data.params.get("adapt.adapt_envs") == "5"]) == 1
     c = tracking.client()

@@ -197,7 +197,7 @@ def _adapt_and_store(teacher_run: str, cfg: DaggerConfig, seed: int, threads: in
     """(actor, policy dict, the adaptation run): ``adapt_teacher`` now, stored with torch's generator after it."""
     key, start = adaptation_key(cfg, seed), time.time()
     actor, adapted = adapt_teacher(teacher_run, cfg, seed, threads, beat)
-    return actor, adapted, record_adaptation(teacher_run, key, adapted, torch.get_rng_state(), time.time() - start)
+    return actor, adapted, record_adaptation(teacher_run, key, adapted, torch.get_rng_state(), start)
 
 
 def adapt(teacher_run: str, cfg: DaggerConfig, seed: int = 0, threads: int = 0, beat=None) -> tuple[str, bool]:

@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import tempfile
+import time
 
 import torch
 
@@ -53,14 +54,16 @@ def find_adaptation(teacher_run: str, key: dict) -> str | None:
     return found[0].info.run_id if found else None
 
 
-def record_adaptation(teacher_run: str, key: dict, adapted: dict, rng_state: torch.Tensor, seconds: float) -> str:
-    """Store an adaptation of ``teacher_run`` (``adapted``: ``adapt_teacher``'s policy dict; ``rng_state``: torch's
-    generator after it) as a finished run of its own; return its id. Params adapt.<key field>; metric
-    distill/adaptation_seconds, the adaptation's wall time."""
+def record_adaptation(teacher_run: str, key: dict, adapted: dict, rng_state: torch.Tensor, started: float) -> str:
+    """Store an adaptation of ``teacher_run`` made since ``started`` (time.time(); ``adapted``: ``adapt_teacher``'s
+    policy dict; ``rng_state``: torch's generator after it) as a finished run of its own, started then; return its
+    id. Params adapt.<key field>; metric distill/adaptation_seconds, the adaptation's wall time."""
+    seconds = time.time() - started
     c = tracking.client()
     teacher = tracking.get_run(teacher_run)
     tags = teacher.data.tags
-    run_id = c.create_run(teacher.info.experiment_id, run_name=f"adaptation-{teacher.info.run_name}", tags={
+    run_id = c.create_run(teacher.info.experiment_id, run_name=f"adaptation-{teacher.info.run_name}",
+                          start_time=int(started * 1000), tags={
         KIND_TAG: ADAPTATION_KIND, TEACHER_TAG: teacher_run, "mlflow.parentRunId": teacher_run,
         ADAPTATION_KEY_TAG: key_hash(key), GIT_SHA_TAG: git_sha(),
         **{k: tags[k] for k in (CONFIG_TAG, SEED_TAG, PROFILE_TAG) if k in tags}}).info.run_id
