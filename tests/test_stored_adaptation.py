@@ -126,17 +126,20 @@ def test_an_exported_adaptation_imports_linked_and_a_new_machine_distils_the_sam
 
 def test_a_crafted_or_foreign_adaptation_file_is_refused_in_one_line(smoke_teacher, monkeypatch, tmp_path):
     """An adaptation run whose file holds a pickled object (not weights) is refused by the weights_only load; one
-    whose file is a plain policy (no generator state) is named as no adaptation of this format."""
+    whose file is a plain policy (no generator state) or no dict is named as no adaptation of this format; one
+    without the file says so."""
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     c = tracking.client()
     exp = c.get_run(run_id).info.experiment_id
     for content, needle in ((tmp_path, "holds more than weights and numbers"),
-                            ({"actor_state_dict": {}}, "is not a idh-adaptation/1 adaptation")):
+                            ({"actor_state_dict": {}}, "is not a idh-adaptation/1 adaptation"),
+                            ([1, 2], "is not a idh-adaptation/1 adaptation"), (None, "has no adaptation/adapted_teacher.pt")):
         crafted = c.create_run(exp, tags={KIND_TAG: ADAPTATION_KIND, TEACHER_TAG: run_id}).info.run_id
         path = tmp_path / "adapted_teacher.pt"
-        torch.save(content, path)  # tmp_path: a pickled PosixPath, a class weights_only refuses to build
-        c.log_artifact(crafted, str(path), "adaptation")
+        if content is not None:  # None: a run without the file
+            torch.save(content, path)  # tmp_path: a pickled PosixPath, a class weights_only refuses to build
+            c.log_artifact(crafted, str(path), "adaptation")
         with pytest.raises(UserInputError, match=needle) as err:
             load_adaptation(crafted)
         assert "\n" not in str(err.value)

@@ -6,7 +6,7 @@ distillation seed and torch's thread count (which orders the float sums). It lea
 it uses: the adapted actor and the state of torch's global generator, from which the student's initial weights and
 DAgger's draws come. Both are stored (a run of kind "adaptation" in the teacher's experiment, a child of the
 teacher, tagged with the key's hash; artifact ``ADAPTED_TEACHER``), so a later distillation of the same key loads
-them and goes on bit for bit as if it had adapted itself (tests/test_student.py). The adaptation is a property of
+them and goes on bit for bit as if it had adapted itself (tests/test_stored_adaptation.py). The adaptation is a property of
 the teacher, not of the student: `lab adapt` makes it right after a teacher's training (``make baseline``), and
 every student of that teacher then pays DAgger alone. A change of ``adapt_teacher``'s math bumps
 ``ADAPTATION_FORMAT``, part of the key, so that an adaptation stored before it is not reused.
@@ -89,8 +89,14 @@ def load_adaptation(run_id: str) -> tuple[dict, torch.Tensor]:
     if tracking.get_run(run_id).data.tags.get(KIND_TAG) != ADAPTATION_KIND:
         raise UserInputError(f"run {run_id} is not an adaptation run (`lab adapt --teacher RUN` makes one)")
     with tempfile.TemporaryDirectory(prefix="idh-adaptation-") as folder:
-        saved = load_weights(c.download_artifacts(run_id, ADAPTED_TEACHER, folder), "adaptation", "`lab adapt`")
-    if saved.get("adaptation_format") != ADAPTATION_FORMAT or not isinstance(saved.get("rng_state"), torch.Tensor):
+        try:
+            path = c.download_artifacts(run_id, ADAPTED_TEACHER, folder)
+        except Exception:  # noqa: BLE001 - mlflow's errors for a missing artifact vary by store
+            raise UserInputError(f"adaptation run {run_id} has no {ADAPTED_TEACHER}; make it again with `lab adapt "
+                                 "--teacher RUN`") from None
+        saved = load_weights(path, "adaptation", "`lab adapt`")
+    if (not isinstance(saved, dict) or saved.get("adaptation_format") != ADAPTATION_FORMAT
+            or not isinstance(saved.get("rng_state"), torch.Tensor)):
         raise UserInputError(f"run {run_id}'s {ADAPTED_TEACHER} is not a {ADAPTATION_FORMAT} adaptation; "
                              "make it again with `lab adapt --teacher RUN`")
     rng_state = saved.pop("rng_state")
