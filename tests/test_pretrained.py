@@ -146,6 +146,39 @@ def test_each_shipped_students_command_makes_its_settings_under_todays_defaults(
     assert checked == 3
 
 
+def test_each_shipped_adaptations_command_makes_its_key_and_links_its_teacher():
+    """COMMAND.txt's `lab adapt` line, parsed by the CLI's own parser, gives the key the shipped adaptation run was
+    stored under (its adapt.* params: today's DaggerConfig defaults, the seed, the 2 threads of the box it was
+    made on) and names its teacher; each shipped teacher has one."""
+    import argparse
+    import shlex
+
+    from lab.cli.training import adapt_arguments
+    from lab.store.pretrained import available, pretrained_root
+    from lab.store.results import read_runs
+    from lab.training.distill import dagger_config
+    from lab.training.stored_adaptation import KEY_FIELDS, adaptation_key, key_hash
+
+    checked = 0
+    for name in available():
+        folder = os.path.join(pretrained_root(), name)
+        runs = read_runs(folder)
+        adaptations = [r for r in runs if r.kind == "adaptation"]
+        lines = [line for line in open(os.path.join(folder, "COMMAND.txt")) if line.startswith("lab adapt ")]
+        assert len(lines) == len(adaptations) == 1, name
+        p = argparse.ArgumentParser()
+        adapt_arguments(p)
+        args = p.parse_args(shlex.split(lines[0])[2:])
+        record = adaptations[0].record
+        teacher = next(r for r in runs if r.kind == "teacher")
+        assert args.teacher == record["tags"]["idh.teacher"] == teacher.run_id, name
+        key = {**adaptation_key(dagger_config(args.set or ()), args.seed), "torch_threads": 2}
+        assert {f"adapt.{k}": str(v) for k, v in key.items()} == record["params"], name
+        assert record["tags"]["idh.adaptation_key"] == key_hash(key) and set(KEY_FIELDS) < set(key), name
+        checked += 1
+    assert checked == 3
+
+
 @pytest.mark.slow
 def test_the_shipped_baseline_student_walks_by_the_verdict(lab_env, capsys):
     # the positive case of the verdict (the smoke teachers above and in test_walk_check.py are its negative):
