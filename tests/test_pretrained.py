@@ -106,7 +106,7 @@ def test_seal_lists_an_edited_command_and_refuses_a_folder_without_one(tmp_path)
     with pytest.raises(UserInputError, match="COMMAND.txt does not match its sha256"):
         read_runs(str(folder))
     manifest = seal(str(folder))
-    assert len(read_runs(str(folder))) == 2 and manifest["files"][0]["file"] == "COMMAND.txt"
+    assert len(read_runs(str(folder))) == 3 and manifest["files"][0]["file"] == "COMMAND.txt"
     os.remove(folder / "COMMAND.txt")
     with pytest.raises(UserInputError, match="no COMMAND.txt"):
         seal(str(folder))
