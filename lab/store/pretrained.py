@@ -1,8 +1,9 @@
 """Pretrained policies shipped with the package: `--pretrained NAME [--student]` on replay, eval and walk-check.
 
 Each shipped policy is a results folder (``lab/store/results.py``) under ``lab/pretrained/<NAME>/``: one teacher
-run and, when distilled, its student and the teacher's stored adaptation (``lab adapt``, for `lab distill`), with the resolved config, the commit (tag ``idh.git_sha``), the config
-hash, the command that made it (``COMMAND.txt``) and its walk-check summary (``walk.json``). Using one imports
+run and, when distilled, its student and the teacher's stored adaptation (``lab adapt``, which `lab distill` loads),
+with the resolved config, the commit (tag ``idh.git_sha``), the config hash, the command that made it
+(``COMMAND.txt``) and its walk-check summary (``walk.json``). Using one imports
 it into the current MLflow store the first time (``import_results``: checked against its manifest, then
 idempotent), so every command that takes ``--run`` works on it with no training. ``--student`` gives the
 student's exported ``policy.onnx`` instead, for the commands that take ``--policy``.
