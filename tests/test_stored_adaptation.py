@@ -80,6 +80,14 @@ def test_lab_adapt_makes_an_adaptation_once_per_key_and_distill_takes_it(smoke_t
     assert adapt(run_id, _cfg(6), seed=0) == (made, False)
     other, new_other = adapt(run_id, _cfg(6), seed=1)
     assert new_other and other != made
+    from lab.store.runs import format_runs, list_runs
+
+    rows = {r["run_id"]: r for r in list_runs()}
+    assert rows[run_id]["adaptations"] >= 2  # `lab runs` counts the stored ones (other tests' keys too)
+    listed = next(line for line in format_runs(list(rows.values())).splitlines() if line.startswith(run_id))
+    assert listed.split()[-1] == str(rows[run_id]["adaptations"])
+    none = {**rows[run_id], "adaptations": 0}
+    assert format_runs([none]).splitlines()[-1].split()[-1] == "-"  # a teacher with none stored
     sid = distill(run_id, _cfg(6), eval_steps=5, console=False)
     run = tracking.client().get_run(sid)
     assert run.data.tags[ADAPTATION_RUN_TAG] == made and run.data.metrics[ADAPTATION_SECONDS] == 0

@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from lab.store import tracking
-from lab.store.run_record import CONFIG_TAG, PROFILE_TAG, SEED_TAG
+from lab.store.run_record import ADAPTATION_KIND, CONFIG_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG
 from trainers.names import ENV_STEPS_PER_S, episode_sum_key
 
 TRACKING = episode_sum_key("tracking_lin_vel")
 
 
 def list_runs(experiment: str | None = None) -> list[dict]:
-    """One dict per training run (newest first): id, config, seed, profile, status, iterations, tracking."""
+    """One dict per training run (newest first): id, config, seed, profile, status, iterations, tracking, and
+    ``adaptations``: how many finished adaptations of it are stored (`lab adapt`, for `lab distill`)."""
     c = tracking.client()
     exps = [c.get_experiment_by_name(experiment)] if experiment else c.search_experiments()
     exps = [e for e in exps if e is not None]
@@ -19,21 +20,27 @@ def list_runs(experiment: str | None = None) -> list[dict]:
     runs = c.search_runs([e.experiment_id for e in exps], filter_string="tags.`idh.kind` = 'teacher'",
                          order_by=["attributes.start_time DESC"], max_results=1000)
     names = {e.experiment_id: e.name for e in exps}
+    adaptations: dict[str, int] = {}
+    for a in c.search_runs(list(names), filter_string=f"tags.`{KIND_TAG}` = '{ADAPTATION_KIND}' and "
+                           "attributes.status = 'FINISHED'", max_results=5000):
+        adaptations[a.data.tags.get(TEACHER_TAG)] = adaptations.get(a.data.tags.get(TEACHER_TAG), 0) + 1
     out = []
     for r in runs:
         iters = max((m.step for m in c.get_metric_history(r.info.run_id, ENV_STEPS_PER_S)), default=-1) + 1
         out.append({"run_id": r.info.run_id, "experiment": names[r.info.experiment_id],
                     "config": r.data.tags.get(CONFIG_TAG, "?"), "seed": r.data.tags.get(SEED_TAG, "?"),
                     "profile": r.data.tags.get(PROFILE_TAG, "?"), "status": r.info.status,
-                    "iterations": iters, "tracking_lin_vel": r.data.metrics.get(TRACKING)})
+                    "iterations": iters, "tracking_lin_vel": r.data.metrics.get(TRACKING),
+                    "adaptations": adaptations.get(r.info.run_id, 0)})
     return out
 
 
 def format_runs(rows: list[dict]) -> str:
-    head = f"{'run id':<34}{'config':<10}{'seed':>5}  {'profile':<8}{'status':<10}{'iters':>6}  {'tracking_lin_vel':>16}"
+    head = (f"{'run id':<34}{'config':<10}{'seed':>5}  {'profile':<8}{'status':<10}{'iters':>6}  {'tracking_lin_vel':>16}"
+            f"  {'adapted':>7}")
     lines = [head, "-" * len(head)]
     for r in rows:
         track = "-" if r["tracking_lin_vel"] is None else f"{r['tracking_lin_vel']:.3f}"
         lines.append(f"{r['run_id']:<34}{r['config']:<10}{r['seed']:>5}  {r['profile']:<8}{r['status']:<10}"
-                     f"{r['iterations']:>6}  {track:>16}")
+                     f"{r['iterations']:>6}  {track:>16}  {r['adaptations'] or '-':>7}")
     return "\n".join(lines)
