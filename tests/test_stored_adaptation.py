@@ -154,16 +154,25 @@ def test_a_crafted_or_foreign_adaptation_file_is_refused_in_one_line(smoke_teach
 
 
 def test_lab_train_adapt_stores_the_new_teachers_adaptation_for_lab_distills_defaults(lab_main, monkeypatch):
-    """`lab train --adapt` hands the run it just trained to adapt() with lab distill's default settings and seed 0
-    (adapt() itself is stubbed: the defaults' 120 iterations of 768 robots are minutes); without --adapt, no call."""
+    """`lab train --adapt` hands the run it just trained to adapt() with lab distill's default settings and seed 0,
+    at the torch thread count the process had before the training (which leaves torch at the smoke profile's
+    run.collect_threads, 1): the key's thread count is then a fresh `lab distill`'s. adapt() itself is stubbed: the
+    defaults' 120 iterations of 768 robots are minutes. Without --adapt, no call."""
     import lab.training.distill as distill_module
 
     calls = []
-    monkeypatch.setattr(distill_module, "adapt", lambda run, cfg, *a, **k: calls.append((run, cfg, a)) or ("A1", True))
-    code, out, err = lab_main("train", "--config", "baseline", "--profile", "smoke", "--adapt")
+    monkeypatch.setattr(distill_module, "adapt", lambda run, cfg, *a, **k: calls.append(
+        (run, cfg, a, torch.get_num_threads())) or ("A1", True))
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)  # not the profile's collect_threads, so that a training left unrestored shows
+    try:
+        code, out, err = lab_main("train", "--config", "baseline", "--profile", "smoke", "--adapt")
+    finally:
+        torch.set_num_threads(before)
     assert code == 0, err
     run_id = out.split("finished run ")[1].split()[0]
     assert len(calls) == 1 and calls[0][0] == run_id and calls[0][1] == DaggerConfig() and calls[0][2] == ()
+    assert calls[0][3] == 2
     assert f"adaptation run A1 (lab distill --teacher {run_id} loads it)" in out
     code, out, _ = lab_main("train", "--config", "baseline", "--profile", "smoke")
     assert code == 0 and len(calls) == 1 and "adaptation run" not in out

@@ -22,6 +22,8 @@ def train_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def train_command(args: argparse.Namespace) -> int:
+    import torch
+
     from lab.config.presets import resolve
     from lab.training.train import train
     from trainers.ppo.idh_ppo import TrainingDivergedError
@@ -32,6 +34,7 @@ def train_command(args: argparse.Namespace) -> int:
     if args.device:  # the whole run: policy and PPO, and the physics when env.backend=warp
         overrides += [f"run.device={args.device}", f"env.warp.device={args.device}"]
     cfg = None if args.resume else resolve(args.config, args.profile, args.seed, overrides, args.robot_xml)
+    threads = torch.get_num_threads()  # the training leaves torch at its run.collect_threads
     try:
         run_id = train(cfg, resume=args.resume)
     except TrainingDivergedError as exc:
@@ -43,6 +46,8 @@ def train_command(args: argparse.Namespace) -> int:
         from lab.training.heartbeat import console_heartbeat
         from trainers.student.dagger import DaggerConfig
 
+        # at the thread count this process started with, as a `lab distill` process has it: part of the stored key
+        torch.set_num_threads(threads)
         adaptation, _ = adapt(run_id, DaggerConfig(), beat=console_heartbeat())
         print(f"adaptation run {adaptation} (lab distill --teacher {run_id} loads it)")
     return 0
