@@ -176,3 +176,21 @@ def test_lab_train_adapt_stores_the_new_teachers_adaptation_for_lab_distills_def
     assert f"adaptation run A1 (lab distill --teacher {run_id} loads it)" in out
     code, out, _ = lab_main("train", "--config", "baseline", "--profile", "smoke")
     assert code == 0 and len(calls) == 1 and "adaptation run" not in out
+
+
+def test_the_lab_adapt_command_makes_then_finds_the_adaptation(smoke_teacher, monkeypatch, capsys):
+    """`lab adapt --teacher RUN --set ...` in-process: the first call makes and stores it (exit 0), the second
+    prints the same run as already stored."""
+    from lab.cli import main
+
+    run_id, data = smoke_teacher
+    monkeypatch.setenv("IDH_DATA_DIR", str(data))
+    tiny = ["--set", "adapt_envs=8", "--set", "adapt_critic_iterations=1", "--set", "adapt_iterations=1"]
+    assert main(["adapt", "--teacher", run_id, *tiny]) == 0
+    first = capsys.readouterr().out
+    assert "made and stored" in first
+    made = first.split("adaptation run ")[1].split()[0]
+    assert find_adaptation(run_id, adaptation_key(DaggerConfig(adapt_envs=8, adapt_critic_iterations=1,
+                                                               adapt_iterations=1), 0)) == made
+    assert main(["adapt", "--teacher", run_id, *tiny]) == 0
+    assert f"adaptation run {made} of teacher {run_id}: already stored" in capsys.readouterr().out

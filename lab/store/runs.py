@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 from lab.store import tracking
 from lab.store.run_record import ADAPTATION_KIND, CONFIG_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG
 from trainers.names import ENV_STEPS_PER_S, episode_sum_key
@@ -20,10 +22,9 @@ def list_runs(experiment: str | None = None) -> list[dict]:
     runs = c.search_runs([e.experiment_id for e in exps], filter_string="tags.`idh.kind` = 'teacher'",
                          order_by=["attributes.start_time DESC"], max_results=1000)
     names = {e.experiment_id: e.name for e in exps}
-    adaptations: dict[str, int] = {}
-    for a in c.search_runs(list(names), filter_string=f"tags.`{KIND_TAG}` = '{ADAPTATION_KIND}' and "
-                           "attributes.status = 'FINISHED'", max_results=5000):
-        adaptations[a.data.tags.get(TEACHER_TAG)] = adaptations.get(a.data.tags.get(TEACHER_TAG), 0) + 1
+    adaptations = Counter(a.data.tags.get(TEACHER_TAG) for a in c.search_runs(
+        list(names), filter_string=f"tags.`{KIND_TAG}` = '{ADAPTATION_KIND}' and attributes.status = 'FINISHED'",
+        max_results=5000))
     out = []
     for r in runs:
         iters = max((m.step for m in c.get_metric_history(r.info.run_id, ENV_STEPS_PER_S)), default=-1) + 1
@@ -31,7 +32,7 @@ def list_runs(experiment: str | None = None) -> list[dict]:
                     "config": r.data.tags.get(CONFIG_TAG, "?"), "seed": r.data.tags.get(SEED_TAG, "?"),
                     "profile": r.data.tags.get(PROFILE_TAG, "?"), "status": r.info.status,
                     "iterations": iters, "tracking_lin_vel": r.data.metrics.get(TRACKING),
-                    "adaptations": adaptations.get(r.info.run_id, 0)})
+                    "adaptations": adaptations[r.info.run_id]})
     return out
 
 
