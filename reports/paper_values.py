@@ -10,6 +10,14 @@ from __future__ import annotations
 
 CONFIGS = ("baseline", "no_aux", "with_aux")
 
+# Table III's window. The paper gives Table III's episode sums "averaged over 5 runs" of its 5000-iteration training
+# and no window; its text speaks of the converged behaviour. A cpu-profile teacher stops at its selected checkpoint,
+# 241-361 iterations in, and its last curriculum (randomization ranges, iterations 130-230) ends just before: the
+# last 50 iterations up to the selection run at the final weights and actuator and at >= 60% of the final ranges
+# (most at 100%), while 100 would reach back to 12% of them. This is the one declaration: `lab report --last-k`'s
+# default, the studies' objective.last_k default and RESULTS.md's sentence (a generated block) read it.
+CONVERGED_WINDOW = 50
+
 TABLE_III: dict[str, tuple[float, float, float]] = {
     "tracking_lin_vel": (16.90, 16.62, 16.58),
     "tracking_ang_vel": (7.63, 7.82, 7.55),

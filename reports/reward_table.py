@@ -2,9 +2,9 @@
 
 Input: a long table of metric points (columns run_id, config, seed, metric, step, value) as
 ``lab.reporting.report_data`` fetches from MLflow. A run's value for a term = the mean of its
-``episode_sum/<term>`` over its last ``last_k`` logged iterations (default 100: the converged part
-of a 5000-iteration paper run; a shorter run uses what it has). A cell = mean over the seeds of a
-configuration with its 95% t interval; optionally Welch's p-value against the baseline.
+``episode_sum/<term>`` over its last ``last_k`` logged iterations up to its selected checkpoint (default
+``CONVERGED_WINDOW``; a shorter run uses what it has). A cell = mean over the seeds of a configuration with its
+95% t interval; optionally Welch's p-value against the baseline.
 Rows: the 16 terms in the paper's order and names, then the dynamics reward.
 """
 
@@ -14,6 +14,7 @@ import math
 
 import pandas as pd
 
+from reports.paper_values import CONVERGED_WINDOW
 from reports.real_robot import CONFIG_LABELS
 from reports.robust_table import Cells, robust_table
 from reports.stats import mean_ci, welch_p
@@ -23,7 +24,15 @@ from trainers.names import DYNAMICS_TERM, PAPER_LABELS, REWARD_TERMS, SHAPING_TE
 DECIMALS = {"tracking_lin_vel": 2, "tracking_ang_vel": 2}
 
 
-def run_values(hist: pd.DataFrame, last_k: int = 100) -> pd.DataFrame:
+
+def window_markdown(last_k: int) -> str:
+    """The sentence that states Table III's window (a generated block of RESULTS.md: it cannot disagree)."""
+    return (f"Mean episode sums of the paper's 16 terms plus r_dyn over each teacher's last {last_k} logged "
+            f"iterations up to its selected checkpoint (the run stops there; `lab report --last-k`, default "
+            f"{CONVERGED_WINDOW}: reports/paper_values.py, CONVERGED_WINDOW).\n")
+
+
+def run_values(hist: pd.DataFrame, last_k: int = CONVERGED_WINDOW) -> pd.DataFrame:
     """One row per (run, term): config, seed, value = mean of the last ``last_k`` points."""
     keys = {episode_sum_key(t): t for t in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS)}
     h = hist[hist["metric"].isin(keys)]
@@ -50,14 +59,14 @@ def _cells(vals: pd.DataFrame, configs: list[str]) -> list[Cells]:
     return cells
 
 
-def reward_cells(hist: pd.DataFrame, last_k: int = 100) -> tuple[list[Cells], list[str]]:
+def reward_cells(hist: pd.DataFrame, last_k: int = CONVERGED_WINDOW) -> tuple[list[Cells], list[str]]:
     """Each row's run values per configuration (the rows of ``reward_table``) and the configurations."""
     vals = run_values(hist, last_k)
     configs = _configs(vals)
     return _cells(vals, configs), configs
 
 
-def reward_robust_table(hist: pd.DataFrame, last_k: int = 100) -> Table:
+def reward_robust_table(hist: pd.DataFrame, last_k: int = CONVERGED_WINDOW) -> Table:
     """The reward table's cells as IQM and probability of improvement over the baseline (robust_table.py)."""
     cells, configs = reward_cells(hist, last_k)
     return robust_table("Reward Improvements with Dynamics Reward", cells, configs, CONFIG_LABELS,
@@ -65,7 +74,7 @@ def reward_robust_table(hist: pd.DataFrame, last_k: int = 100) -> Table:
                         arrows=False)
 
 
-def reward_table(hist: pd.DataFrame, last_k: int = 100, pvalues: bool = False) -> Table:
+def reward_table(hist: pd.DataFrame, last_k: int = CONVERGED_WINDOW, pvalues: bool = False) -> Table:
     vals = run_values(hist, last_k)
     configs = _configs(vals)
     cells = _cells(vals, configs)

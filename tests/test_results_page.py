@@ -87,3 +87,30 @@ def test_a_report_of_the_students_logs_alone_names_the_students_that_do_not_walk
     code, _, err = lab_main("report", "--all", *mini.REPORT, "--policy", "teacher", "--out", tmp_path / "t")
     assert code == 0, err
     assert "Students that do not walk" not in (tmp_path / "t" / "real_robot.md").read_text()
+
+
+def test_a_page_whose_window_sentence_says_another_window_is_refused(lab_main, tmp_path):
+    """Table III's window is stated in a generated block: a page that says 100 iterations over tables of 2 fails."""
+    page = open(mini.PAGE).read()
+    said = "over each teacher's last 2 logged iterations"
+    assert said in page
+    other = tmp_path / "page.md"
+    other.write_text(page.replace(said, "over each teacher's last 100 logged iterations"))
+    code, _, err = lab_main("report", "--all", *mini.REPORT, "--out", tmp_path / "report", "--check-md", other)
+    assert code == 1 and "block(s) reward_window differ from the report of" in err
+
+
+def test_table_iii_window_is_declared_once():
+    """`lab report --last-k`'s default and the studies' objective.last_k default are CONVERGED_WINDOW; no study file
+    states a window of its own (RESULTS.md's sentence is the generated block above)."""
+    import glob
+    import tomllib
+
+    from lab.cli import build_parser
+    from reports.paper_values import CONVERGED_WINDOW
+
+    assert CONVERGED_WINDOW == 50
+    args = build_parser().parse_args(["report", "--all", "--out", "x"])
+    assert args.last_k == CONVERGED_WINDOW
+    for path in glob.glob(os.path.join(mini.ROOT, "studies", "*.toml")):
+        assert "last_k" not in tomllib.load(open(path, "rb")).get("objective", {}), path

@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 
+from reports.paper_values import CONVERGED_WINDOW
 from trainers.errors import UserInputError
 
 
@@ -28,7 +29,9 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
                         "students' metric tables, the teachers' beside them)")
     p.add_argument("--from", dest="source", default=None, metavar="results/NAME",
                    help="read runs and robot logs from a results folder (`lab results export`), not the MLflow store")
-    p.add_argument("--last-k", type=int, default=100, help="iterations averaged per run for the reward table")
+    p.add_argument("--last-k", type=int, default=CONVERGED_WINDOW,
+                   help=f"iterations averaged per run for the reward table, up to its selected checkpoint (default "
+                        f"{CONVERGED_WINDOW}: Table III's window, reports/paper_values.py)")
     p.add_argument("--pvalues", action="store_true", help="Welch p-values against the baseline")
     p.add_argument("--format", choices=("latex", "md", "csv"), default="md")
     p.add_argument("--out", default=None, help="folder to write into (default: print tables, figures to .)")

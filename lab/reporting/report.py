@@ -18,7 +18,8 @@ from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
 from reports.real_robot import (CONFIG_LABELS, logs_of, measure_logs, read_logs, real_robot_robust_table,
                                 real_robot_table)
-from reports.reward_table import reward_cells, reward_robust_table, reward_table
+from reports.paper_values import CONVERGED_WINDOW
+from reports.reward_table import reward_cells, reward_robust_table, reward_table, window_markdown
 from reports.study_runs import study_runs_csv, study_runs_markdown
 from reports.tables import RENDERERS
 from trainers.atomic import atomic_path
@@ -119,9 +120,9 @@ def _logs(logs, source) -> list[str]:
     return files
 
 
-def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
-               pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None, where=(),
-               policy: str | None = None) -> str:
+def table_text(name: str, fmt: str, run_ids=None, experiment=None, study=None, logs=None,
+               last_k=CONVERGED_WINDOW, pvalues=False, torque_safe_frac=0.8, torque_rate_safe=300.0, source=None,
+               where=(), policy: str | None = None) -> str:
     render, _ = RENDERERS[fmt]
     if name in ("rewards", "rewards_iqm"):
         runs, hist = _runs_hist(run_ids, experiment, study, source=source, where=where)
@@ -172,7 +173,7 @@ def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tu
     return written, lines
 
 
-def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=100,
+def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=CONVERGED_WINDOW,
                log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None,
                where=(), policy: str | None = None) -> dict:
     """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
@@ -222,6 +223,7 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
                                                 "Table IV (robot logs)", comparison_rows(
             measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS), students_note),
     }
+    paper_md["reward_window"] = window_markdown(last_k)
     paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS, source.size() if source else None)
     for name, text in paper_md.items():
         written.append(write_text(os.path.join(out_dir, f"{name}.md"), text))

@@ -9,6 +9,7 @@ import math
 from lab.store import tracking
 from lab.store.run_record import CONFIG_TAG
 from lab.sweep.spec import StudySpec
+from reports.paper_values import CONVERGED_WINDOW
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
 
@@ -90,6 +91,6 @@ def baseline_tracking(spec: StudySpec) -> float:
     if not runs:
         raise UserInputError(f"study {spec.name}: baseline_tracking = \"auto\" needs finished baseline runs of profile "
                              f"{spec.profile}; run `make baseline PROFILE={spec.profile}` first or set a number")
-    last_k = int(spec.objective.get("last_k", 50))
+    last_k = int(spec.objective.get("last_k", CONVERGED_WINDOW))
     vals = [_seed_metrics(r.info.run_id, last_k, [])["tracking_lin_vel"] for r in runs]
     return sum(vals) / len(vals)
