@@ -44,9 +44,9 @@ import torch
 from lab.store import tracking
 from lab.store.paths import data_dir, runs_dir
 from lab.store.run_record import (
-    ADAPTATION_KIND, ADAPTATION_RUN_TAG, ADAPTED_TEACHER, CONFIG_TAG, KIND_TAG, LOCAL_DIR_TAG, SEED_TAG, SELECTED_BY,
-    SELECTED_CHECKPOINT, SELECTED_ITERATION, SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG, WALKS, load_run_config, present_run,
-    run_or_none,
+    ADAPTATION_KIND, ADAPTATION_RUN_TAG, ADAPTED_TEACHER, CONFIG_HASH_TAG, CONFIG_TAG, KIND_TAG, LOCAL_DIR_TAG,
+    PROFILE_TAG, SEED_TAG, SELECTED_BY, SELECTED_CHECKPOINT, SELECTED_ITERATION, SOURCE_RUN_ID, STUDY_TAG, TEACHER_TAG,
+    WALKS, load_run_config, present_run, run_or_none,
 )
 from trainers.atomic import atomic_path, file_sha256
 from trainers.errors import UserInputError
@@ -236,13 +236,56 @@ def write_manifest(out: str, beside: tuple[str, ...] = ()) -> dict:
     return manifest
 
 
+def _setup(tags: dict, params: dict) -> tuple:
+    """What names a teacher's point in a results folder: its configuration and ID-head coefficients."""
+    return tags.get(CONFIG_TAG), params.get("idh.alpha_dyn"), params.get("idh.w_dyn")
+
+
+def check_one_setup(runs: list, out: str) -> None:
+    """A results folder holds the runs of one profile, and one setup (config hash) per configuration and
+    coefficients (``_setup``): what `lab report --from` needs. UserInputError with one line, before anything is
+    written, for a run that would break that (say, a smoke teacher exported into a cpu-profile study's folder)."""
+    have_profiles: dict[str, str] = {}
+    have_hashes: dict[tuple, tuple[str, str]] = {}
+    for path in sorted(glob.glob(os.path.join(out, "runs", "*", "run.json"))):
+        try:
+            with open(path) as f:
+                rec = json.load(f)
+            tags, params, rid = rec["tags"], rec.get("params", {}), rec["run_id"]
+        except (OSError, json.JSONDecodeError, KeyError, TypeError):
+            continue  # a folder that is not right is verify's to name (import, report): export replaces it
+        if tags.get(PROFILE_TAG):
+            have_profiles.setdefault(tags[PROFILE_TAG], rid)
+        if tags.get(KIND_TAG) == "teacher" and tags.get(CONFIG_HASH_TAG):
+            have_hashes.setdefault(_setup(tags, params), (tags[CONFIG_HASH_TAG], rid))
+    for run in runs:
+        tags, rid = run.data.tags, exported_id(run)
+        profile = tags.get(PROFILE_TAG)
+        others = {p: r for p, r in have_profiles.items() if p != profile and r != rid}
+        if profile and others:
+            p, r = next(iter(others.items()))
+            raise UserInputError(f"{out} holds runs of profile {p} (e.g. {r[:8]}); run {rid[:8]} is profile {profile}: "
+                                 f"export it into a folder of its own (--out results/NAME)")
+        have_profiles.setdefault(profile, rid)
+        if tags.get(KIND_TAG) != "teacher" or not tags.get(CONFIG_HASH_TAG):
+            continue
+        key = _setup(tags, run.data.params)
+        known = have_hashes.setdefault(key, (tags[CONFIG_HASH_TAG], rid))
+        if known[0] != tags[CONFIG_HASH_TAG] and known[1] != rid:
+            raise UserInputError(f"{out} holds {key[0]} teachers of setup {known[0]} (e.g. {known[1][:8]}); run "
+                                 f"{rid[:8]} is setup {tags[CONFIG_HASH_TAG]} (another config): export it into a "
+                                 f"folder of its own (--out results/NAME)")
+
+
 def export_results(runs: list, out: str, logs_dirs: list[str] | None = None, video: bool = True,
                    video_steps: int | None = None) -> dict:
     """Write ``runs`` into the results folder ``out`` (module doc); return the manifest. ``video_steps``: the
-    GIFs' length in policy steps (default ``lab.replay.video.GAIT_STEPS``)."""
+    GIFs' length in policy steps (default ``lab.replay.video.GAIT_STEPS``). Refused in one line, before anything
+    is written, when a run would mix profiles or setups in the folder (``check_one_setup``)."""
     from lab.replay.video import GAIT_STEPS
 
     video_steps = (video_steps or GAIT_STEPS) if video else 0
+    check_one_setup(runs, out)
     c = tracking.client()
     logs_dirs = logs_dirs or [str(data_dir() / "logs")]
     os.makedirs(os.path.join(out, "runs"), exist_ok=True)
@@ -291,18 +334,81 @@ def remove_runs(out: str, run_ids: list[str]) -> dict:
 
 
 # ----------------------------------------------------------------------------------------------- verify
-def verify(folder: str) -> dict:
-    """The manifest of a results folder after checking every file it lists (present, size, sha256) and every
-    tensor file (``weights_only``); UserInputError with one line naming the first file that is not right."""
+RUN_KEYS = {"run_id": str, "experiment": str, "run_name": str, "status": str, "start_time": int, "end_time": int,
+            "tags": dict, "params": dict}  # run.json's keys and their types (an import reads each)
+KIND_FILES = {"teacher": ("config/resolved.json", "config/versions.json", "policy.pt"),  # what an import reads
+              ADAPTATION_KIND: (ADAPTED_TEACHER,), "student": ("student/encoder.pt",)}
+RUN_STATUSES = ("FINISHED", "FAILED", "KILLED")  # a run exported while RUNNING would be imported as never ending
+
+
+def _manifest_entries(manifest: dict, path: str) -> list[dict]:
+    """The manifest's file entries, each with a relative path, a sha256 and a size; one line for the first that
+    lacks one."""
+    files = manifest.get("files") if isinstance(manifest, dict) else None
+    if not isinstance(files, list):
+        raise UserInputError(f"{path} is not a results manifest (no file list)")
+    for i, entry in enumerate(files):
+        if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
+            raise UserInputError(f"{path}: file entry {i} has no file name; re-export the folder")
+        for key, kind in (("sha256", str), ("bytes", int)):
+            if not isinstance(entry.get(key), kind) or isinstance(entry.get(key), bool):
+                raise UserInputError(f"{path}: the entry of {entry['file']} has no {key}; re-export the folder "
+                                     f"(`lab results export`) or restore its manifest")
+    return files
+
+
+def _unlisted(folder: str, listed: set[str]) -> list[str]:
+    """Files under ``runs/`` (what an import and a report read) that the manifest does not list; not the staging
+    folders of an export in progress (``runs/.ID-*``)."""
+    out = []
+    for root, dirs, names in os.walk(os.path.join(folder, "runs")):
+        dirs[:] = [d for d in dirs if not d.startswith(".")]
+        out += [rel for rel in (os.path.relpath(os.path.join(root, n), folder) for n in names) if rel not in listed]
+    return sorted(out)
+
+
+def _check_run_record(folder: str, run_dir: str, listed: set[str], importable: bool) -> None:
+    """run.json's keys and types and, ``importable``, the files an import of its kind reads listed (a report reads
+    none of the weights): one line for the first that is not right."""
+    rel = os.path.relpath(run_dir, folder)
+    path = os.path.join(run_dir, "run.json")
+    if f"{rel}/run.json" not in listed:
+        raise UserInputError(f"{rel} has no run.json in the manifest; re-export the run or remove its folder")
+    try:
+        with open(path) as f:
+            record = json.load(f)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserInputError(f"{path} is not readable JSON ({str(exc)[:80]}); re-export the run") from None
+    for key, kind in RUN_KEYS.items():
+        if not isinstance(record.get(key), kind) or isinstance(record.get(key), bool):
+            raise UserInputError(f"{path} has no {key} ({kind.__name__}); re-export the run (`lab results export`)")
+    if record["run_id"] != os.path.basename(run_dir):
+        raise UserInputError(f"{path} names run {record['run_id']!r}, its folder another; re-export the run")
+    if record["status"] not in RUN_STATUSES:
+        raise UserInputError(f"{path}: status {record['status']!r}; a results folder holds ended runs "
+                             f"({', '.join(RUN_STATUSES)})")
+    kind = record["tags"].get(KIND_TAG)
+    if kind not in KIND_FILES:
+        raise UserInputError(f"{path}: kind {kind!r} is not one of {', '.join(KIND_FILES)}; re-export the run")
+    for need in ("metrics.parquet", *(KIND_FILES[kind] if importable else ())):
+        if f"{rel}/{need}" not in listed:
+            raise UserInputError(f"{rel}/{need} is not in the manifest, and a {kind} needs it; re-export the run")
+
+
+def verify(folder: str, importable: bool = False) -> dict:
+    """The manifest of a results folder after checking it whole: every file it lists (present, size, sha256;
+    tensors ``weights_only``, Parquet readable), no file under ``runs/`` it does not list, each run's run.json and,
+    ``importable``, the files an import of its kind reads. UserInputError with one line naming the first thing
+    that is not right."""
     path = os.path.join(folder, MANIFEST)
     if not os.path.isfile(path):
         raise UserInputError(f"{folder!r} has no {MANIFEST}; export one with `lab results export ... --out {folder}`")
     try:
         with open(path) as f:
             manifest = json.load(f)
-        files = manifest["files"]
-    except (json.JSONDecodeError, KeyError, TypeError):
-        raise UserInputError(f"{path} is not a results manifest (unreadable JSON or no file list)") from None
+    except (OSError, json.JSONDecodeError):
+        raise UserInputError(f"{path} is not a results manifest (unreadable JSON)") from None
+    files = _manifest_entries(manifest, path)
     if manifest.get("format") != FORMAT:
         raise UserInputError(f"{path}: format {manifest.get('format')!r}, this toolkit reads {FORMAT!r}")
     for entry in files:
@@ -324,6 +430,14 @@ def verify(folder: str) -> dict:
                 pq.read_metadata(full)
             except Exception as exc:  # noqa: BLE001 - pyarrow's errors for a torn file vary
                 raise UserInputError(f"{full} is not a readable Parquet file ({str(exc)[:100]})") from None
+    listed = {entry["file"] for entry in files}
+    extra = _unlisted(folder, listed)
+    if extra:
+        raise UserInputError(f"{os.path.join(folder, extra[0])} is not in {MANIFEST} ({len(extra)} such file(s)): "
+                             f"nothing unchecked is read; remove it, or re-export the run to list it")
+    for run_dir in sorted(glob.glob(os.path.join(folder, "runs", "*"))):
+        if os.path.isdir(run_dir) and not os.path.basename(run_dir).startswith("."):
+            _check_run_record(folder, run_dir, listed, importable)
     return manifest
 
 
@@ -352,9 +466,9 @@ class ExportedRun:
                                                                 metrics=latest))
 
 
-def read_runs(folder: str) -> list[ExportedRun]:
-    """Every run of a verified results folder (teachers first)."""
-    verify(folder)
+def read_runs(folder: str, importable: bool = False) -> list[ExportedRun]:
+    """Every run of a verified results folder (teachers first); ``importable``: as ``verify``."""
+    verify(folder, importable)
     return _read_run_folders(folder)
 
 
@@ -413,67 +527,155 @@ class ResultSet:
 
 
 # ----------------------------------------------------------------------------------------------- import
+IMPORTING_TAG = "idh.importing"  # "pid@host" on a run while `lab results import` writes it; gone when it is whole
+
+
+def _owner() -> str:
+    import socket
+
+    return f"{os.getpid()}@{socket.gethostname()}"
+
+
+def _owner_alive(owner: str) -> bool | None:
+    """Whether the import process ``owner`` ("pid@host") still runs: None where it cannot be told (another host)."""
+    import socket
+
+    pid, _, host = owner.partition("@")
+    if host != socket.gethostname() or not pid.isdigit():
+        return None
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def half_imports(c) -> list:
+    """Runs an import left unfinished: tagged ``IMPORTING_TAG`` by a process that no longer runs, or (an older
+    toolkit, which wrote no owner) made by an import (``idh.source_run_id``) and still RUNNING."""
+    ids = [e.experiment_id for e in c.search_experiments()]
+    if not ids:
+        return []
+    found = c.search_runs(ids, filter_string=f"tags.`{SOURCE_RUN_ID}` != ''", max_results=50000)
+    return [r for r in found if (IMPORTING_TAG in r.data.tags and _owner_alive(r.data.tags[IMPORTING_TAG]) is False)
+            or (IMPORTING_TAG not in r.data.tags and r.info.status == "RUNNING")]
+
+
+def _discard(c, run_ids: list[str], files: list[str]) -> None:
+    """Undo an import's writes: its runs deleted from the store (no search, `lab runs` or report sees them), their
+    working folders and the robot logs it copied removed."""
+    for rid in run_ids:
+        c.delete_run(rid)
+        shutil.rmtree(runs_dir() / rid, ignore_errors=True)
+    for path in files:
+        if os.path.isfile(path):
+            os.remove(path)
+
+
+def repair_half_imports(c) -> list[str]:
+    """Delete the runs of imports that were cut off (``half_imports``), so that the next import makes them whole;
+    return their ids."""
+    stale = half_imports(c)
+    _discard(c, [r.info.run_id for r in stale], [])
+    return [r.info.run_id for r in stale]
+
+
 def import_results(folder: str) -> list[tuple[str, str, str]]:
     """Restore a results folder's runs into the current store (module doc); (exported id, store id,
-    "imported" | "present") per run. Checks everything before it writes anything."""
-    from mlflow.entities import Metric, Param
-
-    runs = read_runs(folder)
+    "imported" | "present") per run. All or nothing: the folder is checked whole first (``verify``), the runs an
+    earlier import left half-made are repaired, then each run is written tagged with this process
+    (``IMPORTING_TAG``); any error deletes every run this import made and the files it wrote, and the runs are
+    published (ended, untagged) together at the end."""
+    runs = read_runs(folder, importable=True)
     c = tracking.client()
+    repaired = repair_half_imports(c)
+    if repaired:
+        print(f"repaired {len(repaired)} run(s) an earlier import left half-made "
+              f"({', '.join(r[:8] for r in repaired)}): deleted, imported anew below", flush=True)
     new_ids: dict[str, str] = {}
+    made: list[str] = []
+    copied: list[str] = []
     out = []
-    for run in runs:
-        present = present_run(c, run.run_id)
-        if present:
-            new_ids[run.run_id] = present
-            _restore_logs(run)  # this copy may carry logs the present one (e.g. from another folder) lacked
-            out.append((run.run_id, present, "present"))
-            continue
-        rec = run.record
-        tags = dict(rec["tags"])
-        tags[SOURCE_RUN_ID] = run.run_id
-        teacher = tags.get(TEACHER_TAG)
-        if teacher:
-            tags[TEACHER_TAG] = new_ids.get(teacher) or present_run(c, teacher) or teacher
-            tags["mlflow.parentRunId"] = tags[TEACHER_TAG]
-        adaptation = tags.get(ADAPTATION_RUN_TAG)
-        if adaptation:
-            tags[ADAPTATION_RUN_TAG] = new_ids.get(adaptation) or present_run(c, adaptation) or adaptation
-        created = c.create_run(tracking.experiment_id(rec["experiment"]), run_name=rec["run_name"],
-                               start_time=rec["start_time"], tags={k: v for k, v in tags.items() if k != LOCAL_DIR_TAG})
-        rid = created.info.run_id
-        new_ids[run.run_id] = rid
-        params = [Param(k, v) for k, v in rec["params"].items()]
-        for i in range(0, len(params), 100):
-            c.log_batch(rid, params=params[i:i + 100])
-        metrics = [Metric(k, float(v), int(t), int(s)) for k, s, v, t in
-                   run.metrics[["key", "step", "value", "timestamp"]].itertuples(index=False)]
-        for i in range(0, len(metrics), 1000):
-            c.log_batch(rid, metrics=metrics[i:i + 1000])
-        if run.kind == "teacher":
-            local = runs_dir() / rid
-            local.mkdir(parents=True, exist_ok=True)
-            for name in ("resolved.json", "versions.json"):
-                shutil.copy(os.path.join(run.folder, "config", name), local / name)
-            saved = torch.load(os.path.join(run.folder, "policy.pt"), weights_only=True, map_location="cpu")
-            name = rec["tags"].get(SELECTED_CHECKPOINT) or saved["checkpoint"]
-            shutil.copy(os.path.join(run.folder, "policy.pt"), local / name)
-            c.set_tag(rid, SELECTED_CHECKPOINT, name)
-            c.set_tag(rid, LOCAL_DIR_TAG, str(local))
-        elif run.kind == ADAPTATION_KIND:
-            c.log_artifact(rid, os.path.join(run.folder, ADAPTED_TEACHER), os.path.dirname(ADAPTED_TEACHER))
-        else:
-            c.log_artifact(rid, os.path.join(run.folder, "student", "encoder.pt"), "student")
-        _restore_logs(run)
-        c.set_terminated(rid, rec["status"], rec["end_time"])
-        out.append((run.run_id, rid, "imported"))
+    owner = _owner()
+    try:
+        for run in runs:
+            present = present_run(c, run.run_id)
+            if present:
+                new_ids[run.run_id] = present
+                copied += _restore_logs(run)  # this copy may carry logs the present one (e.g. from another folder) lacked
+                out.append((run.run_id, present, "present"))
+                continue
+            rid = _import_run(c, run, new_ids, owner, made)
+            copied += _restore_logs(run)
+            out.append((run.run_id, rid, "imported"))
+        for run in runs:  # publish: every run whole, each ended as it was exported
+            rid = new_ids[run.run_id]
+            if rid in made:
+                c.set_terminated(rid, run.record["status"], run.record["end_time"])
+                c.delete_tag(rid, IMPORTING_TAG)
+    except BaseException:
+        _discard(c, made, copied)
+        raise
     return out
 
 
-def _restore_logs(run: ExportedRun) -> None:
-    """An exported run's robot logs into the data folder's logs/, where none of that name is yet."""
-    logs = data_dir() / "logs"
+def _import_run(c, run: ExportedRun, new_ids: dict[str, str], owner: str, made: list[str]) -> str:
+    """Create one exported run in the store (RUNNING, tagged with its importer until ``import_results`` publishes
+    it); its id is appended to ``made`` as soon as it exists."""
+    from mlflow.entities import Metric, Param
+
+    rec = run.record
+    tags = dict(rec["tags"])
+    tags[SOURCE_RUN_ID] = run.run_id
+    tags[IMPORTING_TAG] = owner
+    teacher = tags.get(TEACHER_TAG)
+    if teacher:
+        tags[TEACHER_TAG] = new_ids.get(teacher) or present_run(c, teacher) or teacher
+        tags["mlflow.parentRunId"] = tags[TEACHER_TAG]
+    adaptation = tags.get(ADAPTATION_RUN_TAG)
+    if adaptation:
+        tags[ADAPTATION_RUN_TAG] = new_ids.get(adaptation) or present_run(c, adaptation) or adaptation
+    created = c.create_run(tracking.experiment_id(rec["experiment"]), run_name=rec["run_name"],
+                           start_time=rec["start_time"], tags={k: v for k, v in tags.items() if k != LOCAL_DIR_TAG})
+    rid = created.info.run_id
+    made.append(rid)
+    new_ids[run.run_id] = rid
+    params = [Param(k, v) for k, v in rec["params"].items()]
+    for i in range(0, len(params), 100):
+        c.log_batch(rid, params=params[i:i + 100])
+    metrics = [Metric(k, float(v), int(t), int(s)) for k, s, v, t in
+               run.metrics[["key", "step", "value", "timestamp"]].itertuples(index=False)]
+    for i in range(0, len(metrics), 1000):
+        c.log_batch(rid, metrics=metrics[i:i + 1000])
+    if run.kind == "teacher":
+        local = runs_dir() / rid
+        local.mkdir(parents=True, exist_ok=True)
+        for name in ("resolved.json", "versions.json"):
+            shutil.copy(os.path.join(run.folder, "config", name), local / name)
+        saved = torch.load(os.path.join(run.folder, "policy.pt"), weights_only=True, map_location="cpu")
+        name = rec["tags"].get(SELECTED_CHECKPOINT) or saved.get("checkpoint")
+        if not isinstance(name, str) or not name.endswith(".pt"):
+            raise UserInputError(f"{run.folder}/policy.pt names no checkpoint and the run no "
+                                 f"{SELECTED_CHECKPOINT} tag; re-export the run")
+        shutil.copy(os.path.join(run.folder, "policy.pt"), local / name)
+        c.set_tag(rid, SELECTED_CHECKPOINT, name)
+        c.set_tag(rid, LOCAL_DIR_TAG, str(local))
+    elif run.kind == ADAPTATION_KIND:
+        c.log_artifact(rid, os.path.join(run.folder, ADAPTED_TEACHER), os.path.dirname(ADAPTED_TEACHER))
+    else:
+        c.log_artifact(rid, os.path.join(run.folder, "student", "encoder.pt"), "student")
+    return rid
+
+
+def _restore_logs(run: ExportedRun) -> list[str]:
+    """An exported run's robot logs into the data folder's logs/, where none of that name is yet; the paths
+    written."""
+    logs, written = data_dir() / "logs", []
     for log in glob.glob(os.path.join(run.folder, "logs", "*.parquet")):
         if not (logs / os.path.basename(log)).exists():
             logs.mkdir(parents=True, exist_ok=True)
             shutil.copy(log, logs / os.path.basename(log))
+            written.append(str(logs / os.path.basename(log)))
+    return written

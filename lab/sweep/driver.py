@@ -85,8 +85,9 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     recover(study, spec, journal, progress)  # a previous parent or its workers were killed
     queued = enqueue_missing(study, spec, trials)
     if progress:
-        print(f"study {spec.name}: {queued} trial(s) queued, {workers} worker(s), storage {tracking.redact(url)}",
-              flush=True)
+        into = f", exports into {spec.results}" if spec.results else ""
+        print(f"study {spec.name}: {queued} trial(s) queued, {workers} worker(s), storage {tracking.redact(url)}"
+              f"{into}", flush=True)
     env = {k: v for k, v in os.environ.items() if k in ("IDH_DATA_DIR", "MLFLOW_TRACKING_URI", "HOME")}
     ctx = mp.get_context("spawn")
     beaten: set[int] = set()

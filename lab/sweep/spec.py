@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lab.config.schema import experiment_name
-from lab.store.paths import PROJECT_ROOT
+from lab.store.paths import PROJECT_ROOT, data_dir
 from trainers.errors import UserInputError
 
 STUDIES_DIR = PROJECT_ROOT / "studies"
@@ -83,6 +83,10 @@ def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
     spec = StudySpec(**raw, path=str(path))
     if spec.results and not Path(spec.results).is_absolute():  # a results folder names a place in the project
         spec.results = str(PROJECT_ROOT / spec.results)
+    if profile and profile != spec.profile and spec.results:
+        # the study's results folder holds runs of the study file's profile alone (a committed study's folder must
+        # not take smoke teachers): another profile's exports go to a folder of the data dir named for it
+        spec.results = str(data_dir() / "results" / f"{Path(spec.results).name}-{profile}")
     if profile:
         spec.profile = profile
     if spec.kind not in ("search", "grid"):
