@@ -30,13 +30,18 @@ def command_tracking(log: RobotLog, settle_s: float = SETTLE_S) -> list[dict[str
                                    frame[list(BASE_VELOCITY_COLUMNS[:2])].to_numpy(), settle_s)
 
 
+def _settled(t: np.ndarray, cmd: np.ndarray, settle_s: float) -> np.ndarray:
+    """The steps at least ``settle_s`` after their command segment began (a segment starts where cmd changes)."""
+    changed = np.r_[True, (np.diff(cmd, axis=0) != 0).any(1)]
+    segment_start = t[np.maximum.accumulate(np.where(changed, np.arange(len(t)), 0))]
+    return t - segment_start >= settle_s - 1e-9
+
+
 def command_tracking_arrays(t: np.ndarray, cmd: np.ndarray, v: np.ndarray,
                             settle_s: float = SETTLE_S) -> list[dict[str, float]]:
     """``command_tracking`` of arrays: time t (T,) [s], planar command cmd (T, 2) and base-frame velocity
     v (T, 2) [m/s]."""
-    changed = np.r_[True, (np.diff(cmd, axis=0) != 0).any(1)]
-    segment_start = t[np.maximum.accumulate(np.where(changed, np.arange(len(t)), 0))]
-    settled = t - segment_start >= settle_s - 1e-9
+    settled = _settled(t, cmd, settle_s)
     rows = []
     for c in np.unique(cmd[settled], axis=0):
         sel = settled & (cmd == c).all(1)
@@ -45,6 +50,18 @@ def command_tracking_arrays(t: np.ndarray, cmd: np.ndarray, v: np.ndarray,
                      "abs_vy": float(np.abs(lateral).mean()), "drift_vy": float(lateral.mean()),
                      "error": base_vx - float(c[0]), "steps": int(sel.sum())})
     return rows
+
+
+def tracking_error_rms(log: RobotLog, settle_s: float = SETTLE_S) -> float:
+    """The planar speed error [m/s], sqrt(mean_t ((vx - cmd_vx)^2 + (vy - cmd_vy)^2)) over the steps at least
+    ``settle_s`` after each command began: a coefficient map's tracking objective (lab/sweep/map_design.py)."""
+    frame = log.frame
+    t, cmd = frame["time"].to_numpy(), frame[list(COMMAND_COLUMNS[:2])].to_numpy()
+    v = frame[list(BASE_VELOCITY_COLUMNS[:2])].to_numpy()
+    settled = _settled(t, cmd, settle_s)
+    if not settled.any():
+        raise UserInputError(f"the log is shorter than the {settle_s:g} s a command settles; no speed to compare")
+    return float(np.sqrt(np.mean(np.sum((v[settled] - cmd[settled]) ** 2, axis=1))))
 
 
 def tracks_commands(rows: list[dict[str, float]]) -> bool:

@@ -82,6 +82,13 @@ def validate(frame: pd.DataFrame, meta: LogMeta, name: str) -> None:
     if not np.isfinite(values).all():
         row, col = np.argwhere(~np.isfinite(values))[0]
         raise UserInputError(f"robot log {name}: NaN/inf in column {cols[col]} at data row {row + 1}")
+    measured = [i for i, c in enumerate(cols) if c != "time"]  # stored as float32 (``stored_frame``)
+    over = np.abs(values[:, measured]) > np.finfo(np.float32).max
+    if over.any():
+        row, col = np.argwhere(over)[0]
+        raise UserInputError(f"robot log {name}: {values[row, measured[col]]:g} in column {cols[measured[col]]} at "
+                             f"data row {row + 1} overflows the log's float32 (|x| <= 3.4e38); check the unit "
+                             f"or the column mapping")
     t = frame["time"].to_numpy(dtype=float)
     dt = np.diff(t)
     if len(t) < 3:

@@ -23,6 +23,24 @@ def int_list(text: str, flag: str) -> tuple[int, ...]:
     return values
 
 
+def check_writable(path: str, flag: str) -> None:
+    """One line, before any work, when a file cannot be written at ``path``: its folder is missing, it is a folder,
+    or a file cannot be made there (tried, then removed: permission bits do not stop root)."""
+    import tempfile
+
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise UserInputError(f"{flag} {path!r}: folder {folder} does not exist; create it or choose another")
+    if os.path.isdir(path):
+        raise UserInputError(f"{flag} {path!r} is a folder; give a file name")
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".idh-write-check-"):
+            pass
+    except OSError as exc:
+        raise UserInputError(f"{flag} {path!r}: cannot write in {folder} ({exc.strerror}); choose another "
+                             f"place") from None
+
+
 def use_pretrained(args: argparse.Namespace) -> None:
     """``--pretrained NAME [--student]`` (lab/store/pretrained.py) as the --run (or --policy) it stands for."""
     if not args.pretrained:

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
-from lab.cli.common import add_pretrained, int_list, use_pretrained
+from lab.cli.common import add_pretrained, check_writable, int_list, use_pretrained
 from trainers.errors import UserInputError
 
 
@@ -31,6 +30,7 @@ def eval_command(args: argparse.Namespace) -> int:
 
     if not args.out.endswith((".parquet", ".csv")):
         raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
+    check_writable(args.out, "--out")  # before the rollout, not after it
     use_pretrained(args)
     if bool(args.run) == bool(args.policy):
         raise UserInputError("give --run RUN_ID (a teacher) or --policy DIR/policy.onnx (an exported student)")
@@ -43,9 +43,6 @@ def eval_command(args: argparse.Namespace) -> int:
                                  f"its latest checkpoint anyway")
     if args.steps < 1:
         raise UserInputError(f"--steps must be >= 1 (policy steps at 50 Hz), got {args.steps}")
-    folder = os.path.dirname(os.path.abspath(args.out))
-    if not os.path.isdir(folder):
-        raise UserInputError(f"--out {args.out!r}: folder {folder} does not exist")
     conditions = dict(overrides=tuple(args.set or ()), robot_xml=args.robot_xml)
     log = (evaluate_run(args.run, args.steps, args.seed, **conditions) if args.run
            else evaluate_onnx(args.policy, args.steps, args.seed, **conditions))

@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 
+from lab.cli.common import check_writable
 from reports.paper_values import CONVERGED_WINDOW
 from trainers.errors import UserInputError
 
@@ -138,6 +139,7 @@ def import_log_command(args: argparse.Namespace) -> int:
 
     if not args.out.endswith((".parquet", ".csv")):
         raise UserInputError(f"--out {args.out!r}: use a .parquet or .csv file name")
+    check_writable(args.out, "--out")
     log = import_unitree(args.file, args.config, resolve_mapping(args.mapping, args.map or []), args.run_id,
                          args.policy)
     write(log, args.out)

@@ -18,6 +18,7 @@ import torch
 
 from lab.evaluation.policies import load_policy, robot_state
 from reports import robot_log as RL
+from trainers.errors import UserInputError
 from trainers.host import to_host
 
 PROTOCOL = ("env.commands.mode=protocol", "env.episode_length_s=1e9")
@@ -61,35 +62,93 @@ def evaluate_run(run_id: str, steps: int = 10000, seed: int = 0, progress: bool 
                         progress, "teacher")
 
 
-def onnx_student(policy_path: str):
-    """(teacher's run config, policy.json metadata, ``policy_for``) of an exported student: ``policy_for(env)``
-    runs policy.onnx through onnxruntime on the observation history of every robot of ``env``, a window that
-    starts over from the current observation whenever a robot's episode does (its first step, and after a fall)."""
+POLICY_META_KEYS = {"student_run": str, "teacher_run": str, "configuration": str, "history_length": int,
+                    "observation_layout": list}  # what sim2sim reads of policy.json (lab/training/export.py)
+
+
+def read_policy_meta(policy_path: str) -> dict:
+    """An exported student's policy.json beside ``policy_path``, its keys and types checked: one line naming the
+    first that is not right."""
     import json
-    import os
 
-    import onnxruntime
-
-    from lab.store.run_record import load_run_config
-    from trainers.errors import UserInputError
+    from trainers.env.observations import POLICY_LAYOUT
 
     meta_path = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "policy.json")
     if not (os.path.isfile(policy_path) and os.path.isfile(meta_path)):
         raise UserInputError(f"--policy {policy_path!r}: needs policy.onnx with its policy.json (from `lab export`)")
-    with open(meta_path) as f:
-        meta = json.load(f)
-    from lab.store.run_record import store_id
+    try:
+        with open(meta_path) as f:
+            meta = json.load(f)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserInputError(f"{meta_path} is not readable JSON ({str(exc)[:80]}); export the student again "
+                             f"(`lab export --run STUDENT --out DIR`)") from None
+    if not isinstance(meta, dict):
+        raise UserInputError(f"{meta_path} is not a policy description (a JSON object); export the student again")
+    for key, kind in POLICY_META_KEYS.items():
+        if not isinstance(meta.get(key), kind) or isinstance(meta.get(key), bool):
+            raise UserInputError(f"{meta_path} has no {key} ({kind.__name__}); export the student again "
+                                 f"(`lab export --run STUDENT --out DIR`)")
+    if meta["history_length"] < 1:
+        raise UserInputError(f"{meta_path}: history_length {meta['history_length']} must be >= 1")
+    layout = [tuple(x) if isinstance(x, list) else x for x in meta["observation_layout"]]
+    if layout != list(POLICY_LAYOUT):
+        raise UserInputError(f"{meta_path}: observation_layout {_widths(meta['observation_layout'])} is not this "
+                             f"env's {_widths(POLICY_LAYOUT)}; the student was exported for another observation")
+    return meta
 
+
+def _widths(layout) -> str:
+    try:
+        return "+".join(f"{name} {n}" for name, n in layout) + f" = {sum(n for _, n in layout)}"
+    except (TypeError, ValueError):
+        return repr(layout)[:80]
+
+
+def _onnx_session(policy_path: str, meta: dict):
+    """The ONNX graph of ``policy_path`` with its input checked against policy.json: (robots, history_length,
+    observation width) in, (robots, 12) out. One line for a file that is no ONNX model or a graph that does not fit."""
+    import onnxruntime
+
+    try:
+        sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own InvalidProtobuf, Fail, ... classes
+        raise UserInputError(f"--policy {policy_path!r} is not an ONNX model onnxruntime can load "
+                             f"({type(exc).__name__}); export the student again (`lab export`)") from None
+    ins, outs = sess.get_inputs(), sess.get_outputs()
+    width = sum(n for _, n in meta["observation_layout"])
+    if len(ins) != 1 or ins[0].name != "obs_history" or len(ins[0].shape) != 3 \
+            or list(ins[0].shape[1:]) != [meta["history_length"], width]:
+        got = ", ".join(f"{i.name} {i.shape}" for i in ins)
+        raise UserInputError(f"--policy {policy_path!r}: its graph takes {got}, policy.json says obs_history "
+                             f"[robots, {meta['history_length']}, {width}] (history_length x observation_layout); "
+                             f"export the student again")
+    if len(outs) != 1 or len(outs[0].shape) != 2 or outs[0].shape[1] != 12:
+        raise UserInputError(f"--policy {policy_path!r}: its graph gives {[(o.name, o.shape) for o in outs]}, not "
+                             f"12 joint actions a robot")
+    return sess
+
+
+def onnx_student(policy_path: str):
+    """(teacher's run config, policy.json metadata, ``policy_for``) of an exported student: ``policy_for(env)``
+    runs policy.onnx through onnxruntime on the observation history of every robot of ``env``, a window that
+    starts over from the current observation whenever a robot's episode does (its first step, and after a fall).
+    The contract is checked first (``read_policy_meta``, ``_onnx_session``, and the env's observation width)."""
+    from lab.store.run_record import load_run_config, store_id
+
+    meta = read_policy_meta(policy_path)
+    sess = _onnx_session(policy_path, meta)
     teacher = store_id(meta["teacher_run"])  # the run itself, or the one a results import made of it
     if teacher is None:
         raise UserInputError(f"--policy {policy_path!r}: its teacher run {meta['teacher_run']} is not in this store; "
                              f"`lab results import` the folder it was exported with")
     cfg, _ = load_run_config(teacher)
-    sess = onnxruntime.InferenceSession(policy_path, providers=["CPUExecutionProvider"])
     T = int(meta["history_length"])
     zeros = meta.get("history_fill", "repeat") == "zeros"  # how the student's window starts (lab export)
 
     def policy_for(env):
+        if env.num_obs["policy"] != sess.get_inputs()[0].shape[2]:
+            raise UserInputError(f"--policy {policy_path!r} takes {sess.get_inputs()[0].shape[2]} observations a "
+                                 f"step, this env gives {env.num_obs['policy']}")
         hist = np.zeros((env.num_envs, T, env.num_obs["policy"]), dtype=np.float32)
 
         def act(obs):

@@ -40,7 +40,10 @@ SECRET_QUERY_KEYS = ("password", "passwd", "pwd", "pass", "secret", "token", "ke
 
 def _secret_values(uri: str) -> list[str]:
     """The password of the userinfo and the values of secret-looking query keys, raw and URL-decoded."""
-    parts = urlsplit(uri)
+    try:
+        parts = urlsplit(uri)
+    except ValueError:  # not a URL at all (e.g. "postgresql://[::1/db"): ``redact`` masks the whole userinfo
+        return [uri]
     values = []
     userinfo = parts.netloc.rpartition("@")[0]
     if ":" in userinfo:
@@ -54,7 +57,12 @@ def redact(uri: str) -> str:
     """The URI with its password (userinfo, or a password/secret/token query key) replaced by ***."""
     if not _secret_values(uri):
         return uri
-    parts = urlsplit(uri)
+    try:
+        parts = urlsplit(uri)
+    except ValueError:
+        import re
+
+        return re.sub(r"://[^/]*@", "://***@", uri)
     user, sep, host = parts.netloc.rpartition("@")
     if sep and ":" in user:
         user = user.split(":", 1)[0] + ":***"
@@ -122,11 +130,43 @@ def _ensure_store(uri: str) -> None:
     _READY.add(uri)
 
 
+_REACHED: set[str] = set()  # tracking servers this process has reached
+CONNECT_TIMEOUT_S = 5.0  # a server that does not accept a connection in this long is named, not retried for minutes
+
+
+def _check_server(uri: str) -> None:
+    """One line when an http(s) ``MLFLOW_TRACKING_URI`` is malformed or accepts no connection (MLflow itself
+    retries for ~2 minutes and then prints its traceback)."""
+    import socket
+
+    from trainers.errors import UserInputError
+
+    if uri in _REACHED or not uri.startswith(("http://", "https://")):
+        return
+    try:
+        parts = urlsplit(uri)
+        host, port = parts.hostname, parts.port or (443 if parts.scheme == "https" else 80)
+    except ValueError as exc:
+        raise UserInputError(f"MLFLOW_TRACKING_URI {redact(uri)!r} is not a URL ({exc}); fix it, or unset it for "
+                             f"the embedded store under the data dir") from None
+    if not host:
+        raise UserInputError(f"MLFLOW_TRACKING_URI {redact(uri)!r} names no host; fix it, or unset it")
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        raise UserInputError(f"MLFLOW_TRACKING_URI {redact(uri)}: no tracking server answers at {host}:{port} "
+                             f"({exc.strerror or type(exc).__name__}); start it (`mlflow server --host 127.0.0.1`) or "
+                             f"unset MLFLOW_TRACKING_URI for the embedded store") from None
+    _REACHED.add(uri)
+
+
 def client() -> MlflowClient:
     """A client on ``tracking_uri()`` (the URI is passed explicitly; the process's MLflow globals are untouched)."""
     uri = tracking_uri()
     if uri == embedded_uri():
         _ensure_store(uri)
+    else:
+        _check_server(uri)
     return MlflowClient(uri)
 
 

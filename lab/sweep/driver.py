@@ -11,6 +11,8 @@ from lab.sweep import storage as sweep_storage
 from lab.sweep.objective import baseline_tracking, check_points
 from lab.sweep.spec import StudySpec, load_spec
 from lab.sweep.study import STAGE_KEY, create_study, enqueue_missing, open_storage, stage_key
+from lab.sweep.map_status import format_map_status, map_status
+from lab.sweep.map_trial import check_reuses, run_map_trial
 from lab.sweep.trial import run_trial
 from trainers.errors import UserInputError
 
@@ -47,8 +49,8 @@ def _worker(spec_path: str, profile: str | None, url: str, env: dict, overrides:
         # any error (a TrainingDivergedError or another) fails only its trial (run_trial prints why; `lab sweep
         # status` shows it) and the worker goes on
         try:
-            study.optimize(lambda t: run_trial(t, spec, base_track, taken_over, lease), n_trials=1,
-                           catch=(Exception,))
+            study.optimize(lambda t: run_map_trial(t, spec, taken_over, lease) if spec.kind == "map"
+                           else run_trial(t, spec, base_track, taken_over, lease), n_trials=1, catch=(Exception,))
         except ValueError:  # Optuna cannot tell a trial another process already failed
             if not taken_over:
                 raise
@@ -71,6 +73,10 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     from optuna.storages import fail_stale_trials
     from optuna.trial import TrialState
 
+    if workers < 1:
+        raise UserInputError(f"--workers must be >= 1 (local worker processes), got {workers}")
+    if trials is not None and trials < 1:
+        raise UserInputError(f"--trials must be >= 1 (trials of a search study), got {trials}")
     spec = load_spec(name, profile)
     if overrides:
         spec.overrides = list(spec.overrides) + list(overrides)
@@ -82,6 +88,8 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     tracking.experiment_id(spec.experiment)  # create the MLflow store here: workers racing to migrate it fail
     if spec.kind == "search":
         baseline_tracking(spec)  # fail early, in one line, before any worker starts
+    if spec.kind == "map" and not spec.stand_in:
+        check_reuses(spec)  # its reused teachers in this store, or it would train them again
     recover(study, spec, journal, progress)  # a previous parent or its workers were killed
     queued = enqueue_missing(study, spec, trials)
     if progress:
@@ -93,7 +101,7 @@ def sweep(name: str, storage: str | None = None, workers: int = 1, trials: int |
     beaten: set[int] = set()
     while True:
         procs = [ctx.Process(target=_worker, args=(spec.path, profile, url, env, spec.overrides, w, os.getpid()))
-                 for w in range(max(1, workers))]
+                 for w in range(workers)]
         for p in procs:
             p.start()
         for p in procs:
@@ -131,6 +139,8 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
         study = optuna.load_study(study_name=spec.name, storage=st)
     except KeyError:
         raise not_started from None
+    if spec.kind == "map":
+        return map_status(spec, study)
     key, rows = stage_key(spec), []
     for t in study.get_trials(deepcopy=False):
         if t.user_attrs.get("skipped"):
@@ -146,7 +156,10 @@ def status(name: str, storage: str | None = None, spec: StudySpec | None = None)
 
 
 def format_status(s: dict) -> str:
-    """The status table: one row per trial, columns as wide as their widest cell, two spaces between."""
+    """The status table: one row per trial, columns as wide as their widest cell, two spaces between (a map's:
+    one row per point, ``format_map_status``)."""
+    if s.get("kind") == "map":
+        return format_map_status(s)
     seeds = [str(r["seeds_done"]) for r in s["trials"]]
     width = max([len("seeds done"), *map(len, seeds)])
     lines = [f"study {s['study']}", f"{'trial':>5}  {'state':<9}{'value':>12}  {'seeds done':<{width}}  params"]

@@ -35,6 +35,10 @@ def check_points(spec: StudySpec) -> None:
 
     if spec.kind == "grid":
         points = [(p, []) for p in spec.points]
+    elif spec.kind == "map":
+        from lab.sweep.map_design import map_points  # a map study's module; it imports presets (torch) too
+
+        points = [(p.config, list(p.overrides)) for p in map_points(spec)]
     else:
         space = spec.space
         alphas = ([0.0] if space.get("alpha_zero_share", True) else []) + list(space.get("alpha_dyn", [1e-5, 1e-2]))

@@ -12,6 +12,7 @@ from lab.store.paths import PROJECT_ROOT, data_dir
 from trainers.errors import UserInputError
 
 STUDIES_DIR = PROJECT_ROOT / "studies"
+KINDS = ("search", "grid", "map")  # sampler-proposed points; configurations once each; coefficient points x seeds
 TRAINERS = ("ppo", "stand_in")  # [trainer] kind: real trainings, or lab/sweep/stand_in.py's runs with no env step
 STAND_IN_EXPERIMENT_SUFFIX = "-stand-in"  # stand-in runs live beside, never among, the profile's trainings
 
@@ -24,7 +25,7 @@ class StudySpec:
     seeds: list[int]
     kind: str = "search"
     trials: int = 10
-    points: list[str] = field(default_factory=list)
+    points: list = field(default_factory=list)  # a grid's configuration names; a map's point tables (map_design.py)
     sampler: str = "tpe"
     seed: int = 0
     space: dict = field(default_factory=dict)
@@ -35,6 +36,7 @@ class StudySpec:
     trainer: dict = field(default_factory=dict)  # kind = "ppo" (default) | "stand_in", seconds (a stand-in seed)
     student: dict | None = None  # [student]: each seed's student, verdict and robot logs (lab/sweep/student_stage.py)
     results: str = ""  # a results folder each finished teacher and student is exported into ("": none)
+    reuses: list[str] = field(default_factory=list)  # committed results folders whose teachers a map reuses as they are
     results_video_steps: int = -1  # policy steps of each exported run's gait GIF: -1 the export's default, 0 none
     results_video_seeds: list[int] | None = None  # the seeds whose exports carry a GIF (None: every seed)
     description: str = ""
@@ -65,7 +67,8 @@ def study_path(name_or_path: str) -> Path:
 
 def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
     """Parse and check a study file; UserInputError with one line for any problem."""
-    from lab.config.presets import CONFIGURATIONS, PROFILES
+    from lab.config.presets import CONFIGURATIONS, PROFILES  # here, not above: presets imports torch
+    from lab.sweep.map_design import map_points  # (it imports presets)
 
     path = study_path(name_or_path)
     try:
@@ -89,17 +92,22 @@ def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
         spec.results = str(data_dir() / "results" / f"{Path(spec.results).name}-{profile}")
     if profile:
         spec.profile = profile
-    if spec.kind not in ("search", "grid"):
-        raise UserInputError(f"study file {path}: kind must be search or grid, got {spec.kind!r}")
+    if spec.kind not in KINDS:
+        raise UserInputError(f"study file {path}: kind must be {', '.join(KINDS)}, got {spec.kind!r}")
+    if not isinstance(spec.reuses, list) or not all(isinstance(r, str) for r in spec.reuses):
+        raise UserInputError(f"study file {path}: reuses lists results folders, e.g. [\"results/cpu-paper\"]")
+    spec.reuses = [r if Path(r).is_absolute() else str(PROJECT_ROOT / r) for r in spec.reuses]
     if spec.profile not in PROFILES:
         raise UserInputError(f"study file {path}: unknown profile {spec.profile!r}")
-    for c in [spec.base_config, *spec.points]:
-        if c not in CONFIGURATIONS:
+    for c in [spec.base_config, *(spec.points if spec.kind == "grid" else [])]:
+        if not isinstance(c, str) or c not in CONFIGURATIONS:
             raise UserInputError(f"study file {path}: unknown configuration {c!r}")
     if not spec.seeds or not all(isinstance(s, int) for s in spec.seeds):
         raise UserInputError(f"study file {path}: seeds must be a non-empty list of integers")
     if spec.kind == "grid" and not spec.points:
         raise UserInputError(f"study file {path}: a grid study needs points")
+    if spec.kind == "map":
+        map_points(spec)
     if spec.kind == "search":
         for key in ("alpha_dyn", "w_dyn"):
             r = spec.space.get(key, [0.0, 0.0])
@@ -118,7 +126,7 @@ def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
 TABLE_KEYS: dict[str, dict[str, tuple[type, ...]]] = {
     "space": {"alpha_dyn": (list,), "w_dyn": (list,), "alpha_zero_share": (bool,)},
     "objective": {"efficiency_terms": (list,), "tracking_tolerance": (int, float), "baseline_tracking": (int, float, str),
-                  "last_k": (int,)},
+                  "last_k": (int,), "eval_steps": (int,)},
     "pruner": {"kind": (str,), "warmup_seeds": (int,), "startup_trials": (int,)},
     "fault": {"heartbeat_s": (int,), "grace_s": (int,), "max_retry": (int,)},
     "trainer": {"kind": (str,), "seconds": (int, float)},

@@ -23,7 +23,7 @@ from lab.config.io import config_hash
 from lab.config.presets import CONFIGURATIONS
 from lab.config.schema import TrainConfig
 from lab.store import tracking
-from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG
+from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, WALKS
 from trainers.names import episode_sum_key
 
 STEPS = 10
@@ -48,13 +48,15 @@ def stand_in_metrics(cfg: TrainConfig, efficiency_terms: list[str]) -> dict[str,
 
 
 def stand_in_train(cfg: TrainConfig, experiment: str, tags: dict[str, str], seconds: float,
-                   efficiency_terms: list[str]) -> str:
+                   efficiency_terms: list[str], walks: bool | None = None) -> str:
     """Create a stand-in run of ``cfg`` in ``experiment``, log its metrics over ``seconds`` (STEPS steps), end it
-    FINISHED; return its run id. Killed midway, it stays RUNNING like a killed training."""
+    FINISHED; return its run id. Killed midway, it stays RUNNING like a killed training. ``walks``: its verdict
+    tag (a map's constraint), none when None."""
     c = tracking.client()
+    verdict = {} if walks is None else {WALKS: "yes" if walks else "no"}
     run = c.create_run(tracking.experiment_id(experiment), run_name=f"{cfg.run.config}-s{cfg.run.seed}-stand-in",
                        tags={CONFIG_TAG: cfg.run.config, SEED_TAG: str(cfg.run.seed), PROFILE_TAG: cfg.run.profile,
-                             CONFIG_HASH_TAG: config_hash(cfg), KIND_TAG: STAND_IN_KIND, **tags})
+                             CONFIG_HASH_TAG: config_hash(cfg), KIND_TAG: STAND_IN_KIND, **verdict, **tags})
     run_id = run.info.run_id
     from mlflow.entities import Metric
 
@@ -65,3 +67,32 @@ def stand_in_train(cfg: TrainConfig, experiment: str, tags: dict[str, str], seco
         c.log_batch(run_id, metrics=[Metric(key, value, now, step) for key, value in metrics.items()])
     c.set_terminated(run_id, "FINISHED")
     return run_id
+
+
+LOG_STEPS, LOG_RATE_HZ = 200, 50.0  # a stand-in robot log: 4 s of the protocol's first command
+
+
+def stand_in_log(alpha_dyn: float, w_dyn: float, seed: int, run_id: str):
+    """A map's stand-in robot log (no env step): every joint's torque tau_j(t) = A sin(2 pi 2 t + j), with
+    A = 10 (1 + d) N m, d = ``distance_decades`` + 0.01 seed, so its Table IV effort rows grow with the distance
+    from with_aux's coefficients; the base tracks its 0.6 m/s command exactly; q = q_des = 0, dq = 0.1."""
+    import numpy as np
+    import pandas as pd
+
+    from reports import robot_log as RL
+
+    t = np.arange(LOG_STEPS) / LOG_RATE_HZ
+    amplitude = 10.0 * (1.0 + distance_decades(alpha_dyn, w_dyn) + 0.01 * seed)
+    data = {"time": t}
+    phases = {f: np.zeros((LOG_STEPS, 12)) for f in RL.JOINT_FIELDS}
+    phases["tau"] = amplitude * np.sin(2 * np.pi * 2.0 * t[:, None] + np.arange(12)[None, :])
+    phases["dq"] = np.full((LOG_STEPS, 12), 0.1)
+    for f in RL.JOINT_FIELDS:
+        for j, col in enumerate(RL.joint_columns(f)):
+            data[col] = phases[f][:, j]
+    for c, v in zip(RL.COMMAND_COLUMNS, (0.6, 0.0, 0.0)):
+        data[c] = np.full(LOG_STEPS, v)
+    for c, v in zip(RL.BASE_VELOCITY_COLUMNS, (0.6, 0.0, 0.0)):
+        data[c] = np.full(LOG_STEPS, v)
+    meta = RL.LogMeta(configuration="stand_in", run_id=run_id, source="sim", rate_hz=LOG_RATE_HZ, policy="teacher")
+    return RL.RobotLog(meta, pd.DataFrame(data))

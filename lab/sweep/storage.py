@@ -68,6 +68,13 @@ def open_storage(url: str | None, heartbeat_s: int = 60, grace_s: int = 180, max
     if url.startswith("postgresql+psycopg2://"):
         raise UserInputError(f"--storage {tracking.redact(url)!r}: psycopg2 is not installed (the toolkit ships "
                              "psycopg 3); use postgresql://USER@HOST/DB or postgresql+psycopg://USER@HOST/DB")
+    from urllib.parse import urlsplit
+
+    try:
+        urlsplit(url).port  # noqa: B018 - parses the port: "host:notaport" and "[::1" raise here
+    except ValueError as exc:
+        raise UserInputError(f"--storage {tracking.redact(url)!r} is not a valid URL ({exc}); use "
+                             f"postgresql://USER@HOST[:PORT]/DB") from None
     if not url.startswith(("postgresql://", "postgresql+psycopg://")):
         raise UserInputError(f"--storage {tracking.redact(url)!r}: use a journal file PATH{JOURNAL_SUFFIX} (one "
                              "machine) or postgresql://USER@HOST/DB")

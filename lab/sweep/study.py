@@ -36,6 +36,13 @@ def _pruner(spec: StudySpec):
 def create_study(spec: StudySpec, storage, worker: int = 0):
     import optuna
 
+    if spec.kind == "map":  # multi-objective, every value minimized, walking a constraint (lab/sweep/map_design.py)
+        from lab.sweep.map_design import OBJECTIVES
+
+        # every trial is queued with its params: the sampler proposes nothing
+        return optuna.create_study(study_name=spec.name, storage=storage, directions=["minimize"] * len(OBJECTIVES),
+                                   sampler=optuna.samplers.NSGAIISampler(seed=spec.seed * 1000 + worker),
+                                   load_if_exists=True)
     return optuna.create_study(study_name=spec.name, storage=storage, direction="maximize",
                                sampler=_sampler(spec, worker), pruner=_pruner(spec), load_if_exists=True)
 
@@ -74,6 +81,18 @@ def enqueue_missing(study, spec: StudySpec, trials: int | None) -> int:
     alive = [t for t in study.get_trials(deepcopy=False) if t.state != TrialState.FAIL
              and not t.user_attrs.get("skipped") and t.user_attrs.get(STAGE_KEY, "") == key]
     attrs = {"queued": True, STAGE_KEY: key}
+    if spec.kind == "map":  # one trial per (point, seed), keyed by its fixed params
+        from lab.sweep.map_design import map_trials
+
+        def key(params: dict) -> tuple:
+            return (float(params["alpha_dyn"]), float(params["w_dyn"]), bool(params["head"]), int(params["seed"]))
+
+        have = {key(t.params or t.system_attrs.get("fixed_params", {})) for t in alive
+                if (t.params or t.system_attrs.get("fixed_params"))}
+        todo = [(p, s) for p, s in map_trials(spec) if key(p.params(s)) not in have]
+        for p, s in todo:
+            study.enqueue_trial(p.params(s), user_attrs=attrs)
+        return len(todo)
     if spec.kind == "grid":  # a WAITING trial has no params yet: its point is in its fixed_params
         have = {t.params.get("config", t.system_attrs.get("fixed_params", {}).get("config")) for t in alive}
         todo = [p for p in spec.points if p not in have]
