@@ -9,7 +9,7 @@ PROFILE ?= cpu
 ADAPT ?= 1  # 1: each teacher's adaptation stored after its training (`lab train --adapt`), for `lab distill`
 CONFIGS := baseline no_aux with_aux
 
-.PHONY: setup test test-fast test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net results-page results-check results-mini clean $(CONFIGS)
+.PHONY: setup test test-fast test-warp demo bench bench-env bench-stand bench-learn bench-report bench-replay actuator-net results-page results-check map-page results-mini clean $(CONFIGS)
 
 setup: $(STAMP)
 
@@ -39,6 +39,10 @@ results-page: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report $(RESULTS_FROM) --out results/cpu-paper/report --update-md RESULTS.md
 results-check: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report $(RESULTS_FROM) --out $$(mktemp -d) --no-video --check-md RESULTS.md
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report --study dyn_coeffs --out $$(mktemp -d) --check-md docs/coefficient_map.md
+# docs/coefficient_map.md from the committed map (results/cpu-dyn-coeffs and the folders it reuses)
+map-page: setup
+	MLFLOW_DISABLE_TELEMETRY=true $(PY) -m lab.cli report --study dyn_coeffs --out results/cpu-dyn-coeffs/report --update-md docs/coefficient_map.md
 # RESULTS.md's test fixture: the study's pipeline at smoke scale (tests/fixtures/make_results_mini.py, ~2 min)
 results-mini: setup
 	MLFLOW_DISABLE_TELEMETRY=true $(PY) tests/fixtures/make_results_mini.py

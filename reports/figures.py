@@ -30,7 +30,7 @@ CURVE_PANELS = (
 COLORS = {"baseline": "tab:gray", "no_aux": "tab:blue", "with_aux": "tab:orange"}
 
 
-def _save(fig, out_base: str) -> list[str]:
+def save_figure(fig, out_base: str) -> list[str]:
     paths = []
     for ext in ("png", "pdf"):
         path = f"{out_base}.{ext}"
@@ -70,7 +70,7 @@ def curves_figure(hist: pd.DataFrame, out_base: str) -> list[str]:
         ax.set_xlabel("iteration")
     axes[0, 0].legend(loc="lower right", fontsize=8)
     fig.suptitle("Training curves: mean over seeds, 95% band")
-    return _save(fig, out_base)
+    return save_figure(fig, out_base)
 
 
 def real_robot_figure(logs: dict[str, RobotLog], out_base: str, window: int = 250, start: int = 0) -> list[str]:
@@ -95,4 +95,4 @@ def real_robot_figure(logs: dict[str, RobotLog], out_base: str, window: int = 25
     axes[0].legend(fontsize=8, ncol=2)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Robot logs, {window} policy steps from step {start}")
-    return _save(fig, out_base)
+    return save_figure(fig, out_base)

@@ -49,7 +49,7 @@ def test_a_bad_point_is_one_line(tmp_path, points, needle):
 def test_the_objectives_are_read_from_the_robot_log(tmp_path):
     """tau_j = A sin(w t + j) at dt: its torque-rate RMS is 2 A sin(w dt / 2) / (sqrt(2) dt) (a sine's difference
     quotient); the base runs the command exactly, then 0.1 m/s fast: tracking error 0, then 0.1."""
-    from lab.sweep.map_trial import log_values
+    from reports.coefficient_map import log_objectives as log_values
     from lab.sweep.stand_in import stand_in_log
     from reports.robot_log import write
 
@@ -111,3 +111,88 @@ def test_a_stand_in_dry_run_of_the_study_file_passes_in_seconds(tmp_path, lab_ma
                                                                 "seed": 0}
     assert lab_main("sweep", "--study", dry)[0] == 0  # resumed: nothing left to do, nothing done twice
     assert np.isclose(json.loads(lab_main("sweep", "status", "--study", dry, "--json")[1])["done"], 33)
+
+
+def _rows(points: dict, walks: dict | None = None):
+    """A map's teacher table from {(alpha, w, head): [torque rate per seed]}; every other metric 1.0."""
+    import pandas as pd
+
+    from reports.coefficient_map import METRICS
+
+    rows = []
+    for (alpha, w, head), values in points.items():
+        for seed, v in enumerate(values):
+            rows.append({"run_id": f"{alpha}-{w}-{seed}", "alpha_dyn": alpha, "w_dyn": w, "head": head, "seed": seed,
+                         "walks": (walks or {}).get((alpha, w, seed), True),
+                         **{m: 1.0 for m in METRICS}, "torque_rate_rms": v})
+    return pd.DataFrame(rows)
+
+
+BASE = (0.0, 0.0, False)
+
+
+def test_the_change_vs_baseline_and_its_welch_interval_by_hand():
+    from scipy import stats as st
+
+    from reports.coefficient_map import change_ci
+
+    base, x = [100.0, 110.0, 90.0], [80.0, 85.0, 75.0]  # means 100 and 80: -20%
+    d, lo, hi = change_ci(x, base)
+    se = math.sqrt(100.0 / 3 + 25.0 / 3)  # s^2: 100 (base), 25 (x)
+    df = (100 / 3 + 25 / 3) ** 2 / ((100 / 3) ** 2 / 2 + (25 / 3) ** 2 / 2)
+    half = st.t.ppf(0.975, df) * se / 100.0
+    assert d == pytest.approx(-0.2) and (lo, hi) == pytest.approx((-0.2 - half, -0.2 + half))
+
+
+def test_the_slope_of_an_exact_dose_response_is_exact():
+    from reports.coefficient_map import slope_ci
+
+    log_w = np.array([-3.0, -2.0, -1.0, -3.0, -2.0, -1.0])
+    b, lo, hi, n = slope_ci(log_w, 50.0 - 7.0 * log_w)  # y = 50 - 7 log10|w|: 7 more per decade less penalty
+    assert (b, lo, hi, n) == pytest.approx((-7.0, -7.0, -7.0, 6))
+    assert math.isnan(slope_ci([-2.0, -2.0, -2.0], [1.0, 2.0, 3.0])[0])  # one dose: no slope
+
+
+def test_the_verdict_both_ways():
+    from reports.coefficient_map import verdict
+
+    lower = _rows({BASE: [100.0, 102.0, 98.0, 101.0, 99.0], (0.0, -0.01, True): [80.0, 81.0, 79.0]})
+    v = verdict(lower)
+    assert v["answer"] and v["points"][0]["lowers"] and v["points"][0]["change"] == pytest.approx(-0.2)
+    same = _rows({BASE: [100.0, 102.0, 98.0, 101.0, 99.0], (0.0, -0.01, True): [98.0, 102.0, 100.0]})
+    assert not verdict(same)["answer"]
+    # 5% lower, the interval below 0: lower, but not by the verdict's 10%
+    little = _rows({BASE: [100.0, 102.0, 98.0, 101.0, 99.0], (0.0, -0.01, True): [95.0, 95.5, 94.5]})
+    v = verdict(little)
+    assert v["points"][0]["high"] < 0 and not v["answer"]
+    # lower by 20% on average but only because a falling teacher is left out: the walking ones decide
+    falls = _rows({BASE: [100.0, 102.0, 98.0, 101.0, 99.0], (0.0, -0.1, True): [40.0, 99.0, 101.0]},
+                  walks={(0.0, -0.1, 0): False})
+    assert not verdict(falls)["answer"] and verdict(falls)["points"][0]["walking"] == 2
+
+
+def test_the_front_keeps_the_points_nothing_beats_on_both():
+    from reports.coefficient_map import front
+
+    df = _rows({BASE: [100.0, 100.0], (0.0, -0.01, True): [90.0, 90.0], (0.0, -0.1, True): [95.0, 95.0]})
+    df.loc[df["w_dyn"] == -0.01, "tracking_error_rms"] = 0.2  # lower torque rate, worse tracking
+    df.loc[df["w_dyn"] == -0.1, "tracking_error_rms"] = 0.1
+    df.loc[~df["head"], "tracking_error_rms"] = 0.15  # beaten by w -0.1 on both
+    assert sorted(front(df, "torque_rate_rms")) == [(0.0, -0.1, True), (0.0, -0.01, True)]
+
+
+def test_the_map_report_of_the_committed_fixture_regenerates_from_its_files(lab_main, tmp_path):
+    study = PROJECT_ROOT / "tests" / "fixtures" / "map_mini.toml"
+    code, out, err = lab_main("report", "--study", study, "--out", tmp_path / "map")
+    assert code == 0, err
+    summary = (tmp_path / "map" / "map_summary.md").read_text()
+    assert summary.startswith("The map holds 6 of its 6 teachers (0 walk at evaluation seeds 0-2): 6 reused from "
+                              "results-mini, 0 trained for it")
+    assert "No dose does at this scale" in (tmp_path / "map" / "map_verdict.md").read_text()
+    import pandas as pd
+
+    runs = pd.read_csv(tmp_path / "map" / "map_runs.csv")
+    assert len(runs) == 6 and set(runs["seed"]) == {0, 1} and not runs["walks"].any()
+    assert {p.name for p in (tmp_path / "map").iterdir()} >= {"dose_response.png", "pareto.png", "index.md"}
+    _, _, err = lab_main("report", "--study", study, "--out", tmp_path / "m2", "--table", "rewards")
+    assert "is a coefficient map" in err

@@ -48,8 +48,42 @@ def report_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-rate-safe", type=float, default=300.0, help="safe |dtau/dt| [N m/s]")
 
 
+def _map_study(name: str | None):
+    """The study file ``name`` names when it is a coefficient map (kind "map"), else None (``--study`` then selects
+    runs by their study tag, as for the paper's tables)."""
+    from lab.sweep.spec import STUDIES_DIR, load_spec
+
+    if not name or not (name.endswith(".toml") and os.path.isfile(name) or (STUDIES_DIR / f"{name}.toml").is_file()):
+        return None
+    spec = load_spec(name)
+    return spec if spec.kind == "map" else None
+
+
+def map_report_command(spec, args: argparse.Namespace) -> int:
+    """`lab report --study MAP --out DIR [--from results/NAME] [--update-md|--check-md PAGE]`: the map's bundle."""
+    from lab.reporting.map_report import map_report
+
+    if args.table or args.figure or args.runs or args.experiment or args.logs or args.where:
+        raise UserInputError(f"study {spec.name} is a coefficient map: `lab report --study {spec.name} --out DIR` "
+                             f"writes all of its tables and figures (--from, --update-md, --check-md go with it)")
+    if not args.out:
+        raise UserInputError(f"lab report --study {spec.name} needs --out DIR")
+    page = args.update_md or args.check_md
+    if args.update_md and args.check_md:
+        raise UserInputError("give --update-md or --check-md, not both")
+    if page and not os.path.isfile(page):
+        raise UserInputError(f"{page!r} does not exist; write the page with its block markers first")
+    result = map_report(spec, args.out, args.source)
+    print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
+    return _page_blocks(page, bool(args.update_md), result["written"], args.source or spec.results) if page else 0
+
+
 def report_command(args: argparse.Namespace) -> int:
     from lab.reporting import report
+
+    spec = _map_study(args.study)
+    if spec is not None:
+        return map_report_command(spec, args)
 
     picked = sum(x is not None and x is not False for x in (args.table, args.figure, args.all or None))
     if picked != 1:

@@ -17,14 +17,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from lab.config.presets import CONFIGURATIONS
+from reports.coefficient_map import METRICS
 from trainers.errors import UserInputError
 
 if TYPE_CHECKING:  # annotations only: spec.py checks a map's points with map_points
     from lab.sweep.spec import StudySpec
 
 # what a teacher is scored on (all minimized), from its robot log of the paper's protocol: Table IV's effort rows
-# (reports/robot_metrics.py) and the planar speed error (reports/command_tracking.py, tracking_error_rms)
-OBJECTIVES = ("torque_rate_rms", "action_rate_rms", "energy", "torque_mean", "tracking_error_rms")
+# and the planar speed error (reports/coefficient_map.py, METRICS)
+OBJECTIVES = tuple(METRICS)
 POINT_KEYS = ("config", "alpha_dyn", "w_dyn", "seeds")
 WALKS_CONSTRAINT = "walks"  # a trial's Optuna constraint (Trial.set_constraint): 0 walks (feasible), 1 does not
 

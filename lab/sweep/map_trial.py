@@ -26,6 +26,7 @@ from lab.store.run_record import (CONFIG_HASH_TAG, KIND_TAG, SEED_TAG, SOURCE_RU
 from lab.sweep import storage as sweep_storage
 from lab.sweep.map_design import OBJECTIVES, MapPoint, set_walks, suggest_point
 from lab.sweep.spec import StudySpec
+from reports.coefficient_map import log_objectives
 from lab.sweep.stand_in import STAND_IN_KIND, STAND_IN_SECONDS, stand_in_log, stand_in_train
 from lab.sweep.trial import _check_not_taken_over, _heartbeat
 from trainers.errors import UserInputError, first_line
@@ -89,16 +90,6 @@ def teacher_log(spec: StudySpec, point: MapPoint, run, eval_steps: int) -> str:
     return path
 
 
-def log_values(path: str) -> dict[str, float]:
-    """The map's objectives of one robot log (``map_design.OBJECTIVES``)."""
-    from reports.command_tracking import tracking_error_rms
-    from reports.robot_log import read
-    from reports.robot_metrics import log_metrics
-
-    log = read(path)
-    return {**{k: v for k, v in log_metrics(log).items() if k in OBJECTIVES}, "tracking_error_rms": tracking_error_rms(log)}
-
-
 def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
                   lease: sweep_storage.WorkerLease | None = None) -> tuple[float, ...]:
     """Steps 1-4 of the module doc for the trial's (point, seed); its values in ``OBJECTIVES`` order."""
@@ -139,7 +130,7 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
             from lab.sweep.student_stage import export_missing
 
             export_missing([run_id], spec)
-        values = log_values(log)
+        values = log_objectives(log)
     except (optuna.TrialPruned, optuna.exceptions.UpdateFinishedTrialError):
         raise
     except Exception as exc:  # a training that diverged, a log that could not be made: this trial FAILED, in one line
