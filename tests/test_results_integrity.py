@@ -125,6 +125,8 @@ def test_a_run_an_older_import_left_running_is_repaired_by_the_next(exported, la
     c = tracking.client()  # what the older importer left: the run made, tagged with its source, never ended
     c.create_run(tracking.experiment_id("idh-smoke"), tags={"idh.source_run_id": teacher, "idh.kind": "teacher"})
     assert [r.info.status for r in _runs()] == ["RUNNING"]
+    assert main(["runs"]) == 0
+    assert "HALF-IMPORTED" in capsys.readouterr().out  # `lab runs` names it for what it is, before any repair
     assert main(["results", "import", str(exported[0])]) == 0
     assert "repaired 1 run(s) an earlier import left half-made" in capsys.readouterr().out
     assert {r.info.status for r in _runs()} == {"FINISHED"}
