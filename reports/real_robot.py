@@ -75,9 +75,10 @@ class MeasuredLogs:
         """Each metric's per-policy values (the mean of its logs) by configuration: the cells of both tables and
         the paper comparison."""
         groups = {c: self.policies(c) for c in self.order}
+        runs = {c: [self.logs[c][g[0]].meta.run_id for g in groups[c]] for c in self.order}
         return [Cells(m.label, m.higher_is_better, DECIMALS[m.key],
                       {c: [float(np.mean([self.metrics[c][i][m.key] for i in g])) for g in groups[c]]
-                       for c in self.order}, m.unit, key=m.key) for m in METRICS]
+                       for c in self.order}, m.unit, key=m.key, runs=runs) for m in METRICS]
 
 
 def read_logs(paths: list[str]) -> list[tuple[str, RobotLog]]:

@@ -52,10 +52,12 @@ def _cells(vals: pd.DataFrame, configs: list[str]) -> list[Cells]:
     run values."""
     cells = []
     for term in (*REWARD_TERMS, DYNAMICS_TERM, *SHAPING_TERMS):  # shaping rows last, labelled as not the paper's
-        per = {c: vals[(vals["term"] == term) & (vals["config"] == c)]["value"].tolist() for c in configs}
+        rows = {c: vals[(vals["term"] == term) & (vals["config"] == c)] for c in configs}
+        per = {c: r["value"].tolist() for c, r in rows.items()}
         if term not in REWARD_TERMS and not any(per.values()):
             continue
-        cells.append(Cells(PAPER_LABELS[term], True, DECIMALS.get(term, 3), per, key=term))
+        cells.append(Cells(PAPER_LABELS[term], True, DECIMALS.get(term, 3), per, key=term,
+                           runs={c: r["run_id"].tolist() for c, r in rows.items()}))
     return cells
 
 

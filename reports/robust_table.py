@@ -10,7 +10,7 @@ is better; for a robot metric, its arrow.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from reports.stats import BOOTSTRAP_REPS, improvement_intervals, iqm_intervals
 from reports.tables import Row, Table
@@ -29,6 +29,7 @@ class Cells:
     values: dict[str, list[float]]
     unit: str = ""
     key: str = ""  # the term or metric name (trainers.names, reports.robot_metrics), e.g. for the paper's values
+    runs: dict[str, list[str]] = field(default_factory=dict)  # runs[config][i]: the run of values[config][i]
 
 
 def others_of(configs: list[str]) -> list[str]:

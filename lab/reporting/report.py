@@ -9,11 +9,12 @@ import time
 from lab.store import tracking
 from lab.store.paths import data_dir
 from lab.config.schema import EVALUATION_SEEDS
-from lab.reporting.report_data import filter_where, histories, one_setup_per_config, select_runs
+from lab.reporting.report_data import filter_where, gait_covariates, histories, one_setup_per_config, select_runs
 from lab.reporting.study_rows import store_students, study_rows
 from lab.store.run_record import (CONFIG_HASH_TAG, CONFIG_TAG, GIT_SHA_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG,
                                   SELECTED_ITERATION, WALKS)
 from reports.figures import curves_figure, real_robot_figure
+from reports.gait_adjusted import adjusted_rows
 from reports import paper_values
 from reports.paper_comparison import comparison_markdown, comparison_rows
 from reports.real_robot import (CONFIG_LABELS, logs_of, measure_logs, read_logs, real_robot_robust_table,
@@ -201,8 +202,9 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     if teachers is not None:
         tables.update(real_robot_teachers=real_robot_table(teachers)[0],
                       real_robot_teachers_iqm=real_robot_robust_table(teachers))
-    rows = study_rows(runs, source.students() if source else store_students({r.info.run_id for r in runs}),
-                      hist.attrs["iterations"])
+    students = source.students() if source else store_students({r.info.run_id for r in runs})
+    rows = study_rows(runs, students, hist.attrs["iterations"])
+    gait = gait_covariates([*runs, *students], source)  # each run's footfall correlations: the adjusted column
     note = walk_note(runs)
     # the students' robot-log tables name the students that fall too (the teachers' note: whose students they are)
     of_students = split or policy == "student"
@@ -218,10 +220,12 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
             written.append(write_text(os.path.join(out_dir, f"{name}.{ext}"), text))
     paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
         "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
-            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS), note),
+            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS,
+            adjusted_rows(reward_cells(hist, last_k)[0], gait)), note),
         "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if of_students else
                                                 "Table IV (robot logs)", comparison_rows(
-            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS), students_note),
+            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS,
+            adjusted_rows(measured.cells(), gait)), students_note),
     }
     paper_md["reward_window"] = window_markdown(last_k)
     paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS, source.size() if source else None)

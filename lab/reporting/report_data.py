@@ -6,12 +6,14 @@ is still going is always fetched fresh. Output: a long table run_id, config, see
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from lab.store import tracking
 from lab.config.io import NOT_SETUP_KEYS
 from lab.store.paths import data_dir
-from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, PROFILE_TAG, SEED_TAG
+from lab.store.run_record import CONFIG_HASH_TAG, CONFIG_TAG, PROFILE_TAG, SEED_TAG, SOURCE_RUN_ID
+from reports.gait_adjusted import COVARIATES
 from trainers.errors import UserInputError
 
 REPORT_METRIC_PREFIXES = ("episode_sum/", "episode/", "perf/", "loss/", "dynamics/", "train/", "gait/")
@@ -121,3 +123,22 @@ def histories(runs: list) -> pd.DataFrame:
         frames.append(f)
     cols = ["run_id", "config", "seed", "metric", "step", "value"]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols)
+
+
+def gait_covariates(runs: list, source=None) -> dict[str, tuple[float, ...]]:
+    """{run id: (mean over its logged points of each of ``gait_adjusted.COVARIATES``)} of the runs that logged them
+    all (a teacher's end-of-run walk-check, a study student's walk-check at each evaluation seed), keyed by the
+    store id and the exported id (a robot log names either); from a results folder's files with ``source``."""
+    c = None if source is not None else tracking.client()
+    by_id = {r.run_id: r for r in source.runs} if source is not None else {}
+    out = {}
+    for run in runs:
+        rid = run.info.run_id
+        if source is not None:
+            m = by_id[rid].metrics
+            values = [m[m["key"] == k]["value"].to_numpy(float) for k in COVARIATES]
+        else:
+            values = [np.asarray([p.value for p in c.get_metric_history(rid, k)], float) for k in COVARIATES]
+        if all(len(v) for v in values):
+            out[rid] = out[run.data.tags.get(SOURCE_RUN_ID, rid)] = tuple(float(v.mean()) for v in values)
+    return out
