@@ -91,19 +91,22 @@ def change_ci(x, base, level: float = 0.95) -> tuple[float, float, float]:
     return delta, delta - half, delta + half
 
 
-def slope_ci(log_w, y, level: float = 0.95) -> tuple[float, float, float, int]:
-    """(b, low, high, n) of the OLS y = a + b log_w; NaN bounds with fewer than 3 points or one dose."""
+def slope_ci(log_w, y, level: float = 0.95, covariates=None) -> tuple[float, float, float, int]:
+    """(b, low, high, n) of the least-squares y = a + b log_w (+ covariates . gamma, (n, k)); NaN bounds without
+    a residual degree of freedom, NaN b with one dose."""
     log_w, y = np.asarray(log_w, float), np.asarray(y, float)
     n = len(y)
     if n < 2 or np.ptp(log_w) == 0:
         return math.nan, math.nan, math.nan, n
-    b, a = np.polyfit(log_w, y, 1)
-    if n < 3:
-        return float(b), math.nan, math.nan, n
-    resid = y - (a + b * log_w)
-    se = math.sqrt(float(resid @ resid) / (n - 2) / float(((log_w - log_w.mean()) ** 2).sum()))
-    half = float(st.t.ppf((1 + level) / 2, n - 2)) * se
-    return float(b), float(b) - half, float(b) + half, n
+    x = np.column_stack([np.ones(n), log_w, *([] if covariates is None else np.asarray(covariates, float).T)])
+    beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+    dof = n - x.shape[1]
+    if dof < 1:
+        return float(beta[1]), math.nan, math.nan, n
+    resid = y - x @ beta
+    se = math.sqrt(float(resid @ resid) / dof * float(np.linalg.pinv(x.T @ x)[1, 1]))
+    half = float(st.t.ppf((1 + level) / 2, dof)) * se
+    return float(beta[1]), float(beta[1]) - half, float(beta[1]) + half, n
 
 
 def _walking(df: pd.DataFrame) -> pd.DataFrame:
@@ -150,14 +153,21 @@ def points_markdown(df: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def slopes(df: pd.DataFrame, metric: str = "torque_rate_rms") -> list[dict]:
-    """Per alpha_dyn with the head: the dose-response slope of ``metric`` over its walking teachers (module doc)."""
+GAIT = ("lateral_contact_corr", "ipsilateral_contact_corr")  # each teacher's footfall correlations (its walk-check)
+
+
+def slopes(df: pd.DataFrame, metric: str = "torque_rate_rms", gait: bool = False) -> list[dict]:
+    """Per alpha_dyn with the head: the dose-response slope of ``metric`` over its walking teachers (module doc);
+    ``gait``: adjusted for the teachers' footfall correlations (``GAIT``: their seed's draw, reports/gait_adjusted.py)."""
     base = baseline_rows(df)
     ref = float(base[metric].mean()) if not base.empty else math.nan
     out = []
     for alpha in sorted({float(a) for a in df[df["head"].astype(bool)]["alpha_dyn"]}):
         rows = _walking(df[df["head"].astype(bool) & (df["alpha_dyn"] == alpha)])
-        b, lo, hi, n = slope_ci(np.log10(np.abs(rows["w_dyn"].to_numpy(float))), rows[metric].to_numpy(float))
+        if gait:
+            rows = rows.dropna(subset=list(GAIT))
+        b, lo, hi, n = slope_ci(np.log10(np.abs(rows["w_dyn"].to_numpy(float))), rows[metric].to_numpy(float),
+                                covariates=rows[list(GAIT)].to_numpy(float) if gait else None)
         doses = sorted({float(w) for w in rows["w_dyn"]})
         out.append({"alpha_dyn": alpha, "slope": b, "low": lo, "high": hi, "n": n, "doses": doses,
                     "ref": ref, "metric": metric})
@@ -165,10 +175,22 @@ def slopes(df: pd.DataFrame, metric: str = "torque_rate_rms") -> list[dict]:
 
 
 def slopes_markdown(df: pd.DataFrame) -> str:
-    lines = ["**Dose-response: the change per decade of |w_dyn|, per alpha_dyn (walking teachers)**", "",
-             "| alpha_dyn | Teachers | Doses (-w_dyn) | " + " | ".join(lab for lab, _ in METRICS.values()) + " |",
+    plain = _slopes_table(df, False)
+    adjusted = _slopes_table(df, True) if set(GAIT) <= set(df.columns) else []
+    lines = ["**Dose-response: the change per decade of |w_dyn|, per alpha_dyn (walking teachers)**", "", *plain]
+    if adjusted:
+        lines += ["", "Adjusted for the gait (the same fit with each teacher's lateral and ipsilateral contact "
+                      "correlations as covariates):", "", *adjusted]
+    lines += ["", "Least squares of each metric on log10 |w_dyn| over an alpha_dyn's walking teachers; the slope as a "
+              "share of the baseline's mean per decade of |w_dyn| with its 95% t interval (n - p degrees of freedom; "
+              "none without one, or with one dose). Negative: more dynamics penalty, less of the metric."]
+    return "\n".join(lines) + "\n"
+
+
+def _slopes_table(df: pd.DataFrame, gait: bool) -> list[str]:
+    lines = ["| alpha_dyn | Teachers | Doses (-w_dyn) | " + " | ".join(lab for lab, _ in METRICS.values()) + " |",
              "|" + "---|" * (3 + len(METRICS))]
-    by_metric = {m: slopes(df, m) for m in METRICS}
+    by_metric = {m: slopes(df, m, gait) for m in METRICS}
     for i, row in enumerate(by_metric["torque_rate_rms"]):
         cells = []
         for m in METRICS:
@@ -177,10 +199,7 @@ def slopes_markdown(df: pd.DataFrame) -> str:
             cells.append(_interval(s["slope"] * scale, s["low"] * scale, s["high"] * scale))
         doses = ", ".join(f"{abs(w):g}" for w in row["doses"]) or "-"
         lines.append(f"| {row['alpha_dyn']:g} | {row['n']} | {doses} | " + " | ".join(cells) + " |")
-    lines += ["", "OLS of each metric on log10 |w_dyn| over an alpha_dyn's walking teachers; the slope as a share of "
-              "the baseline's mean per decade of |w_dyn| with its 95% t interval (n - 2 degrees of freedom; none "
-              "with fewer than 3 teachers or one dose). Negative: more dynamics penalty, less of the metric."]
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def verdict(df: pd.DataFrame, metric: str = "torque_rate_rms") -> dict:

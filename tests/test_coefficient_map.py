@@ -196,3 +196,17 @@ def test_the_map_report_of_the_committed_fixture_regenerates_from_its_files(lab_
     assert {p.name for p in (tmp_path / "map").iterdir()} >= {"dose_response.png", "pareto.png", "index.md"}
     _, _, err = lab_main("report", "--study", study, "--out", tmp_path / "m2", "--table", "rewards")
     assert "is a coefficient map" in err
+
+
+def test_the_gait_adjusted_slope_removes_a_gait_the_doses_drew():
+    """y = 50 - 7 log10|w| + 20 lateral, and the strong doses happened to draw trots (low lateral): the plain
+    slope takes the gait for the dose, the adjusted one is -7 again."""
+    from reports.coefficient_map import slope_ci
+
+    log_w = np.array([-3.0, -3.0, -2.0, -2.0, -1.0, -1.0])
+    lateral = np.array([0.3, 0.2, 0.0, -0.1, -0.5, -0.6])
+    ipsi = np.array([0.1, -0.1, 0.05, -0.05, 0.0, 0.02])
+    y = 50 - 7 * log_w + 20 * lateral
+    assert slope_ci(log_w, y)[0] < -10  # confounded
+    b, lo, hi, n = slope_ci(log_w, y, covariates=np.column_stack([lateral, ipsi]))
+    assert (b, lo, hi, n) == pytest.approx((-7.0, -7.0, -7.0, 6), abs=1e-6)

@@ -19,6 +19,7 @@ from lab.store.run_record import PROFILE_TAG, SEED_TAG, WALKS
 from lab.sweep.map_design import map_trials
 from lab.sweep.spec import StudySpec
 from reports import coefficient_map as cm
+from reports.gait_adjusted import COVARIATES
 from trainers.errors import UserInputError
 
 BLOCKS = ("map_summary", "map_verdict", "map_points", "map_slopes", "map_importance")  # docs/coefficient_map.md
@@ -53,13 +54,16 @@ def map_rows(spec: StudySpec, source: str | None = None) -> tuple[pd.DataFrame, 
             logs = sorted(glob.glob(os.path.join(run.folder, "logs", "*_teacher_e0.parquet")))
             if not logs:
                 continue
+            m = run.metrics
+            gait = {name: float(m[m["key"] == key_]["value"].mean()) if (m["key"] == key_).any() else float("nan")
+                    for name, key_ in zip(cm.GAIT, COVARIATES)}
             rows.append({"run_id": run.run_id, "alpha_dyn": key[0], "w_dyn": key[1], "head": key[2], "seed": key[3],
                          "walks": tags.get(WALKS) == "yes", "folder": os.path.basename(folder),
                          "minutes": (run.record["end_time"] - run.record["start_time"]) / 60000.0,
-                         **cm.log_objectives(logs[0])})
+                         **cm.log_objectives(logs[0]), **gait})
     have = {(r["alpha_dyn"], r["w_dyn"], r["head"], r["seed"]) for r in rows}
     missing = [f"{cm.point_label(k[:3])} seed {k[3]}" for k in sorted(wanted - have, key=str)]
-    columns = ["run_id", "alpha_dyn", "w_dyn", "head", "seed", "walks", "folder", "minutes", *cm.METRICS]
+    columns = ["run_id", "alpha_dyn", "w_dyn", "head", "seed", "walks", "folder", "minutes", *cm.METRICS, *cm.GAIT]
     return pd.DataFrame(rows, columns=columns), missing, sizes
 
 
