@@ -53,7 +53,7 @@ def main() -> None:
               f"{os.path.getsize(path) / 1e6:.2f} MB; " + ", ".join(f"{k} {v / 1e6:.2f} MB" for k, v in s.items()))
     if args.run:
         from lab.store import tracking
-        from lab.store.results import _metrics_frame
+        from lab.results.export import _metrics_frame
 
         frame = _metrics_frame(tracking.client(), tracking.get_run(args.run))
         table = pa.Table.from_pandas(frame, preserve_index=False)

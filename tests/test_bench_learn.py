@@ -8,7 +8,7 @@ import pytest
 from mlflow.entities import Metric, Param
 
 from lab.store import tracking
-from lab.evaluation.bench_learn import time_to_tracking
+from lab.tools.bench_learn import time_to_tracking
 
 
 def test_time_to_tracking_from_metric_history(tmp_path, monkeypatch):

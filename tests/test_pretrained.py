@@ -20,7 +20,7 @@ AS_TRAINED = {"com_reveal_s": 0.0, "adapt_iterations": 0}
 def shipped(smoke_teacher, tmp_path_factory):
     """A pretrained folder holding the smoke with_aux teacher and a tiny student of it, as results folders."""
     from lab.training.distill import distill
-    from lab.store.results import export_results
+    from lab.results.export import export_results
     from trainers.student.dagger import DaggerConfig
 
     run_id, data = smoke_teacher
@@ -76,8 +76,8 @@ def test_unknown_names_and_a_missing_student_are_one_line(shipped, lab_env, monk
 
 
 def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch):
-    from lab.store.pretrained import available, pretrained_root
-    from lab.store.results import read_runs
+    from lab.results.pretrained import available, pretrained_root
+    from lab.results.read import read_runs
 
     monkeypatch.delenv("IDH_PRETRAINED_DIR", raising=False)  # the package's own folder
     assert "baseline" in available()  # shipped since the eighteenth session (lab/pretrained/baseline/COMMAND.txt)
@@ -96,8 +96,8 @@ def test_every_shipped_policy_is_intact_and_walked_when_it_was_made(monkeypatch)
 def test_seal_lists_an_edited_command_and_refuses_a_folder_without_one(tmp_path):
     import shutil
 
-    from lab.store.pretrained import pretrained_root, seal
-    from lab.store.results import read_runs
+    from lab.results.pretrained import pretrained_root, seal
+    from lab.results.read import read_runs
 
     folder = tmp_path / "with_aux"
     shutil.copytree(os.path.join(pretrained_root(), "with_aux"), folder)
@@ -121,8 +121,8 @@ def test_each_shipped_students_command_makes_its_settings_under_todays_defaults(
     import shlex
 
     from lab.cli.training import distill_arguments
-    from lab.store.pretrained import available, pretrained_root
-    from lab.store.results import read_runs
+    from lab.results.pretrained import available, pretrained_root
+    from lab.results.read import read_runs
     from lab.training.distill import dagger_config
     from trainers.student.dagger import unrecorded_settings
 
@@ -154,8 +154,8 @@ def test_each_shipped_adaptations_command_makes_its_key_and_links_its_teacher():
     import shlex
 
     from lab.cli.training import adapt_arguments
-    from lab.store.pretrained import available, pretrained_root
-    from lab.store.results import read_runs
+    from lab.results.pretrained import available, pretrained_root
+    from lab.results.read import read_runs
     from lab.training.distill import dagger_config
     from lab.training.stored_adaptation import KEY_FIELDS, adaptation_key, key_hash
 

@@ -12,7 +12,9 @@ import torch
 from lab.store import tracking
 from lab.cli import main
 from trainers.errors import UserInputError
-from lab.store.results import MANIFEST, ResultSet, export_results, runs_to_export, verify
+from lab.results.export import export_results, runs_to_export
+from lab.results.read import ResultSet
+from lab.results.verify import MANIFEST, verify
 from lab.reporting.report import table_text
 from reports import robot_log as RL
 
@@ -97,7 +99,7 @@ def test_no_video_exports_no_gif_and_the_report_says_so_in_its_index(exported, t
 
     import shutil
 
-    from lab.store.results import write_manifest
+    from lab.results.export import write_manifest
 
     out, _, _ = exported
     source = ResultSet(str(out))
@@ -118,7 +120,7 @@ def test_no_video_exports_no_gif_and_the_report_says_so_in_its_index(exported, t
 
 
 def test_export_no_video_writes_no_gif(smoke_store, tmp_path):
-    from lab.store.results import export_results, runs_to_export
+    from lab.results.export import export_results, runs_to_export
 
     data, _ = smoke_store
     old = os.environ.get("IDH_DATA_DIR")
@@ -184,7 +186,8 @@ def test_a_run_imported_elsewhere_and_exported_again_keeps_its_id_in_every_file(
     """A new machine: import (new store ids), a robot log made there, export again. Every id in the new folder is
     the first export's: folder names, run.json, the student's teacher tag and policy.json, each log's run id."""
     from lab.evaluation.evaluate import evaluate_run
-    from lab.store.results import import_results, is_exported
+    from lab.results.export import is_exported
+    from lab.results.importer import import_results
 
     out, points, _ = exported
     ids = {source: store for source, store, _ in import_results(str(out))}
@@ -220,7 +223,7 @@ def test_the_metric_history_is_written_in_one_order_whatever_order_the_store_ret
     insertion order, which an import does not keep: the exported frame is sorted, so both give the same bytes."""
     from types import SimpleNamespace
 
-    from lab.store.results import _metrics_frame
+    from lab.results.export import _metrics_frame
 
     points = [SimpleNamespace(step=3, value=v, timestamp=t) for v, t in ((0.5, 20), (0.25, 10), (0.75, 10))]
 
@@ -265,7 +268,7 @@ class _Anything:
 
 def _pickle_with_its_sha(out, run):
     """A crafted policy.pt (an arbitrary pickled object) with a manifest rewritten to match it."""
-    from lab.store.results import write_manifest
+    from lab.results.export import write_manifest
 
     target = next(p for p in (run / "policy.pt", run / "student" / "encoder.pt") if p.exists())
     torch.save(_Anything(), target)  # a torch file whose pickle names a class: code it would import and run
@@ -291,7 +294,7 @@ def test_a_damaged_folder_is_refused_with_one_line_and_nothing_imported(exported
 
 
 def test_the_manifest_covers_the_runs_not_a_report_or_an_export_in_progress_beside_them(exported, tmp_path):
-    from lab.store.results import write_manifest
+    from lab.results.export import write_manifest
 
     out, _, _ = exported
     folder = tmp_path / "copy"

@@ -13,7 +13,8 @@ import pytest
 
 from lab.cli import main
 from lab.store import tracking
-from lab.store.results import MANIFEST, write_manifest
+from lab.results.export import write_manifest
+from lab.results.verify import MANIFEST
 from tests.test_results import exported  # noqa: F401 - the module fixture: the smoke store's runs as a folder
 
 
@@ -101,7 +102,7 @@ def test_the_pristine_folder_passes_the_same_checks(exported, lab_env):  # noqa:
 
 
 def test_an_import_cut_off_midway_leaves_the_store_as_it_was(exported, lab_env, monkeypatch):  # noqa: F811
-    import lab.store.results as R
+    import lab.results.importer as R
 
     real, calls = R._import_run, []
 
@@ -134,7 +135,7 @@ def test_a_run_an_older_import_left_running_is_repaired_by_the_next(exported, la
 
 
 def test_a_live_importers_run_is_not_repaired(exported, lab_env):  # noqa: F811
-    from lab.store.results import _owner, half_imports
+    from lab.store.half_imports import _owner, half_imports
 
     c = tracking.client()
     rid = c.create_run(tracking.experiment_id("idh-smoke"), tags={"idh.source_run_id": "x", "idh.importing": _owner()})
@@ -146,7 +147,7 @@ def test_a_live_importers_run_is_not_repaired(exported, lab_env):  # noqa: F811
 def test_an_export_never_mixes_profiles_or_setups_in_a_folder(exported, smoke_store, tmp_path, monkeypatch):  # noqa: F811
     from types import SimpleNamespace
 
-    from lab.store.results import check_one_setup
+    from lab.results.export import check_one_setup
 
     out = _copy(exported, tmp_path)
     teacher = json.load(open(_run_dir(out, "teacher") / "run.json"))

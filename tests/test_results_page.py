@@ -38,7 +38,7 @@ def test_the_fixture_page_checks_every_block_of_results_md():
 
 
 def test_the_fixture_holds_the_pipeline_of_the_paper_study_at_smoke_scale():
-    from lab.store.results import read_runs
+    from lab.results.read import read_runs
 
     runs = read_runs(mini.FOLDER)
     kinds = sorted((r.record["tags"]["idh.config"], r.record["tags"]["idh.seed"], r.kind) for r in runs)

@@ -108,7 +108,8 @@ def test_an_exported_adaptation_imports_linked_and_a_new_machine_distils_the_sam
     and the adaptation's teacher tag name the imported runs, the imported teacher's key finds the imported
     adaptation, and a distillation there loads it (adaptation seconds 0) and makes the exported student again, bit
     for bit."""
-    from lab.store.results import export_results, import_results
+    from lab.results.export import export_results
+    from lab.results.importer import import_results
 
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))

@@ -555,7 +555,7 @@ def test_an_adapted_teacher_is_what_the_student_imitates_and_exports_and_the_tea
     before DAgger and its trunk moves; the student's trunk (not fine-tuned here) is the adapted one, saved with the encoder, and student/adapted_teacher.pt is a policy file of
     that actor; the teacher run's own checkpoint is untouched."""
     from lab.evaluation.policies import load_policy
-    from lab.store.results import POLICY_FORMAT
+    from trainers.ppo.runner import POLICY_FORMAT
 
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))

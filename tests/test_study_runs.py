@@ -107,7 +107,7 @@ def test_a_table_read_from_a_results_folder_states_the_folders_size_and_one_from
 def test_a_results_folder_states_the_size_its_files_have_on_disk():
     import os
 
-    from lab.store.results import ResultSet
+    from lab.results.read import ResultSet
 
     folder = os.path.join(os.path.dirname(__file__), "fixtures", "results-mini")
     runs = [d for d in os.listdir(os.path.join(folder, "runs")) if not d.startswith(".")]

@@ -576,7 +576,7 @@ def test_a_worker_imports_up_front_every_module_a_trial_imports_on_its_way(tmp_p
             if isinstance(fn, ast.FunctionDef):
                 lazy |= {n.module for n in ast.walk(fn) if isinstance(n, ast.ImportFrom) and n.module.startswith(
                     ("lab.", "reports.", "trainers."))}
-    assert "lab.training.distill" in lazy and "lab.store.results" in lazy  # what the stage imports late
+    assert "lab.training.distill" in lazy and "lab.results.export" in lazy  # what the stage imports late
     code = ("import json, sys; from lab.sweep.driver import _import_the_pipeline as f; f(); "
             "print(json.dumps(sorted(sys.modules)))")
     loaded = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -687,7 +687,7 @@ def test_a_teacher_exported_before_its_student_stage_renders_no_gif_until_its_fi
     first export without the GIF, which the second renders (once, not twice)."""
     from types import SimpleNamespace
 
-    import lab.store.results as results
+    import lab.results.export as results
     from lab.sweep import student_stage
     from lab.sweep.spec import load_spec
 

@@ -67,7 +67,7 @@ def test_smoke_training_writes_every_term_and_loss(store, config, capsys):
 def test_stop_at_tracking_ends_the_run_at_the_first_iteration_that_reaches_it(store):
     """Smoke episodes last 0.3 s and start at random lengths, so iteration 0 already ends episodes; every
     tracking reward is > 0, so a threshold of 1e-6 is reached there and the 3-iteration run stops after it."""
-    from lab.evaluation.bench_learn import time_to_tracking
+    from lab.tools.bench_learn import time_to_tracking
 
     run_id = train(resolve("baseline", "smoke", 0, ["run.stop_at_tracking=1e-6"]), console=False)
     c = tracking.client()

@@ -141,7 +141,7 @@ def test_protocol_rollout_returns_the_robots_draws_at_the_start(smoke_teacher, m
 
 
 def test_bench_learn_measures_a_run_at_every_evaluation_seed(smoke_teacher, monkeypatch):
-    from lab.evaluation.bench_learn import measure
+    from lab.tools.bench_learn import measure
 
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))

@@ -47,7 +47,7 @@ def use_pretrained(args: argparse.Namespace) -> None:
         if args.student:
             raise UserInputError("--student goes with --pretrained NAME")
         return
-    from lab.store.pretrained import pretrained
+    from lab.results.pretrained import pretrained
 
     if args.run or args.policy:
         raise UserInputError("--pretrained names the policy: leave out --run and --policy")
@@ -74,7 +74,7 @@ def chosen_teacher(args: argparse.Namespace) -> str:
     """The teacher run of ``add_teacher_choice``'s flags: --teacher's, or the shipped --pretrained one's (imported
     into the store on first use)."""
     if args.pretrained:
-        from lab.store.pretrained import pretrained
+        from lab.results.pretrained import pretrained
 
         return pretrained(args.pretrained)
     return args.teacher

@@ -126,7 +126,7 @@ def bench_learn_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def bench_learn_command(args: argparse.Namespace) -> int:
-    from lab.evaluation.bench_learn import bench_learn, measure
+    from lab.tools.bench_learn import bench_learn, measure
 
     if args.every < 1 or args.protocol_robots < 0:
         raise UserInputError("--every must be >= 1 and --protocol-robots >= 0")

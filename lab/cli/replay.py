@@ -42,7 +42,7 @@ def replay_command(args: argparse.Namespace) -> int:
         raise UserInputError("--save and --serve-web exclude each other: save a file, or serve it")
     student = None
     if args.pretrained:
-        from lab.store.pretrained import pretrained
+        from lab.results.pretrained import pretrained
 
         if args.run or args.log:
             raise UserInputError("--pretrained names the policy: leave out --run and --log")

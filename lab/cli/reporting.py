@@ -59,9 +59,17 @@ def _map_study(name: str | None):
     return spec if spec.kind == "map" else None
 
 
+def map_folders(spec, source: str | None) -> list[str]:
+    """The map's folder (``--from``, else the study's ``results`` once it holds a manifest) and those it reuses."""
+    own = source or (spec.results if os.path.isfile(os.path.join(spec.results or "", "manifest.json")) else None)
+    return list(dict.fromkeys(f for f in [own, *spec.reuses] if f))
+
+
 def map_report_command(spec, args: argparse.Namespace) -> int:
     """`lab report --study MAP --out DIR [--from results/NAME] [--update-md|--check-md PAGE]`: the map's bundle."""
-    from lab.reporting.map_report import map_report
+    from lab.reporting.map_report import MapDesign, map_report
+    from lab.results.read import ResultSet
+    from lab.sweep.map_design import map_trials
 
     if args.table or args.figure or args.runs or args.experiment or args.logs or args.where:
         raise UserInputError(f"study {spec.name} is a coefficient map: `lab report --study {spec.name} --out DIR` "
@@ -73,7 +81,9 @@ def map_report_command(spec, args: argparse.Namespace) -> int:
         raise UserInputError("give --update-md or --check-md, not both")
     if page and not os.path.isfile(page):
         raise UserInputError(f"{page!r} does not exist; write the page with its block markers first")
-    result = map_report(spec, args.out, args.source)
+    design = MapDesign(spec.name, spec.profile, tuple((p.alpha_dyn, p.w_dyn, p.head, s) for p, s in map_trials(spec)),
+                       os.path.basename(args.source or spec.results or ""))
+    result = map_report(design, [ResultSet(f) for f in map_folders(spec, args.source)], args.out)
     print(f"wrote {len(result['written'])} files to {args.out}; open {os.path.join(args.out, 'index.md')}")
     return _page_blocks(page, bool(args.update_md), result["written"], args.source or spec.results) if page else 0
 
@@ -95,7 +105,7 @@ def report_command(args: argparse.Namespace) -> int:
         raise UserInputError(f"--last-k must be >= 1 (iterations averaged per run), got {args.last_k}")
     sel = dict(run_ids=args.runs, experiment=args.experiment, study=args.study, where=tuple(args.where or ()))
     if args.source:
-        from lab.store.results import ResultSet
+        from lab.results.read import ResultSet
 
         if args.experiment or args.logs:
             raise UserInputError("--from reads the runs and robot logs of a results folder: leave out --experiment "

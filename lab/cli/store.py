@@ -30,7 +30,7 @@ def results_export_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def results_export_command(args: argparse.Namespace) -> int:
-    from lab.store.results import export_results, runs_to_export
+    from lab.results.export import export_results, runs_to_export
 
     runs = runs_to_export(args.run, args.study, args.experiment)
     manifest = export_results(runs, args.out, args.logs, video=not args.no_video)
@@ -44,7 +44,7 @@ def results_import_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def results_import_command(args: argparse.Namespace) -> int:
-    from lab.store.results import import_results
+    from lab.results.importer import import_results
 
     for source, rid, what in import_results(args.folder):
         print(f"{source}: {what} as {rid}" if what == "imported" else f"{source}: already in the store as {rid}")

@@ -128,7 +128,7 @@ def demo_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def demo_command(args: argparse.Namespace) -> int:
-    from lab.training.demo import demo
+    from lab.tools.demo import demo
 
     demo(args.profile, args.seed, args.eval_steps)
     return 0

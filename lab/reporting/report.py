@@ -40,7 +40,7 @@ def write_text(path: str, text: str) -> str:
 
 
 def _runs_hist(run_ids=None, experiment=None, study=None, require_all=False, source=None, where=()):
-    """Finished teachers and their histories, from the store or from ``source`` (a ``lab.store.results.ResultSet``)."""
+    """Finished teachers and their histories, from the store or from ``source`` (a ``lab.results.read.ResultSet``)."""
     runs = source.select(run_ids, study) if source else select_runs(run_ids, experiment, study)
     if runs and where:
         runs = filter_where(runs, where)

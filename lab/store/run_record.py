@@ -111,6 +111,12 @@ def run_or_none(c, run_id: str):
         return None
 
 
+def exported_id(run) -> str:
+    """The id ``run`` (an MLflow run) has in results folders: the one it was imported from (tag
+    ``idh.source_run_id``), else its own (module doc)."""
+    return run.data.tags.get(SOURCE_RUN_ID, run.info.run_id)
+
+
 def present_run(c, source_id: str) -> str | None:
     """The store's run for an exported id (``c``: an MLflow client): the run itself, or one imported from it."""
     run = run_or_none(c, source_id)

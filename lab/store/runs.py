@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import Counter
 
 from lab.store import tracking
-from lab.store.results import half_imports
+from lab.store.half_imports import half_imports
 from lab.store.run_record import ADAPTATION_KIND, CONFIG_TAG, KIND_TAG, PROFILE_TAG, SEED_TAG, TEACHER_TAG
 from trainers.names import ENV_STEPS_PER_S, episode_sum_key
 

@@ -23,7 +23,7 @@ def _import_the_pipeline() -> None:
     import importlib
 
     for name in ("lab.training.train", "lab.training.distill", "lab.training.export", "lab.evaluation.evaluate",
-                 "lab.evaluation.walk_check", "lab.store.results", "lab.replay.video", "reports.robot_log"):
+                 "lab.evaluation.walk_check", "lab.results.export", "lab.replay.video", "reports.robot_log"):
         importlib.import_module(name)
 
 

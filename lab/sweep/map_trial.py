@@ -70,7 +70,8 @@ def find_teacher(spec: StudySpec, cfg) -> tuple[str | None, str]:
 
 def teacher_log(spec: StudySpec, point: MapPoint, run, eval_steps: int) -> str:
     """The robot log of ``run`` at evaluation seed 0 (module doc, step 2): found, or made now."""
-    from lab.store.results import exported_id, run_logs
+    from lab.results.export import run_logs
+    from lab.store.run_record import exported_id
 
     found = [p for name, p in run_logs(run, [str(data_dir() / "logs")]).items() if name.endswith("_teacher_e0.parquet")]
     if found:
@@ -96,7 +97,7 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
     import optuna
 
     from lab.config.presets import resolve
-    from lab.store.results import exported_id
+    from lab.store.run_record import exported_id
 
     if not trial.user_attrs.get("queued"):
         trial.set_user_attr("skipped", True)

@@ -61,7 +61,7 @@ def student_of(teacher_id: str, settings: dict[str, object], before: dict[str, o
 def _is_log_of(path: str, run) -> bool:
     """Whether the robot log ``path`` exists and was driven by ``run`` (its store or exported id): a log of the
     same name left by an earlier student is not this one's."""
-    from lab.store.results import exported_id
+    from lab.store.run_record import exported_id
     from reports.robot_log import read_meta
 
     return os.path.isfile(path) and read_meta(path).run_id in (run.info.run_id, exported_id(run))
@@ -144,7 +144,8 @@ def run_student_stage(teacher_id: str, spec: StudySpec, tags: dict[str, str], pr
 def _drop_superseded(teacher_run, student_run, spec: StudySpec, progress: bool) -> None:
     """Remove from the study's results folder the teacher's other students (of earlier DAgger settings, module
     doc): its tables count one student per teacher. Git history keeps them."""
-    from lab.store.results import exported_id, remove_runs, superseded_students
+    from lab.results.export import remove_runs, superseded_students
+    from lab.store.run_record import exported_id
 
     if not spec.results:
         return
@@ -165,10 +166,10 @@ def carries_video(spec: StudySpec, seed: int) -> bool:
 def export_missing(run_ids: list[str], spec: StudySpec, progress: bool = True, video: bool = True) -> None:
     """`lab results export` of each run the study's ``results`` folder does not yet hold complete (none set:
     nothing): one never exported, or one exported before robot logs of it were made
-    (``lab.store.results.is_exported``). A trial exports its teacher as soon as it is trained and again, with
+    (``lab.results.export.is_exported``). A trial exports its teacher as soon as it is trained and again, with
     its robot logs, after the student stage: a session cut off in between loses only the student's work.
     ``video`` False: no gait GIF (``carries_video`` decides otherwise), for an export that a later one replaces."""
-    from lab.store.results import export_results, is_exported
+    from lab.results.export import export_results, is_exported
 
     if not spec.results:
         return

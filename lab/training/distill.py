@@ -24,7 +24,7 @@ import torch
 
 from lab.evaluation.policies import checkpoint_path, load_policy
 from lab.store import tracking
-from lab.store.results import POLICY_FORMAT
+from trainers.ppo.runner import POLICY_FORMAT
 from lab.evaluation.walk_check import describe
 from lab.store.run_record import (ADAPTATION_RUN_TAG, ADAPTATION_SECONDS, CONFIG_TAG, GIT_SHA_TAG, ITERATIONS_RUN, KIND_TAG, PROFILE_TAG, SEED_TAG, SELECTED_BY,
                                   SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO, git_sha, load_run_config)

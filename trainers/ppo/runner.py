@@ -49,6 +49,7 @@ def read_checkpoint(path: str) -> dict:
     return saved
 
 
+POLICY_FORMAT = "idh-policy/1"  # an exported policy.pt: the selected checkpoint's actor alone (lab results export)
 ACTOR_ONLY = {"actor": True, "iteration": True}  # rsl-rl's load_cfg for a policy without its critic and optimizer
 FAULT_ENV = "IDH_FAULT"  # tests only: "PHASE@ITERATION" makes the process SIGKILL itself at that point of save
 

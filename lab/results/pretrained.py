@@ -1,6 +1,6 @@
 """Pretrained policies shipped with the package: `--pretrained NAME [--student]` on replay, eval and walk-check.
 
-Each shipped policy is a results folder (``lab/store/results.py``) under ``lab/pretrained/<NAME>/``: one teacher
+Each shipped policy is a results folder (lab/results/) under ``lab/pretrained/<NAME>/``: one teacher
 run and, when distilled, its student and the teacher's stored adaptation (``lab adapt``, which `lab distill` loads),
 with the resolved config, the commit (tag ``idh.git_sha``), the config hash, the command that made it
 (``COMMAND.txt``) and its walk-check summary (``walk.json``). Using one imports
@@ -14,7 +14,11 @@ from __future__ import annotations
 import os
 from importlib import resources
 
-from lab.store.results import import_results, read_runs, write_manifest
+from lab.results.export import write_manifest
+
+from lab.results.importer import import_results
+
+from lab.results.read import read_runs
 from trainers.errors import UserInputError
 
 COMMAND = "COMMAND.txt"  # how a shipped policy was made, listed in its manifest beside its runs
