@@ -147,3 +147,13 @@ def test_export_refuses_a_crafted_student_encoder_in_one_line(smoke_teacher, mon
     err = capsys.readouterr().err
     assert "student encoder" in err and "holds more than weights and numbers" in err and err.count("\n") == 1
     assert not (tmp_path / "exp").exists()
+
+
+def test_the_cli_names_the_configurations_and_profiles_of_their_tables():
+    from lab.cli import build_parser
+    from lab.config.presets import CONFIGURATIONS, PROFILES
+
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    helps = {a.dest: a.help for a in train._actions}
+    assert helps["config"].split(" | ") == list(CONFIGURATIONS)
+    assert helps["profile"].split(" (")[0].split(" | ") == list(PROFILES)

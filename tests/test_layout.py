@@ -50,3 +50,4 @@ def test_a_planted_upward_import_is_found(tmp_path):
 def test_every_room_is_placed():
     rooms = {d for d in os.listdir(PROJECT_ROOT / "lab") if (PROJECT_ROOT / "lab" / d / "__init__.py").is_file()}
     assert rooms == set(ROOMS)
+

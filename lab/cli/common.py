@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from lab.config.presets import CONFIGURATIONS, PROFILES  # the names the help lists (one home: the tables)
 from trainers.errors import UserInputError
 
 
@@ -81,8 +82,8 @@ def chosen_teacher(args: argparse.Namespace) -> str:
 
 
 def config_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", default="with_aux", help="baseline | no_aux | with_aux")
-    p.add_argument("--profile", default="cpu", help="paper | cpu | cpu_plain | cpu_pd | demo | smoke (docs/training.md, profiles)")
+    p.add_argument("--config", default="with_aux", help=" | ".join(CONFIGURATIONS))
+    p.add_argument("--profile", default="cpu", help=" | ".join(PROFILES) + " (docs/training.md, profiles)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override, e.g. ppo.learning_rate=5e-4")
     p.add_argument("--robot-xml", default=None, help="GO2 MJCF (config robot.xml)")

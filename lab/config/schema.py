@@ -7,7 +7,7 @@ turned into rsl-rl's dict in one place (``rsl.to_rsl_rl``).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Literal
 
 from trainers.env.config import EnvConfig
 from trainers.fields import AT_LEAST_ONE, FLAG, NON_NEGATIVE, POSITIVE, UNIT, Checked, Range
@@ -16,12 +16,9 @@ from trainers.ppo.dynamics import RewardReduction
 EVALUATION_SEEDS = (0, 1, 2)  # the walk-check seeds that judge a teacher (lab/evaluation/walk_check.py); selection never uses them
 INFO_PROTOCOL_ROBOTS = 64  # robots of walk-check's many-robot protocol, shown beside the one-robot verdict (not part of it)
 CheckpointSelection = Literal["last", "validation"]  # RunConfig.select_checkpoint
-CHECKPOINT_SELECTIONS: tuple = get_args(CheckpointSelection)
 LRSchedule = Literal["adaptive", "fixed"]  # PPOConfig.schedule (rsl-rl's)
-LR_SCHEDULES: tuple = get_args(LRSchedule)
 # PolicyConfig.activation: the names rsl-rl's resolve_nn_activation knows
 Activation = Literal["elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish", "mish", "identity"]
-ACTIVATIONS: tuple = get_args(Activation)
 
 
 

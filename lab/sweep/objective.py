@@ -8,7 +8,7 @@ import math
 
 from lab.store import tracking
 from lab.store.run_record import CONFIG_TAG
-from lab.sweep.spec import StudySpec
+from lab.sweep.spec import EFFICIENCY_TERMS, SPACE_DEFAULTS, StudySpec
 from reports.paper_values import CONVERGED_WINDOW
 from trainers.errors import UserInputError
 from trainers.names import episode_sum_key
@@ -18,8 +18,8 @@ def suggest(trial, spec: StudySpec) -> dict:
     if spec.kind == "grid":
         return {"config": trial.suggest_categorical("config", spec.points)}
     space = spec.space
-    a_lo, a_hi = space.get("alpha_dyn", [1e-5, 1e-2])
-    w_lo, w_hi = space.get("w_dyn", [-1e-1, -1e-4])
+    a_lo, a_hi = space.get("alpha_dyn", SPACE_DEFAULTS["alpha_dyn"])
+    w_lo, w_hi = space.get("w_dyn", SPACE_DEFAULTS["w_dyn"])
     alpha = 0.0
     if not space.get("alpha_zero_share", True) or trial.suggest_categorical("alpha_mode", ["zero", "log"]) == "log":
         alpha = trial.suggest_float("alpha_dyn", a_lo, a_hi, log=True)
@@ -41,9 +41,9 @@ def check_points(spec: StudySpec) -> None:
         points = [(p.config, list(p.overrides)) for p in map_points(spec)]
     else:
         space = spec.space
-        alphas = ([0.0] if space.get("alpha_zero_share", True) else []) + list(space.get("alpha_dyn", [1e-5, 1e-2]))
+        alphas = ([0.0] if space.get("alpha_zero_share", True) else []) + list(space.get("alpha_dyn", SPACE_DEFAULTS["alpha_dyn"]))
         points = [(spec.base_config, [f"idh.alpha_dyn={a}", f"idh.w_dyn={w}"])
-                  for a in alphas for w in space.get("w_dyn", [-1e-1, -1e-4])]
+                  for a in alphas for w in space.get("w_dyn", SPACE_DEFAULTS["w_dyn"])]
     cfg = None
     for config, coefficients in points:
         try:
@@ -77,7 +77,7 @@ def _seed_metrics(run_id: str, last_k: int, terms: list[str]) -> dict[str, float
 def score(metrics: list[dict[str, float]], spec: StudySpec, baseline_tracking: float) -> float:
     """efficiency - 1000 * max(0, (1 - tol) * baseline_tracking - tracking), means over the seeds given."""
     obj = spec.objective
-    terms = obj.get("efficiency_terms", ["power", "action_rate", "torques"])
+    terms = obj.get("efficiency_terms", EFFICIENCY_TERMS)
     efficiency = sum(sum(m[t] for t in terms) for m in metrics) / len(metrics)
     tracking_mean = sum(m["tracking_lin_vel"] for m in metrics) / len(metrics)
     shortfall = max(0.0, (1 - float(obj.get("tracking_tolerance", 0.05))) * baseline_tracking - tracking_mean)

@@ -12,6 +12,10 @@ from lab.store.paths import PROJECT_ROOT, data_dir
 from trainers.errors import UserInputError
 
 STUDIES_DIR = PROJECT_ROOT / "studies"
+# a search study's space and score when its file leaves them out (studies/*.toml): alpha_dyn log-uniform, w_dyn
+# negative log-uniform, the efficiency terms of its score
+SPACE_DEFAULTS = {"alpha_dyn": [1e-5, 1e-2], "w_dyn": [-1e-1, -1e-4]}
+EFFICIENCY_TERMS = ["power", "action_rate", "torques"]
 KINDS = ("search", "grid", "map")  # sampler-proposed points; configurations once each; coefficient points x seeds
 TRAINERS = ("ppo", "stand_in")  # [trainer] kind: real trainings, or lab/sweep/stand_in.py's runs with no env step
 STAND_IN_EXPERIMENT_SUFFIX = "-stand-in"  # stand-in runs live beside, never among, the profile's trainings
@@ -110,13 +114,13 @@ def load_spec(name_or_path: str, profile: str | None = None) -> StudySpec:
         map_points(spec)
     if spec.kind == "search":
         for key in ("alpha_dyn", "w_dyn"):
-            r = spec.space.get(key, [0.0, 0.0])
+            r = spec.space.get(key, SPACE_DEFAULTS[key])
             if not (isinstance(r, list) and len(r) == 2 and all(_is_number(v) for v in r)):
                 raise UserInputError(f"study file {path}: space.{key} must be a range [low, high], got {r!r}")
-        lo, hi = spec.space.get("w_dyn", [-1e-1, -1e-4])
+        lo, hi = spec.space.get("w_dyn", SPACE_DEFAULTS["w_dyn"])
         if not (lo < hi < 0):
             raise UserInputError(f"study file {path}: space.w_dyn must be [low, high] with low < high < 0")
-        a_lo, a_hi = spec.space.get("alpha_dyn", [1e-5, 1e-2])
+        a_lo, a_hi = spec.space.get("alpha_dyn", SPACE_DEFAULTS["alpha_dyn"])
         if not (0 < a_lo < a_hi):
             raise UserInputError(f"study file {path}: space.alpha_dyn must be [low, high] with 0 < low < high")
     return spec

@@ -8,7 +8,7 @@ from lab.store.run_record import (CONFIG_HASH_TAG, CONFIG_TAG, FAILURE_TAG, KIND
                                   PARAMS_HASH_TAG, SEED_TAG, STUDY_TAG, TRIAL_PARENT_TAG, TRIAL_TAG)
 from lab.sweep import storage as sweep_storage
 from lab.sweep.objective import _seed_metrics, params_hash, score, suggest
-from lab.sweep.spec import StudySpec
+from lab.sweep.spec import EFFICIENCY_TERMS, StudySpec
 from reports.paper_values import CONVERGED_WINDOW
 from lab.sweep.stand_in import STAND_IN_SECONDS, stand_in_train
 from lab.sweep.student_stage import export_missing, run_student_stage
@@ -105,7 +105,7 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
     if "alpha_dyn" in point:
         overrides += [f"idh.alpha_dyn={point['alpha_dyn']}", f"idh.w_dyn={point['w_dyn']}"]
     last_k = int(spec.objective.get("last_k", CONVERGED_WINDOW))
-    terms = spec.objective.get("efficiency_terms", ["power", "action_rate", "torques"])
+    terms = spec.objective.get("efficiency_terms", EFFICIENCY_TERMS)
     metrics = []
     try:
         for i, seed in enumerate(spec.seeds):

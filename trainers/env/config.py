@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Literal
 
 from trainers.env.rewards import LinVelForm, resolve_weights
 from trainers.env.terminations import ContactBodies
@@ -17,11 +17,8 @@ from trainers.actuator.net import load_net
 from trainers.robot.model import ContactOptions, check_solimp, check_solref
 
 MaterialCombine = Literal["average", "foot"]  # RandomizationConfig.material_combine
-MATERIAL_COMBINES: tuple = get_args(MaterialCombine)
 Actuator = Literal["net", "pd", "plant"]  # RobotConfig.actuator
-ACTUATORS: tuple = get_args(Actuator)
 CommandMode = Literal["ranges", "protocol"]  # CommandConfig.mode
-COMMAND_MODES: tuple = get_args(CommandMode)
 
 
 @dataclass
@@ -150,7 +147,6 @@ class WarpConfig:
 
 
 Backend = Literal["batch", "warp"]
-BACKENDS: tuple = get_args(Backend)
 
 
 @dataclass

@@ -8,11 +8,10 @@ In the log every finished episode has one reason (``REASONS``, ``exclusive_reaso
 from __future__ import annotations
 
 import torch
-from typing import Literal, get_args
+from typing import Literal
 from torch import Tensor
 
 ContactBodies = Literal["base_thighs", "base"]  # EnvConfig.terminate_on: which bodies' contacts end an episode
-CONTACT_BODIES: tuple = get_args(ContactBodies)
 REASONS = ("time_out", "contact", "flipped", "nan")  # the log's termination/<reason> keys, in precedence
 
 

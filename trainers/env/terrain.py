@@ -16,7 +16,7 @@ distance its commands asked for moves one level down (not below 0).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Literal
 
 import mujoco
 import numpy as np
@@ -31,7 +31,6 @@ TERRAIN_TYPES = ("smooth_slope", "rough_slope", "stairs_up", "stairs_down", "dis
 # Column shares of the tile types, by name: the paper's "smooth and rough terrains with 10 levels of
 # progressive hardness" (slopes only), and legged_gym's default mix (60% stairs and obstacles).
 TerrainKind = Literal["flat", "rough"]  # TerrainConfig.kind
-TERRAIN_KINDS: tuple = get_args(TerrainKind)
 TERRAIN_MIXES = {"paper": (0.5, 0.5, 0.0, 0.0, 0.0), "legged_gym": (0.1, 0.1, 0.35, 0.25, 0.2)}
 
 

@@ -7,7 +7,7 @@ tau_p: the ID head's prediction for the same state, (N, 12) [N m].
 from __future__ import annotations
 
 import torch
-from typing import Literal, get_args
+from typing import Literal
 
 from trainers.errors import UserInputError
 
@@ -21,7 +21,6 @@ def check_coefficients(alpha_dyn: float, w_dyn: float) -> None:
 
 
 RewardReduction = Literal["sum", "mean"]
-REWARD_REDUCTIONS: tuple = get_args(RewardReduction)
 
 
 def dynamics_reward(tau_a: torch.Tensor, tau_p: torch.Tensor, w_dyn: float, dt: float,

@@ -62,7 +62,7 @@ class IDHPPO(PPO):
         if problem:
             raise ValueError(problem)
         super().__init__(actor, critic, storage, **ppo_kwargs)
-        self.alpha_dyn, self.w_dyn, self.dt = alpha_dyn, w_dyn, dt
+        self.w_dyn = w_dyn
         self.reward_dt, self.reward_reduce = dt if reward_dt else 1.0, reward_reduce
         self.update_threads = update_threads  # torch threads during update(); collection keeps its own
         self.reward_inside_clip = reward_inside_clip

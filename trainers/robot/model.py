@@ -29,7 +29,7 @@ import math
 import os
 from dataclasses import dataclass
 from importlib import resources
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Literal
 
 import mujoco
 import numpy as np
@@ -41,9 +41,7 @@ from trainers.robot import constants as C
 ROBOT_GROUP_CONTYPE = 2  # robot geoms: contype 2, conaffinity 1
 TERRAIN_CONTYPE = 1  # terrain geom: contype 1, conaffinity 2 -> collides with robot only
 Cone = Literal["pyramidal", "elliptic"]  # ContactOptions.cone
-CONES: tuple = get_args(Cone)
 Condim = Literal[1, 3, 4, 6]  # MuJoCo's contact dimensionalities (ContactOptions.foot_condim)
-CONDIMS: tuple = get_args(Condim)
 
 
 class RobotModelError(UserInputError):
