@@ -28,7 +28,7 @@ from lab.sweep.map_design import OBJECTIVES, MapPoint, set_walks, suggest_point
 from lab.sweep.spec import StudySpec
 from reports.coefficient_map import log_objectives
 from lab.sweep.stand_in import STAND_IN_KIND, STAND_IN_SECONDS, stand_in_log, stand_in_train
-from lab.sweep.trial import _check_not_taken_over, _heartbeat
+from lab.sweep.trial import _check_not_taken_over, _heartbeat, start_trial
 from trainers.errors import UserInputError, first_line
 
 MAP_DEFAULTS = {"eval_steps": 10000}  # [objective] of a map: the paper's run length of the protocol
@@ -99,12 +99,7 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
     from lab.config.presets import resolve
     from lab.store.run_record import exported_id
 
-    if not trial.user_attrs.get("queued"):
-        trial.set_user_attr("skipped", True)
-        raise optuna.TrialPruned("no queued trial left (another worker took the last one)")
-    if lease is not None:
-        lease.claim(trial)
-    _check_not_taken_over(trial, taken_over)
+    start_trial(trial, taken_over, lease)
     point, seed = suggest_point(trial, spec)
     cfg = resolve(point.config, spec.profile, seed, list(spec.overrides) + list(point.overrides))
     tags = {STUDY_TAG: spec.name, TRIAL_TAG: str(trial.number)}

@@ -72,6 +72,19 @@ def _check_not_taken_over(trial, taken_over: list[int] | None) -> None:
         raise _taken_over_error(trial, taken_over)
 
 
+def start_trial(trial, taken_over: list[int] | None, lease: sweep_storage.WorkerLease | None) -> None:
+    """A trial's first steps in a worker (a search, grid or map trial alike): one Optuna queued for another worker
+    is skipped (pruned), the worker's lease is written into it, and it must still be RUNNING."""
+    import optuna
+
+    if not trial.user_attrs.get("queued"):
+        trial.set_user_attr("skipped", True)
+        raise optuna.TrialPruned("no queued trial left (another worker took the last one)")
+    if lease is not None:
+        lease.claim(trial)
+    _check_not_taken_over(trial, taken_over)
+
+
 def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] | None = None,
               lease: sweep_storage.WorkerLease | None = None) -> float:
     """Train (or reuse) every seed of one trial; return its score.
@@ -86,12 +99,7 @@ def run_trial(trial, spec: StudySpec, base_track: float, taken_over: list[int] |
 
     from lab.config.presets import resolve
 
-    if not trial.user_attrs.get("queued"):
-        trial.set_user_attr("skipped", True)
-        raise optuna.TrialPruned("no queued trial left (another worker took the last one)")
-    if lease is not None:
-        lease.claim(trial)
-    _check_not_taken_over(trial, taken_over)
+    start_trial(trial, taken_over, lease)
     point = suggest(trial, spec)
     phash = params_hash(spec, point)
     trial.set_user_attr("params_hash", phash)
