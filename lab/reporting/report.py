@@ -174,16 +174,10 @@ def gait_videos(runs, out_dir: str, source=None, steps: int | None = None) -> tu
     return written, lines
 
 
-def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=CONVERGED_WINDOW,
-               log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None,
-               where=(), policy: str | None = None) -> dict:
-    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
-    gait GIF per configuration (``gait_videos``); logged to MLflow (not when the runs come from a results
-    folder, ``source``: no store is involved then). The metric tables and the paper comparison come from the
-    logs of ``policy``; left None, from every log, or where both teachers' and students' logs are present
-    (the paper's study), from the students' (what the paper measured), with the teachers' tables beside."""
-    logs = _logs(logs, source)
-    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
+def _measure(logs: list[str], policy: str | None):
+    """(the logs' metrics of the tables: the students' where both kinds are there, else ``policy``'s or every log's;
+    the teachers' beside them, or None; whether both kinds were there), with one line for a configuration without
+    logs."""
     pairs = read_logs(logs)  # every log read once: the metric tables, the comparison, the figure, the manifest
     split = policy is None and {"teacher", "student"} <= {log.meta.policy for _, log in pairs}
     measured = measure_logs(logs, policy="student" if split else policy, pairs=pairs)
@@ -196,7 +190,87 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
         if config not in measured.logs:
             raise UserInputError(f"no robot logs of configuration {config} in {', '.join(logs)}; make them with "
                                  f"`lab eval --run RUN_ID --out {logs[0]}/{config}.parquet`")
-    written = []
+    return measured, teachers, split
+
+
+def _write_tables(tables: dict, out_dir: str, written: list[str]) -> dict[str, str]:
+    """Every table in every format into ``out_dir``; the Markdown of each (index.md shows them)."""
+    md = {}
+    for fmt, (render, ext) in RENDERERS.items():
+        for name, table in tables.items():
+            text = render(table)
+            if fmt == "md":
+                md[name] = text
+            written.append(write_text(os.path.join(out_dir, f"{name}.{ext}"), text))
+    return md
+
+
+def _paper_markdown(hist, last_k: int, measured, gait: dict, rows: list, note: str, students_note: str,
+                    of_students: bool, source) -> dict[str, str]:
+    """Each row of the paper's tables against ours (its change vs baseline, ours, the gait-adjusted change, a
+    verdict), the reward window's sentence and the runs table: RESULTS.md's blocks beside the tables."""
+    rewards = reward_cells(hist, last_k)[0]
+    return {
+        "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
+            rewards, paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS, adjusted_rows(rewards, gait)), note),
+        "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if of_students else
+                                                "Table IV (robot logs)", comparison_rows(
+            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS,
+            adjusted_rows(measured.cells(), gait)), students_note),
+        "reward_window": window_markdown(last_k),
+        "study_runs": study_runs_markdown(rows, EVALUATION_SEEDS, source.size() if source else None),
+    }
+
+
+def _manifest(runs, measured, teachers, last_k: int, source) -> dict:
+    return {
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "source": source.folder if source else tracking.redact(tracking.tracking_uri()),
+        "last_k": last_k,
+        "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get(CONFIG_TAG),
+                  "seed": r.data.tags.get(SEED_TAG), "git_sha": r.data.tags.get(GIT_SHA_TAG),
+                  "config_hash": r.data.tags.get(CONFIG_HASH_TAG), "profile": r.data.tags.get(PROFILE_TAG)}
+                 for r in runs],
+        "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id, "policy": lg.meta.policy,
+                  "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
+                 for m in filter(None, (measured, teachers))
+                 for c in m.order for f, lg in zip(m.files[c], m.logs[c])],
+    }
+
+
+def _index(runs, manifest: dict, md: dict, paper_md: dict, whose: str, teachers: bool) -> list[str]:
+    index = ["# Report", "",
+             f"Runs: {len(runs)}; robot logs: {len(manifest['logs'])} (details: [manifest.json](manifest.json)).",
+             "", "## Reward Improvements with Dynamics Reward", "", md["rewards"],
+             "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
+             md["rewards_iqm"],
+             "Also: [rewards_iqm.tex](rewards_iqm.tex), [rewards_iqm.csv](rewards_iqm.csv).", "",
+             f"## Performance Metrics Comparison (robot logs{whose})", "", md["real_robot"],
+             "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
+             md["real_robot_iqm"],
+             "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", ""]
+    if teachers:
+        index += ["## Performance Metrics Comparison (robot logs of the teachers)", "", md["real_robot_teachers"],
+                  "Also: [real_robot_teachers.tex](real_robot_teachers.tex), [real_robot_teachers.csv]"
+                  "(real_robot_teachers.csv).", "", md["real_robot_teachers_iqm"], "Also: [real_robot_teachers_iqm.tex]"
+                  "(real_robot_teachers_iqm.tex), [real_robot_teachers_iqm.csv](real_robot_teachers_iqm.csv).", ""]
+    return index + ["## Runs", "", paper_md["study_runs"], "Also: [study_runs.csv](study_runs.csv).", "",
+                    "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
+                    "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
+                    "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
+
+
+def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=None, last_k=CONVERGED_WINDOW,
+               log_to_mlflow: bool = True, source=None, videos: bool = True, video_steps: int | None = None,
+               where=(), policy: str | None = None) -> dict:
+    """Every table (all formats) and figure, index.md and manifest.json in ``out_dir``, and with ``videos`` a
+    gait GIF per configuration (``gait_videos``); logged to MLflow (not when the runs come from a results
+    folder, ``source``: no store is involved then). The metric tables and the paper comparison come from the
+    logs of ``policy``; left None, from every log, or where both teachers' and students' logs are present
+    (the paper's study), from the students' (what the paper measured), with the teachers' tables beside."""
+    logs = _logs(logs, source)
+    runs, hist = _runs_hist(run_ids, experiment, study, require_all=True, source=source, where=where)
+    measured, teachers, split = _measure(logs, policy)
     tables = {"rewards": reward_table(hist, last_k, pvalues=True), "rewards_iqm": reward_robust_table(hist, last_k),
               "real_robot": real_robot_table(measured)[0], "real_robot_iqm": real_robot_robust_table(measured)}
     if teachers is not None:
@@ -211,63 +285,18 @@ def report_all(out_dir: str, run_ids=None, experiment=None, study=None, logs=Non
     students_note = note + student_walk_note(rows) if of_students else note
     tables = {name: _noted(table, students_note if name in ("real_robot", "real_robot_iqm") else note)
               for name, table in tables.items()}
-    md = {}
-    for fmt, (render, ext) in RENDERERS.items():
-        for name, table in tables.items():
-            text = render(table)
-            if fmt == "md":  # index.md shows them
-                md[name] = text
-            written.append(write_text(os.path.join(out_dir, f"{name}.{ext}"), text))
-    paper_md = {  # each row of the paper's tables against ours: its change vs baseline, ours, a verdict
-        "paper_rewards": comparison_markdown("Table III (rewards)", comparison_rows(
-            reward_cells(hist, last_k)[0], paper_values.TABLE_III, paper_values.CONFIGS, CONFIG_LABELS,
-            adjusted_rows(reward_cells(hist, last_k)[0], gait)), note),
-        "paper_real_robot": comparison_markdown("Table IV (robot logs of the students)" if of_students else
-                                                "Table IV (robot logs)", comparison_rows(
-            measured.cells(), paper_values.TABLE_IV, paper_values.CONFIGS, CONFIG_LABELS,
-            adjusted_rows(measured.cells(), gait)), students_note),
-    }
-    paper_md["reward_window"] = window_markdown(last_k)
-    paper_md["study_runs"] = study_runs_markdown(rows, EVALUATION_SEEDS, source.size() if source else None)
+    written: list[str] = []
+    md = _write_tables(tables, out_dir, written)
+    paper_md = _paper_markdown(hist, last_k, measured, gait, rows, note, students_note, of_students, source)
     for name, text in paper_md.items():
         written.append(write_text(os.path.join(out_dir, f"{name}.md"), text))
     written.append(write_text(os.path.join(out_dir, "study_runs.csv"), study_runs_csv(rows)))
     written += curves_figure(hist, os.path.join(out_dir, "curves"))
     written += real_robot_figure({c: lgs[0] for c, lgs in measured.logs.items()}, os.path.join(out_dir, "real_robot"))
-    manifest = {
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
-        "source": source.folder if source else tracking.redact(tracking.tracking_uri()),
-        "last_k": last_k,
-        "runs": [{"run_id": r.info.run_id, "config": r.data.tags.get(CONFIG_TAG),
-                  "seed": r.data.tags.get(SEED_TAG), "git_sha": r.data.tags.get(GIT_SHA_TAG),
-                  "config_hash": r.data.tags.get(CONFIG_HASH_TAG), "profile": r.data.tags.get(PROFILE_TAG)}
-                 for r in runs],
-        "logs": [{"path": f, "configuration": lg.meta.configuration, "run_id": lg.meta.run_id, "policy": lg.meta.policy,
-                  "source": lg.meta.source, "rate_hz": lg.meta.rate_hz, "steps": len(lg.frame)}
-                 for m in filter(None, (measured, teachers))
-                 for c in m.order for f, lg in zip(m.files[c], m.logs[c])],
-    }
+    manifest = _manifest(runs, measured, teachers, last_k, source)
     written.append(write_text(os.path.join(out_dir, "manifest.json"), json.dumps(manifest, indent=2)))
     whose = " (students)" if split else f" ({policy}s)" if policy else ""
-    index = ["# Report", "",
-             f"Runs: {len(runs)}; robot logs: {len(manifest['logs'])} (details: [manifest.json](manifest.json)).",
-             "", "## Reward Improvements with Dynamics Reward", "", md["rewards"],
-             "Also: [rewards.tex](rewards.tex), [rewards.csv](rewards.csv).", "",
-             md["rewards_iqm"],
-             "Also: [rewards_iqm.tex](rewards_iqm.tex), [rewards_iqm.csv](rewards_iqm.csv).", "",
-             f"## Performance Metrics Comparison (robot logs{whose})", "", md["real_robot"],
-             "Also: [real_robot.tex](real_robot.tex), [real_robot.csv](real_robot.csv).", "",
-             md["real_robot_iqm"],
-             "Also: [real_robot_iqm.tex](real_robot_iqm.tex), [real_robot_iqm.csv](real_robot_iqm.csv).", ""]
-    if teachers is not None:
-        index += ["## Performance Metrics Comparison (robot logs of the teachers)", "", md["real_robot_teachers"],
-                  "Also: [real_robot_teachers.tex](real_robot_teachers.tex), [real_robot_teachers.csv]"
-                  "(real_robot_teachers.csv).", "", md["real_robot_teachers_iqm"], "Also: [real_robot_teachers_iqm.tex]"
-                  "(real_robot_teachers_iqm.tex), [real_robot_teachers_iqm.csv](real_robot_teachers_iqm.csv).", ""]
-    index += ["## Runs", "", paper_md["study_runs"], "Also: [study_runs.csv](study_runs.csv).", "",
-              "## Against the paper", "", paper_md["paper_rewards"], paper_md["paper_real_robot"],
-             "## Training curves", "", "![curves](curves.png) ([PDF](curves.pdf))", "",
-             "## Robot-log window", "", "![real robot](real_robot.png) ([PDF](real_robot.pdf))", ""]
+    index = _index(runs, manifest, md, paper_md, whose, teachers is not None)
     if videos:
         gifs, lines = gait_videos(runs, out_dir, source, video_steps)
         written += gifs
