@@ -235,6 +235,137 @@ def adapted_teacher(teacher_run: str, cfg: DaggerConfig, seed: int, threads: int
     return actor, adapted, found, False
 
 
+def _student_run(teacher_run: str, tcfg, cfg: DaggerConfig, seed: int, adaptation_run: str | None,
+                 adaptation_s: float, tags: dict[str, str] | None) -> str:
+    """The student's MLflow run, created with its tags, DaggerConfig params and the adaptation's seconds."""
+    c = tracking.client()
+    run_id = c.create_run(tracking.experiment_id(tcfg.run.experiment), run_name=f"student-{tcfg.run.config}-s{tcfg.run.seed}",
+                          tags={KIND_TAG: "student", TEACHER_TAG: teacher_run, CONFIG_TAG: tcfg.run.config,
+                                SEED_TAG: str(tcfg.run.seed), PROFILE_TAG: tcfg.run.profile, GIT_SHA_TAG: git_sha(),
+                                "mlflow.parentRunId": teacher_run,
+                                **({ADAPTATION_RUN_TAG: adaptation_run} if adaptation_run else {}), **(tags or {})}
+                          ).info.run_id
+    for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
+        c.log_param(run_id, f"distill.{k}", v)
+    c.log_metric(run_id, ADAPTATION_SECONDS, adaptation_s)
+    return run_id
+
+
+def _iterate(student: Student, env, runner, tcfg, cfg: DaggerConfig, opt, run_id: str, beat,
+             teacher_run: str) -> tuple[dict | None, int, str]:
+    """DAgger's iterations (then PPO fine-tuning's, ``rl_iterations``), each logged, with the validations that may
+    stop it early and the weight average added along; then the student's weights chosen (``_select``)."""
+    c = tracking.client()
+    obs = env.get_observations()
+    hist = student.new_history(cfg.num_envs)
+    hist.reset(torch.arange(cfg.num_envs), obs["policy"])
+    data = Dataset(cfg.buffer_iterations)
+    judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
+    selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
+    average = WeightAverage([student.encoder, student.trunk]) if cfg.average_iterations else None
+    averaged_from = max(0, cfg.iterations - cfg.average_iterations)  # the last K iterations, or all if fewer
+    start = time.time()
+    last = cfg.iterations - 1
+    rl_from, rl_opt = cfg.iterations - cfg.rl_iterations, None
+    for it in range(cfg.iterations):
+        if it < rl_from:
+            obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
+        else:
+            if rl_opt is None:
+                rl_opt, rl_std, rl_ppo = _fine_tuning(student, runner.alg.critic, tcfg, cfg)
+            obs, m = ppo_iteration(student, runner.alg.critic, env, hist, obs, rl_opt, cfg.steps, cfg.epochs,
+                                   cfg.minibatches, rl_ppo, cfg.rl_bc_weight, cfg.latent_weight, rl_std)
+        if average is not None and it >= averaged_from:
+            average.add()
+        metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"],
+                   **{f"distill/{k}": m[k] for k in RL_METRICS if k in m}}
+        track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
+        if track is not None:
+            metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
+        c.log_batch(run_id, metrics=[tracking.Metric(k, v, int(time.time() * 1000), it) for k, v in metrics.items()])
+        if beat is not None and beat.due(it, cfg.iterations):
+            eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
+            line = (f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
+                    f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}"
+                    + (f"  rl reward {m['rl_reward']:.4f}  value loss {m['rl_value_loss']:.4f}"
+                       if it >= rl_from else ""))
+            beat.say(line)
+        if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
+            row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
+            c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
+            line = "validation: " + describe({"iteration": it + 1, **row}) + f"  score {row['score']}/{selection.full}"
+            if beat is not None:
+                beat.say(line)
+            if selection.offer(it, row["score"], student, row["gait"]["falls_per_env_minute"]):
+                last = it
+                break
+    return _select(student, cfg, selection, average, averaged_from, last, run_id)
+
+
+def _select(student: Student, cfg: DaggerConfig, selection, average, averaged_from: int, last: int,
+            run_id: str) -> tuple[dict | None, int, str]:
+    """The student's weights: the validated iterate, the mean of the last iterations, or the last; tagged with why.
+    Returns (the last iteration's weights where the mean replaced them, else None; the iteration chosen; why)."""
+    c = tracking.client()
+    chosen, reason = selection.restore(student) if selection is not None else (last, "last")
+    last_iterate = None
+    if average is not None:  # the last iteration's weights are kept beside the mean, to compare them
+        last_iterate = {"state_dict": copy.deepcopy(student.encoder.state_dict()),
+                        "trunk_state_dict": copy.deepcopy(student.trunk.state_dict())}
+        average.apply()
+        reason = f"the mean of iterations {averaged_from + 1}-{cfg.iterations}"
+    for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
+        c.set_tag(run_id, key, value)
+    c.log_metric(run_id, ITERATIONS_RUN, last + 1)
+    return last_iterate, chosen, reason
+
+
+def _tracking_ratio(student: Student, teacher_run: str, seed: int, eval_steps: int, env_threads: tuple,
+                    run_id: str) -> tuple[float, float]:
+    """Student vs teacher on the same commands (the protocol) and seed, 16 robots: (student, teacher) tracking
+    reward per step, logged with their ratio."""
+    c = tracking.client()
+    protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
+    ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
+    teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
+    ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
+    h2 = student.new_history(16)
+
+    def student_act(o):  # the window starts over with each episode, as in training and in the export
+        h2.push(o["policy"])
+        fresh = torch.nonzero(ratio_env2.episode_length_buf == 0).flatten()
+        if len(fresh):
+            h2.reset(fresh, o["policy"])
+        return student(h2.buf.clone())
+
+    studentv = _tracking_per_step(ratio_env2, student_act, eval_steps)
+    c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
+    c.log_metric(run_id, "student/tracking_per_step", studentv)
+    c.log_metric(run_id, "teacher/tracking_per_step", teacher)
+    return studentv, teacher
+
+
+def _log_encoder(student: Student, cfg: DaggerConfig, teacher_run: str, adapted, last_iterate, run_id: str) -> None:
+    """encoder.pt (the encoder, and the trunk where it is not the teacher run's), the last iterate beside an
+    average, and the adapted teacher, as the run's artifacts."""
+    c = tracking.client()
+    with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
+        path = os.path.join(folder, "encoder.pt")
+        encoder = {"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
+                   "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
+                   **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk or adapted else {}),
+                   "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
+                   "teacher_run": teacher_run}
+        torch.save(encoder, path)
+        c.log_artifact(run_id, path, "student")
+        if last_iterate is not None:  # encoder.pt's format with the last iteration's weights
+            torch.save({**encoder, **last_iterate}, os.path.join(folder, "last_iterate.pt"))
+            c.log_artifact(run_id, os.path.join(folder, "last_iterate.pt"), "student")
+        if adapted is not None:  # a policy file as `lab results export` writes one: check_checkpoint reads it
+            torch.save(adapted, os.path.join(folder, "adapted_teacher.pt"))
+            c.log_artifact(run_id, os.path.join(folder, "adapted_teacher.pt"), "student")
+
+
 def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, eval_steps: int = 500,
             console: bool = True, threads: int = 0, tags: dict[str, str] | None = None,
             heartbeat: Heartbeat | None = None, reuse_adaptation: bool = True) -> str:
@@ -267,105 +398,14 @@ def distill(teacher_run: str, cfg: DaggerConfig | None = None, seed: int = 0, ev
         groups.append({"params": student.trunk.parameters(), "lr": cfg.trunk_learning_rate})
     opt = torch.optim.Adam(groups)
     c = tracking.client()
-    exp = tracking.experiment_id(tcfg.run.experiment)
-    run_id = c.create_run(exp, run_name=f"student-{tcfg.run.config}-s{tcfg.run.seed}", tags={
-        KIND_TAG: "student", TEACHER_TAG: teacher_run, CONFIG_TAG: tcfg.run.config,
-        SEED_TAG: str(tcfg.run.seed), PROFILE_TAG: tcfg.run.profile, GIT_SHA_TAG: git_sha(),
-        "mlflow.parentRunId": teacher_run, **({ADAPTATION_RUN_TAG: adaptation_run} if adaptation_run else {}),
-        **(tags or {})}).info.run_id
-    for k, v in {**dataclasses.asdict(cfg), "seed": seed}.items():
-        c.log_param(run_id, f"distill.{k}", v)
-    c.log_metric(run_id, ADAPTATION_SECONDS, adaptation_s)
-    obs = env.get_observations()
-    hist = student.new_history(num_envs)
-    hist.reset(torch.arange(num_envs), obs["policy"])
-    data = Dataset(cfg.buffer_iterations)
-    judge_cfg, _ = load_run_config(teacher_run)  # the teacher's own conditions, as the verdict's
-    selection = StudentSelection(judge_cfg) if cfg.select_checkpoint == "validation" else None
-    average = WeightAverage([student.encoder, student.trunk]) if cfg.average_iterations else None
-    averaged_from = max(0, cfg.iterations - cfg.average_iterations)  # the last K iterations, or all if fewer
-    start = time.time()
+    run_id = _student_run(teacher_run, tcfg, cfg, seed, adaptation_run, adaptation_s, tags)
     with sigterm_raises():  # `kill PID` ends the run KILLED, as for `lab train`
         try:
-            last = cfg.iterations - 1
-            rl_from, rl_opt = cfg.iterations - cfg.rl_iterations, None
-            for it in range(cfg.iterations):
-                if it < rl_from:
-                    obs, m = dagger_iteration(student, env, hist, obs, opt, cfg, data, it)
-                else:
-                    if rl_opt is None:
-                        rl_opt, rl_std, rl_ppo = _fine_tuning(student, runner.alg.critic, tcfg, cfg)
-                    obs, m = ppo_iteration(student, runner.alg.critic, env, hist, obs, rl_opt, cfg.steps, cfg.epochs,
-                                           cfg.minibatches, rl_ppo, cfg.rl_bc_weight, cfg.latent_weight, rl_std)
-                if average is not None and it >= averaged_from:
-                    average.add()
-                metrics = {ACTION_MSE: m["action_mse"], LATENT_MSE: m["latent_mse"], BETA: m["beta"],
-                           **{f"distill/{k}": m[k] for k in RL_METRICS if k in m}}
-                track = env.extras["log"].get(episode_sum_key("tracking_lin_vel"))
-                if track is not None:
-                    metrics[STUDENT_TRACKING] = float(torch.as_tensor(track).mean())
-                c.log_batch(run_id, metrics=[tracking.Metric(k, v, int(time.time() * 1000), it) for k, v in metrics.items()])
-                if beat is not None and beat.due(it, cfg.iterations):
-                    eta = (time.time() - start) / (it + 1) * (cfg.iterations - it - 1)
-                    line = (f"distill it {it + 1:>4}/{cfg.iterations}  ETA {int(eta) // 60}:{int(eta) % 60:02d}  "
-                            f"action_mse {m['action_mse']:.4f}  latent_mse {m['latent_mse']:.4f}  beta {m['beta']:.2f}"
-                            + (f"  rl reward {m['rl_reward']:.4f}  value loss {m['rl_value_loss']:.4f}"
-                               if it >= rl_from else ""))
-                    beat.say(line)
-                if selection is not None and is_due(it + 1, cfg.iterations, cfg.validation_from, cfg.validation_every):
-                    row = validate_student(student, judge_cfg, cfg.validation_gait_envs)
-                    c.log_metric(run_id, VALIDATION_SCORE, row["score"], step=it)
-                    line = "validation: " + describe({"iteration": it + 1, **row}) + f"  score {row['score']}/{selection.full}"
-                    if beat is not None:
-                        beat.say(line)
-                    if selection.offer(it, row["score"], student, row["gait"]["falls_per_env_minute"]):
-                        last = it
-                        break
-            chosen, reason = selection.restore(student) if selection is not None else (last, "last")
-            last_iterate = None
-            if average is not None:  # the last iteration's weights are kept beside the mean, to compare them
-                last_iterate = {"state_dict": copy.deepcopy(student.encoder.state_dict()),
-                                "trunk_state_dict": copy.deepcopy(student.trunk.state_dict())}
-                average.apply()
-                reason = f"the mean of iterations {averaged_from + 1}-{cfg.iterations}"
-            for key, value in ((SELECTED_ITERATION, str(chosen + 1)), (SELECTED_BY, reason)):
-                c.set_tag(run_id, key, value)
-            c.log_metric(run_id, ITERATIONS_RUN, last + 1)
+            last_iterate, chosen, reason = _iterate(student, env, runner, tcfg, cfg, opt, run_id, beat, teacher_run)
             if console:
                 print(f"selected student: DAgger iteration {chosen + 1} ({reason})", flush=True)
-            # student vs teacher on the same commands (protocol) and seed
-            protocol = (f"env.seed={seed}", "env.commands.mode=protocol") + env_threads
-            ratio_env, teacher_policy, _, _ = load_policy(teacher_run, 16, protocol)
-            teacher = _tracking_per_step(ratio_env, teacher_policy, eval_steps)
-            ratio_env2, _, _, _ = load_policy(teacher_run, 16, protocol)
-            h2 = student.new_history(16)
-
-            def student_act(o):  # the window starts over with each episode, as in training and in the export
-                h2.push(o["policy"])
-                fresh = torch.nonzero(ratio_env2.episode_length_buf == 0).flatten()
-                if len(fresh):
-                    h2.reset(fresh, o["policy"])
-                return student(h2.buf.clone())
-
-            studentv = _tracking_per_step(ratio_env2, student_act, eval_steps)
-            c.log_metric(run_id, TRACKING_RATIO, studentv / max(teacher, 1e-9))
-            c.log_metric(run_id, "student/tracking_per_step", studentv)
-            c.log_metric(run_id, "teacher/tracking_per_step", teacher)
-            with tempfile.TemporaryDirectory(prefix="idh-student-") as folder:  # removed once logged
-                path = os.path.join(folder, "encoder.pt")
-                encoder = {"format": ENCODER_FORMAT, "state_dict": student.encoder.state_dict(), "history": cfg.history,
-                           "normalize_history": cfg.normalize_history, "history_fill": cfg.history_fill,
-                           **({"trunk_state_dict": student.trunk.state_dict()} if cfg.train_trunk or adapted else {}),
-                           "num_obs": student.encoder.num_obs, "latent_dim": student.encoder.latent_dim,
-                           "teacher_run": teacher_run}
-                torch.save(encoder, path)
-                c.log_artifact(run_id, path, "student")
-                if last_iterate is not None:  # encoder.pt's format with the last iteration's weights
-                    torch.save({**encoder, **last_iterate}, os.path.join(folder, "last_iterate.pt"))
-                    c.log_artifact(run_id, os.path.join(folder, "last_iterate.pt"), "student")
-                if adapted is not None:  # a policy file as `lab results export` writes one: check_checkpoint reads it
-                    torch.save(adapted, os.path.join(folder, "adapted_teacher.pt"))
-                    c.log_artifact(run_id, os.path.join(folder, "adapted_teacher.pt"), "student")
+            studentv, teacher = _tracking_ratio(student, teacher_run, seed, eval_steps, env_threads, run_id)
+            _log_encoder(student, cfg, teacher_run, adapted, last_iterate, run_id)
         except BaseException:
             c.set_terminated(run_id, "KILLED")
             raise
