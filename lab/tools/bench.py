@@ -124,11 +124,17 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
                   f"steps/s, raw {num_envs * raw_substeps / cfg.decimation / raw_time:,.0f} steps/s", file=sys.stderr)
     env_rate = num_envs * env_steps / env_time
     raw_rate = num_envs * raw_substeps / cfg.decimation / raw_time
+    return _bench_result(env, cfg, env_rate, raw_rate, build_s, env_steps, contact_stats)
+
+
+def _bench_result(env: GO2Env, cfg: EnvConfig, env_rate: float, raw_rate: float, build_s: float, env_steps: int,
+                  contact_stats: dict) -> dict:
+    """``bench_env``'s JSON-able result: the setup, both rates and their ratio, memory, the stance feet's figures."""
     return {
-        "num_envs": num_envs,
-        "terrain": terrain,
-        "backend": backend,
-        "device": device if backend == "warp" else "cpu",
+        "num_envs": cfg.num_envs,
+        "terrain": cfg.terrain.kind,
+        "backend": cfg.backend,
+        "device": cfg.warp.device if cfg.backend == "warp" else "cpu",
         "threads": env.nthread,
         "shards": env.sim.nshard,
         "actuator": cfg.robot.actuator,
@@ -139,7 +145,7 @@ def bench_env(num_envs: int = 1024, terrain: str = "flat", seconds: float = 20.0
         "ratio": round(env_rate / raw_rate, 4),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "build_s": round(build_s, 2),
-        "measured_env_steps": env_steps * num_envs,
+        "measured_env_steps": env_steps * cfg.num_envs,
         "nan_resets": env.nan_reset_total,
         "stance_foot_speed_m_s": round(contact_stats["speed"] / max(contact_stats["n"], 1), 4),
         "stance_foot_depth_mm": round(1000 * contact_stats["depth"] / max(contact_stats["n"], 1), 2),
