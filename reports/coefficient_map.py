@@ -17,7 +17,8 @@ teacher is counted in the tables and drawn in the figures (a hollow marker: does
 - Pareto front: the points (walking teachers' means) that no other point beats on both tracking error and the effort
   metric.
 - Importances: Optuna's fANOVA over alpha_dyn, log10|w_dyn| and seed for the torque rate of the walking teachers
-  with the ID head (seeded: the same rows give the same numbers; at tens of runs, a ranking, not a measurement).
+  with the ID head (``importance_rows``; computed in lab/reporting/map_report.py, seeded: the same rows give the
+  same numbers; at tens of runs, a ranking, not a measurement).
 """
 
 from __future__ import annotations
@@ -44,7 +45,6 @@ METRICS = {  # column -> (label, unit): the map's effort rows of Table IV and it
 TARGET_CHANGE = -0.10  # the verdict's dose effect: at least 10% lower torque rate than the baseline
 ALPHA_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
 PAPER_POINTS = {(0.0, 0.0, False): "baseline", (0.0, -5e-4, True): "no_aux", (3e-4, -1e-2, True): "with_aux"}
-IMPORTANCE_SEED = 0
 
 
 def log_objectives(path: str) -> dict[str, float]:
@@ -247,37 +247,23 @@ def front(df: pd.DataFrame, effort: str) -> list[tuple[float, float, bool]]:
             if not any(e2 <= e and c2 <= c and (e2, c2) != (e, c) for k2, (e2, c2) in means.items() if k2 != k)]
 
 
-def importances(df: pd.DataFrame, metric: str = "torque_rate_rms") -> dict[str, float] | None:
-    """Optuna's fANOVA importances of alpha_dyn, log10|w_dyn| and seed for ``metric`` (module doc); None with
-    fewer than 4 walking teachers with the head."""
-    import optuna
-    from optuna.distributions import FloatDistribution, IntDistribution
-    from optuna.importance import FanovaImportanceEvaluator, get_param_importances
-
+def importance_rows(df: pd.DataFrame, metric: str = "torque_rate_rms") -> pd.DataFrame | None:
+    """The walking teachers with the ID head as the importances' data: alpha_dyn, log10|w_dyn|, seed and
+    ``metric`` (lab/reporting/map_report.py hands them to Optuna's fANOVA); None with fewer than 4."""
     rows = _walking(df[df["head"].astype(bool)])
     if len(rows) < 4:
         return None
-    optuna.logging.set_verbosity(optuna.logging.ERROR)
-    study = optuna.create_study(direction="minimize")
-    dists = {"alpha_dyn": FloatDistribution(0.0, max(1e-9, float(rows["alpha_dyn"].max()))),
-             "log10_abs_w_dyn": FloatDistribution(float(np.log10(np.abs(rows["w_dyn"])).min()) - 1e-9,
-                                                  float(np.log10(np.abs(rows["w_dyn"])).max()) + 1e-9),
-             "seed": IntDistribution(int(rows["seed"].min()), int(rows["seed"].max()) + 1)}
-    for _, r in rows.iterrows():
-        study.add_trial(optuna.trial.create_trial(
-            params={"alpha_dyn": float(r["alpha_dyn"]), "log10_abs_w_dyn": float(np.log10(abs(r["w_dyn"]))),
-                    "seed": int(r["seed"])}, distributions=dists, value=float(r[metric])))
-    return dict(get_param_importances(study, evaluator=FanovaImportanceEvaluator(seed=IMPORTANCE_SEED)))
+    return pd.DataFrame({"alpha_dyn": rows["alpha_dyn"].astype(float),
+                         "log10_abs_w_dyn": np.log10(np.abs(rows["w_dyn"].astype(float))),
+                         "seed": rows["seed"].astype(int), "value": rows[metric].astype(float)})
 
 
-def importance_markdown(df: pd.DataFrame) -> str:
-    imp = importances(df)
+def importance_markdown(imp: dict[str, float] | None, n: int, seed: int) -> str:
     if imp is None:
         return "Parameter importances: fewer than 4 walking teachers with the ID head, none computed.\n"
-    n = int(len(_walking(df[df["head"].astype(bool)])))
     cells = ", ".join(f"{k} {v:.2f}" for k, v in imp.items())
     return (f"Which coefficient matters for the torque rate (Optuna's fANOVA importances over {n} walking teachers "
-            f"with the ID head, seed {IMPORTANCE_SEED}): {cells}. At this run count a ranking, not a measurement: "
+            f"with the ID head, seed {seed}): {cells}. At this run count a ranking, not a measurement: "
             f"fANOVA fits a random forest to {n} points, and a seed's share is the spread the gait draw adds.\n")
 
 

@@ -21,6 +21,7 @@ from reports import coefficient_map as cm
 from reports.gait_adjusted import COVARIATES
 from trainers.errors import UserInputError
 
+IMPORTANCE_SEED = 0  # fANOVA's forest: the same rows give the same importances
 BLOCKS = ("map_summary", "map_verdict", "map_points", "map_slopes", "map_importance")  # docs/coefficient_map.md
 
 
@@ -81,6 +82,33 @@ def summary_markdown(design: MapDesign, df: pd.DataFrame, missing: list[str], si
     return " ".join(parts) + "\n"
 
 
+def importances(rows: pd.DataFrame | None) -> dict[str, float] | None:
+    """Optuna's fANOVA importances of ``coefficient_map.importance_rows`` (one trial a teacher, its params alpha_dyn,
+    log10|w_dyn| and seed, its value the metric); None without rows."""
+    if rows is None:
+        return None
+    import optuna  # here, not above: the tables and figures of a report do not need it
+    from optuna.distributions import FloatDistribution, IntDistribution
+    from optuna.importance import FanovaImportanceEvaluator, get_param_importances
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    study = optuna.create_study(direction="minimize")
+    dists = {"alpha_dyn": FloatDistribution(0.0, max(1e-9, float(rows["alpha_dyn"].max()))),
+             "log10_abs_w_dyn": FloatDistribution(float(rows["log10_abs_w_dyn"].min()) - 1e-9,
+                                                  float(rows["log10_abs_w_dyn"].max()) + 1e-9),
+             "seed": IntDistribution(int(rows["seed"].min()), int(rows["seed"].max()) + 1)}
+    for _, r in rows.iterrows():
+        study.add_trial(optuna.trial.create_trial(
+            params={"alpha_dyn": float(r["alpha_dyn"]), "log10_abs_w_dyn": float(r["log10_abs_w_dyn"]),
+                    "seed": int(r["seed"])}, distributions=dists, value=float(r["value"])))
+    return dict(get_param_importances(study, evaluator=FanovaImportanceEvaluator(seed=IMPORTANCE_SEED)))
+
+
+def _importance_markdown(df: pd.DataFrame) -> str:
+    rows = cm.importance_rows(df)
+    return cm.importance_markdown(importances(rows), 0 if rows is None else len(rows), IMPORTANCE_SEED)
+
+
 def map_report(design: MapDesign, sources: list, out_dir: str) -> dict:
     """The map's tables (Markdown), figures and run table in ``out_dir`` from the results folders ``sources``;
     returns {"written", "blocks"}."""
@@ -93,7 +121,7 @@ def map_report(design: MapDesign, sources: list, out_dir: str) -> dict:
     so_far = f"So far, with {len(df)} of its {len(df) + len(missing)} teachers: " if missing else ""
     blocks = {"map_summary": summary_markdown(design, df, missing, sizes),
               "map_verdict": so_far + cm.verdict_markdown(df), "map_points": cm.points_markdown(df),
-              "map_slopes": cm.slopes_markdown(df), "map_importance": cm.importance_markdown(df)}
+              "map_slopes": cm.slopes_markdown(df), "map_importance": _importance_markdown(df)}
     written = [write_text(os.path.join(out_dir, f"{name}.md"), text) for name, text in blocks.items()]
     written.append(write_text(os.path.join(out_dir, "map_runs.csv"), df.to_csv(index=False, float_format="%.6g")))
     written += cm.dose_response_figure(df, os.path.join(out_dir, "dose_response"))

@@ -1,4 +1,5 @@
-"""A coefficient map (a study file of ``kind = "map"``): its points, one Optuna trial per (point, seed), the
+"""A coefficient map (a study file of ``kind = "map"``; ``spec`` below is its lab/sweep/spec.py StudySpec, which
+checks its points with ``map_points``): its points, one Optuna trial per (point, seed), the
 objectives each teacher is scored on and the walking constraint.
 
 A point is a table of the study file's ``points``: ``{alpha_dyn = A, w_dyn = W}`` trains ``base_config`` with
@@ -14,14 +15,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from lab.config.presets import CONFIGURATIONS
 from reports.coefficient_map import METRICS
 from trainers.errors import UserInputError
-
-if TYPE_CHECKING:  # annotations only: spec.py checks a map's points with map_points
-    from lab.sweep.spec import StudySpec
 
 # what a teacher is scored on (all minimized), from its robot log of the paper's protocol: Table IV's effort rows
 # and the planar speed error (reports/coefficient_map.py, METRICS)
@@ -53,7 +50,7 @@ def _number(value, where: str, key: str) -> float:
     return float(value)
 
 
-def map_points(spec: StudySpec) -> list[MapPoint]:
+def map_points(spec) -> list[MapPoint]:
     """The study's points, checked: one line naming the first that is not right."""
     if not spec.points:
         raise UserInputError(f"study file {spec.path}: a map needs points, e.g. points = [{{alpha_dyn = 0.0, "
@@ -97,7 +94,7 @@ def map_points(spec: StudySpec) -> list[MapPoint]:
     return out
 
 
-def map_trials(spec: StudySpec) -> list[tuple[MapPoint, int]]:
+def map_trials(spec) -> list[tuple[MapPoint, int]]:
     """Every (point, seed) of the map, seed by seed (each point's lowest seed first): a map cut short has one
     seed of every point before it has two of any."""
     points = map_points(spec)
@@ -105,7 +102,7 @@ def map_trials(spec: StudySpec) -> list[tuple[MapPoint, int]]:
     return [(p, p.seeds[k]) for k in range(depth) for p in points if k < len(p.seeds)]
 
 
-def point_of(spec: StudySpec, params: dict) -> MapPoint:
+def point_of(spec, params: dict) -> MapPoint:
     """The map point whose coefficients ``params`` (a trial's) name."""
     for p in map_points(spec):
         if (p.alpha_dyn, p.w_dyn, p.head) == (float(params["alpha_dyn"]), float(params["w_dyn"]), bool(params["head"])):
@@ -114,7 +111,7 @@ def point_of(spec: StudySpec, params: dict) -> MapPoint:
                          f"{spec.path} (the file changed under a running study?)")
 
 
-def suggest_point(trial, spec: StudySpec) -> tuple[MapPoint, int]:
+def suggest_point(trial, spec) -> tuple[MapPoint, int]:
     """The (point, seed) a queued trial was given (its fixed params), as Optuna params of the map's space."""
     points = map_points(spec)
     seeds = [s for p in points for s in p.seeds]
