@@ -8,6 +8,7 @@ import statistics
 from lab.store import tracking
 from lab.store.run_record import STUDY_TAG, present_run
 from lab.sweep.map_design import OBJECTIVES, map_points, point_of
+from lab.sweep.map_trial import find_teacher
 from lab.sweep.spec import StudySpec
 
 
@@ -46,13 +47,25 @@ def map_status(spec: StudySpec, study) -> dict:
         row["left"] = [s for s in row["seeds"] if s not in row["done"] and s not in row["running"]]
     left = sum(len(r["left"]) for r in rows.values())
     running = sum(len(r["running"]) for r in rows.values())
+    to_train = _to_train(spec, rows)
     minutes = own or other
     per = statistics.median(minutes) if minutes else None
     front = [dict(zip(OBJECTIVES, t.values)) | {"params": dict(t.params)} for t in _feasible_front(study)]
     return {"study": spec.name, "kind": "map", "points": list(rows.values()),
             "done": sum(len(r["done"]) for r in rows.values()), "running": running, "left": left,
-            "minutes_per_teacher": per, "eta_hours": None if per is None else (left + running) * per / 60.0,
+            "to_train": to_train, "minutes_per_teacher": per,
+            "eta_hours": None if per is None else (to_train + running) * per / 60.0,
             "front": front, "trials": failed, "best": None}
+
+
+def _to_train(spec: StudySpec, rows: dict) -> int:
+    """How many of the trials left have no FINISHED teacher to reuse (``map_trial.find_teacher``): the ETA's work."""
+    from lab.config.presets import resolve
+
+    points = {p.label: p for p in map_points(spec)}
+    return sum(find_teacher(spec, resolve(points[r["point"]].config, spec.profile, s,
+                                          list(spec.overrides) + list(points[r["point"]].overrides)))[0] is None
+               for r in rows.values() for s in r["left"])
 
 
 def _feasible_front(study) -> list:
@@ -80,8 +93,9 @@ def format_map_status(s: dict) -> str:
     for row in [head, *cells]:
         lines.append("  ".join(f"{x:<{w}}" if i < 5 else f"{x:>{w}}" for i, (x, w) in enumerate(zip(row, widths))))
     eta = ("ETA: unknown (no teacher of the map has finished)" if s["eta_hours"] is None else
-           f"ETA: {s['eta_hours']:.1f} h ({s['left'] + s['running']} teachers x {s['minutes_per_teacher']:.0f} min, "
-           f"the median MLflow run time of its teachers so far)")
+           f"ETA: {s['eta_hours']:.1f} h ({s['to_train'] + s['running']} teachers to train x "
+           f"{s['minutes_per_teacher']:.0f} min, the median MLflow run time of its teachers so far; "
+           f"{s['left'] - s['to_train']} left are reused)")
     lines += [f"teachers: {s['done']} done, {s['running']} running, {s['left']} left; {eta}",
               f"Pareto front (walking teachers, all objectives): {len(s['front'])} teacher(s)"]
     return "\n".join(lines)
