@@ -32,3 +32,28 @@ def test_no_falls_has_a_lower_end_of_zero_and_the_one_sided_upper_end():
 def test_summaries_without_the_count_give_no_rate():
     assert pooled_falls_rate([]) is None
     assert pooled_falls_rate([{"falls_per_env_minute": 0.05}]) is None  # a summary made before the count was kept
+
+
+def test_the_fall_clock_times_each_fall_from_its_robots_spawn():
+    """Two robots: robot 0 falls at its 3rd step and again 2 steps after its reset; robot 1 times out at step 4 and
+    falls 5 steps into its new episode. At dt 0.5 s: falls at 1.5, 1.0 and 2.5 s since spawn."""
+    import numpy as np
+
+    from trainers.eval.gait import FallClock
+
+    clock = FallClock(2)
+    steps = [((0, 0), (0, 0)), ((0, 0), (0, 0)), ((1, 0), (1, 0)), ((0, 0), (0, 1)), ((1, 0), (1, 0))]
+    steps += [((0, 0), (0, 0))] * 3 + [((0, 1), (0, 1))]
+    for terminated, reset in steps:
+        clock.update(np.array(terminated, bool), np.array(reset, bool))
+    assert clock.seconds(0.5) == [1.5, 1.0, 2.5]
+    assert clock.summary(0.5) == {"falls_median_s": 1.5, "falls_first_2s": 2.0}
+    assert np.isnan(FallClock(3).summary(0.02)["falls_median_s"])
+
+
+def test_the_fall_times_line_both_ways():
+    from lab.evaluation.falls_rate import describe_fall_times
+
+    assert describe_fall_times([0.4, 0.9, 1.2, 3.5], 2.0) == ("falls by time since spawn: median 1.05 s, 3 of 4 in "
+                                                              "the first 2 s")
+    assert describe_fall_times([], 2.0) == "falls by time since spawn: no falls"

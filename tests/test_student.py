@@ -283,6 +283,8 @@ def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_see
                                                                                  tmp_path, monkeypatch, capsys):
     from lab.cli import main
 
+    from lab.evaluation.falls_rate import describe_fall_times
+
     run_id, data = smoke_teacher
     monkeypatch.setenv("IDH_DATA_DIR", str(data))
     sid, _ = student_run
@@ -296,12 +298,16 @@ def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_see
     assert rows[0]["gait"] != rows[1]["gait"]  # other robots at another seed
     # 100 steps = 2 s of +0.6 m/s: one command; a 2-iteration student of a 3-iteration teacher does not walk
     assert [s["cmd_vx"] for s in rows[0]["speed"]] == [0.6] and not any(r["walks"] for r in rows)
-    assert err.splitlines()[-2] == f"{policy}: walks at 0 of 2 eval seeds (none of 0,1): does not walk"
+    assert err.splitlines()[-3] == f"{policy}: walks at 0 of 2 eval seeds (none of 0,1): does not walk"
     # beside the verdict, the two rollouts' falls pooled: 2 seeds x 3 robots x 250 steps x 0.02 s = 0.5 robot-minutes
     falls = sum(r["gait"]["falls"] for r in rows)
     assert [r["gait"]["robot_minutes"] for r in rows] == [3 * 250 * 0.02 / 60] * 2
-    assert err.splitlines()[-1].startswith(f"falls pooled over 2 seeds: {falls:.0f} in 0.5 robot-minutes, "
+    assert err.splitlines()[-2].startswith(f"falls pooled over 2 seeds: {falls:.0f} in 0.5 robot-minutes, "
                                            f"{falls / 0.5:.3f} a robot-minute [95%: ")
+    # and when they came: every fall's time since its robot's spawn, one per fall
+    times = [t for r in rows for t in r["fall_seconds"]]
+    assert len(times) == falls and all(0 < t <= 5.0 for t in times)
+    assert err.splitlines()[-1] == describe_fall_times(times, 2.0)
     assert main(["walk-check", "--policy", policy, "--run", run_id]) == 2
     assert capsys.readouterr().err.strip().endswith("give --run RUN_ID (a teacher's checkpoints) or "
                                                     "--policy DIR/policy.onnx (an exported student)")

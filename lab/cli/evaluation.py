@@ -86,7 +86,8 @@ def walk_check_command(args: argparse.Namespace) -> int:
     if bool(args.run) == bool(args.policy):
         raise UserInputError("give --run RUN_ID (a teacher's checkpoints) or --policy DIR/policy.onnx (an exported student)")
     if args.policy:
-        from lab.evaluation.falls_rate import describe_pooled_falls, pooled_falls_rate
+        from lab.evaluation.falls_rate import describe_fall_times, describe_pooled_falls, pooled_falls_rate
+        from trainers.eval.gait import EARLY_FALL_S
         from lab.evaluation.walk_check import MAX_FALLS_PER_MINUTE, walk_check_onnx
 
         rows = walk_check_onnx(args.policy, seeds, lambda row: print(describe(row), file=human, flush=True),
@@ -97,6 +98,7 @@ def walk_check_command(args: argparse.Namespace) -> int:
         pooled = pooled_falls_rate([r["gait"] for r in rows])
         if pooled is not None:
             print(describe_pooled_falls(pooled, len(rows), MAX_FALLS_PER_MINUTE), file=human)
+        print(describe_fall_times([t for r in rows for t in r.get("fall_seconds", [])], EARLY_FALL_S), file=human)
         if args.json:
             print(json.dumps(rows))
         return 0

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 from scipy.stats import chi2
 
 
@@ -45,3 +46,13 @@ def describe_pooled_falls(rate: FallsRate, seeds: int, limit: float) -> str:
     return (f"falls pooled over {seeds} seed{'s' if seeds != 1 else ''}: {rate.falls} in {rate.robot_minutes:.1f} "
             f"robot-minutes, {rate.rate:.3f} a robot-minute [95%: {rate.low:.3f}, {rate.high:.3f}] (limit {limit}; "
             "information, not the verdict)")
+
+
+def describe_fall_times(seconds: list[float], early_s: float) -> str:
+    """One line: when the falls pooled over the seeds came, 'falls by time since spawn: median 0.86 s, 5 of 6 in the
+    first 2 s' (no falls: 'no falls')."""
+    if not seconds:
+        return "falls by time since spawn: no falls"
+    early = sum(t <= early_s for t in seconds)
+    return (f"falls by time since spawn: median {float(np.median(seconds)):.2f} s, {early} of {len(seconds)} in the "
+            f"first {early_s:g} s")

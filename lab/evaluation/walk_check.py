@@ -63,13 +63,14 @@ def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], see
     env = env_for_check(cfg, protocol_robots, seed, PROTOCOL)
     per_robot, _ = protocol_rollout(env, policy_for(env), eval_steps)
     gait_env = env_for_check(cfg, gait_envs, seed + 1, PROTOCOL)
-    gait = measure_gait(policy_for(gait_env), gait_env, gait_steps)
+    fall_seconds: list[float] = []
+    gait = measure_gait(policy_for(gait_env), gait_env, gait_steps, fall_seconds)
     robots_tracking = sum(tracks_commands(rows) for rows in per_robot)
     speed_ok = robots_tracking == protocol_robots
     falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
     out = {"speed": per_robot[0], "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok,
-           "robots_tracking": robots_tracking, "protocol_robots": protocol_robots}
+           "robots_tracking": robots_tracking, "protocol_robots": protocol_robots, "fall_seconds": fall_seconds}
     if protocol_robots > 1:
         out["speed_robots"] = summarize_over_robots(per_robot)
     if training_gait:

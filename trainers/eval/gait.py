@@ -88,6 +88,32 @@ def contact_sums(contacts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return np.array([len(c)]), c.sum(0)[None], np.einsum("ti,tj->ij", c, c)[None]
 
 
+EARLY_FALL_S = 2.0  # a fall this soon after a spawn is a start-up fall (the students issue's question)
+
+
+class FallClock:
+    """When each robot fell: the seconds since its episode began (its spawn, or its reset after a fall), per fall."""
+
+    def __init__(self, num_envs: int) -> None:
+        self.age = np.zeros(num_envs, dtype=np.int64)  # policy steps lived in the current episode
+        self.fall_steps: list[int] = []
+
+    def update(self, terminated: np.ndarray, reset: np.ndarray) -> None:
+        """One policy step: ``terminated`` (N,) the falls it ended, ``reset`` (N,) every episode it ended."""
+        self.age += 1
+        self.fall_steps += self.age[np.asarray(terminated, bool)].tolist()
+        self.age[np.asarray(reset, bool)] = 0
+
+    def summary(self, dt: float) -> dict[str, float]:
+        """The falls' median time since spawn [s] (nan without falls) and how many came in the first ``EARLY_FALL_S``."""
+        seconds = np.asarray(self.fall_steps, float) * dt
+        return {"falls_median_s": float(np.median(seconds)) if len(seconds) else float("nan"),
+                "falls_first_2s": float((seconds <= EARLY_FALL_S).sum())}
+
+    def seconds(self, dt: float) -> list[float]:
+        return [k * dt for k in self.fall_steps]
+
+
 @dataclass
 class GaitMeter:
     num_envs: int
@@ -107,6 +133,7 @@ class GaitMeter:
     def __post_init__(self) -> None:
         self.robot_contact_sum = np.zeros((self.num_envs, 4))
         self.robot_pair_sum = np.zeros((self.num_envs, 4, 4))
+        self.clock = FallClock(self.num_envs)
 
     def update(self, env, terminated: np.ndarray, reset: np.ndarray | None = None) -> None:
         """Add one policy step of ``env`` (a GO2Env) and its (N,) non-time-out terminations; ``reset`` (N,):
@@ -125,6 +152,7 @@ class GaitMeter:
         self.stance_slip_sum += np.where(contact, slip, 0.0).sum(0)
         self.swing_height_sum += np.where(contact, 0.0, clearance).sum(0)
         self.falls += int(terminated.sum())
+        self.clock.update(terminated, terminated if reset is None else reset)
         c = contact.astype(float)
         self.robot_contact_sum += c
         self.robot_pair_sum += c[:, :, None] * c[:, None, :]
@@ -162,6 +190,7 @@ class GaitMeter:
         out["falls"] = float(self.falls)  # the count behind the rate: a Poisson count (lab/evaluation/falls_rate.py)
         out["robot_minutes"] = minutes = samples * dt / 60.0
         out["falls_per_env_minute"] = self.falls / max(minutes, 1e-9)
+        out.update(self.clock.summary(dt))  # when the falls came: seconds since spawn
         out["trots"] = float(bool((contact < LIFT_MAX_CONTACT_FRACTION).all() and total_slip <= TROT_MAX_STANCE_SLIP))
         steps = np.full(self.num_envs, self.steps)
         for group, value in pair_correlations(steps, self.robot_contact_sum, self.robot_pair_sum).items():
@@ -169,10 +198,11 @@ class GaitMeter:
         return out
 
 
-def measure_gait(policy, env, steps: int) -> dict[str, float]:
+def measure_gait(policy, env, steps: int, fall_seconds: list[float] | None = None) -> dict[str, float]:
     """The gait (``GaitMeter.summary``) of ``policy`` over ``steps`` policy steps of every env of ``env`` (a
     GO2Env), without assistance and under the full randomization ranges (the curricula's end state; every
-    env starts afresh). Terminations other than time-outs count as falls."""
+    env starts afresh). Terminations other than time-outs count as falls; ``fall_seconds``, when given, gets each
+    fall's time since its robot's spawn."""
     env.finish_curriculum()
     meter = GaitMeter(env.num_envs)
     obs = env.get_observations()
@@ -181,4 +211,6 @@ def measure_gait(policy, env, steps: int) -> dict[str, float]:
             obs, _, dones, extras = env.step(policy(obs))
             terminated = to_host(dones & ~extras["time_outs"])
             meter.update(env, terminated, to_host(dones).astype(bool))
+    if fall_seconds is not None:
+        fall_seconds += meter.clock.seconds(env.dt)
     return meter.summary(env.dt)
