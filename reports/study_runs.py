@@ -23,6 +23,8 @@ import io
 import math
 from dataclasses import dataclass
 
+from trainers.eval.gait import PAPER_GAIT
+
 
 @dataclass(frozen=True)
 class StudyRow:
@@ -35,6 +37,7 @@ class StudyRow:
     teacher_seeds_walked: float
     teacher_minutes: float
     teacher_env_steps: int
+    teacher_footfalls: str = ""  # its footfall pattern at its end-of-run check's first evaluation seed ("": unknown)
     student: str = ""  # "" when none was made
     student_walks: str = ""
     student_seeds_walked: float = math.nan
@@ -63,7 +66,7 @@ def _num(v: float, fmt: str) -> str:
     return "" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
 
-HEADER = ["Configuration", "Seed", "Teacher", "Policy at iteration", "Teacher walks", "Teacher min",
+HEADER = ["Configuration", "Seed", "Teacher", "Policy at iteration", "Teacher walks", "Teacher footfalls", "Teacher min",
           "Teacher env steps (M)", "Student", "Student iterations: DAgger (teacher adaptation)", "Student walks",
           "Student tracking vs teacher", "Student min", "Student env steps (M)"]
 
@@ -79,7 +82,9 @@ def summary(rows: list[StudyRow], eval_seeds: tuple[int, ...]) -> str:
     # a student of an adapted teacher whose run predates distill/adaptation_seconds: its minutes are its run's alone
     untimed_note = (f"; {untimed} of the {len(made)} students' minutes leave out their teacher's adaptation, which "
                     "their runs did not record") if untimed else ""
-    return (f"Teachers that walk at evaluation seeds {', '.join(map(str, eval_seeds))}: {walking_t} of {len(rows)}; students: "
+    trotting = sum(r.teacher_walks == "yes" and r.teacher_footfalls == PAPER_GAIT for r in rows)
+    return (f"Teachers that walk at evaluation seeds {', '.join(map(str, eval_seeds))}: {walking_t} of {len(rows)} "
+            f"({trotting} of them with the paper's trot: footfalls at evaluation seed {eval_seeds[0]}); students: "
             f"{walking_s} of {len(made)} made. Wall time {t_min / 60:.1f} h of teachers and {s_min / 60:.1f} h of "
             f"students (MLflow run time, on the boxes that ran them{untimed_note}); "
             f"{sum(r.teacher_env_steps for r in rows) / 1e6:.1f} M env steps of PPO, "
@@ -98,7 +103,7 @@ def _cells(r: StudyRow, short: bool, n_seeds: int) -> list[str]:
     ident = (lambda i: i[:8]) if short else (lambda i: i)
     return [r.config, str(r.seed), ident(r.teacher), "" if r.iteration is None else str(r.iteration),
             _verdict(r.teacher_walks, r.teacher_seeds_walked, n_seeds) if short else r.teacher_walks,
-            _num(r.teacher_minutes, ".1f"), _num(r.teacher_env_steps / 1e6, ".2f"),
+            r.teacher_footfalls, _num(r.teacher_minutes, ".1f"), _num(r.teacher_env_steps / 1e6, ".2f"),
             ident(r.student) if r.student else ("not made" if short else ""),
             _iterations(r) if r.student else "",
             (_verdict(r.student_walks, r.student_seeds_walked, n_seeds) if r.student else "") if short else r.student_walks,

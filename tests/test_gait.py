@@ -128,3 +128,22 @@ def test_gait_meter_reads_the_footfall_pattern_from_contact_correlations():
     assert corr == pytest.approx({"diagonal": -0.5, "lateral": 0.5, "ipsilateral": -0.5})
     assert footfall_pattern(corr) == "bound"
     assert describe_footfalls(s) == "footfalls trot (diagonal +1.00, lateral -1.00, ipsilateral -1.00)"
+
+
+@pytest.mark.parametrize("folder, run, pattern", [
+    ("cpu-paper", "9500fa3f724947cd988550779285dafc", "trot"),       # no_aux seed 0: lateral -0.73
+    ("cpu-dyn-coeffs", "c7cf6feae9f5489baf67d2d1e0e29ce1", "pronk"),  # the map's alpha 0, w -0.1: all in phase
+    ("cpu-paper", "16641eed0eef48b986b15a83583f6e09", "mixed"),      # baseline seed 1: lateral +0.30
+])
+def test_the_paper_gait_is_the_trot_of_a_committed_teacher_not_its_pronk_or_mixed_gait(folder, run, pattern):
+    """The footfalls of committed teachers' end-of-run walk-checks (their walk.json): a trot is the paper's gait,
+    the pronk and the mixed gait are not, though all three pass `walks`' lift-and-slip criterion."""
+    import json
+
+    from lab.store.paths import PROJECT_ROOT
+    from trainers.eval.gait import PAPER_GAIT, footfalls_of
+
+    metrics = json.load(open(PROJECT_ROOT / "results" / folder / "runs" / run / "walk.json"))["metrics"]
+    gait = {k.split("/", 1)[1]: v for k, v in metrics.items() if k.startswith("gait/")}
+    assert gait["trots"] == 1.0  # every foot lifts, little slip: the old criterion cannot tell them apart
+    assert footfalls_of(gait) == pattern and (footfalls_of(gait) == PAPER_GAIT) == (pattern == "trot")

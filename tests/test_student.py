@@ -298,7 +298,9 @@ def test_walk_check_of_an_exported_student_runs_it_from_observations_at_each_see
     assert rows[0]["gait"] != rows[1]["gait"]  # other robots at another seed
     # 100 steps = 2 s of +0.6 m/s: one command; a 2-iteration student of a 3-iteration teacher does not walk
     assert [s["cmd_vx"] for s in rows[0]["speed"]] == [0.6] and not any(r["walks"] for r in rows)
-    assert err.splitlines()[-3] == f"{policy}: walks at 0 of 2 eval seeds (none of 0,1): does not walk"
+    assert err.splitlines()[-4] == f"{policy}: walks at 0 of 2 eval seeds (none of 0,1): does not walk"
+    assert err.splitlines()[-3].startswith("footfalls: ") and err.splitlines()[-3].endswith(" at seeds 0, 1: not the "
+                                                                                          "paper's trot at every seed")
     # beside the verdict, the two rollouts' falls pooled: 2 seeds x 3 robots x 250 steps x 0.02 s = 0.5 robot-minutes
     falls = sum(r["gait"]["falls"] for r in rows)
     assert [r["gait"]["robot_minutes"] for r in rows] == [3 * 250 * 0.02 / 60] * 2

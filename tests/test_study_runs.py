@@ -15,15 +15,18 @@ def run(rid, tags, params, metrics=None, start=0, end=None):
 
 
 TEACHER_PARAMS = {"env.num_envs": "768", "ppo.num_steps_per_env": "24"}
+# two committed teachers' footfalls (results/cpu-paper: no_aux seed 0, baseline seed 1, their walk.json)
+TROT = {"gait/diagonal_contact_corr": 0.79, "gait/lateral_contact_corr": -0.73, "gait/ipsilateral_contact_corr": -0.74}
+MIXED = {"gait/diagonal_contact_corr": 0.76, "gait/lateral_contact_corr": 0.30, "gait/ipsilateral_contact_corr": 0.30}
 STUDENT_PARAMS = {"distill.iterations": "200", "distill.num_envs": "256", "distill.steps": "24"}
 
 
 def teachers_and_students():
     walking = run("t" * 32, {"idh.config": "with_aux", "idh.seed": "0", "idh.walks": "yes",
-                             "idh.selected_iteration": "281"}, TEACHER_PARAMS, {"walk/seeds_walked": 3.0},
+                             "idh.selected_iteration": "281"}, TEACHER_PARAMS, {"walk/seeds_walked": 3.0, **TROT},
                   start=1_000, end=1_000 + 30 * 60_000)
     falling = run("f" * 32, {"idh.config": "baseline", "idh.seed": "3", "idh.walks": "no",
-                             "idh.selected_iteration": "361"}, TEACHER_PARAMS, {"walk/seeds_walked": 2.0},
+                             "idh.selected_iteration": "361"}, TEACHER_PARAMS, {"walk/seeds_walked": 2.0, **MIXED},
                   start=0, end=45 * 60_000)
     old = run("o" * 32, {"idh.teacher": "t" * 32, "idh.walks": "no"}, STUDENT_PARAMS, start=5, end=10)
     student = run("s" * 32, {"idh.teacher": "t" * 32, "idh.walks": "yes"}, STUDENT_PARAMS,
@@ -48,13 +51,15 @@ def test_the_table_marks_a_failure_and_counts_walkers_both_ways():
     teachers, students = teachers_and_students()
     md = study_runs_markdown(study_rows(teachers, students, {"t" * 32: 281, "f" * 32: 400}), (0, 1, 2))
     lines = md.splitlines()
-    assert lines[4].startswith("| baseline | 3 | ffffffff | 361 | **no** (2/3) | 45.0 | 7.37 | not made |")
-    assert lines[5] == "| with_aux | 0 | tttttttt | 281 | yes (3/3) | 30.0 | 5.18 | ssssssss | 200 | yes (3/3) | 99% | 12.0 | 1.23 |"
+    assert lines[4].startswith("| baseline | 3 | ffffffff | 361 | **no** (2/3) | mixed | 45.0 | 7.37 | not made |")
+    assert lines[5] == ("| with_aux | 0 | tttttttt | 281 | yes (3/3) | trot | 30.0 | 5.18 | ssssssss | 200 | yes (3/3) | 99% "
+                        "| 12.0 | 1.23 |")
     # 281 x 768 x 24 = 5,179,392 and 400 x 768 x 24 = 7,372,800: 12.55 M of PPO; 1.23 M of DAgger; 75 min = 1.2 h
-    assert ("Teachers that walk at evaluation seeds 0, 1, 2: 1 of 2; students: 1 of 1 made. Wall time 1.2 h of "
+    assert ("Teachers that walk at evaluation seeds 0, 1, 2: 1 of 2 (1 of them with the paper's trot: footfalls at "
+            "evaluation seed 0); students: 1 of 1 made. Wall time 1.2 h of "
             "teachers and 0.2 h of students") in md and "12.6 M env steps of PPO, 1.2 M of distillation (DAgger and the teachers' adaptation before it)." in md
     csv = study_runs_csv(study_rows(teachers[1:], [], {"f" * 32: 400})).splitlines()
-    assert csv[1] == f"baseline,3,{'f' * 32},361,no,45.0,7.37,,,,,,"
+    assert csv[1] == f"baseline,3,{'f' * 32},361,no,mixed,45.0,7.37,,,,,,"
 
 
 def test_a_student_that_validation_stopped_early_counts_the_iterations_it_ran():

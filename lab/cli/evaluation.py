@@ -88,13 +88,14 @@ def walk_check_command(args: argparse.Namespace) -> int:
     if args.policy:
         from lab.evaluation.falls_rate import describe_fall_times, describe_pooled_falls, pooled_falls_rate
         from trainers.eval.gait import EARLY_FALL_S
-        from lab.evaluation.walk_check import MAX_FALLS_PER_MINUTE, walk_check_onnx
+        from lab.evaluation.walk_check import MAX_FALLS_PER_MINUTE, describe_paper_gait, walk_check_onnx
 
         rows = walk_check_onnx(args.policy, seeds, lambda row: print(describe(row), file=human, flush=True),
                                eval_steps=args.eval_steps, gait_envs=args.gait_envs)
         walked = [str(r["seed"]) for r in rows if r["walks"]]
         print(f"{args.policy}: walks at {len(walked)} of {len(rows)} eval seeds ({','.join(walked) or 'none'} of "
               f"{','.join(map(str, seeds))}): {'walks' if len(walked) == len(rows) else 'does not walk'}", file=human)
+        print(describe_paper_gait(rows), file=human)
         pooled = pooled_falls_rate([r["gait"] for r in rows])
         if pooled is not None:
             print(describe_pooled_falls(pooled, len(rows), MAX_FALLS_PER_MINUTE), file=human)

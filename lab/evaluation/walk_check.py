@@ -33,7 +33,7 @@ from lab.store.run_record import load_run_config, selected_checkpoint_name
 from reports.command_tracking import MAX_LATERAL, MAX_SPEED_ERROR, command_tracking_arrays, tracks_commands
 from trainers.env.go2_env import GO2Env
 from trainers.errors import UserInputError
-from trainers.eval.gait import describe_footfalls, measure_gait
+from trainers.eval.gait import PAPER_GAIT, describe_footfalls, footfalls_of, measure_gait
 from trainers.host import to_host
 from trainers.names import COLLECTION_S, LEARNING_S
 from trainers.ppo.runner import checkpoints
@@ -70,13 +70,23 @@ def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], see
     falls_ok = gait["falls_per_env_minute"] <= MAX_FALLS_PER_MINUTE
     out = {"speed": per_robot[0], "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok,
-           "robots_tracking": robots_tracking, "protocol_robots": protocol_robots, "fall_seconds": fall_seconds}
+           "robots_tracking": robots_tracking, "protocol_robots": protocol_robots, "fall_seconds": fall_seconds,
+           "footfalls": footfalls_of(gait), "paper_gait": footfalls_of(gait) == PAPER_GAIT}
     if protocol_robots > 1:
         out["speed_robots"] = summarize_over_robots(per_robot)
     if training_gait:
         train_env = env_for_check(cfg, gait_envs, seed + 3)
         out["training_gait"] = measure_gait(policy_for(train_env), train_env, gait_steps)
     return out
+
+
+def describe_paper_gait(rows: list[dict]) -> str:
+    """One line beside the verdict: the footfall pattern at each seed and whether it is the paper's trot at every
+    one, e.g. 'footfalls: trot, trot, mixed at seeds 0, 1, 2: not the paper's trot at every seed'."""
+    patterns = [r["footfalls"] for r in rows]
+    every = all(r["paper_gait"] for r in rows) and bool(rows)
+    verdict = "the paper's trot at every seed" if every else "not the paper's trot at every seed"
+    return f"footfalls: {', '.join(patterns)} at seeds {', '.join(str(r['seed']) for r in rows)}: {verdict}"
 
 
 PROTOCOL_PREFIX = "walk/protocol/"  # metrics of a verdict's protocol rollout, one step per evaluation seed

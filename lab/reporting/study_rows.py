@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 from lab.store import tracking
+from trainers.eval.gait import footfalls_of
+from trainers.names import GAIT_PREFIX
 from lab.store.run_record import (ADAPTATION_SECONDS, CONFIG_TAG, ITERATIONS_RUN, KIND_TAG, SEED_TAG, SELECTED_ITERATION, TEACHER_TAG, TRACKING_RATIO,
                                   WALK_SEEDS_WALKED, WALKS)
 from reports.real_robot import CONFIG_LABELS
@@ -23,6 +25,12 @@ def store_students(teacher_ids: set[str]) -> list:
 def _minutes(run) -> float:
     start, end = getattr(run.info, "start_time", None), getattr(run.info, "end_time", None)
     return (end - start) / 60000.0 if start is not None and end is not None else math.nan
+
+
+def _footfalls(run) -> str:
+    """A teacher's footfall pattern from its end-of-run check's gait (``gait/*_contact_corr``; "" without them)."""
+    gait = {k[len(GAIT_PREFIX):]: v for k, v in run.data.metrics.items() if k.startswith(GAIT_PREFIX)}
+    return footfalls_of(gait) if "diagonal_contact_corr" in gait else ""
 
 
 def _int(run, key: str) -> int:
@@ -60,7 +68,8 @@ def study_rows(teachers: list, students: list, iterations: dict[str, int]) -> li
                    iteration=int(tags[SELECTED_ITERATION]) if SELECTED_ITERATION in tags else None, iterations=n,
                    teacher_walks=tags.get(WALKS, ""),
                    teacher_seeds_walked=t.data.metrics.get(WALK_SEEDS_WALKED, math.nan), teacher_minutes=_minutes(t),
-                   teacher_env_steps=env_steps(n, _int(t, "env.num_envs"), _int(t, "ppo.num_steps_per_env")))
+                   teacher_env_steps=env_steps(n, _int(t, "env.num_envs"), _int(t, "ppo.num_steps_per_env")),
+                   teacher_footfalls=_footfalls(t))
         s = newest.get(rid)
         if s is not None:
             dagger, (critic, ppo) = _student_iterations(s), _adaptation(s)

@@ -22,7 +22,9 @@ the footfall pattern: per robot the Pearson correlation of two feet's contact si
 averaged over robots and over the two pairs of a group (``PAIRS``: diagonal FL+RR / FR+RL, lateral FL+FR /
 RL+RR, ipsilateral FL+RL / FR+RR; +1 in phase, -1 in antiphase), and ``footfall_pattern`` naming it: "trot"
 when the diagonal pairs are in phase (>= 0.5) and the other groups not (<= 0), "pace" (ipsilateral),
-"bound" (lateral), "pronk" (all three >= 0.5), else "mixed".
+"bound" (lateral), "pronk" (all three >= 0.5), else "mixed". The paper's gait is the trot (``PAPER_GAIT``): the
+walk-check reports the pattern beside its verdict, whose "trots" (every foot lifts, little slip) does not look at
+the order of the feet.
 """
 
 from __future__ import annotations
@@ -74,6 +76,18 @@ def footfall_pattern(corr: dict[str, float]) -> str:
         return "pronk"
     return next((PATTERN_OF_GROUP[g] for g in PATTERN_OF_GROUP
                  if corr[g] >= IN_PHASE and all(v <= NOT_IN_PHASE for k, v in corr.items() if k != g)), "mixed")
+
+
+PAPER_GAIT = "trot"  # the paper's robot trots: the footfall pattern a teacher must show to walk as it does
+
+
+def footfalls_of(summary: dict[str, float]) -> str:
+    """The footfall pattern (``footfall_pattern``) of a gait summary's contact correlations ("standing" without
+    them)."""
+    keys = {g: f"{g}_contact_corr" for g in PAIRS}
+    if not all(k in summary for k in keys.values()):
+        return "standing"
+    return footfall_pattern({g: float(summary[k]) for g, k in keys.items()})
 
 
 def describe_footfalls(summary: dict[str, float]) -> str:
