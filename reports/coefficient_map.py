@@ -68,6 +68,11 @@ def point_label(key: tuple[float, float, bool]) -> str:
     return f"{base} = {paper}" if paper and key[2] else base
 
 
+def _point_rows(df: pd.DataFrame, key: tuple[float, float, bool]) -> pd.DataFrame:
+    """The teachers of the point ``key``."""
+    return df[(df["alpha_dyn"] == key[0]) & (df["w_dyn"] == key[1]) & (df["head"].astype(bool) == key[2])]
+
+
 def _points(df: pd.DataFrame) -> list[tuple[float, float, bool]]:
     keys = {point_key(r) for _, r in df.iterrows()}
     return sorted(keys, key=lambda k: (k[2], k[0], -k[1]))  # baseline first, then by alpha, then dose
@@ -132,7 +137,7 @@ def points_markdown(df: pd.DataFrame) -> str:
     lines = ["**The coefficient map: each point's walking teachers, their mean and change vs the baseline**", "",
              head, "|" + "---|" * (3 + len(METRICS))]
     for key in _points(df):
-        rows = df[[point_key(r) == key for _, r in df.iterrows()]]
+        rows = _point_rows(df, key)
         walking = _walking(rows)
         cells = []
         for m in METRICS:
@@ -210,7 +215,7 @@ def verdict(df: pd.DataFrame, metric: str = "torque_rate_rms") -> dict:
     for key in _points(df):
         if not key[2]:
             continue
-        walking = _walking(df[[point_key(r) == key for _, r in df.iterrows()]])
+        walking = _walking(_point_rows(df, key))
         d, lo, hi = change_ci(walking[metric], base)
         rows.append({"point": point_label(key), "walking": len(walking), "change": d, "low": lo, "high": hi,
                      "lowers": bool(math.isfinite(hi) and hi < 0 and d <= TARGET_CHANGE)})
@@ -240,7 +245,7 @@ def front(df: pd.DataFrame, effort: str) -> list[tuple[float, float, bool]]:
     """The points not beaten on both tracking error and ``effort`` by another (walking teachers' means)."""
     means = {}
     for key in _points(df):
-        walking = _walking(df[[point_key(r) == key for _, r in df.iterrows()]])
+        walking = _walking(_point_rows(df, key))
         if not walking.empty:
             means[key] = (float(walking["tracking_error_rms"].mean()), float(walking[effort].mean()))
     return [k for k, (e, c) in means.items()
@@ -331,7 +336,7 @@ def pareto_figure(df: pd.DataFrame, out_base: str) -> list[str]:
         on = front(df, effort)
         pts = []
         for key in _points(df):
-            walking = _walking(df[[point_key(r) == key for _, r in df.iterrows()]])
+            walking = _walking(_point_rows(df, key))
             if walking.empty:
                 continue
             x, y = float(walking[effort].mean()), float(walking["tracking_error_rms"].mean())

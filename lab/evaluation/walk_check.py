@@ -71,7 +71,8 @@ def check_policy(cfg: TrainConfig, policy_for: Callable[[GO2Env], Callable], see
     out = {"speed": per_robot[0], "gait": gait, "tracks_speed": speed_ok, "trots": bool(gait["trots"]),
            "few_falls": falls_ok, "walks": speed_ok and bool(gait["trots"]) and falls_ok,
            "robots_tracking": robots_tracking, "protocol_robots": protocol_robots, "fall_seconds": fall_seconds,
-           "footfalls": footfalls_of(gait), "paper_gait": footfalls_of(gait) == PAPER_GAIT}
+           "footfalls": footfalls_of(gait)}
+    out["paper_gait"] = out["footfalls"] == PAPER_GAIT
     if protocol_robots > 1:
         out["speed_robots"] = summarize_over_robots(per_robot)
     if training_gait:

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import pandas as pd
 
 from lab.reporting.report import write_text
+from lab.reporting.report_data import gait_covariates
 from lab.store.run_record import PROFILE_TAG, SEED_TAG, WALKS
 from reports import coefficient_map as cm
-from reports.gait_adjusted import COVARIATES
 from trainers.errors import UserInputError
 
 IMPORTANCE_SEED = 0  # fANOVA's forest: the same rows give the same importances
@@ -35,17 +35,15 @@ class MapDesign:
     own_folder: str
 
 
-def _teacher_row(run, folder: str) -> dict:
+def _teacher_row(run, folder: str, gait: tuple[float, ...]) -> dict:
     """A counted teacher's row: its point, seed, verdict, minutes, the map's metrics of its seed-0 robot log and its
-    gait covariates (the mean of each over its logged points)."""
-    tags, params, m = run.record["tags"], run.record["params"], run.metrics
+    gait covariates (``report_data.gait_covariates``; NaN where it logged none)."""
+    tags, params = run.record["tags"], run.record["params"]
     log = sorted(glob.glob(os.path.join(run.folder, "logs", "*_teacher_e0.parquet")))[0]
-    gait = {name: float(m[m["key"] == k]["value"].mean()) if (m["key"] == k).any() else float("nan")
-            for name, k in zip(cm.GAIT, COVARIATES)}
     return {"run_id": run.run_id, "alpha_dyn": float(params["idh.alpha_dyn"]), "w_dyn": float(params["idh.w_dyn"]),
             "head": params["idh.head"] == "True", "seed": int(tags[SEED_TAG]), "walks": tags.get(WALKS) == "yes",
             "folder": os.path.basename(folder), "minutes": (run.record["end_time"] - run.record["start_time"]) / 60000.0,
-            **cm.log_objectives(log), **gait}
+            **cm.log_objectives(log), **dict(zip(cm.GAIT, gait))}
 
 
 def map_rows(design: MapDesign, sources: list) -> tuple[pd.DataFrame, list[str], dict]:
@@ -54,6 +52,7 @@ def map_rows(design: MapDesign, sources: list) -> tuple[pd.DataFrame, list[str],
     wanted, have, rows, sizes = set(design.trials), set(), [], {}
     for rs in sources:
         sizes[rs.folder] = rs.size()
+        gait = gait_covariates([r.as_mlflow_run() for r in rs.runs if r.kind == "teacher"], rs)
         for run in rs.runs:
             tags, params = run.record["tags"], run.record["params"]
             if run.kind != "teacher" or run.record["status"] != "FINISHED" or tags.get(PROFILE_TAG) != design.profile:
@@ -62,7 +61,7 @@ def map_rows(design: MapDesign, sources: list) -> tuple[pd.DataFrame, list[str],
                    int(tags[SEED_TAG]))
             if key in wanted and key not in have and glob.glob(os.path.join(run.folder, "logs", "*_teacher_e0.parquet")):
                 have.add(key)
-                rows.append(_teacher_row(run, rs.folder))
+                rows.append(_teacher_row(run, rs.folder, gait.get(run.run_id, (float("nan"),) * len(cm.GAIT))))
     missing = [f"{cm.point_label(k[:3])} seed {k[3]}" for k in sorted(wanted - have, key=str)]
     columns = ["run_id", "alpha_dyn", "w_dyn", "head", "seed", "walks", "folder", "minutes", *cm.METRICS, *cm.GAIT]
     return pd.DataFrame(rows, columns=columns), missing, sizes

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import statistics
 
+from lab.config.presets import resolve
 from lab.store import tracking
 from lab.store.run_record import STUDY_TAG, present_run
 from lab.sweep.map_design import OBJECTIVES, map_points, point_of
@@ -60,8 +61,6 @@ def map_status(spec: StudySpec, study) -> dict:
 
 def _to_train(spec: StudySpec, rows: dict) -> int:
     """How many of the trials left have no FINISHED teacher to reuse (``map_trial.find_teacher``): the ETA's work."""
-    from lab.config.presets import resolve
-
     points = {p.label: p for p in map_points(spec)}
     return sum(find_teacher(spec, resolve(points[r["point"]].config, spec.profile, s,
                                           list(spec.overrides) + list(points[r["point"]].overrides)))[0] is None

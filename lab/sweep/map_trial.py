@@ -20,15 +20,21 @@ import json
 import os
 
 from lab.config.io import config_hash
+from lab.config.presets import resolve
+from lab.results.export import run_logs
 from lab.store import tracking
 from lab.store.paths import data_dir
-from lab.store.run_record import (CONFIG_HASH_TAG, KIND_TAG, SEED_TAG, SOURCE_RUN_ID, STUDY_TAG, TRIAL_TAG, WALKS)
+from lab.store.run_record import (CONFIG_HASH_TAG, KIND_TAG, SEED_TAG, SOURCE_RUN_ID, STUDY_TAG, TRIAL_TAG, WALKS,
+                                  exported_id, present_run)
 from lab.sweep import storage as sweep_storage
 from lab.sweep.map_design import OBJECTIVES, MapPoint, set_walks, suggest_point
 from lab.sweep.spec import StudySpec
-from reports.coefficient_map import log_objectives
-from lab.sweep.stand_in import STAND_IN_KIND, STAND_IN_SECONDS, stand_in_log, stand_in_train
+from lab.sweep.stand_in import (STAND_IN_FALLS_FROM, STAND_IN_KIND, STAND_IN_SECONDS, stand_in_log,
+                                stand_in_train)
+from lab.sweep.student_stage import export_missing
 from lab.sweep.trial import _check_not_taken_over, _heartbeat, start_trial
+from reports.coefficient_map import log_objectives
+from reports.robot_log import write
 from trainers.errors import UserInputError, first_line
 
 MAP_DEFAULTS = {"eval_steps": 10000}  # [objective] of a map: the paper's run length of the protocol
@@ -70,21 +76,16 @@ def find_teacher(spec: StudySpec, cfg) -> tuple[str | None, str]:
 
 def teacher_log(spec: StudySpec, point: MapPoint, run, eval_steps: int) -> str:
     """The robot log of ``run`` at evaluation seed 0 (module doc, step 2): found, or made now."""
-    from lab.results.export import run_logs
-    from lab.store.run_record import exported_id
-
     found = [p for name, p in run_logs(run, [str(data_dir() / "logs")]).items() if name.endswith("_teacher_e0.parquet")]
     if found:
         return found[0]
-    from reports.robot_log import write
-
     name = f"{spec.name}_a{point.alpha_dyn:g}_w{point.w_dyn:g}_s{run.data.tags[SEED_TAG]}_teacher_e0.parquet"
     path = str(data_dir() / "logs" / name)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     if spec.stand_in:
         log = stand_in_log(point.alpha_dyn, point.w_dyn, int(run.data.tags[SEED_TAG]), exported_id(run))
     else:
-        from lab.evaluation.evaluate import evaluate_run
+        from lab.evaluation.evaluate import evaluate_run  # here: `lab sweep status` and stand-ins never roll out
 
         log = evaluate_run(run.info.run_id, eval_steps, 0, progress=False)
     write(log, path)
@@ -96,9 +97,6 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
     """Steps 1-4 of the module doc for the trial's (point, seed); its values in ``OBJECTIVES`` order."""
     import optuna
 
-    from lab.config.presets import resolve
-    from lab.store.run_record import exported_id
-
     start_trial(trial, taken_over, lease)
     point, seed = suggest_point(trial, spec)
     cfg = resolve(point.config, spec.profile, seed, list(spec.overrides) + list(point.overrides))
@@ -109,9 +107,9 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
         if run_id is None:
             if spec.stand_in:
                 run_id = stand_in_train(cfg, spec.experiment, tags, float(spec.trainer.get("seconds", STAND_IN_SECONDS)),
-                                        [], walks=abs(point.w_dyn) < 0.05)
+                                        [], walks=abs(point.w_dyn) < STAND_IN_FALLS_FROM)
             else:
-                from lab.training.train import train
+                from lab.training.train import train  # here: `lab sweep status` and stand-ins never train
 
                 run_id = train(cfg, console=False, tags=tags, heartbeat=_heartbeat(trial, seed))
             how = "trained"
@@ -123,8 +121,6 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
         run = c.get_run(run_id)
         log = teacher_log(spec, point, run, int(spec.objective.get("eval_steps", MAP_DEFAULTS["eval_steps"])))
         if spec.results and not _in_folders(exported_id(run), spec.reuses) and not spec.stand_in:
-            from lab.sweep.student_stage import export_missing
-
             export_missing([run_id], spec)
         values = log_objectives(log)
     except (optuna.TrialPruned, optuna.exceptions.UpdateFinishedTrialError):
@@ -147,8 +143,6 @@ def run_map_trial(trial, spec: StudySpec, taken_over: list[int] | None = None,
 def check_reuses(spec: StudySpec) -> None:
     """One line, before any worker starts, when a folder the map reuses is missing or its teachers are not in
     this store: the map would train them again (hours) instead of reusing them."""
-    from lab.store.run_record import present_run
-
     c = tracking.client()
     for folder in spec.reuses:
         path = os.path.join(folder, "manifest.json")

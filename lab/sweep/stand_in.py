@@ -70,6 +70,7 @@ def stand_in_train(cfg: TrainConfig, experiment: str, tags: dict[str, str], seco
 
 
 LOG_STEPS, LOG_RATE_HZ = 200, 50.0  # a stand-in robot log: 4 s of the protocol's first command
+STAND_IN_FALLS_FROM = 0.05  # a map's stand-in teacher does not walk from this |w_dyn| on (its constraint under test)
 
 
 def stand_in_log(alpha_dyn: float, w_dyn: float, seed: int, run_id: str):
